@@ -1,0 +1,1 @@
+"""BRDF Slices core: pure numpy, never imports bpy."""

@@ -1,0 +1,19 @@
+"""The project's one exception type.
+
+Every reader, writer and numerical entry point raises :class:`BRDFSlicesError` for bad
+input, with a message for people that names the file (when there is one) and the problem.
+Callers (the CLI, the Blender operators) catch exactly this type and report its message.
+"""
+
+
+class BRDFSlicesError(Exception):
+    """Bad input or a failed step; ``str(error)`` is the message to show the user."""
+
+    def __init__(self, problem, path=None):
+        self.problem = str(problem)
+        self.path = None if path is None else str(path)
+        super().__init__(self.problem if self.path is None else f"{self.path}: {self.problem}")
+
+
+class BRDFSlicesWarning(UserWarning):
+    """A non-fatal problem with data that looks usable (negative values, NaNs, ...)."""

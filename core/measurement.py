@@ -1,0 +1,155 @@
+"""Slice measurements: the data a slice gantry records (paper eq. 1, facts §3).
+
+For each measured elevation pair (θi, θv) the device records an *axial* slice
+(φi = φv − α: light and camera rotate together) and a *diagonal* slice
+(φi = 2π − φv + β: they rotate in opposite directions).  Every sample is stored with its
+view azimuth φv; the light azimuth follows from the slice kind, α and β.  Where θi = 0 or
+θv = 0 one slice determines the whole subspace and one slice is enough.
+
+A measurement also names the grid the full BRDF is reconstructed on.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .brdf import Grid
+from .errors import BRDFSlicesError
+
+__all__ = ["Slice", "SliceMeasurement", "AXIAL", "DIAGONAL", "slice_phi_i"]
+
+AXIAL = "axial"
+DIAGONAL = "diagonal"
+KINDS = (AXIAL, DIAGONAL)
+
+
+def slice_phi_i(kind, phi_v, alpha, beta):
+    """Light azimuth (degrees, in [0, 360)) of slice samples at view azimuths ``phi_v`` (eq. 1)."""
+    phi_v = np.asarray(phi_v, dtype=np.float64)
+    if kind == AXIAL:
+        return np.mod(phi_v - alpha, 360.0)
+    if kind == DIAGONAL:
+        return np.mod(360.0 - phi_v + beta, 360.0)
+    raise BRDFSlicesError(f"unknown slice kind {kind!r} (expected 'axial' or 'diagonal')")
+
+
+@dataclass(eq=False)
+class Slice:
+    """One measured slice: ``values[k, channel]`` at view azimuths ``phi_v[k]`` (degrees).
+
+    ``phi_v`` is normalised to [0, 360) and sorted; samples must be distinct.
+    """
+
+    kind: str
+    theta_i: float
+    theta_v: float
+    phi_v: np.ndarray
+    values: np.ndarray
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise BRDFSlicesError(f"unknown slice kind {self.kind!r} (expected 'axial' or 'diagonal')")
+        self.theta_i = float(self.theta_i)
+        self.theta_v = float(self.theta_v)
+        for name, t in (("theta_i", self.theta_i), ("theta_v", self.theta_v)):
+            if not (0.0 <= t < 90.0):
+                raise BRDFSlicesError(f"{self.kind} slice {name} = {t}° is outside [0°, 90°)")
+        phi = np.mod(np.asarray(self.phi_v, dtype=np.float64).ravel(), 360.0)
+        values = np.asarray(self.values, dtype=np.float64)
+        if values.ndim == 1:
+            values = values[:, None]
+        if values.ndim != 2 or values.shape[0] != phi.size:
+            raise BRDFSlicesError(
+                f"{self.kind} slice ({self.theta_i:g}°, {self.theta_v:g}°): {phi.size} azimuths "
+                f"but values of shape {values.shape}")
+        if phi.size < 1:
+            raise BRDFSlicesError(f"{self.kind} slice ({self.theta_i:g}°, {self.theta_v:g}°) has no samples")
+        if not np.all(np.isfinite(phi)):
+            raise BRDFSlicesError(f"{self.kind} slice ({self.theta_i:g}°, {self.theta_v:g}°) has non-finite azimuths")
+        order = np.argsort(phi, kind="stable")
+        phi, values = phi[order], values[order]
+        if phi.size > 1 and np.min(np.diff(np.append(phi, phi[0] + 360.0))) < 1e-9:
+            raise BRDFSlicesError(
+                f"{self.kind} slice ({self.theta_i:g}°, {self.theta_v:g}°) has repeated azimuths")
+        self.phi_v, self.values = phi, values
+
+    @property
+    def pair(self):
+        return (self.theta_i, self.theta_v)
+
+    def phi_i(self, alpha, beta):
+        return slice_phi_i(self.kind, self.phi_v, alpha, beta)
+
+    def key(self):
+        return (self.kind, self.theta_i, self.theta_v, self.phi_v.tobytes())
+
+
+@dataclass(eq=False)
+class SliceMeasurement:
+    """All slices of one measured material.
+
+    ``alpha``/``beta`` are the initial azimuth differences of eq. 1 in degrees; ``grid`` is
+    the grid the full BRDF is reconstructed on; ``channels`` names the value columns;
+    ``units`` is free text.  At most one slice of each kind per elevation pair.
+    """
+
+    alpha: float
+    beta: float
+    slices: list
+    grid: Grid
+    channels: tuple = ("R", "G", "B")
+    units: str = "1/sr"
+    name: str = "measurement"
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.alpha = float(self.alpha)
+        self.beta = float(self.beta)
+        if not (np.isfinite(self.alpha) and np.isfinite(self.beta)):
+            raise BRDFSlicesError("alpha and beta must be finite angles")
+        self.channels = tuple(str(c) for c in self.channels)
+        if not self.slices:
+            raise BRDFSlicesError("the measurement holds no slices")
+        seen = set()
+        for s in self.slices:
+            if s.values.shape[1] != len(self.channels):
+                raise BRDFSlicesError(
+                    f"{s.kind} slice ({s.theta_i:g}°, {s.theta_v:g}°) has {s.values.shape[1]} channels, "
+                    f"the measurement names {len(self.channels)}")
+            k = (s.kind, s.theta_i, s.theta_v)
+            if k in seen:
+                raise BRDFSlicesError(f"{s.kind} slice ({s.theta_i:g}°, {s.theta_v:g}°) appears twice")
+            seen.add(k)
+        theta = set(np.round(self.grid.theta, 9))
+        for s in self.slices:
+            if round(s.theta_i, 9) not in theta or round(s.theta_v, 9) not in theta:
+                raise BRDFSlicesError(
+                    f"slice elevations ({s.theta_i:g}°, {s.theta_v:g}°) are not on the reconstruction "
+                    f"grid's θ axis {list(self.grid.theta)}")
+
+    @property
+    def pairs(self):
+        """The measured elevation pairs, sorted."""
+        return sorted({s.pair for s in self.slices})
+
+    @property
+    def n_samples(self):
+        return int(sum(s.phi_v.size for s in self.slices))
+
+    def slice(self, kind, theta_i, theta_v):
+        for s in self.slices:
+            if s.kind == kind and s.theta_i == theta_i and s.theta_v == theta_v:
+                return s
+        return None
+
+    def samples(self):
+        """All sample values, slice after slice, as one (N, channels) array."""
+        return np.concatenate([s.values for s in self.slices], axis=0)
+
+    def offsets(self):
+        """Start index of each slice in :meth:`samples`."""
+        return np.cumsum([0] + [s.phi_v.size for s in self.slices])[:-1]
+
+    def geometry_key(self):
+        """What a reconstruction operator depends on: grid, α, β and every sample position."""
+        return (self.grid.key(), self.alpha, self.beta, tuple(s.key() for s in self.slices))

@@ -1,0 +1,54 @@
+"""Shared test setup.
+
+Blender writes user resources, caches and temporary files into $HOME and /tmp unless
+BLENDER_USER_RESOURCES, XDG_CACHE_HOME and TMPDIR say otherwise (facts §7).  ``./brdfslices test``
+sets them to folders under .venv; when pytest is started some other way they are set here, at
+import, to a session folder removed at exit - before any test module can import bpy.
+"""
+
+import atexit
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+def _isolate_blender():
+    names = ("BLENDER_USER_RESOURCES", "XDG_CACHE_HOME", "TMPDIR")
+    if all(os.environ.get(name) for name in names):
+        return
+    session = Path(tempfile.mkdtemp(prefix="brdfslices-tests-"))
+    atexit.register(shutil.rmtree, session, ignore_errors=True)
+    for name, sub in zip(names, ("blender-user", "cache", "tmp")):
+        if not os.environ.get(name):
+            (session / sub).mkdir()
+            os.environ[name] = str(session / sub)
+    tempfile.tempdir = None  # gettempdir() reads TMPDIR again
+
+
+assert "bpy" not in sys.modules, "bpy was imported before tests/conftest.py set Blender's folders"
+_isolate_blender()
+
+
+def pytest_report_header(config):
+    return [f"{name}={os.environ[name]}" for name in ("BLENDER_USER_RESOURCES", "XDG_CACHE_HOME", "TMPDIR")]
+
+
+@pytest.fixture(scope="session")
+def repo_root():
+    """The repository root (the extension and the package ``brdf_slices``)."""
+    return REPO_ROOT
+
+
+@pytest.fixture(scope="session")
+def shared_envmaps():
+    """``../shared/envmaps`` beside the repository (facts §8), or skip the test when it is absent."""
+    path = REPO_ROOT.parent / "shared" / "envmaps"
+    if not path.is_dir():
+        pytest.skip(f"{path} not found (the shared folder is not part of the project)")
+    return path

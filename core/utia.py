@@ -8,10 +8,10 @@ Both hold the same matrix per channel: rows (θi, φi), columns (θv, φv), so t
   each the row-major 288 × 288 matrix: 3·288·288·8 = 1,990,656 bytes; only the UTIA grid.
 - mosaic EXR: the matrix as an image, float32, one EXR channel per BRDF channel.  Written
   like ALTA, flipped vertically: EXR row (top = 0) = N − 1 − matrix row, EXR column =
-  matrix column.  The writer records ``brdfSlices:orientation = "alta-flipped"``; files
+  matrix column.  The writer records ``brdfSlices.orientation = "alta-flipped"``; files
   without the attribute (ALTA's, UTIA's own) are read as ALTA-flipped too, files with
   ``"matrix"`` as unflipped.  Any regular grid is supported through the attributes
-  ``brdfSlices:theta`` and ``brdfSlices:phiStep``; without them the file must be 288 × 288
+  ``brdfSlices.theta`` and ``brdfSlices.phiStep``; without them the file must be 288 × 288
   and is on the UTIA grid.  See docs/utia-format.md.
 
 Values are kept as stored (float64 from ``.bin``, float32 from EXR); negatives, NaN and
@@ -31,20 +31,20 @@ __all__ = ["read_utia_bin", "write_utia_bin", "read_utia_mosaic", "write_utia_mo
            "report_bad_values", "UTIA_BIN_BYTES", "MOSAIC_FORMAT", "ALTA_FLIPPED", "MATRIX"]
 
 UTIA_BIN_BYTES = 3 * 288 * 288 * 8
-MOSAIC_FORMAT = "mosaic"
+MOSAIC_FORMAT = "brdf-slices-mosaic"
 ALTA_FLIPPED = "alta-flipped"
 MATRIX = "matrix"
 ORIENTATIONS = (ALTA_FLIPPED, MATRIX)
 
 # Header attributes shared by the project's EXR formats (docs/measurement-format.md).
-A_FORMAT = "brdfSlices:format"
-A_VERSION = "brdfSlices:version"
-A_ORIENTATION = "brdfSlices:orientation"
-A_THETA = "brdfSlices:theta"
-A_PHI_STEP = "brdfSlices:phiStep"
-A_CHANNELS = "brdfSlices:channels"
-A_NAME = "brdfSlices:name"
-A_UNITS = "brdfSlices:units"
+A_FORMAT = "brdfSlices.format"
+A_ORIENTATION = "brdfSlices.orientation"
+A_THETA = "brdfSlices.theta"
+A_PHI_STEP = "brdfSlices.phiStep"
+A_CHANNELS = "brdfSlices.channels"
+A_NAME = "brdfSlices.name"
+A_UNITS = "brdfSlices.units"
+A_LAYOUT = "brdfSlices.layout"  # the lookup texture's attribute (core/lut.py)
 MOSAIC_VERSION = 1
 
 
@@ -62,6 +62,28 @@ def parse_numbers(text, what, path):
     if not values:
         raise BRDFSlicesError(f"{what} is empty", path)
     return np.array(values)
+
+
+def project_format(header, path, expected, version, required=True):
+    """Check the ``brdfSlices.format`` attribute (``NAME/VERSION``) of a header.
+
+    A LUT (``brdfSlices.layout``), another project format or another version raise a clear
+    error; a missing attribute raises only when ``required``.
+    """
+    if A_LAYOUT in header:
+        raise BRDFSlicesError(f"this is a lookup texture ({header[A_LAYOUT]}), not a {expected.split('-')[-1]} file",
+                              path)
+    fmt = header.get(A_FORMAT)
+    if fmt is None:
+        if required:
+            raise BRDFSlicesError(f"not a {expected} file (no {A_FORMAT} header attribute)", path)
+        return
+    name, _, found = str(fmt).partition("/")
+    if name != expected:
+        raise BRDFSlicesError(f"this is a {name!r} file, not a {expected} file", path)
+    if found != str(version):
+        raise BRDFSlicesError(f"{expected} version {found!r} is not supported (this reader knows version {version})",
+                              path)
 
 
 def _stem(path):
@@ -150,8 +172,7 @@ def write_utia_mosaic(path, brdf, orientation=ALTA_FLIPPED):
         matrix = matrix[::-1]
     channels = {name: matrix[:, :, c] for c, name in enumerate(brdf.channels)}
     header = {
-        A_FORMAT: MOSAIC_FORMAT,
-        A_VERSION: MOSAIC_VERSION,
+        A_FORMAT: f"{MOSAIC_FORMAT}/{MOSAIC_VERSION}",
         A_ORIENTATION: orientation,
         A_THETA: format_numbers(brdf.grid.theta),
         A_PHI_STEP: format_numbers(brdf.grid.phi_step),
@@ -183,7 +204,7 @@ def mosaic_grid(header, width, height, path):
         grid = UTIA_GRID
     n = grid.theta.size * grid.phi.size
     if (width, height) != (n, n):
-        where = "its header's grid" if has_theta else "the UTIA grid (no brdfSlices:theta attribute)"
+        where = "its header's grid" if has_theta else "the UTIA grid (no brdfSlices.theta attribute)"
         raise BRDFSlicesError(f"mosaic is {width} × {height} pixels, {where} needs {n} × {n}", path)
     return grid
 
@@ -192,18 +213,13 @@ def read_utia_mosaic(path):
     """Read a mosaic EXR (ours or ALTA's) into a TabulatedBRDF with float32 values as stored."""
     path = os.fspath(path)
     channels, header = read_exr(path)
-    fmt = header.get(A_FORMAT)
-    if fmt is not None and fmt != MOSAIC_FORMAT:
-        raise BRDFSlicesError(f"this is a BRDF Slices {fmt!r} file, not a BRDF mosaic", path)
-    if fmt is not None and header.get(A_VERSION, MOSAIC_VERSION) != MOSAIC_VERSION:
-        raise BRDFSlicesError(
-            f"mosaic version {header.get(A_VERSION)!r} is not supported (this reader knows {MOSAIC_VERSION})", path)
+    project_format(header, path, MOSAIC_FORMAT, MOSAIC_VERSION, required=False)
     orientation = header.get(A_ORIENTATION, ALTA_FLIPPED)
     if orientation not in ORIENTATIONS:
         raise BRDFSlicesError(f"unknown {A_ORIENTATION} {orientation!r} (expected one of {ORIENTATIONS})", path)
     if A_CHANNELS in header:
         names = header[A_CHANNELS]
-        names = [names] if isinstance(names, str) else list(names)
+        names = names.split(",") if isinstance(names, str) else list(names)
     else:
         names = ["R", "G", "B"]
     missing = [n for n in names if n not in channels]

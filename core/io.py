@@ -1,0 +1,119 @@
+"""One entry point for every file the project reads and writes.
+
+=============  ==========================================================================
+``.bin``       UTIA BRDF (facts §6) -> TabulatedBRDF
+``.exr``       the project's slice measurement (``brdfSlices.format`` says so) ->
+               SliceMeasurement; a lookup texture -> error; anything else is read as a
+               BRDF mosaic (ours or ALTA's) -> TabulatedBRDF
+``.csv``       hand-made slice measurement -> SliceMeasurement
+=============  ==========================================================================
+
+A file starting with the EXR magic number is read as EXR whatever its extension.
+"""
+
+import os
+
+from .brdf import TabulatedBRDF
+from .errors import BRDFSlicesError
+from .exr import is_exr_file, read_exr_header
+from .measurement import SliceMeasurement
+from . import measurement_io, utia
+
+__all__ = ["read_any", "read_brdf", "read_measurement", "write_brdf", "write_measurement", "file_kind",
+           "BRDF_EXTENSIONS", "MEASUREMENT_EXTENSIONS"]
+
+BRDF_EXTENSIONS = (".bin", ".exr")
+MEASUREMENT_EXTENSIONS = (".exr", ".csv")
+_READABLE = (".bin", ".exr", ".csv")
+
+
+def _existing(path):
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise BRDFSlicesError("file not found", path)
+    if os.path.isdir(path):
+        raise BRDFSlicesError("is a folder, not a file", path)
+    return path
+
+
+def _extension(path):
+    return os.path.splitext(path)[1].lower()
+
+
+def file_kind(path):
+    """``"brdf-bin"``, ``"brdf-mosaic"``, ``"measurement-exr"`` or ``"measurement-csv"`` (by content,
+    then extension); raises for missing files, lookup textures and unknown extensions."""
+    path = _existing(path)
+    ext = _extension(path)
+    if is_exr_file(path):
+        header = read_exr_header(path)
+        if utia.A_LAYOUT in header:
+            raise BRDFSlicesError(f"this is a lookup texture ({header[utia.A_LAYOUT]}), not a BRDF or a measurement",
+                                  path)
+        return "measurement-exr" if measurement_io.is_measurement_header(header) else "brdf-mosaic"
+    if ext == ".exr":
+        raise BRDFSlicesError("not an EXR file (no EXR magic number at the start)", path)
+    if ext == ".bin":
+        return "brdf-bin"
+    if ext == ".csv":
+        return "measurement-csv"
+    raise BRDFSlicesError(f"unknown file type {ext or '(no extension)'!r}; expected one of {', '.join(_READABLE)}",
+                          path)
+
+
+def read_any(path):
+    """Read a BRDF or a measurement, whichever the file holds (see the module docstring)."""
+    kind = file_kind(path)
+    path = os.fspath(path)
+    if kind == "brdf-bin":
+        return utia.read_utia_bin(path)
+    if kind == "brdf-mosaic":
+        return utia.read_utia_mosaic(path)
+    if kind == "measurement-exr":
+        return measurement_io.read_measurement(path)
+    return measurement_io.read_measurement_csv(path)
+
+
+def read_brdf(path):
+    """Read a full tabulated BRDF (UTIA ``.bin`` or mosaic ``.exr``)."""
+    kind = file_kind(path)
+    if not kind.startswith("brdf"):
+        raise BRDFSlicesError("this is a slice measurement, not a full tabulated BRDF", path)
+    return read_any(path)
+
+
+def read_measurement(path, grid=None, on_nan="error"):
+    """Read a slice measurement (the project's ``.exr`` or a ``.csv``).
+
+    ``grid`` applies to CSV files only (see :func:`measurement_io.read_measurement_csv`).
+    """
+    kind = file_kind(path)
+    path = os.fspath(path)
+    if kind == "measurement-exr":
+        return measurement_io.read_measurement(path, on_nan=on_nan)
+    if kind == "measurement-csv":
+        return measurement_io.read_measurement_csv(path, grid=grid, on_nan=on_nan)
+    raise BRDFSlicesError("this is a full tabulated BRDF, not a slice measurement", path)
+
+
+def write_brdf(path, brdf):
+    """Write a BRDF: ``.bin`` (UTIA layout, UTIA grid only) or ``.exr`` (mosaic, any grid)."""
+    path = os.fspath(path)
+    if not isinstance(brdf, TabulatedBRDF):
+        raise BRDFSlicesError(f"expected a TabulatedBRDF, got {type(brdf).__name__}", path)
+    ext = _extension(path)
+    if ext == ".bin":
+        return utia.write_utia_bin(path, brdf)
+    if ext == ".exr":
+        return utia.write_utia_mosaic(path, brdf)
+    raise BRDFSlicesError(f"cannot write a BRDF as {ext or '(no extension)'!r}; use .bin or .exr", path)
+
+
+def write_measurement(path, m):
+    """Write a measurement: ``.csv`` as CSV, any other name in the EXR measurement format."""
+    path = os.fspath(path)
+    if not isinstance(m, SliceMeasurement):
+        raise BRDFSlicesError(f"expected a SliceMeasurement, got {type(m).__name__}", path)
+    if _extension(path) == ".csv":
+        return measurement_io.write_measurement_csv(path, m)
+    return measurement_io.write_measurement(path, m)

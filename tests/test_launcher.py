@@ -2,6 +2,7 @@
 
 import argparse
 import subprocess
+import sysconfig
 from pathlib import Path
 
 from brdf_slices import cli
@@ -34,3 +35,22 @@ def test_no_subcommand_fails_with_help():
     result = run_launcher()
     assert result.returncode != 0
     assert "test" in result.stderr
+
+
+def test_debian_packages_cover_bpy_libraries():
+    """After setup every library bpy links is found (debian-packages.txt is complete).
+
+    Left out: OpenImageDenoise's GPU plugins (CUDA/HIP/oneAPI drivers, loaded only on such GPUs)
+    and Blender's bundled MaterialX Python modules (they find each other once imported).
+    """
+    bpy_dir = Path(sysconfig.get_paths()["purelib"]) / "bpy"
+    optional = ("libOpenImageDenoise_device_cuda", "libOpenImageDenoise_device_hip",
+                "libOpenImageDenoise_device_sycl")
+    files = [bpy_dir / "__init__.so"] + [p for p in sorted((bpy_dir / "lib").glob("*.so*"))
+                                         if p.is_file() and not p.name.startswith(optional)]
+    assert len(files) > 10
+    missing = []
+    for path in files:
+        result = subprocess.run(["ldd", str(path)], capture_output=True, text=True, timeout=60)
+        missing += [f"{path.name}: {line.strip()}" for line in result.stdout.splitlines() if "not found" in line]
+    assert not missing, "\n".join(missing)

@@ -1,0 +1,27 @@
+"""The paper's combination: stencils where the elevations differ enough, linear elsewhere.
+
+References
+----------
+Vávra & Filip, "BRDF Interpolation using Anisotropic Stencils", section "Test Dataset" and
+Fig. 7c: the stencils degenerate near θi = θv, where the original method is used instead.
+
+``min_delta_theta`` (degrees) is the switch: subspaces with |θi − θv| ≥ min_delta_theta use
+the stencil.  Its default is measured by ``benchmarks/tune_hybrid.py`` over the demo materials
+(see docs/accuracy.md).
+"""
+
+import numpy as np
+
+from . import linear, stencil
+
+NAME = "hybrid"
+PARAMETERS = {"min_delta_theta": (30.0, "use stencils where |θi − θv| ≥ this (degrees)")}
+
+
+def uses_stencil(geom, min_delta_theta):
+    return abs(np.degrees(geom.theta_i - geom.theta_v)) >= min_delta_theta - 1e-9
+
+
+def subspace_rows(geom, phi_i, phi_v, min_delta_theta=PARAMETERS["min_delta_theta"][0]):
+    method = stencil if uses_stencil(geom, min_delta_theta) else linear
+    return method.subspace_rows(geom, phi_i, phi_v)

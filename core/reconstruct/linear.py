@@ -1,0 +1,25 @@
+"""The original slice interpolation: orthogonal projection onto both slices (facts §5).
+
+References
+----------
+Filip et al., "BRDF slices: Accurate adaptive anisotropic appearance acquisition", CVPR 2013
+([7] in the paper); the method as this project defines it is facts §5.
+
+With u = φi − φv and s = φi + φv the axial slice is the line u = −α and the diagonal slice the
+line s = 2π + β (mod 2π).  P is projected orthogonally onto the nearest copy of each line, each
+slice is read there by linear interpolation along the slice, and the two readings are blended
+by inverse distance: P = v_axial · d_diag / (d_axial + d_diag) + v_diag · d_axial / (…).
+Tie rule: a point halfway between two copies of a line takes the mean of both feet.
+"""
+
+from .operator import blend, project_onto_slice
+
+NAME = "linear"
+PARAMETERS = {}
+
+
+def subspace_rows(geom, phi_i, phi_v):
+    """Rows (idx, w) of one subspace with both slices (θi, θv > 0)."""
+    ia, wa, da = project_onto_slice(geom, "axial", phi_i, phi_v)
+    idd, wd, dd = project_onto_slice(geom, "diagonal", phi_i, phi_v)
+    return blend(ia, wa, da, idd, wd, dd)

@@ -1,0 +1,158 @@
+"""core/exr.py: strict header types, atomic writes, deterministic bytes, clear errors."""
+
+import os
+
+import numpy as np
+import pytest
+
+from brdf_slices.core import exr
+from brdf_slices.core.errors import BRDFSlicesError
+
+
+def _channels(h=5, w=7, seed=0):
+    rng = np.random.default_rng(seed)
+    return {"R": rng.random((h, w)), "G": rng.standard_normal((h, w)) * 1e6, "B": np.full((h, w), -0.0)}
+
+
+def test_round_trip_pixels_and_header(tmp_path):
+    path = tmp_path / "a.exr"
+    ch = _channels()
+    header = {"note": "θ° text", "count": -7, "scale": 0.25, "names": ["x", "y"], "steps": [1.5, 2.0, 7.5]}
+    exr.write_exr(path, ch, header)
+    got, h = exr.read_exr(path)
+    assert sorted(got) == ["B", "G", "R"]
+    for name in ch:
+        assert got[name].dtype == np.float32 and got[name].shape == (5, 7)
+        np.testing.assert_array_equal(got[name], ch[name].astype(np.float32))
+    for key, value in header.items():
+        assert h[key] == value
+    assert np.signbit(got["B"]).all()  # -0.0 survives
+
+
+def test_nan_inf_and_half_pixels(tmp_path):
+    path = tmp_path / "special.exr"
+    data = np.array([[np.nan, np.inf, -np.inf, 3.0]])
+    exr.write_exr(path, {"Y": data, "H": data.astype(np.float16)})
+    got, _ = exr.read_exr(path)
+    np.testing.assert_array_equal(got["Y"], data.astype(np.float32))  # NaN == NaN here
+    assert got["H"].dtype == np.float32
+
+
+def test_deterministic_bytes(tmp_path):
+    a, b = tmp_path / "a.exr", tmp_path / "b.exr"
+    exr.write_exr(a, _channels(64, 64), {"k": "v"})
+    exr.write_exr(b, _channels(64, 64), {"k": "v"})
+    assert a.read_bytes() == b.read_bytes()
+    assert b"capDate" not in a.read_bytes()
+
+
+@pytest.mark.parametrize("value, why", [
+    (0.1, "32-bit EXR float"), (2 ** 40, "32-bit EXR int"), ([], "empty list"),
+    ([1, "a"], "only strings or only numbers"), ([0.1, 1.0], "32-bit float"), (object(), "unsupported type")])
+def test_header_values_that_would_not_survive_are_refused(tmp_path, value, why):
+    path = tmp_path / "h.exr"
+    with pytest.raises(BRDFSlicesError, match=why) as error:
+        exr.write_exr(path, _channels(), {"attr": value})
+    assert str(path) in str(error.value)
+    assert os.listdir(tmp_path) == []
+
+
+def test_int_list_is_kept_as_floats(tmp_path):
+    # the binding silently drops lists of ints; write_exr stores them as a float vector
+    path = tmp_path / "ints.exr"
+    exr.write_exr(path, _channels(), {"ints": [1, 2, 3]})
+    assert exr.read_exr(path)[1]["ints"] == [1.0, 2.0, 3.0]
+
+
+def test_structural_attributes_refused(tmp_path):
+    with pytest.raises(BRDFSlicesError, match="set by the writer"):
+        exr.write_exr(tmp_path / "s.exr", _channels(), {"dataWindow": "x"})
+
+
+@pytest.mark.parametrize("channels, why", [
+    ({}, "no channels"), ({"R": np.zeros(4)}, "expected \\(height, width\\)"),
+    ({"R": np.zeros((2, 2)), "G": np.zeros((2, 3))}, "the others"),
+    ({"R": np.full((2, 2), 1e300)}, "float32 range"), ({"R": np.zeros((2, 2), dtype=bool)}, "expected numbers")])
+def test_bad_channels_leave_nothing(tmp_path, channels, why):
+    with pytest.raises(BRDFSlicesError, match=why):
+        exr.write_exr(tmp_path / "bad.exr", channels)
+    assert os.listdir(tmp_path) == []
+
+
+def test_write_into_missing_folder(tmp_path):
+    with pytest.raises(BRDFSlicesError, match="does not exist"):
+        exr.write_exr(tmp_path / "missing" / "a.exr", _channels())
+    assert os.listdir(tmp_path) == []
+
+
+def test_failed_write_keeps_the_old_file(tmp_path):
+    path = tmp_path / "keep.exr"
+    exr.write_exr(path, _channels())
+    before = path.read_bytes()
+    with pytest.raises(BRDFSlicesError):
+        exr.write_exr(path, {"R": np.full((2, 2), 1e300)})
+    assert path.read_bytes() == before and os.listdir(tmp_path) == ["keep.exr"]
+
+
+def test_atomic_output_removes_temp_on_exception(tmp_path):
+    with pytest.raises(RuntimeError):
+        with exr.atomic_output(tmp_path / "x.bin") as tmp:
+            with open(tmp, "wb") as f:
+                f.write(b"partial")
+            raise RuntimeError("boom")
+    assert os.listdir(tmp_path) == []
+
+
+def test_written_file_is_not_private(tmp_path):
+    path = tmp_path / "perm.exr"
+    exr.write_exr(path, _channels())
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_missing_folder_garbage_and_empty_files(tmp_path):
+    with pytest.raises(BRDFSlicesError, match="file not found"):
+        exr.read_exr(tmp_path / "none.exr")
+    with pytest.raises(BRDFSlicesError, match="folder"):
+        exr.read_exr(tmp_path)
+    for name, data in (("garbage.exr", b"not an image at all" * 10), ("empty.exr", b"")):
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(BRDFSlicesError, match="not an EXR") as error:
+            exr.read_exr(tmp_path / name)
+        assert name in str(error.value)
+    (tmp_path / "magic.exr").write_bytes(exr.EXR_MAGIC + b"\x02\x00\x00\x00junk")
+    with pytest.raises(BRDFSlicesError, match="magic.exr"):
+        exr.read_exr(tmp_path / "magic.exr")
+
+
+@pytest.mark.parametrize("fraction", [0.1, 0.5, 0.9, 0.999])
+def test_truncated_file(tmp_path, fraction):
+    path = tmp_path / "t.exr"
+    exr.write_exr(path, _channels(64, 64))
+    data = path.read_bytes()
+    path.write_bytes(data[:int(len(data) * fraction)])
+    with pytest.raises(BRDFSlicesError) as error:
+        exr.read_exr(path)
+    assert "t.exr" in str(error.value)
+
+
+def test_absurd_size_refused_before_reading(tmp_path):
+    path = tmp_path / "big.exr"
+    exr.write_exr(path, {"Y": np.zeros((40, 50))})
+    with pytest.raises(BRDFSlicesError, match="larger than the 1000 pixels"):
+        exr.read_exr(path, max_pixels=1000)
+    # a forged header: patch the dataWindow to 2^15 × 2^15 (the file is far too small for it)
+    data = bytearray(path.read_bytes())
+    i = data.index(b"dataWindow\x00box2i\x00") + len(b"dataWindow\x00box2i\x00") + 4
+    data[i + 8:i + 16] = np.array([2 ** 15 - 1, 2 ** 15 - 1], dtype="<i4").tobytes()
+    path.write_bytes(bytes(data))
+    with pytest.raises(BRDFSlicesError, match="larger than"):
+        exr.read_exr(path)
+
+
+def test_header_only(tmp_path):
+    path = tmp_path / "h.exr"
+    exr.write_exr(path, _channels(), {"brdfSlices.format": "x/1"})
+    assert exr.read_exr_header(path)["brdfSlices.format"] == "x/1"
+    assert exr.is_exr_file(path) and not exr.is_exr_file(tmp_path / "nothing")

@@ -1,0 +1,265 @@
+"""Analytic BRDF models (core/models.py): reciprocity, energy, isotropic limit, known values."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from brdf_slices.core import models
+from brdf_slices.core.brdf import UTIA_GRID, Grid, to_cartesian
+from brdf_slices.core.errors import BRDFSlicesError
+from brdf_slices.core.models import AshikhminShirley, Fabric, Ward
+
+DEMO = models.demo_materials()
+ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_default=AshikhminShirley(),
+           fabric_default=Fabric())
+
+
+def random_directions(rng, n, max_theta_deg=89.0):
+    theta = np.radians(rng.uniform(0, max_theta_deg, n))
+    phi = rng.uniform(0, 2 * np.pi, n)
+    return to_cartesian(theta, phi)
+
+
+def rotate_z(w, degrees):
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    return np.stack([c * w[..., 0] - s * w[..., 1], s * w[..., 0] + c * w[..., 1], w[..., 2]], axis=-1)
+
+
+@pytest.mark.parametrize("name", sorted(ALL))
+def test_reciprocity(name):
+    rng = np.random.default_rng(1)
+    wi, wv = random_directions(rng, 5000), random_directions(rng, 5000)
+    f, g = ALL[name].evaluate(wi, wv), ALL[name].evaluate(wv, wi)
+    assert f.shape == (5000, 3)
+    assert np.all(np.isfinite(f)) and np.all(f >= 0)
+    assert np.max(np.abs(f - g) / np.maximum(1.0, np.abs(f))) <= 1e-12
+
+
+@pytest.mark.parametrize("name", sorted(ALL))
+def test_zero_at_and_below_horizon(name):
+    rng = np.random.default_rng(2)
+    up = random_directions(rng, 200)
+    down = up * np.array([1, 1, -1])
+    flat = np.concatenate([up[:, :2] / np.linalg.norm(up[:, :2], axis=1, keepdims=True), np.zeros((200, 1))], 1)
+    model = ALL[name]
+    for a, b in ((up, down), (down, up), (down, down), (up, flat), (flat, up)):
+        assert np.all(model.evaluate(a, b) == 0)
+
+
+@pytest.mark.parametrize("name", sorted(ALL))
+def test_energy_bound(name):
+    model = ALL[name]
+    for theta in (0, 30, 60, 75, 85):
+        for phi in (0.0, 1.1):
+            albedo = models.directional_albedo(model, to_cartesian(math.radians(theta), phi), 128, 256)
+            assert np.all(albedo <= 1.0 + 1e-3), (theta, phi, albedo)
+            assert np.all(albedo > 0)
+
+
+@pytest.mark.parametrize("model", [
+    Ward(rho_d=0.0, rho_s=1.0, alpha_x=0.5, alpha_y=0.5),
+    Ward(rho_d=0.0, rho_s=1.0, alpha_x=1.0, alpha_y=0.05, rotation=33),
+    Ward(rho_d=0.5, rho_s=0.5, alpha_x=0.3, alpha_y=0.1),
+    AshikhminShirley(rd=0.0, rs=1.0, nu=1, nv=100),
+    AshikhminShirley(rd=1.0, rs=0.0, nu=10, nv=10),
+    AshikhminShirley(rd=1.0, rs=0.5, nu=10, nv=1000),
+    Fabric(rho_d=0, rho_warp=1, rho_weft=0, rho_sheen=0, width_warp=2.0, falloff=100.0),
+    Fabric(rho_d=0, rho_warp=0.5, rho_weft=0.5, rho_sheen=0, width_warp=0.03, width_weft=0.05, falloff=100.0),
+    Fabric(rho_d=0, rho_warp=0, rho_weft=0, rho_sheen=1, sheen_exponent=0.01),
+], ids=repr)
+def test_energy_bound_extreme_parameters(model):
+    for theta in (0, 45, 75, 89):
+        albedo = models.directional_albedo(model, to_cartesian(math.radians(theta), 0.4), 192, 384)
+        assert np.all(albedo <= 1.0 + 1e-3), (theta, albedo)
+
+
+def test_albedo_quadrature_known_values():
+    lambert = Ward(rho_d=(1.0, 0.5, 0.25), rho_s=0.0)
+    for theta in (0, 40, 80):
+        albedo = models.directional_albedo(lambert, to_cartesian(math.radians(theta), 0.3))
+        np.testing.assert_allclose(albedo, (1.0, 0.5, 0.25), rtol=2e-4)  # horizon cut-off
+    # a very sharp bounded Ward lobe at normal incidence reflects (almost) all of ρs
+    sharp = Ward(rho_d=0.0, rho_s=1.0, alpha_x=0.02, alpha_y=0.02)
+    albedo = models.directional_albedo(sharp, np.array([0.0, 0.0, 1.0]))
+    assert np.all((albedo > 0.99) & (albedo <= 1.0))
+
+
+def test_fibre_lobe_normalised_over_hemisphere():
+    """∫ D dωh = 1 over the hemisphere when the longitudinal falloff is switched off."""
+    x, w = np.polynomial.legendre.leggauss(400)
+    theta = np.pi / 4 * (x + 1)
+    phi = (np.arange(800) + 0.5) * (2 * np.pi / 800)
+    h = to_cartesian(theta[:, None], phi[None, :])
+    weights = (np.pi / 4 * w * np.sin(theta))[:, None] * (2 * np.pi / 800)
+    for width in (0.05, 0.2, 1.0):
+        fabric = Fabric(width_warp=width, falloff=1e6, rotation=17.0)
+        total = np.sum(fabric.fibre_lobe(h[..., 0], h[..., 1], 17.0, width) * weights)
+        assert total == pytest.approx(1.0, rel=1e-4)
+
+
+def test_ward_hand_values():
+    ward = Ward(rho_d=(0.2, 0.1, 0.05), rho_s=(0.3, 0.4, 0.5), alpha_x=0.15, alpha_y=0.4, rotation=23)
+    n = np.array([0.0, 0.0, 1.0])
+    expected = np.array(ward.rho_d) / np.pi + np.array(ward.rho_s) / (4 * np.pi * 0.15 * 0.4)
+    np.testing.assert_allclose(ward.evaluate(n, n), expected, rtol=1e-14)
+    # retro-reflection at 30° along the x axis: h = 2ω, hx/hz = tan 30°, h·h/hz⁴ = 1/(4 cos⁴ 30°)
+    ward = Ward(rho_d=0.0, rho_s=1.0, alpha_x=0.5, alpha_y=0.2)
+    w = to_cartesian(math.radians(30), 0.0)
+    expected = 1 / (math.pi * 0.5 * 0.2) / (4 * math.cos(math.radians(30)) ** 4) * math.exp(-(1 / 3) / 0.25)
+    np.testing.assert_allclose(ward.evaluate(w, w), expected, rtol=1e-13)
+
+
+def test_ashikhmin_shirley_hand_value_at_normal():
+    model = AshikhminShirley(rd=(0.3, 0.2, 0.1), rs=(0.05, 0.1, 0.2), nu=200, nv=20, rotation=70)
+    n = np.array([0.0, 0.0, 1.0])
+    rd, rs = np.array(model.rd), np.array(model.rs)
+    expected = math.sqrt(201 * 21) / (8 * math.pi) * rs + 28 / (23 * math.pi) * rd * (1 - rs) * (31 / 32) ** 2
+    np.testing.assert_allclose(model.evaluate(n, n), expected, rtol=1e-13)
+
+
+def test_fabric_hand_value_at_normal():
+    fabric = Fabric(rho_d=(0.2, 0.1, 0.1), rho_warp=(0.3, 0.2, 0.1), rho_weft=(0.1, 0.2, 0.3),
+                    width_warp=0.07, width_weft=0.2, rotation=12, axis_angle=70)
+    n = np.array([0.0, 0.0, 1.0])
+
+    def peak(s):
+        return 1 / (math.pi * s * math.sqrt(2 * math.pi) * math.erf(1 / (s * math.sqrt(2))))
+
+    expected = (np.array(fabric.rho_d) / np.pi + np.array(fabric.rho_warp) * peak(0.07) / 4
+                + np.array(fabric.rho_weft) * peak(0.2) / 4)
+    np.testing.assert_allclose(fabric.evaluate(n, n), expected, rtol=1e-13)
+
+
+def test_fabric_highlight_on_the_stencil_curve():
+    """The fibre lobe peaks where ωh·u = 0 (paper): moving h off that plane by 3σ divides it by e^4.5."""
+    fabric = Fabric(rho_d=0, rho_warp=1, rho_weft=0, rho_sheen=0, width_warp=0.05, falloff=1e6, rotation=30)
+    u = np.array([math.cos(math.radians(30)), math.sin(math.radians(30)), 0.0])
+    across = np.array([-u[1], u[0], 0.0])
+    wi = to_cartesian(math.radians(40), math.radians(30 + 90 + 25))
+    for offset, ratio in ((0.0, 1.0), (0.15, math.exp(-4.5))):
+        h = 0.6 * across + offset * u
+        h = h + np.array([0, 0, math.sqrt(1 - h @ h)])
+        wv = 2 * (h @ wi) * h - wi
+        h0 = 0.6 * across + np.array([0, 0, 0.8])
+        wv0 = 2 * (h0 @ wi) * h0 - wi
+        value = fabric.evaluate(wi, wv)[0] * (h @ wi) * max(wi[2], wv[2])
+        value0 = fabric.evaluate(wi, wv0)[0] * (h0 @ wi) * max(wi[2], wv0[2])
+        assert value / value0 == pytest.approx(ratio, rel=1e-10)
+
+
+@pytest.mark.parametrize("model", [Ward(alpha_x=0.2, alpha_y=0.2), AshikhminShirley(nu=50, nv=50)], ids=repr)
+def test_isotropic_limit(model):
+    rng = np.random.default_rng(3)
+    theta_i, theta_v = np.radians(rng.uniform(0, 85, 50)), np.radians(rng.uniform(0, 85, 50))
+    delta = rng.uniform(0, 2 * np.pi, 50)
+    ref = model.evaluate(to_cartesian(theta_i, 0.0), to_cartesian(theta_v, delta))
+    for phi in (0.3, 1.7, 4.0):
+        f = model.evaluate(to_cartesian(theta_i, phi), to_cartesian(theta_v, phi + delta))
+        np.testing.assert_allclose(f, ref, rtol=1e-10, atol=1e-14)
+    rotated = type(model)(**{**vars(model), "rotation": 41.0})
+    wi, wv = to_cartesian(theta_i, 1.0), to_cartesian(theta_v, 1.0 + delta)
+    np.testing.assert_allclose(rotated.evaluate(wi, wv), model.evaluate(wi, wv), rtol=1e-10, atol=1e-14)
+
+
+def test_rotation_by_90_swaps_axes():
+    rng = np.random.default_rng(4)
+    wi, wv = random_directions(rng, 2000), random_directions(rng, 2000)
+    pairs = [
+        (Ward(alpha_x=0.1, alpha_y=0.4, rotation=90), Ward(alpha_x=0.4, alpha_y=0.1, rotation=0)),
+        (AshikhminShirley(nu=300, nv=8, rotation=90), AshikhminShirley(nu=8, nv=300, rotation=0)),
+        (Fabric(rho_warp=(0.3, 0.1, 0.1), rho_weft=(0.1, 0.1, 0.3), width_warp=0.05, width_weft=0.2, rotation=90),
+         Fabric(rho_warp=(0.1, 0.1, 0.3), rho_weft=(0.3, 0.1, 0.1), width_warp=0.2, width_weft=0.05, rotation=0)),
+    ]
+    for a, b in pairs:
+        np.testing.assert_allclose(a.evaluate(wi, wv), b.evaluate(wi, wv), rtol=1e-11, atol=1e-14)
+
+
+@pytest.mark.parametrize("name", ["metal_brushed_steel", "metal_brushed_gold_40", "fabric_skew_green_120"])
+def test_rotation_turns_the_material(name):
+    """A model rotated by ρ seen from directions rotated by ρ equals the unrotated model."""
+    rng = np.random.default_rng(5)
+    wi, wv = random_directions(rng, 1000), random_directions(rng, 1000)
+    model = DEMO[name]
+    turned = type(model)(**{**vars(model), "rotation": model.rotation + 35.0})
+    np.testing.assert_allclose(turned.evaluate(rotate_z(wi, 35), rotate_z(wv, 35)), model.evaluate(wi, wv),
+                               rtol=1e-10, atol=1e-14)
+    assert not np.allclose(turned.evaluate(wi, wv), model.evaluate(wi, wv))
+
+
+def test_broadcasting():
+    rng = np.random.default_rng(6)
+    wi, wv = random_directions(rng, 5), random_directions(rng, 7)
+    for model in (Ward(), AshikhminShirley(), Fabric()):
+        f = model.evaluate(wi[:, None, :], wv[None, :, :])
+        assert f.shape == (5, 7, 3)
+        for a in range(5):
+            np.testing.assert_allclose(f[a], model.evaluate(wi[a], wv), rtol=1e-15)
+        assert model.evaluate(wi[0], wv[0]).shape == (3,)
+
+
+def test_tabulate_matches_evaluate_and_is_fast():
+    model = models.demo_fabric()
+    start = time.perf_counter()
+    table = models.tabulate(model)
+    assert time.perf_counter() - start < 1.0  # ~10 ms here; the brief asks for "well under a second"
+    assert table.grid == UTIA_GRID and table.values.shape == (6, 48, 6, 48, 3)
+    assert table.units == "1/sr" and table.name == "fabric" and table.metadata["model"]["model"] == "Fabric"
+    for ti, pi, tv, pv in [(0, 0, 0, 0), (2, 5, 4, 29), (5, 47, 1, 3), (3, 10, 3, 34)]:
+        wi = to_cartesian(math.radians(15 * ti), math.radians(7.5 * pi))
+        wv = to_cartesian(math.radians(15 * tv), math.radians(7.5 * pv))
+        np.testing.assert_allclose(table.values[ti, pi, tv, pv], model.evaluate(wi, wv), rtol=1e-14)
+    # θi = 0 is one direction: every φi row is the same
+    assert np.all(table.values[0] == table.values[0, :1])
+
+
+def test_tabulate_chunking_and_dtype():
+    grid = Grid.regular(15.0, 5.0, 75.0)
+    model = DEMO["metal_brushed_gold_40"]
+    whole = models.tabulate(model, grid, name="gold", chunk_pairs=1 << 30)
+    pieces = models.tabulate(model, grid, name="gold", chunk_pairs=1000)
+    assert whole.name == "gold" and np.array_equal(whole.values, pieces.values)
+    single = models.tabulate(model, grid, dtype=np.float32)
+    assert single.values.dtype == np.float32
+    np.testing.assert_allclose(single.values, whole.values, rtol=1e-6)
+
+
+def test_demo_materials():
+    again = models.demo_materials()
+    assert len(DEMO) >= 8 and list(DEMO) == list(again)
+    assert all(DEMO[k] == again[k] for k in DEMO)
+    kinds = [type(m).__name__ for m in DEMO.values()]
+    assert kinds.count("Fabric") >= 5
+    assert len({m.rotation for m in DEMO.values() if isinstance(m, Fabric)}) >= 5
+    assert {"metal_brushed_steel", "metal_brushed_gold_40", "satin_ribbon_45", "plastic_near_isotropic",
+            "paint_isotropic"} <= set(DEMO)
+    iso = DEMO["paint_isotropic"]
+    assert isinstance(iso, AshikhminShirley) and iso.nu == iso.nv
+    assert isinstance(models.demo_fabric(), Fabric) and models.demo_fabric() == models.demo_fabric()
+    for name, model in DEMO.items():
+        params = models.model_parameters(model)
+        assert params["model"] == type(model).__name__ and "rotation" in params
+        values = models.tabulate(model).values
+        assert np.all(np.isfinite(values)) and np.all(values >= 0), name
+
+
+@pytest.mark.parametrize("make", [
+    lambda: Ward(rho_d=-0.1),
+    lambda: Ward(rho_d=0.6, rho_s=0.6),
+    lambda: Ward(alpha_x=0.0),
+    lambda: Ward(alpha_y=float("nan")),
+    lambda: AshikhminShirley(rs=1.5),
+    lambda: AshikhminShirley(nu=-1),
+    lambda: Fabric(rho_d=0.5, rho_warp=0.3, rho_weft=0.3),
+    lambda: Fabric(width_warp=0),
+    lambda: Fabric(rho_sheen=(0.1, 0.2)),
+])
+def test_bad_parameters(make):
+    with pytest.raises(BRDFSlicesError):
+        make()
+
+
+def test_bad_direction_shape():
+    with pytest.raises(BRDFSlicesError, match="last axis of 3"):
+        Ward().evaluate(np.zeros((4, 2)), np.zeros((4, 3)))

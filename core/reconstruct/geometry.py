@@ -16,6 +16,7 @@ import numpy as np
 from ..measurement import AXIAL, DIAGONAL
 
 TWO_PI = 2.0 * np.pi
+SNAP = 1e-9  # interpolation parameters this close to a sample read the sample itself
 
 
 def wrap(angle):
@@ -50,7 +51,7 @@ class SliceSamples:
         span = np.mod(self.phi_v[upper] - lo, TWO_PI)
         span = np.where(span == 0, TWO_PI, span)
         t = np.mod(q - lo, TWO_PI) / span
-        t = np.where(t >= 1.0, 1.0, t)
+        t = np.where(t > 1.0 - SNAP, 1.0, np.where(t < SNAP, 0.0, t))  # samples are read exactly
         idx = np.stack([self.index[lower], self.index[upper]], axis=-1)
         w = np.stack([1.0 - t, t], axis=-1)
         return idx, w

@@ -235,9 +235,9 @@ def fill_rules(grid, covered):
     """How each uncovered elevation pair is filled (device mode, paper Fig. 3d).
 
     An uncovered pair (θi, θv) is the inverse-square-distance weighted mean, at the same
-    (φi, φv), of the ``FILL_NEIGHBOURS`` nearest covered pairs in the (θi, θv) plane (ties
-    broken by elevation order, so the result is deterministic and, because the covered set is
-    closed under reciprocity, reciprocal).  Returns {(ti, tv): [(si, sv, weight), ...]} with
+    (φi, φv), of the ``FILL_NEIGHBOURS`` nearest covered pairs in the (θi, θv) plane, all
+    pairs tied with the last one included (so the rule is deterministic and, the covered set
+    being closed under reciprocity, the filled table is reciprocal).  Returns {(ti, tv): [(si, sv, weight), ...]} with
     grid indices.
     """
     theta = grid.theta
@@ -251,7 +251,8 @@ def fill_rules(grid, covered):
             if (float(a), float(b)) in covered:
                 continue
             d2 = np.array([(a - ca) ** 2 + (b - cb) ** 2 for ca, cb in cov])
-            order = np.lexsort((np.arange(len(cov)), d2))[:FILL_NEIGHBOURS]
+            cutoff = np.sort(d2)[min(FILL_NEIGHBOURS, len(cov)) - 1]
+            order = np.flatnonzero(d2 <= cutoff * (1 + 1e-12))
             w = 1.0 / d2[order]
             w /= w.sum()
             rules[(ti, tv)] = [(cov_idx[k][0], cov_idx[k][1], float(wk)) for k, wk in zip(order, w)]

@@ -156,11 +156,12 @@ def write_utia_bin(path, brdf):
         planes.tofile(tmp)
 
 
-def write_utia_mosaic(path, brdf, orientation=ALTA_FLIPPED):
+def write_utia_mosaic(path, brdf, orientation=ALTA_FLIPPED, compression="ZIP"):
     """Write ``brdf`` as a float32 mosaic EXR (any regular grid, any channels), atomically.
 
     The grid, channel order, name, units and orientation go into header attributes
     (docs/utia-format.md); values are converted to float32 (overflow is refused).
+    ``compression`` as in :func:`core.exr.write_exr` (``"NONE"`` is fastest for large grids).
     """
     path = os.fspath(path)
     if orientation not in ORIENTATIONS:
@@ -180,7 +181,7 @@ def write_utia_mosaic(path, brdf, orientation=ALTA_FLIPPED):
         A_NAME: str(brdf.name),
         A_UNITS: str(brdf.units),
     }
-    write_exr(path, channels, header)
+    write_exr(path, channels, header, compression=compression)
 
 
 def mosaic_grid(header, width, height, path):
@@ -222,16 +223,19 @@ def read_utia_mosaic(path):
         names = names.split(",") if isinstance(names, str) else list(names)
     else:
         names = ["R", "G", "B"]
+    if len(set(names)) != len(names):
+        raise BRDFSlicesError(f"{A_CHANNELS} repeats a name: {names}", path)
     missing = [n for n in names if n not in channels]
     if missing:
         raise BRDFSlicesError(f"mosaic lacks channel(s) {', '.join(missing)}; it has {', '.join(sorted(channels))}",
                               path)
     height, width = channels[names[0]].shape
     grid = mosaic_grid(header, width, height, path)
-    matrix = np.stack([channels[n] for n in names], axis=-1)
-    if orientation == ALTA_FLIPPED:
-        matrix = matrix[::-1]
-    values = np.ascontiguousarray(matrix).reshape(grid.shape + (len(names),))
+    matrix = np.empty((height, width, len(names)), dtype=np.float32)
+    for c, name in enumerate(names):
+        plane = channels.pop(name)  # free each channel once copied (large grids)
+        matrix[:, :, c] = plane[::-1] if orientation == ALTA_FLIPPED else plane
+    values = matrix.reshape(grid.shape + (len(names),))
     report_bad_values(values, path)
     return TabulatedBRDF(grid, values, tuple(names), name=str(header.get(A_NAME, _stem(path))),
                          units=str(header.get(A_UNITS, "as stored")),

@@ -1,0 +1,347 @@
+"""The steps behind the operators and the headless commands: read, store, reconstruct, bake,
+build the material, render the preview.
+
+Operators (``importer``, ``reconstruct``, ...) and ``commands.run_material`` call these same
+functions, so the panel, scripts and ``./brdfslices material`` do exactly the same thing.
+Every step that creates Blender data or files runs inside a :class:`Transaction`: when it
+raises, the ID blocks and files it created are removed again (issue 3, "nothing half-made on
+error").  Errors are BRDFSlicesError with a message naming the file or material.
+"""
+
+import hashlib
+import json
+import os
+import re
+import time
+from collections import OrderedDict
+
+import bpy
+import numpy as np
+
+from ..core.brdf import TabulatedBRDF
+from ..core.errors import BRDFSlicesError
+from ..core.measurement import SliceMeasurement
+from . import methods, paths, prefs, storage
+from .props import settings
+
+# ID collections a step may add to, in the order they are removed on failure (users first).
+_COLLECTIONS = ("objects", "scenes", "worlds", "cameras", "lights", "meshes", "materials", "node_groups",
+                "images", "texts")
+
+
+class Transaction:
+    """Record bpy.data and files before a step; on an exception remove what the step created.
+
+    ``add_file(path)`` registers a file written by the step (removed on failure).
+    """
+
+    def __enter__(self):
+        self.before = {name: {b.as_pointer() for b in getattr(bpy.data, name)} for name in _COLLECTIONS}
+        self.files = []
+        return self
+
+    def add_file(self, path):
+        self.files.append(path)
+
+    def created(self, name):
+        return [b for b in getattr(bpy.data, name) if b.as_pointer() not in self.before[name]]
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            return False
+        for name in _COLLECTIONS:
+            collection = getattr(bpy.data, name)
+            for block in self.created(name):
+                try:
+                    collection.remove(block)
+                except (ReferenceError, RuntimeError):
+                    pass
+        for path in self.files:
+            try:
+                os.remove(path)
+            except OSError:
+                pass
+        return False
+
+
+# --- reading --------------------------------------------------------------------------------
+
+EXTENSIONS = (".bin", ".exr", ".csv")
+"""File name endings offered by the importer (``core.io``; the readers decide what a file holds)."""
+
+
+def read_input(path):
+    """Read a slice measurement or tabulated BRDF file (``core.io.read_any``).
+
+    Returns ``(data, warnings)``: the non-fatal problems (BRDFSlicesWarning: negative values,
+    dropped samples) as messages for the user.  Where the OpenEXR package cannot be imported,
+    EXR files are read through Blender's image API instead (:mod:`.exr_fallback`)."""
+    import warnings
+    from ..core import io
+    from ..core.errors import BRDFSlicesWarning
+    from . import exr_fallback
+    path = os.path.abspath(bpy.path.abspath(path))
+    if not os.path.isfile(path):
+        raise BRDFSlicesError("file not found" if not os.path.exists(path) else "not a file", path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", BRDFSlicesWarning)
+        data = exr_fallback.read_any(path) if exr_fallback.needed(path) else io.read_any(path)
+    if not isinstance(data, (SliceMeasurement, TabulatedBRDF)):
+        raise BRDFSlicesError(f"holds a {type(data).__name__}, not a measurement or BRDF", path)
+    messages = [str(w.message) for w in caught if issubclass(w.category, BRDFSlicesWarning)]
+    return data, messages
+
+
+def _name_for(data, path):
+    stem = os.path.splitext(os.path.basename(path))[0]
+    name = str(data.name) if data.name and data.name not in ("measurement", "brdf") else stem
+    return name or "BRDF Slices"
+
+
+def new_material(data, path, name=None, method=None, context=None):
+    """A new material holding ``data`` (stored in the .blend) with the default settings.
+
+    No node tree yet: :func:`build_material` makes it."""
+    mat = bpy.data.materials.new(name or _name_for(data, path))
+    storage.store(mat, data)
+    s = settings(mat)
+    s.source_path = path
+    if isinstance(data, SliceMeasurement):
+        from ..core.reconstruct import anisotropy
+        s.source_kind = 'MEASUREMENT'
+        s.anisotropy = anisotropy(data)[0]
+    else:
+        s.source_kind = 'BRDF'
+    s.method_name = method or prefs.get(context).default_method
+    return mat
+
+
+def stored_data(mat):
+    data = storage.load(mat)
+    if data is None:
+        raise BRDFSlicesError(f"material '{mat.name}' holds no BRDF Slices measurement (import one first)")
+    return data
+
+
+# --- reconstruction -------------------------------------------------------------------------
+
+_RESULTS = OrderedDict()  # result key -> TabulatedBRDF (a few, so bake/preview reuse them)
+_RESULTS_SIZE = 4
+
+
+def result_key(mat, method=None, params=None):
+    """Key of the BRDF ``mat`` gives with ``method``/``params`` (default: its settings)."""
+    s = settings(mat)
+    if s.source_kind == 'BRDF':
+        return "brdf-" + storage.stored_hash(mat)
+    method = method or s.method
+    params = _parameters(mat, method, params)
+    text = json.dumps([storage.stored_hash(mat), method, sorted(params.items())])
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _parameters(mat, method, params):
+    from ..core.reconstruct import method_parameters
+    base = settings(mat).parameters(method)
+    base.update(params or {})
+    return method_parameters(method, base)
+
+
+def quality_report(measurement, brdf, method, params, seconds):
+    """Quality figures of a reconstruction that need no reference (shown in the panel).
+
+    * ``sample_residual``: relative RMS difference between the measured samples and the
+      reconstruction read back along the measured slices (``core.slices.simulate`` with the
+      measurement's own plan); measured samples are kept, so it is ~0 unless samples lie off
+      the grid or the method changes them.
+    * ``subspaces_measured`` / ``subspaces_total``: elevation pairs with data (the rest filled).
+    * ``stencil_subspaces``: pairs reconstructed with stencils (method auto, hybrid, stencil).
+    * ``negative_fraction``, ``value_min``, ``value_max``: the reconstructed values.
+    """
+    from ..core.reconstruct import anisotropy, prepare
+    from ..core.slices import PlannedSlice, simulate
+    values = np.asarray(brdf.values)
+    plan = [PlannedSlice(s.kind, s.theta_i, s.theta_v, tuple(float(p) for p in s.phi_v)) for s in measurement.slices]
+    back = simulate(brdf, measurement.alpha, measurement.beta, plan=plan).samples()
+    measured = measurement.samples()
+    denom = float(np.sqrt(np.mean(measured ** 2))) or 1.0
+    pairs = {p for p in measurement.pairs} | {(b, a) for a, b in measurement.pairs}
+    report = {
+        "method": method,
+        "params": dict(params),
+        "seconds": round(float(seconds), 4),
+        "anisotropy": round(anisotropy(measurement)[0], 6),
+        "sample_residual": float(np.sqrt(np.mean((back - measured) ** 2)) / denom),
+        "subspaces_measured": len(pairs),
+        "subspaces_total": int(brdf.grid.theta.size ** 2),
+        "negative_fraction": float(np.mean(values < 0)),
+        "value_min": float(values.min()),
+        "value_max": float(values.max()),
+    }
+    if method == "auto":
+        choices = prepare(measurement, method, **params).choices(measurement)
+        report["stencil_subspaces"] = sum(1 for v in choices.values() if v == "stencil")
+    elif method in ("stencil", "hybrid"):
+        limit = params.get("min_delta_theta", 0.0)
+        report["stencil_subspaces"] = sum(1 for a, b in pairs if a > 0 and b > 0 and abs(a - b) >= limit - 1e-9)
+    return report
+
+
+def prepare_reconstruction(mat, method=None, params=None):
+    """Main thread: ``(data, method, values)`` for :func:`compute_reconstruction`."""
+    from ..core import reconstruct as rec
+    data = stored_data(mat)
+    if isinstance(data, TabulatedBRDF):
+        return data, "tabulated", {}
+    method = method or settings(mat).method
+    if method not in rec.METHODS:
+        raise BRDFSlicesError(f"unknown reconstruction method {method!r} (known: {', '.join(rec.METHODS)})")
+    return data, method, _parameters(mat, method, params)
+
+
+def compute_reconstruction(data, method, values):
+    """Any thread (numpy only): ``(brdf, report)``."""
+    from ..core import reconstruct as rec
+    if isinstance(data, TabulatedBRDF):
+        v = np.asarray(data.values)
+        return data, {"method": "tabulated", "value_min": float(v.min()), "value_max": float(v.max()),
+                      "negative_fraction": float(np.mean(v < 0))}
+    start = time.perf_counter()
+    brdf = rec.reconstruct(data, method, **values)
+    report = quality_report(data, brdf, method, values, time.perf_counter() - start)
+    return brdf, report
+
+
+def apply_reconstruction(mat, method, values, brdf, report):
+    """Main thread: store method, parameters and quality on ``mat`` and cache the result."""
+    s = settings(mat)
+    if method != "tabulated":
+        brdf.name = mat.name
+        s.method_name = method
+        s.set_parameters(method, values)
+    s.quality = json.dumps(report)
+    _remember(result_key(mat), brdf)
+
+
+def reconstruct_material(mat, method=None, params=None):
+    """Reconstruct the stored measurement of ``mat``; store method, parameters and quality.
+
+    Returns ``(brdf, report)``.  A material holding a full BRDF returns it unchanged.  The
+    material's settings change only when the reconstruction succeeded."""
+    data, method, values = prepare_reconstruction(mat, method, params)
+    brdf, report = compute_reconstruction(data, method, values)
+    apply_reconstruction(mat, method, values, brdf, report)
+    return brdf, report
+
+
+def _remember(key, brdf):
+    _RESULTS[key] = brdf
+    _RESULTS.move_to_end(key)
+    while len(_RESULTS) > _RESULTS_SIZE:
+        _RESULTS.popitem(last=False)
+
+
+def result_brdf(mat):
+    """The BRDF of ``mat`` with its current settings (cached, else reconstructed now)."""
+    brdf = _RESULTS.get(result_key(mat))
+    if brdf is None:
+        brdf, _ = reconstruct_material(mat)
+    return brdf
+
+
+# --- lookup texture -------------------------------------------------------------------------
+
+def _safe(name):
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "material"
+
+
+def brdf_hash(brdf):
+    h = hashlib.sha256(np.ascontiguousarray(brdf.values, dtype=np.float32).tobytes())
+    h.update(np.ascontiguousarray(brdf.grid.theta).tobytes() + str(brdf.grid.phi.size).encode())
+    return h.hexdigest()
+
+
+def load_image(path, name=None):
+    """The image of file ``path``: an existing datablock with that file (reloaded) or a new one;
+    linear data, so colour management never touches the BRDF values (facts §7)."""
+    target = os.path.normcase(os.path.abspath(path))
+    for image in bpy.data.images:
+        if image.filepath and os.path.normcase(os.path.abspath(bpy.path.abspath(image.filepath))) == target:
+            image.reload()
+            break
+    else:
+        image = bpy.data.images.load(path, check_existing=False)
+        if name:
+            image.name = name
+    image.colorspace_settings.name = 'Non-Color'
+    return image
+
+
+def bake_material(mat, folder=None, relative=False, transaction=None, context=None):
+    """Write the lookup texture of ``mat`` (EXR, Non-Color) and load it as ``settings.lut_image``.
+
+    The file is ``<folder>/<material>-<hash>.exr`` (default folder: :func:`paths.lut_dir`); the
+    hash of the table makes it reusable: an existing identical file is not written again.
+    ``relative`` stores the image path relative to the saved .blend."""
+    from . import exr_fallback
+    brdf = result_brdf(mat)
+    digest = brdf_hash(brdf)[:12]
+    folder = folder or paths.lut_dir(context)
+    os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, f"{_safe(mat.name)}-{digest}.exr")
+    if not os.path.isfile(path):
+        exr_fallback.write_lut(path, brdf)
+        if transaction is not None:
+            transaction.add_file(path)
+    image = load_image(path, name=f"{mat.name} LUT")
+    if relative and bpy.data.filepath:
+        image.filepath = bpy.path.relpath(path)
+    s = settings(mat)
+    s.lut_image = image
+    s.result_key = result_key(mat)
+    return image
+
+
+# --- material and preview -------------------------------------------------------------------
+
+def build_material(mat, rotation=0.0, shader="nodes"):
+    """Give ``mat`` the BRDF Slices node setup reading its lookup texture (shading issue)."""
+    from ..shading import material as shading_material
+    s = settings(mat)
+    if s.lut_image is None:
+        raise BRDFSlicesError(f"material '{mat.name}' has no lookup texture yet (bake it first)")
+    brdf = result_brdf(mat)
+    return shading_material.build_material(mat, s.lut_image, brdf.grid, rotation=rotation, shader=shader)
+
+
+def render_preview(mat, light="front", env=None, size=128, samples=16, engine="CYCLES", context=None):
+    """Render the canonical preview of ``mat`` and load it as ``settings.preview_image``."""
+    from ..shading import scene as shading_scene
+    path = os.path.join(paths.preview_dir(), f"{_safe(mat.name)}-preview.exr")
+    shading_scene.render_preview(mat, path, light=light, env=env, size=size, samples=samples, engine=engine)
+    image = load_image(path, name=f"{mat.name} Preview")
+    settings(mat).preview_image = image
+    return image
+
+
+def assign_to_object(obj, mat):
+    """Put ``mat`` into ``obj``'s active material slot (adding a slot when it has none)."""
+    if obj is None or obj.type not in {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT'} or obj.data is None:
+        return False
+    if not obj.material_slots:
+        obj.data.materials.append(mat)
+    else:
+        obj.material_slots[obj.active_material_index].material = mat
+    return True
+
+
+def measurement_summary(mat):
+    """Lines describing the stored data of ``mat`` for the panel."""
+    data = storage.load(mat)
+    if data is None:
+        return []
+    if isinstance(data, TabulatedBRDF):
+        return [f"Tabulated BRDF {data.grid.theta.size}×{data.grid.phi.size} (θ×φ), {data.n_channels} channels"]
+    return [f"{len(data.pairs)} elevation pairs, {len(data.slices)} slices",
+            f"α {data.alpha:g}°, β {data.beta:g}°, {data.n_samples} samples",
+            f"Grid θ {data.grid.theta[0]:g}..{data.grid.theta[-1]:g}°, φ step {data.grid.phi_step:g}°"]

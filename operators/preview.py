@@ -1,0 +1,56 @@
+"""``brdf_slices.render_preview``: the canonical preview sphere (shading issue) into an image.
+
+Rendered headless in a scene of its own (camera, sphere, lights or environment), written as a
+linear EXR under the extension's user folder and loaded as ``material.brdf_slices.preview_image``,
+which the panel shows.
+"""
+
+from bpy.props import EnumProperty, IntProperty
+from bpy.types import Operator
+
+from ..core.errors import BRDFSlicesError
+from . import pipeline, prefs
+from .common import MaterialOperatorMixin, material_or_error
+
+LIGHTS = (
+    ('front', "Front", "A sun from the camera"),
+    ('left', "Left", "A sun 60° to the image left"),
+    ('env', "Environment", "The environment map of the preferences"),
+)
+ENGINES = (('CYCLES', "Cycles", ""), ('BLENDER_EEVEE', "EEVEE", ""))
+
+
+class BRDFSLICES_OT_render_preview(MaterialOperatorMixin, Operator):
+    """Render the canonical preview sphere of the material into an image"""
+
+    bl_idname = "brdf_slices.render_preview"
+    bl_label = "Render Preview"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    light: EnumProperty(name="Light", items=LIGHTS, default='front')
+    size: IntProperty(name="Size", default=128, min=16, max=2048)
+    samples: IntProperty(name="Samples", default=16, min=1, max=4096)
+    engine: EnumProperty(name="Engine", items=ENGINES, default='CYCLES')
+
+    def execute(self, context):
+        mat = material_or_error(self, context)
+        if mat is None:
+            return {'CANCELLED'}
+        wm = context.window_manager
+        wm.progress_begin(0, 1)
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"BRDF Slices: rendering the preview of '{mat.name}'")
+        try:
+            with pipeline.Transaction():
+                light, env = (None, prefs.environment_spec(context)) if self.light == 'env' else (self.light, None)
+                image = pipeline.render_preview(mat, light=light, env=env, size=self.size, samples=self.samples,
+                                                engine=self.engine, context=context)
+        except BRDFSlicesError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        finally:
+            wm.progress_end()
+            if context.workspace is not None:
+                context.workspace.status_text_set(None)
+        self.report({'INFO'}, f"{mat.name}: preview {image.name}")
+        return {'FINISHED'}

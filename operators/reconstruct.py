@@ -1,0 +1,141 @@
+"""``brdf_slices.reconstruct``: reconstruct the material's stored measurement with a method.
+
+From the UI (invoke) the numerical work runs in a background thread (numpy only, no bpy) while
+a modal timer shows progress in the window and the status bar; Esc cancels (the result is then
+discarded and the material keeps its previous state).  From scripts (execute) it runs at once.
+The parameters are the material's (``material.brdf_slices.params.<method>``), edited in the panel.
+A material that already has a lookup texture gets it re-baked, so the material shows the result.
+"""
+
+import threading
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty
+from bpy.types import Operator
+
+from ..core.errors import BRDFSlicesError
+from . import pipeline, props
+from .common import MaterialOperatorMixin, material_or_error
+
+CURRENT = "CURRENT"
+_ITEMS = []
+
+
+def _method_items(self, context):
+    _ITEMS[:] = [(CURRENT, "Material's Method", "The method set on the material", "NONE", 0)] + [
+        (name, label, desc, icon, number + 1) for name, label, desc, icon, number in props.method_items()]
+    return _ITEMS
+
+
+def summary(report):
+    """One line for the status bar / info report."""
+    if report.get("method") == "tabulated":
+        return "Tabulated BRDF, used as it is"
+    parts = [f"{report['method']} in {report['seconds']:.2f} s", f"anisotropy {report['anisotropy']:.3f}",
+             f"sample residual {report['sample_residual']:.2e}"]
+    if "stencil_subspaces" in report:
+        parts.append(f"{report['stencil_subspaces']} stencil subspaces")
+    if report.get("negative_fraction", 0) > 0:
+        parts.append(f"{100 * report['negative_fraction']:.2f}% negative values")
+    return ", ".join(parts)
+
+
+class BRDFSLICES_OT_reconstruct(MaterialOperatorMixin, Operator):
+    """Reconstruct the full BRDF from the material's slice measurement"""
+
+    bl_idname = "brdf_slices.reconstruct"
+    bl_label = "Reconstruct BRDF"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    method: EnumProperty(name="Method", items=_method_items,
+                         description="Reconstruction method (default: the one set on the material)")
+    update_texture: BoolProperty(name="Update Lookup Texture", default=True,
+                                 description="Re-bake the lookup texture when the material has one")
+
+    def _method(self):
+        return None if self.method == CURRENT else self.method
+
+    def _finish(self, context, mat, method, values, brdf, report):
+        had_lut = props.settings(mat).lut_image is not None
+        with pipeline.Transaction() as tx:
+            pipeline.apply_reconstruction(mat, method, values, brdf, report)
+            if self.update_texture and had_lut:
+                pipeline.bake_material(mat, transaction=tx, context=context)
+        self.report({'INFO'}, f"{mat.name}: {summary(report)}")
+
+    def execute(self, context):
+        mat = material_or_error(self, context)
+        if mat is None:
+            return {'CANCELLED'}
+        try:
+            data, method, values = pipeline.prepare_reconstruction(mat, self._method())
+            brdf, report = pipeline.compute_reconstruction(data, method, values)
+            self._finish(context, mat, method, values, brdf, report)
+        except BRDFSlicesError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        return {'FINISHED'}
+
+    def invoke(self, context, event):
+        mat = material_or_error(self, context)
+        if mat is None:
+            return {'CANCELLED'}
+        try:
+            data, method, values = pipeline.prepare_reconstruction(mat, self._method())
+        except BRDFSlicesError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        self._job = {"mat": mat.name, "method": method, "values": values, "result": None, "error": None}
+
+        def work(job=self._job, data=data):
+            try:
+                job["result"] = pipeline.compute_reconstruction(data, job["method"], job["values"])
+            except BRDFSlicesError as error:
+                job["error"] = error
+            except Exception as error:  # reported in the UI instead of lost in the thread
+                job["error"] = BRDFSlicesError(f"reconstruction failed: {type(error).__name__}: {error}")
+
+        self._thread = threading.Thread(target=work, daemon=True)
+        self._thread.start()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        self._ticks = 0
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        self._status(context, f"BRDF Slices: reconstructing '{mat.name}' with {method} (Esc to cancel)")
+        return {'RUNNING_MODAL'}
+
+    def _status(self, context, text):
+        if context.workspace is not None:
+            context.workspace.status_text_set(text)
+
+    def _end(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        self._status(context, None)
+
+    def modal(self, context, event):
+        if event.type == 'ESC':
+            self._end(context)
+            self.report({'WARNING'}, "Reconstruction cancelled; the material is unchanged")
+            return {'CANCELLED'}
+        if event.type != 'TIMER':
+            return {'PASS_THROUGH'}
+        self._ticks += 1
+        context.window_manager.progress_update(min(95, self._ticks))  # no finer progress from the core
+        if self._thread.is_alive():
+            return {'RUNNING_MODAL'}
+        self._end(context)
+        job = self._job
+        mat = bpy.data.materials.get(job["mat"])
+        if job["error"] is not None or mat is None:
+            self.report({'ERROR'}, str(job["error"] or f"material '{job['mat']}' was removed"))
+            return {'CANCELLED'}
+        try:
+            self._finish(context, mat, job["method"], job["values"], *job["result"])
+        except BRDFSlicesError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        return {'FINISHED'}
+

@@ -12,36 +12,59 @@ as decimal strings (``repr``), which round-trip a float64 exactly.
 
 No timestamps or host data are written: the same input gives the same bytes.
 
-``OpenEXR`` is imported only when a file is read or written, so ``core`` imports without it.
+Backends: the ``OpenEXR`` package when it can be imported, otherwise a small numpy/zlib codec
+(bottom of this module) for single-part scanline files with NONE/RLE/ZIPS/ZIP compression,
+which keeps every header attribute the project uses.  That is the fallback of issue 3 for a
+Blender without the OpenEXR wheel; it is tested against the package in both directions.
+(Blender's own image API was not used for it: it drops the header attributes the project's
+formats depend on.)  ``FORCE_BACKEND`` selects one explicitly.
 """
 
 import contextlib
 import os
 import secrets
+import zlib
 
 import numpy as np
 
 from .errors import BRDFSlicesError
 
-__all__ = ["read_exr", "read_exr_header", "write_exr", "atomic_output", "is_exr_file",
-           "MAX_PIXELS", "EXR_MAGIC"]
+__all__ = ["read_exr", "read_exr_header", "write_exr", "atomic_output", "is_exr_file", "backend",
+           "FORCE_BACKEND", "MAX_PIXELS", "EXR_MAGIC"]
 
 EXR_MAGIC = b"\x76\x2f\x31\x01"
 MAX_PIXELS = 2 ** 26
 """Largest dataWindow (width × height) :func:`read_exr` accepts, checked before the pixels
 are read (a 5760 × 5760 mosaic of a θ 5° / φ 1° grid is 2^25)."""
 
+_COMPRESSIONS = {"ZIP": "ZIP_COMPRESSION", "ZIPS": "ZIPS_COMPRESSION", "PIZ": "PIZ_COMPRESSION",
+                 "RLE": "RLE_COMPRESSION", "NONE": "NO_COMPRESSION"}
+
 # Attributes the binding derives from the channels or from write_exr's arguments.
 _STRUCTURAL = {"channels", "dataWindow", "displayWindow", "compression", "type", "lineOrder",
                "tiles", "chunkCount", "version", "name"}
 
 
-def _openexr(path):
+FORCE_BACKEND = None
+"""``None`` (OpenEXR when importable, else the numpy codec), ``"openexr"`` or ``"numpy"``."""
+
+
+def _openexr(path=None):
+    """The OpenEXR module, or None when the numpy codec is to be used."""
+    if FORCE_BACKEND == "numpy":
+        return None
     try:
         import OpenEXR
-    except ImportError as error:  # pragma: no cover - depends on the installation
-        raise BRDFSlicesError(f"the OpenEXR package is not available ({error})", path) from None
+    except ImportError as error:
+        if FORCE_BACKEND == "openexr":
+            raise BRDFSlicesError(f"the OpenEXR package is not available ({error})", path) from None
+        return None
     return OpenEXR
+
+
+def backend():
+    """``"openexr"`` or ``"numpy"``: what :func:`read_exr` and :func:`write_exr` use now."""
+    return "numpy" if _openexr() is None else "openexr"
 
 
 def is_exr_file(path):
@@ -85,6 +108,8 @@ def read_exr_header(path):
     path = os.fspath(path)
     _check_readable(path)
     OpenEXR = _openexr(path)
+    if OpenEXR is None:
+        return _np_read(path, header_only=True)[1]
     try:
         with OpenEXR.File(path, separate_channels=True, header_only=True) as f:
             return dict(f.header())
@@ -120,12 +145,15 @@ def read_exr(path, max_pixels=MAX_PIXELS):
     if str(header.get("type", "")).split(".")[-1] in ("deepscanline", "deeptile"):
         raise BRDFSlicesError("deep EXR images are not supported", path)
     OpenEXR = _openexr(path)
-    try:
-        with OpenEXR.File(path, separate_channels=True) as f:
-            raw = {name: (c.pixels, c.xSampling, c.ySampling) for name, c in f.channels().items()}
-    except Exception as error:
-        raise BRDFSlicesError(f"cannot read the EXR pixels, the file is corrupt or truncated ({error})",
-                              path) from None
+    if OpenEXR is None:
+        raw = {name: (pixels, 1, 1) for name, pixels in _np_read(path)[0].items()}
+    else:
+        try:
+            with OpenEXR.File(path, separate_channels=True) as f:
+                raw = {name: (c.pixels, c.xSampling, c.ySampling) for name, c in f.channels().items()}
+        except Exception as error:
+            raise BRDFSlicesError(f"cannot read the EXR pixels, the file is corrupt or truncated ({error})",
+                                  path) from None
     if not raw:
         raise BRDFSlicesError("cannot read the EXR pixels, the file is corrupt or truncated", path)
     channels = {}
@@ -221,7 +249,8 @@ def write_exr(path, channels, header=None, compression="ZIP"):
         Custom attributes: str, list of str, int (32-bit), float and lists of floats that
         are exact in float32 (see the module docstring); anything else raises.
     compression : str
-        ``"ZIP"`` (default), ``"ZIPS"``, ``"PIZ"``, ``"RLE"`` or ``"NONE"`` (all lossless).
+        ``"ZIP"`` (default), ``"ZIPS"``, ``"PIZ"``, ``"RLE"`` or ``"NONE"`` (all lossless; the
+        numpy codec writes ``"NONE"`` as asked and everything else as ZIP).
     """
     path = os.fspath(path)
     if not channels:
@@ -242,18 +271,280 @@ def write_exr(path, channels, header=None, compression="ZIP"):
         if np.any(np.isinf(as32) & ~np.isinf(data)):
             raise BRDFSlicesError(f"channel {name!r} has values beyond the float32 range", path)
         pixels[str(name)] = as32
-    OpenEXR = _openexr(path)
-    modes = {"ZIP": OpenEXR.ZIP_COMPRESSION, "ZIPS": OpenEXR.ZIPS_COMPRESSION, "PIZ": OpenEXR.PIZ_COMPRESSION,
-             "RLE": OpenEXR.RLE_COMPRESSION, "NONE": OpenEXR.NO_COMPRESSION}
-    if compression not in modes:
-        raise BRDFSlicesError(f"unknown EXR compression {compression!r} (one of {', '.join(modes)})", path)
-    attrs = {"compression": modes[compression], "type": OpenEXR.scanlineimage}
+    if compression not in _COMPRESSIONS:
+        raise BRDFSlicesError(f"unknown EXR compression {compression!r} (one of {', '.join(_COMPRESSIONS)})", path)
+    attrs = {}
     for name, value in (header or {}).items():
         if name in _STRUCTURAL:
             raise BRDFSlicesError(f"EXR header attribute {name!r} is set by the writer, not by the caller", path)
         attrs[str(name)] = _header_value(name, value, path)
+    OpenEXR = _openexr(path)
+    if OpenEXR is None:
+        if compression not in ("ZIP", "NONE"):
+            compression = "ZIP"  # the numpy codec writes ZIP or nothing; both lossless
+        data = _np_encode(pixels, attrs, compression)
+        with atomic_output(path) as tmp:
+            with open(tmp, "wb") as f:
+                f.write(data)
+        return
+    attrs["compression"] = getattr(OpenEXR, _COMPRESSIONS[compression])
+    attrs["type"] = OpenEXR.scanlineimage
     with atomic_output(path) as tmp:
         try:
             OpenEXR.File(attrs, pixels).write(tmp)
         except Exception as error:
             raise BRDFSlicesError(f"cannot write the EXR file ({error})", path) from None
+
+
+# --------------------------------------------------------------------------- numpy codec
+#
+# The fallback where the OpenEXR package cannot be imported (issue 3: Blender builds without
+# the wheel).  It covers what the project writes and most simple files: single-part scanline
+# images, HALF / FLOAT / UINT channels without subsampling, NONE / RLE / ZIPS / ZIP compression,
+# and keeps every header attribute of the types below.  Anything else (tiled, multi-part, deep,
+# PIZ, DWA, ...) is refused with an error asking for the OpenEXR package.  Spec: "OpenEXR file
+# layout" and "OpenEXR compression" (openexr.com); the ZIP predictor and byte interleaving
+# follow ImfZip.cpp.
+
+_NP_COMPRESSION = {0: "NONE", 1: "RLE", 2: "ZIPS", 3: "ZIP", 4: "PIZ", 5: "PXR24", 6: "B44", 7: "B44A",
+                   8: "DWAA", 9: "DWAB"}
+_NP_LINES = {"NONE": 1, "RLE": 1, "ZIPS": 1, "ZIP": 16}
+_NP_PIXEL = {0: "<u4", 1: "<f2", 2: "<f4"}
+_NP_ZLIB_LEVEL = 4  # OpenEXR's default
+
+
+class _Reader:
+    def __init__(self, data, path):
+        self.data, self.pos, self.path = data, 0, path
+
+    def take(self, n):
+        if n < 0 or self.pos + n > len(self.data):
+            raise BRDFSlicesError("the EXR file is truncated or corrupt (header runs past the end)", self.path)
+        chunk = self.data[self.pos:self.pos + n]
+        self.pos += n
+        return chunk
+
+    def cstring(self):
+        end = self.data.find(b"\0", self.pos)
+        if end < 0 or end - self.pos > 255:
+            raise BRDFSlicesError("the EXR header is corrupt (unterminated name)", self.path)
+        text = self.data[self.pos:end].decode("utf-8", "replace")
+        self.pos = end + 1
+        return text
+
+    def i32(self, n=1):
+        return np.frombuffer(self.take(4 * n), "<i4")
+
+
+def _np_attribute(kind, raw, path):
+    """Python value of one header attribute (types the binding also returns)."""
+    if kind == "string":
+        return raw.decode("utf-8", "replace")
+    if kind == "stringvector":
+        out, r = [], _Reader(raw, path)
+        while r.pos < len(raw):
+            out.append(r.take(int(r.i32()[0])).decode("utf-8", "replace"))
+        return out
+    if kind in ("int", "compression", "lineOrder"):
+        value = int(np.frombuffer(raw, "<i4" if kind == "int" else "u1")[0])
+        return _NP_COMPRESSION.get(value, value) if kind == "compression" else value
+    if kind == "float":
+        return float(np.frombuffer(raw, "<f4")[0])
+    if kind == "double":
+        return float(np.frombuffer(raw, "<f8")[0])
+    if kind == "floatvector":
+        return [float(v) for v in np.frombuffer(raw, "<f4")]
+    if kind == "box2i":
+        v = np.frombuffer(raw, "<i4")
+        return (v[:2].copy(), v[2:4].copy())
+    if kind in ("v2i", "v3i"):
+        return np.frombuffer(raw, "<i4").copy()
+    if kind in ("v2f", "v3f", "box2f"):
+        return np.frombuffer(raw, "<f4").copy()
+    if kind in ("v2d", "v3d"):
+        return np.frombuffer(raw, "<f8").copy()
+    return raw  # other types: the raw bytes
+
+
+def _np_channels(raw, path):
+    r, out = _Reader(raw, path), []
+    while True:
+        name = r.cstring()
+        if not name:
+            return out
+        pixel_type = int(r.i32()[0])
+        r.take(4)  # pLinear + reserved
+        xs, ys = (int(v) for v in r.i32(2))
+        if pixel_type not in _NP_PIXEL:
+            raise BRDFSlicesError(f"EXR channel {name!r} has an unknown pixel type {pixel_type}", path)
+        if xs != 1 or ys != 1:
+            raise BRDFSlicesError(f"EXR channel {name!r} is subsampled ({xs} × {ys}); not supported", path)
+        out.append((name, _NP_PIXEL[pixel_type]))
+
+
+def _np_unpredict(data):
+    """Undo the ZIP/RLE predictor and byte interleaving (ImfZip.cpp)."""
+    d = np.frombuffer(data, np.uint8).astype(np.int64)
+    if d.size == 0:
+        return b""
+    d[1:] -= 128
+    t = (np.cumsum(d) & 0xFF).astype(np.uint8)
+    out = np.empty_like(t)
+    half = (t.size + 1) // 2
+    out[0::2], out[1::2] = t[:half], t[half:]
+    return out.tobytes()
+
+
+def _np_predict(raw):
+    """Byte interleaving and predictor applied before ZIP compression (ImfZip.cpp)."""
+    b = np.frombuffer(raw, np.uint8)
+    t = np.concatenate([b[0::2], b[1::2]]).astype(np.int64)
+    d = t.copy()
+    d[1:] = (t[1:] - t[:-1] + 128) & 0xFF
+    return d.astype(np.uint8).tobytes()
+
+
+def _np_unrle(data, expected, path):
+    src, out, i = np.frombuffer(data, np.int8), bytearray(), 0
+    while i < src.size:
+        count = int(src[i])
+        if count < 0:
+            out += data[i + 1:i + 1 - count]
+            i += 1 - count
+        else:
+            if i + 1 >= src.size:
+                break
+            out += data[i + 1:i + 2] * (count + 1)
+            i += 2
+        if len(out) > expected:
+            break
+    if len(out) != expected:
+        raise BRDFSlicesError("the EXR file is corrupt (an RLE block has the wrong size)", path)
+    return _np_unpredict(bytes(out))
+
+
+def _np_read(path, header_only=False):
+    """(channels, header) of a simple EXR file with the numpy codec (see above)."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as error:
+        raise BRDFSlicesError(f"cannot read the file ({error.strerror})", path) from None
+    r = _Reader(data, path)
+    if r.take(4) != EXR_MAGIC:
+        raise BRDFSlicesError("not an EXR file (no EXR magic number at the start)", path)
+    version = int(r.i32()[0])
+    if version & 0xFF != 2 or version & (0x200 | 0x800 | 0x1000):
+        raise BRDFSlicesError("tiled, deep or multi-part EXR files need the OpenEXR package", path)
+    header, types = {}, {}
+    while True:
+        name = r.cstring()
+        if not name:
+            break
+        kind = r.cstring()
+        size = int(r.i32()[0])
+        raw = r.take(size)
+        types[name] = kind
+        try:
+            header[name] = _np_channels(raw, path) if kind == "chlist" else _np_attribute(kind, raw, path)
+        except (ValueError, IndexError):
+            raise BRDFSlicesError(f"the EXR header attribute {name!r} ({kind}) is corrupt", path) from None
+    for key, kind in (("channels", "chlist"), ("compression", "compression"), ("dataWindow", "box2i")):
+        if types.get(key) != kind:
+            raise BRDFSlicesError(f"the EXR header lacks the required attribute {key!r} ({kind})", path)
+    layout = header["channels"]
+    header["channels"] = [name for name, _ in layout]
+    if header_only:
+        return {}, header
+    compression = header["compression"]
+    if compression not in _NP_LINES:
+        raise BRDFSlicesError(f"{compression} compressed EXR files need the OpenEXR package", path)
+    width, height = _window_size(header, path)
+    y0 = int(header["dataWindow"][0][1])
+    lines = _NP_LINES[compression]
+    n_chunks = -(-height // lines)
+    offsets = np.frombuffer(r.take(8 * n_chunks), "<u8")
+    dtypes = [np.dtype(t) for _, t in layout]
+    row_bytes = width * sum(t.itemsize for t in dtypes)
+    image = np.empty((height, row_bytes), np.uint8)
+    for offset in offsets:
+        chunk = _Reader(data, path)
+        chunk.pos = int(offset)
+        y, size = (int(v) for v in chunk.i32(2))
+        first = y - y0
+        if not 0 <= first < height or first % lines:
+            raise BRDFSlicesError(f"the EXR file is corrupt (chunk for scanline {y})", path)
+        n = min(lines, height - first)
+        expected = n * row_bytes
+        block = chunk.take(size)
+        if size == expected:
+            raw = block
+        elif compression in ("ZIP", "ZIPS"):
+            try:
+                raw = _np_unpredict(zlib.decompress(block))
+            except zlib.error:
+                raise BRDFSlicesError(f"the EXR file is corrupt (chunk for scanline {y})", path) from None
+        elif compression == "RLE":
+            raw = _np_unrle(block, expected, path)
+        else:
+            raise BRDFSlicesError(f"the EXR file is corrupt (chunk for scanline {y})", path)
+        if len(raw) != expected:
+            raise BRDFSlicesError(f"the EXR file is corrupt (chunk for scanline {y} has the wrong size)", path)
+        image[first:first + n] = np.frombuffer(raw, np.uint8).reshape(n, row_bytes)
+    channels, start = {}, 0
+    for (name, _), dtype in zip(layout, dtypes):
+        stop = start + width * dtype.itemsize
+        channels[name] = np.ascontiguousarray(image[:, start:stop]).view(dtype).reshape(height, width)
+        start = stop
+    return channels, header
+
+
+def _np_attr_bytes(name, value):
+    def attr(kind, payload):
+        return name.encode() + b"\0" + kind.encode() + b"\0" + np.int32(len(payload)).tobytes() + payload
+
+    if isinstance(value, str):
+        return attr("string", value.encode("utf-8"))
+    if isinstance(value, int):
+        return attr("int", np.int32(value).tobytes())
+    if isinstance(value, float):
+        return attr("float", np.float32(value).tobytes())
+    if value and isinstance(value[0], str):
+        encoded = [v.encode("utf-8") for v in value]
+        return attr("stringvector", b"".join(np.int32(len(v)).tobytes() + v for v in encoded))
+    return attr("floatvector", np.asarray(value, "<f4").tobytes())
+
+
+def _np_encode(pixels, attrs, compression):
+    """Bytes of a single-part scanline EXR (FLOAT channels; ZIP or NONE compression)."""
+    names = sorted(pixels, key=lambda n: n.encode())
+    height, width = pixels[names[0]].shape
+    box = np.array([0, 0, width - 1, height - 1], "<i4").tobytes()
+    chlist = b"".join(n.encode() + b"\0" + np.int32(2).tobytes() + b"\0\0\0\0" + np.int32([1, 1]).tobytes()
+                      for n in names) + b"\0"
+    code = {"NONE": 0, "ZIP": 3}[compression]
+    standard = {
+        "channels": ("chlist", chlist), "compression": ("compression", bytes([code])),
+        "dataWindow": ("box2i", box), "displayWindow": ("box2i", box), "lineOrder": ("lineOrder", b"\0"),
+        "pixelAspectRatio": ("float", np.float32(1).tobytes()),
+        "screenWindowCenter": ("v2f", np.zeros(2, "<f4").tobytes()),
+        "screenWindowWidth": ("float", np.float32(1).tobytes()),
+    }
+    parts = {n: n.encode() + b"\0" + k.encode() + b"\0" + np.int32(len(p)).tobytes() + p
+             for n, (k, p) in standard.items()}
+    parts.update({n: _np_attr_bytes(n, v) for n, v in attrs.items()})
+    long_names = any(len(n.encode()) > 31 for n in parts)
+    head = EXR_MAGIC + np.int32(2 | (0x400 if long_names else 0)).tobytes()
+    head += b"".join(parts[n] for n in sorted(parts)) + b"\0"
+    rows = np.concatenate([pixels[n].astype("<f4").view(np.uint8) for n in names], axis=1)  # (H, W·4·C)
+    lines = _NP_LINES[compression]
+    chunks = []
+    for first in range(0, height, lines):
+        raw = rows[first:first + lines].tobytes()
+        if compression == "ZIP":
+            packed = zlib.compress(_np_predict(raw), _NP_ZLIB_LEVEL)
+            raw = packed if len(packed) < len(raw) else raw
+        chunks.append(np.int32([first, len(raw)]).tobytes() + raw)
+    start = len(head) + 8 * len(chunks)
+    offsets = start + np.cumsum([0] + [len(c) for c in chunks[:-1]])
+    return head + offsets.astype("<u8").tobytes() + b"".join(chunks)

@@ -9,6 +9,13 @@ from brdf_slices.core import exr
 from brdf_slices.core.errors import BRDFSlicesError
 
 
+@pytest.fixture(autouse=True, params=["openexr", "numpy"])
+def exr_backend(request, monkeypatch):
+    """Every test runs with the OpenEXR package and with the numpy codec (its fallback)."""
+    monkeypatch.setattr(exr, "FORCE_BACKEND", request.param)
+    return request.param
+
+
 def _channels(h=5, w=7, seed=0):
     rng = np.random.default_rng(seed)
     return {"R": rng.random((h, w)), "G": rng.standard_normal((h, w)) * 1e6, "B": np.full((h, w), -0.0)}
@@ -156,3 +163,77 @@ def test_header_only(tmp_path):
     exr.write_exr(path, _channels(), {"brdfSlices.format": "x/1"})
     assert exr.read_exr_header(path)["brdfSlices.format"] == "x/1"
     assert exr.is_exr_file(path) and not exr.is_exr_file(tmp_path / "nothing")
+
+
+# --------------------------------------------------------------------------- numpy codec vs OpenEXR
+
+def _write_with(backend, monkeypatch, *args, **kwargs):
+    monkeypatch.setattr(exr, "FORCE_BACKEND", backend)
+    exr.write_exr(*args, **kwargs)
+
+
+def _read_with(backend, monkeypatch, path):
+    monkeypatch.setattr(exr, "FORCE_BACKEND", backend)
+    return exr.read_exr(path)
+
+
+@pytest.mark.parametrize("compression", ["ZIP", "ZIPS", "RLE", "NONE"])
+@pytest.mark.parametrize("writer, reader", [("openexr", "numpy"), ("numpy", "openexr")])
+def test_codecs_read_each_other(tmp_path, monkeypatch, compression, writer, reader):
+    path = tmp_path / "x.exr"
+    ch = _channels(37, 41)  # 37 rows: a last ZIP block of 5 lines
+    ch["R"][3, :20] = 0.5  # runs for RLE
+    ch["phi_v"] = np.full((37, 41), np.nan)
+    header = {"s": "é", "v": ["a", ""], "i": 2 ** 31 - 1, "f": -0.75, "fl": [0.5], "a" * 40: "long name"}
+    _write_with(writer, monkeypatch, path, ch, header, compression=compression)
+    got, h = _read_with(reader, monkeypatch, path)
+    assert sorted(got) == sorted(ch)
+    for name in ch:
+        np.testing.assert_array_equal(got[name], ch[name].astype(np.float32))
+    assert {k: h[k] for k in header} == header
+
+
+def test_numpy_codec_reads_half_channels(tmp_path, monkeypatch):
+    import OpenEXR
+
+    path = tmp_path / "half.exr"
+    data = np.linspace(-2, 2, 60, dtype=np.float16).reshape(6, 10)
+    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
+                 {"Y": data, "Z": data.astype(np.float32)}).write(str(path))
+    got, _ = _read_with("numpy", monkeypatch, path)
+    np.testing.assert_array_equal(got["Y"], data.astype(np.float32))
+
+
+def test_numpy_codec_refuses_what_it_cannot_decode(tmp_path, monkeypatch):
+    path = tmp_path / "piz.exr"
+    _write_with("openexr", monkeypatch, path, _channels(), compression="PIZ")
+    with pytest.raises(BRDFSlicesError, match="piz.exr: PIZ compressed EXR files need the OpenEXR package"):
+        _read_with("numpy", monkeypatch, path)
+
+
+def test_numpy_codec_is_deterministic_and_compresses(tmp_path, monkeypatch):
+    smooth = {"R": np.tile(np.linspace(0, 1, 288), (288, 1))}
+    _write_with("numpy", monkeypatch, tmp_path / "a.exr", smooth)
+    _write_with("numpy", monkeypatch, tmp_path / "b.exr", smooth)
+    assert (tmp_path / "a.exr").read_bytes() == (tmp_path / "b.exr").read_bytes()
+    assert (tmp_path / "a.exr").stat().st_size < 288 * 288 * 4 / 2
+
+
+@pytest.mark.parametrize("backend", ["openexr", "numpy"])
+def test_corrupted_bytes_give_our_error_or_a_valid_image(tmp_path, monkeypatch, backend):
+    """Random byte damage never escapes as another exception type."""
+    path = tmp_path / "c.exr"
+    _write_with("openexr", monkeypatch, path, _channels(20, 20), {"brdfSlices.format": "x/1"})
+    good = path.read_bytes()
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        data = bytearray(good)
+        for i in rng.integers(4, len(data), 3):
+            data[i] = int(rng.integers(256))
+        path.write_bytes(bytes(data))
+        try:
+            channels, _ = _read_with(backend, monkeypatch, path)
+        except BRDFSlicesError as error:
+            assert "c.exr" in str(error)
+        else:
+            assert all(c.dtype == np.float32 for c in channels.values())

@@ -11,6 +11,13 @@ from brdf_slices.core.errors import BRDFSlicesError
 from brdf_slices.core.measurement import AXIAL, DIAGONAL, Slice, SliceMeasurement
 
 
+@pytest.fixture(autouse=True, params=["openexr", "numpy"])
+def exr_backend(request, monkeypatch):
+    """Every test runs with the OpenEXR package and with the numpy codec (its fallback)."""
+    monkeypatch.setattr(exr, "FORCE_BACKEND", request.param)
+    return request.param
+
+
 @pytest.fixture
 def brdf():
     rng = np.random.default_rng(3)

@@ -11,6 +11,13 @@ from brdf_slices.core.errors import BRDFSlicesError, BRDFSlicesWarning
 from brdf_slices.core.measurement import AXIAL, DIAGONAL, Slice, SliceMeasurement
 
 
+@pytest.fixture(autouse=True, params=["openexr", "numpy"])
+def exr_backend(request, monkeypatch):
+    """Every test runs with the OpenEXR package and with the numpy codec (its fallback)."""
+    monkeypatch.setattr(exr, "FORCE_BACKEND", request.param)
+    return request.param
+
+
 def _measurement(grid=UTIA_GRID, alpha=180.0, beta=180.0, channels=("R", "G", "B"), seed=2):
     """Slices of different lengths, off-grid float32-exact azimuths, HDR values."""
     rng = np.random.default_rng(seed)

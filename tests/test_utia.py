@@ -11,6 +11,13 @@ from brdf_slices.core.brdf import Grid, TabulatedBRDF, UTIA_GRID
 from brdf_slices.core.errors import BRDFSlicesError, BRDFSlicesWarning
 
 
+@pytest.fixture(autouse=True, params=["openexr", "numpy"])
+def exr_backend(request, monkeypatch):
+    """Every test runs with the OpenEXR package and with the numpy codec (its fallback)."""
+    monkeypatch.setattr(exr, "FORCE_BACKEND", request.param)
+    return request.param
+
+
 def _brdf(grid=UTIA_GRID, channels=("R", "G", "B"), seed=1):
     rng = np.random.default_rng(seed)
     return TabulatedBRDF(grid, rng.random(grid.shape + (len(channels),)) * 10, channels, name="random")

@@ -126,7 +126,9 @@ def read_exr(path, max_pixels=MAX_PIXELS):
         channel name -> (height, width) float32 array (half channels are widened exactly).
         Row 0 is the top scanline of the dataWindow.
     header : dict
-        The header as the binding gives it (custom attributes as str, int, float, list).
+        Custom attributes as str, list of str, int, float, list of float.  Standard ones as the
+        backend gives them (``dataWindow`` is ``(array([xmin, ymin]), array([xmax, ymax]))``
+        with both; ``compression`` an enum with OpenEXR, a name like ``"ZIP"`` with numpy).
 
     Raises
     ------

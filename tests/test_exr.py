@@ -237,3 +237,24 @@ def test_corrupted_bytes_give_our_error_or_a_valid_image(tmp_path, monkeypatch, 
             assert "c.exr" in str(error)
         else:
             assert all(c.dtype == np.float32 for c in channels.values())
+
+
+def test_without_the_openexr_package(tmp_path, monkeypatch):
+    """In a process where ``import OpenEXR`` fails, the numpy codec takes over."""
+    import subprocess
+    import sys
+
+    script = (
+        "import sys; sys.modules['OpenEXR'] = None\n"
+        "import numpy as np\n"
+        "from brdf_slices.core import exr, utia\n"
+        "from brdf_slices.core.brdf import TabulatedBRDF, UTIA_GRID\n"
+        "assert exr.backend() == 'numpy'\n"
+        "b = TabulatedBRDF(UTIA_GRID, np.random.default_rng(0).random(UTIA_GRID.shape + (3,)))\n"
+        f"utia.write_utia_mosaic({str(tmp_path / 'm.exr')!r}, b)\n"
+        f"r = utia.read_utia_mosaic({str(tmp_path / 'm.exr')!r})\n"
+        "assert np.array_equal(r.values, b.values.astype(np.float32))\n"
+        "print('ok')\n")
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert result.stdout.strip() == "ok", result.stderr
+    assert _read_with("openexr", monkeypatch, tmp_path / "m.exr")[0]["R"].shape == (288, 288)

@@ -2,11 +2,14 @@
 
 A :class:`SubspaceGeometry` describes one elevation pair (θi, θv) as a method sees it: the
 axial slice (φi = φv − α) and the diagonal slice (φi = 2π − φv + β) with their sample
-azimuths and the positions of their samples in the measurement's sample vector.  Where a pair
-was not measured but its mirror (θv, θi) was, reciprocity B(ωi, ωv) = B(ωv, ωi) turns the
-mirror's slices into slices of this pair: a mirrored axial slice is an axial slice with
-α' = −α, a mirrored diagonal slice a diagonal slice with the same β, each sample's new view
-azimuth being its old light azimuth.
+azimuths.  Samples are numbered *locally* (axial first, then diagonal, each sorted by φv);
+``sample_index`` maps local numbers to positions in the measurement's sample vector, so rows
+built for one subspace serve every subspace with the same slice geometry.
+
+Where a pair was not measured but its mirror (θv, θi) was, reciprocity B(ωi, ωv) = B(ωv, ωi)
+turns the mirror's slices into slices of this pair: a mirrored axial slice is an axial slice
+with α' = −α, a mirrored diagonal slice a diagonal slice with the same β, each sample's new
+view azimuth being its old light azimuth.
 """
 
 from dataclasses import dataclass
@@ -24,18 +27,26 @@ def wrap(angle):
     return np.mod(angle + np.pi, TWO_PI) - np.pi
 
 
-@dataclass(frozen=True, eq=False)
 class SliceSamples:
-    """Sample azimuths φv (radians, sorted in [0, 2π)) of one slice and their sample indices."""
+    """Sample azimuths φv (radians, sorted in [0, 2π)) of one slice and their local numbers."""
 
-    phi_v: np.ndarray
-    index: np.ndarray
+    def __init__(self, phi_v, index):
+        self.phi_v = np.asarray(phi_v, dtype=np.float64)
+        self.index = np.asarray(index, dtype=np.intp)
+        n = self.phi_v.size
+        self.step = TWO_PI / n
+        expected = self.phi_v[0] + self.step * np.arange(n)
+        self.uniform = n > 1 and bool(np.all(np.abs(self.phi_v - expected) < 1e-12)) and bool(
+            np.all(np.diff(self.index) == 1))
+
+    def key(self):
+        return (self.phi_v.tobytes(), int(self.index[0]))
 
     def weights(self, phi_v):
         """Linear interpolation along the slice at view azimuths ``phi_v`` (radians, periodic).
 
-        Returns ``(idx, w)`` of shape (..., 2): the two neighbouring samples and their weights.
-        A slice of one sample is constant.
+        Returns ``(idx, w)`` of shape (..., 2): the two neighbouring samples (local numbers)
+        and their weights.  A slice of one sample is constant.
         """
         n = self.phi_v.size
         q = np.mod(phi_v, TWO_PI)
@@ -44,26 +55,35 @@ class SliceSamples:
             w = np.zeros(q.shape + (2,))
             w[..., 0] = 1.0
             return idx, w
-        upper = np.searchsorted(self.phi_v, q, side="right")  # first sample above q
-        lower = upper - 1                                      # -1 wraps to the last sample
-        upper = upper % n
-        lo = self.phi_v[lower]
-        span = np.mod(self.phi_v[upper] - lo, TWO_PI)
-        span = np.where(span == 0, TWO_PI, span)
-        t = np.mod(q - lo, TWO_PI) / span
+        if self.uniform:
+            x = np.mod(q - self.phi_v[0], TWO_PI) / self.step
+            lower = np.floor(x)
+            t = x - lower
+            lower = lower.astype(np.intp) % n
+            upper = lower + 1
+            upper[upper == n] = 0
+            base = self.index[0]
+            lo_idx, up_idx = lower + base, upper + base
+        else:
+            upper = np.searchsorted(self.phi_v, q, side="right")  # first sample above q
+            lower = upper - 1                                      # -1 wraps to the last one
+            upper = upper % n
+            lo = self.phi_v[lower]
+            span = np.mod(self.phi_v[upper] - lo, TWO_PI)
+            span = np.where(span == 0, TWO_PI, span)
+            t = np.mod(q - lo, TWO_PI) / span
+            lo_idx, up_idx = self.index[lower], self.index[upper]
         t = np.where(t > 1.0 - SNAP, 1.0, np.where(t < SNAP, 0.0, t))  # samples are read exactly
-        idx = np.stack([self.index[lower], self.index[upper]], axis=-1)
-        w = np.stack([1.0 - t, t], axis=-1)
-        return idx, w
+        return np.stack([lo_idx, up_idx], axis=-1), np.stack([1.0 - t, t], axis=-1)
 
     def is_sample(self, phi_v, tol=1e-9):
-        """Sample number (or −1) at each azimuth: where a grid point is a measured sample."""
+        """Local sample number (or −1) at each azimuth: where a grid point is a measured sample."""
         q = np.mod(phi_v, TWO_PI)
         k = np.searchsorted(self.phi_v, q)
-        best = np.full(q.shape, -1, dtype=np.int64)
+        best = np.full(q.shape, -1, dtype=np.intp)
         for cand in (k - 1, k % self.phi_v.size):
             d = np.abs(wrap(q - self.phi_v[cand]))
-            best = np.where((d < tol) & (best < 0), cand, best)
+            best = np.where((d < tol) & (best < 0), self.index[cand], best)
         return best
 
 
@@ -72,7 +92,9 @@ class SubspaceGeometry:
     """What a method needs to reconstruct the subspace (θi, θv) of the grid.
 
     ``theta_i``/``theta_v``/``alpha``/``beta`` are in radians; ``axial``/``diagonal`` are
-    :class:`SliceSamples` or None when that slice is unavailable.
+    :class:`SliceSamples` or None when that slice is unavailable; ``sample_index`` maps local
+    sample numbers to the measurement's sample vector; ``mirrored`` is True when every slice
+    comes from the mirror pair by reciprocity.
     """
 
     theta_i: float
@@ -81,6 +103,8 @@ class SubspaceGeometry:
     beta: float
     axial: SliceSamples
     diagonal: SliceSamples
+    sample_index: np.ndarray
+    mirrored: bool = False
 
     def axial_phi_i(self, phi_v):
         return phi_v - self.alpha
@@ -88,11 +112,19 @@ class SubspaceGeometry:
     def diagonal_phi_i(self, phi_v):
         return TWO_PI - phi_v + self.beta
 
+    def key(self, elevation_dependent):
+        """What rows built for this subspace depend on (local sample numbering)."""
+        elevations = (self.theta_i, self.theta_v) if elevation_dependent else (
+            self.theta_i == 0.0, self.theta_v == 0.0)
+        return (self.alpha, self.beta, elevations,
+                None if self.axial is None else self.axial.key(),
+                None if self.diagonal is None else self.diagonal.key())
 
-def slice_samples(phi_v_deg, index):
+
+def _sorted_slice(phi_v_deg, global_index, start):
     phi = np.mod(np.radians(np.asarray(phi_v_deg, dtype=np.float64)), TWO_PI)
     order = np.argsort(phi, kind="stable")
-    return SliceSamples(phi[order], np.asarray(index, dtype=np.int64)[order])
+    return SliceSamples(phi[order], start + np.arange(phi.size)), np.asarray(global_index)[order]
 
 
 def subspace_geometries(measurement):
@@ -103,24 +135,26 @@ def subspace_geometries(measurement):
     for s, start in zip(measurement.slices, measurement.offsets()):
         own.setdefault(s.pair, {})[s.kind] = (s, np.arange(start, start + s.phi_v.size))
     result = {}
-    pairs = set(own) | {(b, a) for (a, b) in own}
-    for pair in pairs:
+    for pair in sorted(set(own) | {(b, a) for (a, b) in own}):
         mine = own.get(pair, {})
         mirror = own.get((pair[1], pair[0]), {})
-        axial = diagonal = None
-        a_alpha = alpha
-        if AXIAL in mine:
-            s, idx = mine[AXIAL]
-            axial = slice_samples(s.phi_v, idx)
-        elif AXIAL in mirror:
-            s, idx = mirror[AXIAL]
-            axial = slice_samples(s.phi_i(measurement.alpha, measurement.beta), idx)
-            a_alpha = -alpha
-        if DIAGONAL in mine:
-            s, idx = mine[DIAGONAL]
-            diagonal = slice_samples(s.phi_v, idx)
-        elif DIAGONAL in mirror:
-            s, idx = mirror[DIAGONAL]
-            diagonal = slice_samples(s.phi_i(measurement.alpha, measurement.beta), idx)
-        result[pair] = SubspaceGeometry(np.radians(pair[0]), np.radians(pair[1]), a_alpha, beta, axial, diagonal)
+        parts, slices, a_alpha, n = [], {}, alpha, 0
+        for kind in (AXIAL, DIAGONAL):
+            if kind in mine:
+                s, idx = mine[kind]
+                phi = s.phi_v
+            elif kind in mirror:
+                s, idx = mirror[kind]
+                phi = s.phi_i(measurement.alpha, measurement.beta)
+                if kind == AXIAL:
+                    a_alpha = -alpha
+            else:
+                slices[kind] = None
+                continue
+            slices[kind], global_idx = _sorted_slice(phi, idx, n)
+            parts.append(global_idx)
+            n += global_idx.size
+        result[pair] = SubspaceGeometry(np.radians(pair[0]), np.radians(pair[1]), a_alpha, beta,
+                                        slices[AXIAL], slices[DIAGONAL], np.concatenate(parts),
+                                        mirrored=not mine)
     return result

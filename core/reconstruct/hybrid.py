@@ -18,10 +18,6 @@ NAME = "hybrid"
 PARAMETERS = {"min_delta_theta": (30.0, "use stencils where |θi − θv| ≥ this (degrees)")}
 
 
-def uses_stencil(geom, min_delta_theta):
-    return abs(np.degrees(geom.theta_i - geom.theta_v)) >= min_delta_theta - 1e-9
-
-
-def subspace_rows(geom, phi_i, phi_v, min_delta_theta=PARAMETERS["min_delta_theta"][0]):
-    method = stencil if uses_stencil(geom, min_delta_theta) else linear
-    return method.subspace_rows(geom, phi_i, phi_v)
+def choose(geom, min_delta_theta=PARAMETERS["min_delta_theta"][0]):
+    """The method for one subspace: stencil where |θi − θv| ≥ min_delta_theta."""
+    return stencil if abs(np.degrees(geom.theta_i - geom.theta_v)) >= min_delta_theta - 1e-9 else linear

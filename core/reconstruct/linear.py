@@ -16,10 +16,11 @@ from .operator import blend, project_onto_slice
 
 NAME = "linear"
 PARAMETERS = {}
+ELEVATION_DEPENDENT = False  # the projection lives in the azimuthal plane only
 
 
-def subspace_rows(geom, phi_i, phi_v):
-    """Rows (idx, w) of one subspace with both slices (θi, θv > 0)."""
-    ia, wa, da = project_onto_slice(geom, "axial", phi_i, phi_v)
-    idd, wd, dd = project_onto_slice(geom, "diagonal", phi_i, phi_v)
+def subspace_rows(geom, az):
+    """Rows (idx, w) of one subspace with both slices (θi, θv > 0) at azimuths ``az``."""
+    ia, wa, da = project_onto_slice(geom, "axial", az.phi_i, az.phi_v)
+    idd, wd, dd = project_onto_slice(geom, "diagonal", az.phi_i, az.phi_v)
     return blend(ia, wa, da, idd, wd, dd)

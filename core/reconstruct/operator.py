@@ -2,19 +2,23 @@
 
 Every method here is linear in the measured samples, so a reconstruction is a sparse matrix
 from the sample vector (N, C) to the table (θi, φi, θv, φv, C).  A method supplies the rows
-of one subspace (:func:`subspace_rows`); this module adds what all methods share:
+of one subspace (``subspace_rows``); this module adds what all methods share:
 
 * subspaces with θi = 0 or θv = 0 come exactly from one slice (the BRDF depends on one
   azimuth only there; facts §3);
 * grid points that are measured samples reproduce them exactly;
 * a subspace with only one slice kind available is read from that slice by projection;
+* a subspace known only through its mirror (θv, θi) is the mirror's transpose (reciprocity);
 * subspaces neither measured nor covered by reciprocity (the device mode of paper Fig. 3)
   are filled from the nearest covered elevation pairs (see :func:`fill_rules`).
 
-Rows are stored in an ELL layout (a fixed number of (sample, weight) entries per row, here
-four) plus a short list of extra entries for the few rows that need more; applying it is a
-handful of vectorised gathers.
+Rows are built in a subspace's local sample numbering and cached by slice geometry, so a
+method that does not depend on the elevations (linear) builds one set of rows for the whole
+grid.  Kept rows are stored in an ELL layout (four (sample, weight) entries per row, grouped by
+entry count) plus a short list of extras for the few rows that need more.
 """
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,17 +32,25 @@ FILL_NEIGHBOURS = 4
 class SparseRows:
     """Rows of a sparse matrix: ``out[r] = Σ_k w[r, k] · samples[idx[r, k]]``.
 
-    Stored channel-major for speed: ``idx``/``w`` are (K, rows) with K = 4 (zero-padded), and
-    rows needing more than four entries keep the rest in ``extra_rows/extra_idx/extra_w``.
+    Stored channel-major: ``idx``/``w`` are (K, rows).  With ``compact=True`` zero entries
+    are moved last, K is cut to four and the rest of the few longer rows is kept in
+    ``extra_rows/extra_idx/extra_w``; rows are applied in groups of equal entry count.
     """
 
-    def __init__(self, idx, w):
+    def __init__(self, idx, w, compact=True):
         idx = np.asarray(idx)
         w = np.asarray(w, dtype=np.float64)
+        if not compact:
+            self.idx = np.ascontiguousarray(idx.T, dtype=np.intp)
+            self.w = np.ascontiguousarray(w.T)
+            self.extra_rows = np.zeros(0, dtype=np.intp)
+            self.extra_idx = np.zeros((0, 0), dtype=np.intp)
+            self.extra_w = np.zeros((0, 0))
+            self._groups = [(None, self.idx, self.w)]
+            return
         nonzero = w != 0
         order = np.argsort(~nonzero, axis=1, kind="stable")
-        idx = np.where(nonzero, idx, 0)
-        idx = np.take_along_axis(idx, order, axis=1)
+        idx = np.take_along_axis(np.where(nonzero, idx, 0), order, axis=1)
         w = np.take_along_axis(w, order, axis=1)
         nnz = nonzero.sum(axis=1)
         width = min(MAIN_WIDTH, idx.shape[1])
@@ -48,27 +60,30 @@ class SparseRows:
         self.extra_rows = rows
         self.extra_idx = np.ascontiguousarray(idx[rows, width:].T, dtype=np.intp)
         self.extra_w = np.ascontiguousarray(w[rows, width:].T)
+        self._groups = None
 
     @classmethod
     def concatenate(cls, parts, row_maps, n_rows):
-        """One SparseRows of ``n_rows`` rows from parts whose row r goes to ``row_map[r]``;
-        rows no part covers are zero."""
+        """One SparseRows of ``n_rows`` rows from compact parts; part row r goes to
+        ``row_map[r]``, its sample numbers through the part's ``sample_map``.  Rows no part
+        covers are zero.  ``parts`` holds (rows, sample_map) pairs."""
         self = cls.__new__(cls)
-        width = max(p.idx.shape[0] for p in parts)
+        width = max(p.idx.shape[0] for p, _ in parts)
         self.idx = np.zeros((width, n_rows), dtype=np.intp)
         self.w = np.zeros((width, n_rows))
         extra = []
-        for p, rows in zip(parts, row_maps):
+        for (p, sample_map), rows in zip(parts, row_maps):
             k = p.idx.shape[0]
-            self.idx[:k, rows] = p.idx
+            self.idx[:k, rows] = sample_map[p.idx]
             self.w[:k, rows] = p.w
             if p.extra_rows.size:
-                extra.append((rows[p.extra_rows], p.extra_idx, p.extra_w))
+                extra.append((rows[p.extra_rows], sample_map[p.extra_idx], p.extra_w))
         kx = max([e[1].shape[0] for e in extra], default=0)
         pad = lambda a: np.pad(a, ((0, kx - a.shape[0]), (0, 0)))
         self.extra_rows = np.concatenate([e[0] for e in extra]) if extra else np.zeros(0, dtype=np.intp)
         self.extra_idx = np.concatenate([pad(e[1]) for e in extra], axis=1) if extra else np.zeros((0, 0), np.intp)
         self.extra_w = np.concatenate([pad(e[2]) for e in extra], axis=1) if extra else np.zeros((0, 0))
+        self._groups = None
         return self
 
     @property
@@ -84,13 +99,11 @@ class SparseRows:
         nnz = np.count_nonzero(self.w, axis=0)
         nnz[self.extra_rows] = self.idx.shape[0]
         perm = np.argsort(nnz, kind="stable")
-        counts = np.bincount(nnz, minlength=self.idx.shape[0] + 1)
-        ends = np.cumsum(counts)
+        ends = np.cumsum(np.bincount(nnz, minlength=self.idx.shape[0] + 1))
         groups = []
         for k in range(1, self.idx.shape[0] + 1):
-            lo, hi = ends[k - 1], ends[k]
-            if hi > lo:
-                rows = perm[lo:hi]
+            rows = perm[ends[k - 1]:ends[k]]
+            if rows.size:
                 w = np.ascontiguousarray(self.w[:k, rows])
                 groups.append((rows, np.ascontiguousarray(self.idx[:k, rows]), None if np.all(w == 1) else w))
         self._groups = groups
@@ -98,18 +111,21 @@ class SparseRows:
 
     def apply(self, samples_t):
         """Channel-major (C, N) samples -> channel-major (C, rows) values."""
-        groups = getattr(self, "_groups", None) or self._plan()
+        groups = self._groups if self._groups is not None else self._plan()
         out = np.zeros((samples_t.shape[0], self.n_rows))
         for c, s in enumerate(samples_t):
             o = out[c]
             for rows, idx, w in groups:
                 if w is None:
-                    o[rows] = s[idx[0]]
-                    continue
-                v = w[0] * s[idx[0]]
-                for k in range(1, idx.shape[0]):
-                    v += w[k] * s[idx[k]]
-                o[rows] = v
+                    v = s[idx[0]]
+                else:
+                    v = w[0] * s[idx[0]]
+                    for k in range(1, idx.shape[0]):
+                        v += w[k] * s[idx[k]]
+                if rows is None:
+                    out[c] = v
+                else:
+                    o[rows] = v
             if self.extra_rows.size:
                 o[self.extra_rows] += (self.extra_w * s[self.extra_idx]).sum(axis=0)
         return out
@@ -125,8 +141,11 @@ class SparseRows:
         keep_other = mask[other.extra_rows]
         kx = max(self.extra_idx.shape[0], other.extra_idx.shape[0])
         result.extra_rows = np.concatenate([self.extra_rows[keep_self], other.extra_rows[keep_other]])
-        result.extra_idx = np.concatenate([pad(self.extra_idx, kx)[:, keep_self], pad(other.extra_idx, kx)[:, keep_other]], axis=1)
-        result.extra_w = np.concatenate([pad(self.extra_w, kx)[:, keep_self], pad(other.extra_w, kx)[:, keep_other]], axis=1)
+        result.extra_idx = np.concatenate([pad(self.extra_idx, kx)[:, keep_self],
+                                           pad(other.extra_idx, kx)[:, keep_other]], axis=1)
+        result.extra_w = np.concatenate([pad(self.extra_w, kx)[:, keep_self],
+                                         pad(other.extra_w, kx)[:, keep_other]], axis=1)
+        result._groups = None
         return result
 
     def dense(self, n_samples):
@@ -140,11 +159,27 @@ class SparseRows:
         return m
 
 
-def azimuth_grid(grid):
-    """Flattened (φi, φv) of one subspace in radians, rows in [φi, φv] row-major order."""
-    phi = np.radians(grid.phi)
-    phi_i, phi_v = np.meshgrid(phi, phi, indexing="ij")
-    return phi_i.ravel(), phi_v.ravel()
+@dataclass(frozen=True, eq=False)
+class AzimuthGrid:
+    """Flattened (φi, φv) of one subspace in radians (rows in [φi, φv] row-major order), with
+    their sines and cosines, shared by every subspace of a grid."""
+
+    phi_i: np.ndarray
+    phi_v: np.ndarray
+    cos_i: np.ndarray
+    sin_i: np.ndarray
+    cos_v: np.ndarray
+    sin_v: np.ndarray
+
+    @classmethod
+    def of(cls, grid):
+        phi = np.radians(grid.phi)
+        phi_i, phi_v = (a.ravel() for a in np.meshgrid(phi, phi, indexing="ij"))
+        return cls(phi_i, phi_v, np.cos(phi_i), np.sin(phi_i), np.cos(phi_v), np.sin(phi_v))
+
+    def subset(self, mask):
+        return AzimuthGrid(*(a[mask] for a in (self.phi_i, self.phi_v, self.cos_i, self.sin_i,
+                                               self.cos_v, self.sin_v)))
 
 
 def project_onto_slice(geom, kind, phi_i, phi_v):
@@ -157,22 +192,20 @@ def project_onto_slice(geom, kind, phi_i, phi_v):
     """
     if kind == "axial":
         delta = wrap(phi_i - phi_v + geom.alpha)          # offset in u from the nearest copy
-        feet = [phi_v + delta / 2]
-        samples = geom.axial
+        foot = phi_v + delta / 2
+        samples, sign = geom.axial, 1.0
     else:
         delta = wrap(phi_i + phi_v - TWO_PI - geom.beta)   # offset in s from the nearest copy
-        feet = [phi_v - delta / 2]
-        samples = geom.diagonal
-    distance = np.abs(delta) / np.sqrt(2.0)
-    idx, w = samples.weights(feet[0])
+        foot = phi_v - delta / 2
+        samples, sign = geom.diagonal, -1.0
+    distance = np.abs(delta) * np.sqrt(0.5)
+    idx, w = samples.weights(foot)
     tie = np.abs(np.abs(delta) - np.pi) < 1e-12
     if np.any(tie):
-        # the other copy is reached by the opposite offset: the foot moves by π/2 the other way
-        sign = 1.0 if kind == "axial" else -1.0
-        idx2, w2 = samples.weights(feet[0] - sign * delta)  # foot of −delta: φv ∓ delta/2
+        idx2, w2 = samples.weights(foot - sign * delta)    # the other copy's foot
+        half = np.where(tie[..., None], 0.5, 1.0)
         idx = np.concatenate([idx, idx2], axis=-1)
-        w = np.concatenate([w, np.where(tie[..., None], w2 * 0.5, 0.0)], axis=-1)
-        w[..., :2] *= np.where(tie[..., None], 0.5, 1.0)
+        w = np.concatenate([w * half, np.where(tie[..., None], w2 * 0.5, 0.0)], axis=-1)
     return idx, w, distance
 
 
@@ -182,11 +215,11 @@ def blend(idx_a, w_a, d_a, idx_b, w_b, d_b):
     total = d_a + d_b
     safe = np.where(total > 0, total, 1.0)
     wa = np.where(total > 0, d_b / safe, 0.5)
-    wb = 1.0 - wa
-    return np.concatenate([idx_a, idx_b], axis=-1), np.concatenate([w_a * wa[..., None], w_b * wb[..., None]], axis=-1)
+    return (np.concatenate([idx_a, idx_b], axis=-1),
+            np.concatenate([w_a * wa[..., None], w_b * (1.0 - wa)[..., None]], axis=-1))
 
 
-def one_slice_rows(geom, phi_i, phi_v):
+def one_slice_rows(geom, az):
     """Rows of a subspace with θi = 0 or θv = 0, or with one slice kind only.
 
     θi = 0: B depends on φv alone, so every slice sample with the same φv gives it; θv = 0:
@@ -195,40 +228,55 @@ def one_slice_rows(geom, phi_i, phi_v):
     """
     kind, samples = ("axial", geom.axial) if geom.axial is not None else ("diagonal", geom.diagonal)
     if geom.theta_i == 0.0:
-        return samples.weights(phi_v)
+        return samples.weights(az.phi_v)
     if geom.theta_v == 0.0:
-        q = phi_i + geom.alpha if kind == "axial" else TWO_PI + geom.beta - phi_i
+        q = az.phi_i + geom.alpha if kind == "axial" else TWO_PI + geom.beta - az.phi_i
         return samples.weights(q)
-    idx, w, _ = project_onto_slice(geom, kind, phi_i, phi_v)
+    idx, w, _ = project_onto_slice(geom, kind, az.phi_i, az.phi_v)
     return idx, w
 
 
-def exact_samples(geom, phi_i, phi_v, idx, w):
+def exact_samples(geom, az, idx, w):
     """Make rows at measured sample positions one-hot on that sample (measured values are kept)."""
     for kind, samples in (("axial", geom.axial), ("diagonal", geom.diagonal)):
         if samples is None:
             continue
-        on = wrap(phi_i - phi_v + geom.alpha) if kind == "axial" else wrap(phi_i + phi_v - TWO_PI - geom.beta)
-        if geom.theta_i == 0.0 or geom.theta_v == 0.0:
-            continue  # one_slice_rows already reads these exactly
-        hit = samples.is_sample(phi_v)
-        rows = np.flatnonzero((np.abs(on) < 1e-9) & (hit >= 0))
+        if kind == "axial":
+            on = np.abs(wrap(az.phi_i - az.phi_v + geom.alpha)) < 1e-9
+        else:
+            on = np.abs(wrap(az.phi_i + az.phi_v - TWO_PI - geom.beta)) < 1e-9
+        rows = np.flatnonzero(on)
+        hit = samples.is_sample(az.phi_v[rows])
+        rows, hit = rows[hit >= 0], hit[hit >= 0]
         if rows.size:
             idx[rows] = 0
             w[rows] = 0.0
-            idx[rows, 0] = samples.index[hit[rows]]
+            idx[rows, 0] = hit
             w[rows, 0] = 1.0
     return idx, w
 
 
-def build_subspace(method, geom, phi_i, phi_v, params):
-    """All rows of one covered subspace for ``method`` (a module with ``subspace_rows``)."""
+def subspace_method(method, geom, params):
+    """The module that reconstructs ``geom`` (a method may delegate per subspace)."""
+    while hasattr(method, "choose"):
+        method = method.choose(geom, **params)
+    return method
+
+
+def build_subspace(method, geom, az, params):
+    """(idx, w) of all rows of one covered subspace, in local sample numbers."""
     if geom.theta_i == 0.0 or geom.theta_v == 0.0 or geom.axial is None or geom.diagonal is None:
-        idx, w = one_slice_rows(geom, phi_i, phi_v)
+        idx, w = one_slice_rows(geom, az)
     else:
-        idx, w = method.subspace_rows(geom, phi_i, phi_v, **params)
+        idx, w = method.subspace_rows(geom, az, **method_params(method, params))
     idx, w = np.array(idx), np.array(w, dtype=np.float64)
-    return exact_samples(geom, phi_i, phi_v, idx, w)
+    if geom.theta_i != 0.0 and geom.theta_v != 0.0:
+        idx, w = exact_samples(geom, az, idx, w)
+    return idx, w
+
+
+def method_params(method, params):
+    return {k: v for k, v in params.items() if k in method.PARAMETERS}
 
 
 def fill_rules(grid, covered):
@@ -237,25 +285,24 @@ def fill_rules(grid, covered):
     An uncovered pair (θi, θv) is the inverse-square-distance weighted mean, at the same
     (φi, φv), of the ``FILL_NEIGHBOURS`` nearest covered pairs in the (θi, θv) plane, all
     pairs tied with the last one included (so the rule is deterministic and, the covered set
-    being closed under reciprocity, the filled table is reciprocal).  Returns {(ti, tv): [(si, sv, weight), ...]} with
-    grid indices.
+    being closed under reciprocity, the filled table is reciprocal).  ``covered`` holds grid
+    index pairs; returns {(ti, tv): [(si, sv, weight), ...]}.
     """
+    if not covered:
+        raise BRDFSlicesError("the measurement covers no elevation pair of the grid")
     theta = grid.theta
     cov = sorted(covered)
-    if not cov:
-        raise BRDFSlicesError("the measurement covers no elevation pair of the grid")
-    cov_idx = [(int(np.flatnonzero(theta == a)[0]), int(np.flatnonzero(theta == b)[0])) for a, b in cov]
     rules = {}
-    for ti, a in enumerate(theta):
-        for tv, b in enumerate(theta):
-            if (float(a), float(b)) in covered:
+    for ti in range(theta.size):
+        for tv in range(theta.size):
+            if (ti, tv) in covered:
                 continue
-            d2 = np.array([(a - ca) ** 2 + (b - cb) ** 2 for ca, cb in cov])
+            d2 = np.array([(theta[ti] - theta[a]) ** 2 + (theta[tv] - theta[b]) ** 2 for a, b in cov])
             cutoff = np.sort(d2)[min(FILL_NEIGHBOURS, len(cov)) - 1]
-            order = np.flatnonzero(d2 <= cutoff * (1 + 1e-12))
-            w = 1.0 / d2[order]
+            near = np.flatnonzero(d2 <= cutoff * (1 + 1e-12))
+            w = 1.0 / d2[near]
             w /= w.sum()
-            rules[(ti, tv)] = [(cov_idx[k][0], cov_idx[k][1], float(wk)) for k, wk in zip(order, w)]
+            rules[(ti, tv)] = [(cov[k][0], cov[k][1], float(wk)) for k, wk in zip(near, w)]
     return rules
 
 
@@ -263,8 +310,9 @@ class Operator:
     """A prepared reconstruction for one geometry and method.
 
     ``apply(samples)`` maps the (N, C) sample vector of any measurement with this geometry to
-    the (θi, φi, θv, φv, C) table.  With ``keep=False`` rows are rebuilt at every apply, one
-    subspace at a time, so memory stays at the size of the output (for very fine grids).
+    the (θi, φi, θv, φv, C) table.  With ``keep=False`` the elevation-dependent rows are
+    rebuilt at every apply, one subspace at a time, so memory stays near the size of the
+    output (for very fine grids).
     """
 
     def __init__(self, grid, geometries, method, params, n_samples, keep=True):
@@ -273,34 +321,46 @@ class Operator:
         self.params = dict(params)
         self.n_samples = int(n_samples)
         theta = [float(t) for t in grid.theta]
-        self._geoms = {(theta.index(a), theta.index(b)): g for (a, b), g in geometries.items()
-                       if a in theta and b in theta}
-        self.fills = fill_rules(grid, {(theta[i], theta[j]) for i, j in self._geoms})
-        self._rows = None
-        if keep:
-            self._rows = self._merged_rows()
-
-    def iter_subspaces(self, only=None):
-        """Yield ((ti, tv), SparseRows) for the covered subspaces (or those in ``only``),
-        building them on the fly."""
-        phi_i, phi_v = azimuth_grid(self.grid)
-        for key in sorted(self._geoms):
-            if only is None or key in only:
-                idx, w = build_subspace(self.method, self._geoms[key], phi_i, phi_v, self.params)
-                yield key, SparseRows(idx, w)
+        geoms = {(theta.index(a), theta.index(b)): g for (a, b), g in geometries.items()
+                 if a in theta and b in theta}
+        # subspaces known only through the mirror are the mirror's transpose
+        self.transposed = {k: (k[1], k[0]) for k, g in geoms.items() if g.mirrored and (k[1], k[0]) in geoms}
+        self._geoms = {k: g for k, g in geoms.items() if k not in self.transposed}
+        self.fills = fill_rules(grid, set(geoms))
+        self._az = AzimuthGrid.of(grid)
+        self._row_cache = {}
+        self._rows = self._merged_rows() if keep else None
 
     @property
     def covered(self):
-        """Grid indices (ti, tv) of the subspaces this operator reconstructs from slices."""
-        return set(self._geoms)
+        """Grid indices (ti, tv) of the subspaces reconstructed from slices (or their mirror)."""
+        return set(self._geoms) | set(self.transposed)
+
+    def _subspace_rows(self, geom, compact):
+        """Rows of one subspace; rows that do not depend on the elevations are built once."""
+        method = subspace_method(self.method, geom, self.params)
+        dependent = getattr(method, "ELEVATION_DEPENDENT", True)
+        key = (method.NAME, geom.key(dependent))
+        rows = self._row_cache.get(key)
+        if rows is None:
+            rows = SparseRows(*build_subspace(method, geom, self._az, self.params), compact=compact or not dependent)
+            if compact or not dependent:
+                self._row_cache[key] = rows
+        return rows
 
     def _merged_rows(self):
         n_t, n_p = self.grid.theta.size, self.grid.phi.size
         table = np.arange(n_t * n_p * n_t * n_p).reshape(n_t, n_p, n_t, n_p)
         parts, maps = [], []
-        for (ti, tv), rows in self.iter_subspaces():
-            parts.append(rows)
-            maps.append(table[ti, :, tv, :].ravel())
+        for key, geom in sorted(self._geoms.items()):
+            part = (self._subspace_rows(geom, compact=True), geom.sample_index)
+            parts.append(part)
+            maps.append(table[key[0], :, key[1], :].ravel())
+            for t_key, source in self.transposed.items():
+                if source == key:
+                    parts.append(part)
+                    maps.append(table[t_key[0], :, t_key[1], :].T.ravel())
+        self._row_cache.clear()
         return SparseRows.concatenate(parts, maps, table.size)
 
     @property
@@ -320,10 +380,19 @@ class Operator:
         return finish(out, self.fills)
 
     def stream_into(self, out, samples_t, only=None):
-        """Write the covered subspaces (or those in ``only``) into a channel-major table."""
+        """Write the covered subspaces (or those in ``only``) into a channel-major table,
+        building rows one subspace at a time."""
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
-        for (ti, tv), rows in self.iter_subspaces(only):
-            out[:, ti, :, tv, :] = rows.apply(samples_t).reshape(n_c, n_p, n_p)
+        for (ti, tv), geom in sorted(self._geoms.items()):
+            mirror = [k for k, s in self.transposed.items() if s == (ti, tv) and (only is None or k in only)]
+            if only is not None and (ti, tv) not in only and not mirror:
+                continue
+            rows = self._subspace_rows(geom, compact=False)
+            block = rows.apply(samples_t[:, geom.sample_index]).reshape(n_c, n_p, n_p)
+            if only is None or (ti, tv) in only:
+                out[:, ti, :, tv, :] = block
+            for a, b in mirror:
+                out[:, a, :, b, :] = block.transpose(0, 2, 1)
 
 
 def channel_major(samples, n_samples):

@@ -29,6 +29,7 @@ from .operator import blend
 
 NAME = "stencil"
 PARAMETERS = {}
+ELEVATION_DEPENDENT = True
 DEGENERATE = 1e-9
 
 
@@ -60,29 +61,29 @@ def torus_distance(phi_i, phi_v, qi, qv):
     return np.hypot(wrap(phi_i - qi), wrap(phi_v - qv))
 
 
-def subspace_rows(geom, phi_i, phi_v):
-    """Rows (idx, w) of one subspace with both slices (θi, θv > 0)."""
+def subspace_rows(geom, az):
+    """Rows (idx, w) of one subspace with both slices (θi, θv > 0) at azimuths ``az``."""
     ti, tv = geom.theta_i, geom.theta_v
     si, sv = np.sin(ti), np.sin(tv)
     v0 = np.hypot(sv + si * np.cos(geom.alpha), si * np.sin(geom.alpha))
-    fallback_idx, fallback_w = linear.subspace_rows(geom, phi_i, phi_v)
     if v0 < DEGENERATE or abs(sv - si) < DEGENERATE:
-        return fallback_idx, fallback_w
-    phi_h, length = half_azimuth(ti, tv, phi_i, phi_v)
+        return linear.subspace_rows(geom, az)
+    hx = si * az.cos_i + sv * az.cos_v
+    hy = si * az.sin_i + sv * az.sin_v
+    phi_h = np.arctan2(hy, hx)
     b_v = axial_point(ti, tv, geom.alpha, phi_h)
     a_v = diagonal_point(ti, tv, geom.beta, phi_h)
-    d_b = torus_distance(phi_i, phi_v, geom.axial_phi_i(b_v), b_v)
-    d_a = torus_distance(phi_i, phi_v, geom.diagonal_phi_i(a_v), a_v)
+    d_b = torus_distance(az.phi_i, az.phi_v, geom.axial_phi_i(b_v), b_v)
+    d_a = torus_distance(az.phi_i, az.phi_v, geom.diagonal_phi_i(a_v), a_v)
     ib, wb = geom.axial.weights(b_v)
     ia, wa = geom.diagonal.weights(a_v)
     idx, w = blend(ib, wb, d_b, ia, wa, d_a)
-    bad = length < DEGENERATE
-    width = max(idx.shape[1], fallback_idx.shape[1])
-    idx = _pad(idx, width)
-    w = _pad(w, width)
-    if np.any(bad):
-        idx[bad] = _pad(fallback_idx, width)[bad]
-        w[bad] = _pad(fallback_w, width)[bad]
+    bad = np.flatnonzero(np.hypot(hx, hy) < DEGENERATE)
+    if bad.size:
+        f_idx, f_w = linear.subspace_rows(geom, az.subset(bad))
+        width = max(idx.shape[1], f_idx.shape[1])
+        idx, w = _pad(idx, width), _pad(w, width)
+        idx[bad], w[bad] = _pad(f_idx, width), _pad(f_w, width)
     return idx, w
 
 

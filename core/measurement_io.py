@@ -136,8 +136,8 @@ def write_measurement(path, m):
         p32 = np.mod(s.phi_v.astype(np.float32), np.float32(360.0))
         order = np.argsort(p32, kind="stable")
         p32 = p32[order]
-        gaps = np.diff(np.append(p32.astype(np.float64), p32[0] + 360.0)) if p32.size > 1 else np.ones(1)
-        if np.min(gaps) <= 0:
+        p64 = p32.astype(np.float64)
+        if p64.size > 1 and np.min(np.diff(np.append(p64, p64[0] + 360.0))) < 1e-9:  # as Slice checks
             raise BRDFSlicesError(f"{label}: two azimuths coincide once rounded to float32", path)
         with np.errstate(over="ignore"):
             v32 = s.values[order].astype(np.float32)

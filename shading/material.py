@@ -1,0 +1,170 @@
+"""Materials that render a tabulated BRDF: the node group or the OSL shader, into an Emission.
+
+:func:`build_material` makes (or rebuilds in place) a material whose surface is
+``Emission(strength 1, colour = Σ lights f · E · cos θi)`` computed by the node group of
+:mod:`.nodes` or by the OSL script of :mod:`.osl`; :func:`set_material_environment` adds
+environment lighting; :func:`.nodes.drive_sun` (or :func:`drive_suns`) ties the sun inputs to
+Sun objects.  bpy is imported inside the functions only.
+"""
+
+from ..core.errors import BRDFSlicesError
+from . import nodes as _nodes
+
+__all__ = ["SHADERS", "TANGENTS", "build_material", "brdf_node", "drive_suns", "set_material_environment",
+           "set_rotation"]
+
+SHADERS = ("nodes", "osl")
+TANGENTS = ("uv", "meridian")
+_MAIN = "BRDF Slices"
+_ENV = "BRDF Slices Environment"
+
+
+def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", filtering="linear",
+                   uv_map=""):
+    """A material ``name`` rendering LUT ``lut_image`` (a bpy image, see :func:`.nodes.load_lut_image`).
+
+    ``shader``: ``"nodes"`` (Cycles and EEVEE) or ``"osl"`` (Cycles CPU with OSL on).
+    ``rotation``: anisotropy axis rotation about the normal, radians (the node's Rotation
+    input).  ``tangent``: ``"uv"`` (the UV map's tangent, Tangent node; ``uv_map`` names the
+    map, empty = the active one) or ``"meridian"`` (normalize(Z − (n·Z) n), the preview
+    sphere's exact tangent).  ``filtering``: ``"linear"`` or ``"closest"`` (see :mod:`.nodes`).
+    An existing material of that name is rebuilt in place; node groups and images are reused.
+    """
+    import bpy
+    if shader not in SHADERS:
+        raise BRDFSlicesError(f"unknown shader {shader!r} (expected one of {', '.join(SHADERS)})")
+    if tangent not in TANGENTS:
+        raise BRDFSlicesError(f"unknown tangent source {tangent!r} (expected one of {', '.join(TANGENTS)})")
+    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    mat.use_nodes = True
+    tree = mat.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    out.location = (900, 0)
+    emit = tree.nodes.new("ShaderNodeEmission")
+    emit.location = (700, 0)
+    emit.inputs["Strength"].default_value = 1.0
+    tree.links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    geo = tree.nodes.new("ShaderNodeNewGeometry")
+    geo.location = (-600, 0)
+    if tangent == "uv":
+        tan = tree.nodes.new("ShaderNodeTangent")
+        tan.direction_type = "UV_MAP"
+        tan.uv_map = uv_map
+        tangent_socket = tan.outputs["Tangent"]
+    else:
+        dot = tree.nodes.new("ShaderNodeVectorMath")
+        dot.operation = "DOT_PRODUCT"
+        tree.links.new(geo.outputs["Normal"], dot.inputs[0])
+        dot.inputs[1].default_value = (0.0, 0.0, 1.0)
+        scale = tree.nodes.new("ShaderNodeVectorMath")
+        scale.operation = "SCALE"
+        tree.links.new(geo.outputs["Normal"], scale.inputs[0])
+        tree.links.new(dot.outputs["Value"], scale.inputs[3])
+        sub = tree.nodes.new("ShaderNodeVectorMath")
+        sub.operation = "SUBTRACT"
+        sub.inputs[0].default_value = (0.0, 0.0, 1.0)
+        tree.links.new(scale.outputs["Vector"], sub.inputs[1])
+        tangent_socket = sub.outputs["Vector"]
+    for i, n in enumerate(tree.nodes[-4:] if tangent == "meridian" else [tree.nodes[-1]]):
+        n.location = (-400, -200 - 150 * i)
+    if shader == "nodes":
+        node = tree.nodes.new("ShaderNodeGroup")
+        node.node_tree = _nodes.ensure_node_group(lut_image, filtering)
+        tree.links.new(geo.outputs["Normal"], node.inputs["Normal"])
+        tree.links.new(tangent_socket, node.inputs["Tangent"])
+        tree.links.new(node.outputs["Color"], emit.inputs["Color"])
+    else:
+        from . import osl
+        node = osl.add_script_node(tree, lut_image)
+        tree.links.new(tangent_socket, node.inputs["Tangent"])
+        tree.links.new(node.outputs["Color"], emit.inputs["Color"])
+    node.name = node.label = _MAIN
+    node.location = (200, 0)
+    mat[_nodes._TAG + "_shader"] = shader
+    mat[_nodes._TAG + "_lut"] = lut_image.name
+    mat[_nodes._TAG + "_filtering"] = filtering
+    set_rotation(mat, rotation)
+    return mat
+
+
+def brdf_node(material):
+    """The material's BRDF node (group or script), or raise."""
+    node = material.node_tree.nodes.get(_MAIN) if material.node_tree else None
+    if node is None:
+        raise BRDFSlicesError(f"material {material.name!r} was not built by BRDF Slices (no {_MAIN!r} node)")
+    return node
+
+
+def set_rotation(material, rotation):
+    """Set the anisotropy-axis rotation (radians about the normal)."""
+    brdf_node(material).inputs["Rotation"].default_value = float(rotation)
+
+
+def drive_suns(material, suns):
+    """Drive the material's sun inputs from up to SUN_SLOTS Sun objects; unused slots go dark."""
+    node = brdf_node(material)
+    if len(suns) > _nodes.SUN_SLOTS:
+        raise BRDFSlicesError(f"the shaders take at most {_nodes.SUN_SLOTS} suns, got {len(suns)}")
+    for slot in range(1, _nodes.SUN_SLOTS + 1):
+        names = _nodes._sun_socket_names(node, slot)
+        if slot <= len(suns):
+            _nodes.drive_sun(node, slot, suns[slot - 1])
+        else:
+            for sock in (node.inputs[names[0]], node.inputs[names[1]]):
+                for i in range(3):
+                    sock.driver_remove("default_value", i)
+            node.inputs[names[1]].default_value = (0.0, 0.0, 0.0, 1.0) if len(
+                node.inputs[names[1]].default_value) == 4 else (0.0, 0.0, 0.0)
+
+
+def set_material_environment(material, env=None, n_lights=None, strength=1.0, lights_folder=None):
+    """Light ``material`` by environment map ``env`` (a :class:`core.envmap.EnvironmentMap`).
+
+    Node-group materials get an environment group of ``n_lights`` median-cut lights (default
+    NODE_ENV_LIGHTS); OSL materials a light-list EXR of ``n_lights`` (default OSL_ENV_LIGHTS)
+    written into ``lights_folder`` (default: beside the LUT image).  ``env=None`` removes the
+    environment lighting.
+    """
+    import bpy
+    from ..core.envmap import median_cut
+    node = brdf_node(material)
+    tree = material.node_tree
+    shader = material.get(_nodes._TAG + "_shader", "nodes")
+    image = bpy.data.images[material[_nodes._TAG + "_lut"]]
+    emit = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission")
+    old = tree.nodes.get(_ENV)
+    if old is not None:
+        tree.nodes.remove(old)
+    for n in [n for n in tree.nodes if n.name.startswith(_ENV + " Add")]:
+        tree.nodes.remove(n)
+    tree.links.new(node.outputs["Color"], emit.inputs["Color"])
+    if shader == "osl":
+        from . import osl
+        osl.set_environment(node, image, env, n_lights, strength, lights_folder)
+        return material
+    if env is None:
+        return material
+    n_lights = int(n_lights or NODE_ENV_LIGHTS)
+    directions, colours = median_cut(env, n_lights)
+    group = _nodes.ensure_env_group(image, f"{env.name} {n_lights}", directions, colours,
+                                    material.get(_nodes._TAG + "_filtering", "linear"))
+    env_node = tree.nodes.new("ShaderNodeGroup")
+    env_node.node_tree = group
+    env_node.name = env_node.label = _ENV
+    env_node.location = (200, -350)
+    env_node.inputs["Strength"].default_value = float(strength)
+    for sock in ("Normal", "Tangent", "Bitangent"):
+        tree.links.new(node.outputs[sock], env_node.inputs[sock])
+    add = tree.nodes.new("ShaderNodeVectorMath")
+    add.operation = "ADD"
+    add.name = _ENV + " Add"
+    add.location = (480, -100)
+    tree.links.new(node.outputs["Color"], add.inputs[0])
+    tree.links.new(env_node.outputs["Color"], add.inputs[1])
+    tree.links.new(add.outputs["Vector"], emit.inputs["Color"])
+    return material
+
+
+NODE_ENV_LIGHTS = 32
+"""Median-cut lights of the node group's environment (50 dB on grace with the demo fabric at 64)."""

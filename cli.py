@@ -30,7 +30,9 @@ SUBCOMMANDS = {
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(prog="brdfslices", description="BRDF Slices: slice-measured anisotropic BRDFs")
+    parser = argparse.ArgumentParser(
+        prog="brdfslices", description="BRDF Slices: slice-measured anisotropic BRDFs",
+        epilog="The launcher ./brdfslices also runs the test suite: ./brdfslices test [pytest options]")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, (module_name, help_text) in SUBCOMMANDS.items():
@@ -40,10 +42,14 @@ def build_parser():
             if error.name and error.name.startswith(__package__):
                 continue  # subcommand not available in this build
             raise
+        suffix = name.replace("-", "_")
+        adder = getattr(module, "add_arguments_" + suffix, None) or getattr(module, "add_arguments", None)
+        runner = getattr(module, "run_" + suffix, None) or getattr(module, "run", None)
+        if adder is None or runner is None:
+            continue  # the module does not provide this subcommand (yet)
         p = sub.add_parser(name, help=help_text, description=help_text)
-        adder = getattr(module, "add_arguments_" + name.replace("-", "_"), None) or module.add_arguments
         adder(p)
-        p.set_defaults(_run=getattr(module, "run_" + name.replace("-", "_"), None) or module.run)
+        p.set_defaults(_run=runner)
     return parser
 
 

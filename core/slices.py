@@ -28,7 +28,10 @@ class PlannedSlice:
 
 
 def _azimuths(n, offset=0.0):
-    return tuple(float(x) for x in np.mod(offset + 360.0 * np.arange(n) / n, 360.0))
+    """n equally spaced azimuths (degrees), rounded to float32 so measurement files store
+    them exactly."""
+    phi = np.mod(offset + 360.0 * np.arange(n) / n, 360.0).astype(np.float32).astype(np.float64)
+    return tuple(float(x) for x in np.mod(phi, 360.0))
 
 
 def measurement_plan(grid, pairs=None, n_samples=None, phi_offset=0.0, reciprocity=True):
@@ -63,7 +66,7 @@ def measurement_plan(grid, pairs=None, n_samples=None, phi_offset=0.0, reciproci
     for theta_i, theta_v in pairs:
         theta_i, theta_v = float(theta_i), float(theta_v)
         if theta_i == 0.0 and theta_v == 0.0:
-            plan.append(PlannedSlice(AXIAL, theta_i, theta_v, (float(np.mod(phi_offset, 360.0)),)))
+            plan.append(PlannedSlice(AXIAL, theta_i, theta_v, _azimuths(1, phi_offset)))
         elif theta_i == 0.0 or theta_v == 0.0:
             plan.append(PlannedSlice(AXIAL, theta_i, theta_v, _azimuths(n, phi_offset)))
         else:

@@ -1,0 +1,106 @@
+"""``brdfslices bench``: speed of the reconstruction operators (issue 2's targets).
+
+* UTIA grid (θ 0..75° step 15°, φ step 7.5°), α = β = 180°: ``prepare_ms`` is building the
+  operator of each method for a new geometry (cache cleared), ``apply_ms`` applying it to one
+  material's samples (median of repeated runs; targets ≤ 100 ms and ≤ 2 ms).
+* A fine grid (θ 0..75° step 5°, φ step 1°): one full reconstruction with the default method
+  from scratch (``seconds``, target ≤ 5 s) and its peak traced memory (``peak_mb``, target
+  ≤ 3× the output array).
+"""
+
+import json
+import sys
+import time
+import tracemalloc
+
+import numpy as np
+
+from ..core import models
+from ..core.brdf import Grid, UTIA_GRID
+from ..core.measurement import Slice, SliceMeasurement
+from ..core.reconstruct import DEFAULT_METHOD, METHODS, clear_cache, prepare, reconstruct
+from ..core.slices import measurement_plan, simulate
+from .evaluate import write_json
+
+FINE_GRID = Grid.regular(5.0, 1.0, 75.0)
+
+
+def add_arguments(parser):
+    parser.add_argument("--json", metavar="OUT.json", help="write the figures as JSON")
+    parser.add_argument("--repeat", type=int, default=50, help="applications timed per method")
+    parser.add_argument("--no-fine", action="store_true", help="skip the fine-grid reconstruction")
+
+
+def median_ms(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1e3)
+
+
+def utia_figures(repeat):
+    m = simulate(models.tabulate(models.demo_fabric()))
+    samples = m.samples()
+    prepare_ms, apply_ms = {}, {}
+    for method in METHODS:
+        cold = []
+        for _ in range(5):
+            clear_cache()
+            t0 = time.perf_counter()
+            prepare(m, method)
+            cold.append(time.perf_counter() - t0)
+        prepare_ms[method] = float(np.median(cold) * 1e3)
+        op = prepare(m, method)
+        apply = (lambda: op.apply(samples, m)) if method == "auto" else (lambda: op.apply(samples))
+        apply()
+        apply_ms[method] = median_ms(apply, repeat)
+    return {"prepare_ms": prepare_ms, "apply_ms": apply_ms}
+
+
+def fine_measurement(model):
+    """Slices of an analytic model on the fine grid, evaluated directly (no full table)."""
+    from ..core.brdf import to_cartesian
+    from ..core.measurement import slice_phi_i
+
+    slices = []
+    for p in measurement_plan(FINE_GRID):
+        phi_v = np.asarray(p.phi_v)
+        phi_i = slice_phi_i(p.kind, phi_v, 180.0, 180.0)
+        wi = to_cartesian(np.radians(p.theta_i), np.radians(phi_i))
+        wv = to_cartesian(np.radians(p.theta_v), np.radians(phi_v))
+        slices.append(Slice(p.kind, p.theta_i, p.theta_v, phi_v, model.evaluate(wi, wv)))
+    return SliceMeasurement(180.0, 180.0, slices, FINE_GRID, name="fine")
+
+
+def fine_figures():
+    m = fine_measurement(models.demo_fabric())
+    clear_cache()
+    output_mb = np.prod(FINE_GRID.shape) * 3 * 8 / 1e6
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    brdf = reconstruct(m, DEFAULT_METHOD)
+    seconds = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1] / 1e6
+    tracemalloc.stop()
+    assert np.all(np.isfinite(brdf.values[::7, ::11, ::5, ::13]))
+    return {"seconds": seconds, "peak_mb": peak, "output_mb": float(output_mb), "method": DEFAULT_METHOD,
+            "grid": repr(FINE_GRID), "samples": m.n_samples}
+
+
+def run(args):
+    figures = {"utia": utia_figures(args.repeat)}
+    print("UTIA grid (6 × 48 × 6 × 48 × 3), α = β = 180°")
+    print(f"{'method':<10} {'prepare ms':>11} {'apply ms':>9}")
+    for method in METHODS:
+        print(f"{method:<10} {figures['utia']['prepare_ms'][method]:11.1f} {figures['utia']['apply_ms'][method]:9.2f}")
+    if not args.no_fine:
+        fine = figures["fine"] = fine_figures()
+        print(f"fine grid {fine['grid']}: {fine['method']} in {fine['seconds']:.2f} s, "
+              f"peak {fine['peak_mb']:.0f} MB = {fine['peak_mb'] / fine['output_mb']:.2f} × the "
+              f"{fine['output_mb']:.0f} MB output")
+    if args.json:
+        write_json(args.json, figures)
+    sys.stdout.flush()
+    return 0

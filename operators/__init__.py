@@ -22,10 +22,10 @@ def classes():
         prefs.BRDFSLICES_AP_preferences,
         importer.IMPORT_SCENE_OT_brdf_slices,
         importer.BRDFSLICES_FH_import,
-        reconstruct.BRDFSLICES_OT_reconstruct,
-        bake.BRDFSLICES_OT_bake_lut,
-        material.BRDFSLICES_OT_create_material,
-        preview.BRDFSLICES_OT_render_preview,
+        reconstruct.BRDF_SLICES_OT_reconstruct,
+        bake.BRDF_SLICES_OT_bake_lut,
+        material.BRDF_SLICES_OT_create_material,
+        preview.BRDF_SLICES_OT_render_preview,
         *panel.CLASSES,
     )
 

@@ -1,7 +1,7 @@
 """``brdf_slices.bake_lut``: write the material's lookup texture and load it as an image.
 
-The texture is the ``core.lut`` layout, an EXR written with OpenEXR (Blender's image API where
-OpenEXR is missing, :mod:`.exr_fallback`), loaded with colour space Non-Color.  Files go to the
+The texture is the ``core.lut`` layout, an EXR written by ``core.exr`` (OpenEXR, or its numpy
+codec where OpenEXR is missing), loaded with colour space Non-Color.  Files go to the
 LUT folder of the preferences, else the extension's user folder (:mod:`.paths`); a file with the
 same table is reused, and so is an image datablock of the same file.
 """
@@ -14,7 +14,7 @@ from . import pipeline
 from .common import MaterialOperatorMixin, material_or_error
 
 
-class BRDFSLICES_OT_bake_lut(MaterialOperatorMixin, Operator):
+class BRDF_SLICES_OT_bake_lut(MaterialOperatorMixin, Operator):
     """Bake the reconstructed BRDF into a lookup texture (EXR) and load it as an image"""
 
     bl_idname = "brdf_slices.bake_lut"

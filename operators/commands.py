@@ -10,6 +10,7 @@ No bpy at module level: ``cli.py`` imports this module to build its parser in pl
     the installable extension zips, one per platform, with Blender's own builder.
 """
 
+import math
 import os
 import shutil
 import subprocess
@@ -98,7 +99,7 @@ def save_material_blend(input_path, output, method=None, params=None, rotation=0
             image = pipeline.bake_material(mat, folder=folder, transaction=tx)
             lut = bpy.path.abspath(image.filepath)
             image.filepath = "//" + os.path.relpath(lut, folder).replace(os.sep, "/")
-            pipeline.build_material(mat, rotation=rotation, shader=shader)
+            pipeline.build_material(mat, rotation=math.radians(rotation), shader=shader)
             mat.use_fake_user = True
             _uv_sphere(mat.name, mat)
             # Blender writes FILE.blend@ and renames it, so a failed save leaves no partial file

@@ -75,7 +75,6 @@ class IMPORT_SCENE_OT_brdf_slices(Operator, ImportHelper):
                     mat, messages = import_file(path, context, build=self.build_material)
                 except BRDFSlicesError as error:
                     failed.append(str(error))
-                    self.report({'ERROR'}, str(error))
                     continue
                 for message in messages:
                     self.report({'WARNING'}, message)
@@ -85,6 +84,9 @@ class IMPORT_SCENE_OT_brdf_slices(Operator, ImportHelper):
             wm.progress_end()
             if context.workspace is not None:
                 context.workspace.status_text_set(None)
+        # one failure among several files is a warning (the others are imported), else an error
+        for message in failed:
+            self.report({'WARNING'} if imported else {'ERROR'}, message)
         if not imported:
             return {'CANCELLED'}
         if self.assign and len(imported) == 1:

@@ -1,28 +1,33 @@
-"""``brdf_slices.create_material``: give the material the BRDF Slices shader (shading issue).
+"""``brdf_slices.create_material``: give the material the BRDF Slices shader (``shading.material``).
 
-The node setup reads the material's lookup texture (baked first when there is none) and has a
-rotation input for the anisotropy axis.  Existing node groups and images are reused: running
-it again updates the material instead of duplicating data.
+The node setup reads the material's lookup texture (baked first when there is none or it is
+stale) and has a Rotation input for the anisotropy axis.  The sun inputs are driven by the
+scene's Sun lights; the environment of the preferences can light it too.  Node groups and
+images are reused: running it again rebuilds the material's nodes without duplicating data.
 """
 
 import math
 
-from bpy.props import EnumProperty, FloatProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty
 from bpy.types import Operator
 
 from ..core.errors import BRDFSlicesError
-from . import pipeline
+from . import pipeline, prefs
 from .common import MaterialOperatorMixin, material_or_error
 from .props import settings
 
 SHADERS = (
     ('nodes', "Node Group", "Shader nodes (Cycles and EEVEE): the BRDF lookup for sun lights and "
      "representative directions of the environment"),
-    ('osl', "OSL", "OSL script (Cycles CPU): the BRDF integrated over the environment and lights"),
+    ('osl', "OSL", "OSL script (Cycles CPU with Open Shading Language on)"),
+)
+TANGENTS = (
+    ('uv', "UV Map", "Tangent along the UV map's U direction (the material's reference direction)"),
+    ('meridian', "Meridian", "Tangent along the meridians toward +Z (the preview sphere's frame)"),
 )
 
 
-class BRDFSLICES_OT_create_material(MaterialOperatorMixin, Operator):
+class BRDF_SLICES_OT_create_material(MaterialOperatorMixin, Operator):
     """Build the BRDF Slices shader for the material from its lookup texture"""
 
     bl_idname = "brdf_slices.create_material"
@@ -32,6 +37,9 @@ class BRDFSLICES_OT_create_material(MaterialOperatorMixin, Operator):
     rotation: FloatProperty(name="Rotation", subtype='ANGLE', default=0.0, min=-2 * math.pi, max=2 * math.pi,
                             description="Rotation of the anisotropy axis about the normal")
     shader: EnumProperty(name="Shader", items=SHADERS, default='nodes')
+    tangent: EnumProperty(name="Tangent", items=TANGENTS, default='uv')
+    use_environment: BoolProperty(name="Environment Lighting", default=False,
+                                  description="Light the material by the environment map of the preferences")
 
     def execute(self, context):
         mat = material_or_error(self, context)
@@ -41,7 +49,9 @@ class BRDFSLICES_OT_create_material(MaterialOperatorMixin, Operator):
             with pipeline.Transaction() as tx:
                 if settings(mat).lut_image is None or settings(mat).result_key != pipeline.result_key(mat):
                     pipeline.bake_material(mat, transaction=tx, context=context)
-                pipeline.build_material(mat, rotation=math.degrees(self.rotation), shader=self.shader)
+                env = prefs.environment_spec(context) if self.use_environment else None
+                pipeline.build_material(mat, rotation=self.rotation, shader=self.shader, tangent=self.tangent,
+                                        env=env)
         except BRDFSlicesError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}

@@ -26,7 +26,7 @@ from .props import settings
 
 # ID collections a step may add to, in the order they are removed on failure (users first).
 _COLLECTIONS = ("objects", "scenes", "worlds", "cameras", "lights", "meshes", "materials", "node_groups",
-                "images", "texts")
+                "images", "texts", "actions")
 
 
 class Transaction:
@@ -46,16 +46,22 @@ class Transaction:
     def created(self, name):
         return [b for b in getattr(bpy.data, name) if b.as_pointer() not in self.before[name]]
 
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            return False
+    def remove_created(self, keep=()):
+        """Remove the ID blocks created since the start (except those in ``keep``)."""
+        keep = {b.as_pointer() for b in keep}
         for name in _COLLECTIONS:
             collection = getattr(bpy.data, name)
             for block in self.created(name):
-                try:
-                    collection.remove(block)
-                except (ReferenceError, RuntimeError):
-                    pass
+                if block.as_pointer() not in keep:
+                    try:
+                        collection.remove(block)
+                    except (ReferenceError, RuntimeError):
+                        pass
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            return False
+        self.remove_created()
         for path in self.files:
             try:
                 os.remove(path)
@@ -74,18 +80,17 @@ def read_input(path):
     """Read a slice measurement or tabulated BRDF file (``core.io.read_any``).
 
     Returns ``(data, warnings)``: the non-fatal problems (BRDFSlicesWarning: negative values,
-    dropped samples) as messages for the user.  Where the OpenEXR package cannot be imported,
-    EXR files are read through Blender's image API instead (:mod:`.exr_fallback`)."""
+    dropped samples) as messages for the user.  (Where the OpenEXR package cannot be imported,
+    ``core.exr`` reads and writes EXR with its own numpy codec.)"""
     import warnings
     from ..core import io
     from ..core.errors import BRDFSlicesWarning
-    from . import exr_fallback
     path = os.path.abspath(bpy.path.abspath(path))
     if not os.path.isfile(path):
         raise BRDFSlicesError("file not found" if not os.path.exists(path) else "not a file", path)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", BRDFSlicesWarning)
-        data = exr_fallback.read_any(path) if exr_fallback.needed(path) else io.read_any(path)
+        data = io.read_any(path)
     if not isinstance(data, (SliceMeasurement, TabulatedBRDF)):
         raise BRDFSlicesError(f"holds a {type(data).__name__}, not a measurement or BRDF", path)
     messages = [str(w.message) for w in caught if issubclass(w.category, BRDFSlicesWarning)]
@@ -103,6 +108,7 @@ def new_material(data, path, name=None, method=None, context=None):
 
     No node tree yet: :func:`build_material` makes it."""
     mat = bpy.data.materials.new(name or _name_for(data, path))
+    mat.use_fake_user = True  # it holds the measurement: keep it in the saved file even when unused
     storage.store(mat, data)
     s = settings(mat)
     s.source_path = path
@@ -261,39 +267,25 @@ def brdf_hash(brdf):
     return h.hexdigest()
 
 
-def load_image(path, name=None):
-    """The image of file ``path``: an existing datablock with that file (reloaded) or a new one;
-    linear data, so colour management never touches the BRDF values (facts §7)."""
-    target = os.path.normcase(os.path.abspath(path))
-    for image in bpy.data.images:
-        if image.filepath and os.path.normcase(os.path.abspath(bpy.path.abspath(image.filepath))) == target:
-            image.reload()
-            break
-    else:
-        image = bpy.data.images.load(path, check_existing=False)
-        if name:
-            image.name = name
-    image.colorspace_settings.name = 'Non-Color'
-    return image
-
-
 def bake_material(mat, folder=None, relative=False, transaction=None, context=None):
-    """Write the lookup texture of ``mat`` (EXR, Non-Color) and load it as ``settings.lut_image``.
+    """Write the lookup texture of ``mat`` (``core.lut``, EXR) and load it as ``settings.lut_image``.
 
     The file is ``<folder>/<material>-<hash>.exr`` (default folder: :func:`paths.lut_dir`); the
-    hash of the table makes it reusable: an existing identical file is not written again.
-    ``relative`` stores the image path relative to the saved .blend."""
-    from . import exr_fallback
+    hash of the table makes it reusable: an identical file is not written again, and its image
+    datablock (Non-Color, ``shading.nodes.load_lut_image``) is reused.  ``relative`` stores the
+    image path relative to the saved .blend."""
+    from ..core import lut
+    from ..shading import nodes
     brdf = result_brdf(mat)
     digest = brdf_hash(brdf)[:12]
     folder = folder or paths.lut_dir(context)
     os.makedirs(folder, exist_ok=True)
     path = os.path.join(folder, f"{_safe(mat.name)}-{digest}.exr")
     if not os.path.isfile(path):
-        exr_fallback.write_lut(path, brdf)
+        lut.write_lut(path, brdf)
         if transaction is not None:
             transaction.add_file(path)
-    image = load_image(path, name=f"{mat.name} LUT")
+    image = nodes.load_lut_image(path)
     if relative and bpy.data.filepath:
         image.filepath = bpy.path.relpath(path)
     s = settings(mat)
@@ -304,22 +296,56 @@ def bake_material(mat, folder=None, relative=False, transaction=None, context=No
 
 # --- material and preview -------------------------------------------------------------------
 
-def build_material(mat, rotation=0.0, shader="nodes"):
-    """Give ``mat`` the BRDF Slices node setup reading its lookup texture (shading issue)."""
+def build_material(mat, rotation=0.0, shader="nodes", tangent="uv", suns=None, env=None):
+    """Give ``mat`` the BRDF Slices shader reading its lookup texture (``shading.material``).
+
+    ``rotation``: anisotropy axis about the normal (radians).  ``suns``: Sun objects driving the
+    shader's sun inputs (default: the first Sun lights of the scene).  ``env``: an environment
+    (file path or bundled studio-light name) lighting the material, or None."""
     from ..shading import material as shading_material
+    from ..shading import nodes
     s = settings(mat)
     if s.lut_image is None:
         raise BRDFSlicesError(f"material '{mat.name}' has no lookup texture yet (bake it first)")
-    brdf = result_brdf(mat)
-    return shading_material.build_material(mat, s.lut_image, brdf.grid, rotation=rotation, shader=shader)
+    shading_material.build_material(mat.name, s.lut_image, shader=shader, rotation=rotation, tangent=tangent)
+    if suns is None:
+        scene = bpy.context.scene
+        suns = [o for o in (scene.objects if scene else []) if o.type == 'LIGHT' and o.data.type == 'SUN']
+    if suns:
+        shading_material.drive_suns(mat, list(suns)[:nodes.SUN_SLOTS])
+    if env:
+        from ..core.envmap import load_envmap
+        shading_material.set_material_environment(mat, load_envmap(env))
+    return mat
 
 
-def render_preview(mat, light="front", env=None, size=128, samples=16, engine="CYCLES", context=None):
-    """Render the canonical preview of ``mat`` and load it as ``settings.preview_image``."""
+def render_preview(mat, light="front", env=None, size=128, samples=16, engine="cycles", context=None):
+    """Render the canonical preview of ``mat`` (``shading.scene``) and load it as its preview image.
+
+    The render uses a temporary copy of the material in a temporary preview scene, both
+    removed afterwards, so the user's material (its sun drivers, environment) and file are
+    unchanged; only the EXR under the user folder and its image datablock remain.
+    ``env``: file path or bundled studio-light name."""
     from ..shading import scene as shading_scene
+    if settings(mat).lut_image is None or mat.node_tree is None or "BRDF Slices" not in mat.node_tree.nodes:
+        raise BRDFSlicesError(f"material '{mat.name}' has no BRDF Slices shader yet (create the material first)")
+    envmap = None
+    if env:
+        from ..core.envmap import load_envmap
+        envmap = load_envmap(env)
     path = os.path.join(paths.preview_dir(), f"{_safe(mat.name)}-preview.exr")
-    shading_scene.render_preview(mat, path, light=light, env=env, size=size, samples=samples, engine=engine)
-    image = load_image(path, name=f"{mat.name} Preview")
+    with Transaction() as tx:
+        copy = mat.copy()
+        try:
+            shading_scene.render_preview(copy, path, light=light, env=envmap, engine=engine, size=size,
+                                         samples=samples)
+        finally:
+            tx.remove_created(keep=())
+    image = bpy.data.images.get(f"{mat.name} Preview")
+    if image is None or bpy.path.abspath(image.filepath) != path:
+        image = bpy.data.images.load(path, check_existing=True)
+        image.name = f"{mat.name} Preview"
+    image.reload()
     settings(mat).preview_image = image
     return image
 

@@ -45,12 +45,12 @@ def _environment_items(self, context):
 
 def _env_index(self):
     names = [i[0] for i in _environment_items(self, None)]
-    value = self.get("environment_name", "forest")
+    value = self.environment_name
     return names.index(value) if value in names else 0
 
 
 def _env_set(self, index):
-    self["environment_name"] = _environment_items(self, None)[index][0]
+    self.environment_name = _environment_items(self, None)[index][0]
 
 
 def _method_items(self, context):
@@ -61,17 +61,20 @@ def _method_items(self, context):
 
 def _method_get(self):
     names = methods.method_names()
-    value = self.get("default_method_name", methods.default_method())
+    value = self.default_method_name or methods.default_method()
     return names.index(value) if value in names else names.index(methods.default_method())
 
 
 def _method_set(self, index):
-    self["default_method_name"] = methods.method_names()[index]
+    self.default_method_name = methods.method_names()[index]
 
 
 class BRDFSLICES_AP_preferences(AddonPreferences):
     bl_idname = ADDON_PACKAGE
 
+    # the enums below store their choice by name in these (enum indices change with the lists)
+    default_method_name: StringProperty(options={'HIDDEN'})
+    environment_name: StringProperty(default="forest", options={'HIDDEN'})
     default_method: EnumProperty(name="Default Method", items=_method_items, get=_method_get, set=_method_set,
                                  description="Reconstruction method of newly imported measurements")
     lut_folder: StringProperty(name="LUT Folder", subtype='DIR_PATH',

@@ -17,10 +17,10 @@ LIGHTS = (
     ('left', "Left", "A sun 60° to the image left"),
     ('env', "Environment", "The environment map of the preferences"),
 )
-ENGINES = (('CYCLES', "Cycles", ""), ('BLENDER_EEVEE', "EEVEE", ""))
+ENGINES = (('cycles', "Cycles", ""), ('eevee', "EEVEE", "EEVEE (needs a GPU context or EGL)"))
 
 
-class BRDFSLICES_OT_render_preview(MaterialOperatorMixin, Operator):
+class BRDF_SLICES_OT_render_preview(MaterialOperatorMixin, Operator):
     """Render the canonical preview sphere of the material into an image"""
 
     bl_idname = "brdf_slices.render_preview"
@@ -30,7 +30,7 @@ class BRDFSLICES_OT_render_preview(MaterialOperatorMixin, Operator):
     light: EnumProperty(name="Light", items=LIGHTS, default='front')
     size: IntProperty(name="Size", default=128, min=16, max=2048)
     samples: IntProperty(name="Samples", default=16, min=1, max=4096)
-    engine: EnumProperty(name="Engine", items=ENGINES, default='CYCLES')
+    engine: EnumProperty(name="Engine", items=ENGINES, default='cycles')
 
     def execute(self, context):
         mat = material_or_error(self, context)

@@ -40,7 +40,7 @@ def summary(report):
     return ", ".join(parts)
 
 
-class BRDFSLICES_OT_reconstruct(MaterialOperatorMixin, Operator):
+class BRDF_SLICES_OT_reconstruct(MaterialOperatorMixin, Operator):
     """Reconstruct the full BRDF from the material's slice measurement"""
 
     bl_idname = "brdf_slices.reconstruct"

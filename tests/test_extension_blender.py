@@ -1,0 +1,330 @@
+"""The extension as a user gets it: install the built zip into a temporary user folder, run every
+operator on real files (good and bad), save a .blend, reopen it in a fresh factory-settings
+Blender process and check the material, the image and the stored measurement (issue 3).
+
+Two Blender processes (subprocesses, so nothing leaks into the test process): the session
+scenario and the reopen check.  The individual tests read their results.
+"""
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from extension_harness import ADDON, built_zip, make_data, run_script
+
+pytestmark = pytest.mark.blender
+
+SCENARIO = r"""
+import importlib, os, sys, glob
+import bpy, addon_utils
+zip_path, data_json, out_dir = sys.argv[1:4]
+data = json.loads(open(data_json).read())
+NAME = "ADDON"
+R = {"errors": {}}
+COLLECTIONS = ("materials", "images", "node_groups", "objects", "meshes", "texts", "worlds", "scenes")
+
+def counts():
+    return {c: len(getattr(bpy.data, c)) for c in COLLECTIONS}
+
+bpy.ops.wm.read_factory_settings(use_empty=True)
+R["install"] = sorted(bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
+                                                                enable_on_install=True))
+R["enabled"] = NAME in bpy.context.preferences.addons
+OPS = ("IMPORT_SCENE_OT_brdf_slices", "BRDF_SLICES_OT_reconstruct", "BRDF_SLICES_OT_bake_lut",
+       "BRDF_SLICES_OT_create_material", "BRDF_SLICES_OT_render_preview", "BRDFSLICES_PT_material",
+       "BRDFSLICES_PT_node_editor", "BRDFSLICES_FH_import")
+R["ops"] = {name: hasattr(bpy.types, name) for name in OPS}
+pkg = importlib.import_module(NAME)
+paths = importlib.import_module(NAME + ".operators.paths")
+storage = importlib.import_module(NAME + ".operators.storage")
+shading_ready = importlib.util.find_spec(NAME + ".shading.material") is not None
+R["shading_ready"] = shading_ready
+lut_dir = paths.lut_dir()
+R["lut_dir"] = lut_dir
+
+def luts():
+    return sorted(os.listdir(lut_dir)) if os.path.isdir(lut_dir) else []
+
+def call(op, **kw):
+    mod, name = op.split(".")
+    try:
+        return sorted(getattr(getattr(bpy.ops, mod), name)(**kw)), None
+    except RuntimeError as e:
+        return ["CANCELLED"], str(e)
+
+# -- bad files first: nothing half-made
+R["bad"] = {}
+for key in ("bad_truncated_bin", "bad_text_exr", "bad_csv", "bad_lut", "bad_missing"):
+    before, before_luts = counts(), luts()
+    ret, err = call("import_scene.brdf_slices", filepath=data[key], build_material=shading_ready)
+    R["bad"][key] = {"ret": ret, "error": err, "same_counts": counts() == before, "same_luts": luts() == before_luts}
+
+# -- good files
+R["good"] = {}
+for key in ("meas_exr", "meas_csv", "brdf_bin", "brdf_exr"):
+    names_before = {m.name for m in bpy.data.materials}
+    ret, err = call("import_scene.brdf_slices", filepath=data[key], build_material=shading_ready)
+    new = [m for m in bpy.data.materials if m.name not in names_before]
+    info = {"ret": ret, "error": err, "materials": [m.name for m in new]}
+    if new:
+        m = new[0]
+        s = m.brdf_slices
+        info.update(kind=s.source_kind, method=s.method, has_data=storage.has_data(m),
+                    lut=bool(s.lut_image), quality=s.quality_figures())
+    R["good"][key] = info
+
+# several files at once
+folder = os.path.dirname(data["meas_exr"])
+before = len(bpy.data.materials)
+ret, err = call("import_scene.brdf_slices", directory=folder,
+                files=[{"name": os.path.basename(data["meas_csv"])}, {"name": os.path.basename(data["bad_csv"])},
+                       {"name": os.path.basename(data["brdf_bin"])}], build_material=False)
+R["multi"] = {"ret": ret, "error": err, "new": len(bpy.data.materials) - before}
+
+mat = bpy.data.materials[R["good"]["meas_exr"]["materials"][0]]
+R["material"] = mat.name
+
+# -- reconstruct with every method, and a parameter
+methods = importlib.import_module(NAME + ".operators.methods")
+R["reconstruct"] = {}
+for method in methods.method_names():
+    ret, err = call("brdf_slices.reconstruct", material=mat.name, method=method)
+    R["reconstruct"][method] = {"ret": ret, "error": err, "stored_method": mat.brdf_slices.method,
+                                "quality": mat.brdf_slices.quality_figures()}
+mat.brdf_slices.params.hybrid.min_delta_theta = 45.0
+ret, err = call("brdf_slices.reconstruct", material=mat.name, method="hybrid")
+R["hybrid45"] = {"ret": ret, "quality": mat.brdf_slices.quality_figures()}
+no_data = bpy.data.materials.new("plain")
+R["reconstruct_plain"] = call("brdf_slices.reconstruct", material="plain")
+bpy.data.materials.remove(no_data)
+
+# -- bake: file, image, Non-Color, values equal to the reconstruction, reused when identical
+pipeline = importlib.import_module(NAME + ".operators.pipeline")
+core_lut = importlib.import_module(NAME + ".core.lut")
+ret, err = call("brdf_slices.bake_lut", material=mat.name)
+img = mat.brdf_slices.lut_image
+n_images = len(bpy.data.images)
+ret2, _ = call("brdf_slices.bake_lut", material=mat.name)
+brdf = pipeline.result_brdf(mat)
+back = core_lut.read_lut(bpy.path.abspath(img.filepath))
+R["bake"] = {"ret": ret, "error": err, "ret2": ret2, "file": bpy.path.abspath(img.filepath),
+             "exists": os.path.isfile(bpy.path.abspath(img.filepath)), "colorspace": img.colorspace_settings.name,
+             "same_image_count": len(bpy.data.images) == n_images,
+             "max_diff": float(abs(back.values - brdf.values.astype("float32")).max()),
+             "size": list(img.size)}
+
+# -- material and preview (shading issue)
+if shading_ready:
+    ret, err = call("brdf_slices.create_material", material=mat.name, rotation=0.3)
+    counts1 = counts()
+    ret2, err2 = call("brdf_slices.create_material", material=mat.name, rotation=0.3)
+    R["create_material"] = {"ret": ret, "error": err, "ret2": ret2, "error2": err2,
+                            "reused": counts() == counts1, "use_nodes": mat.use_nodes,
+                            "node_types": sorted({n.bl_idname for n in mat.node_tree.nodes})}
+    ret, err = call("brdf_slices.render_preview", material=mat.name, size=32, samples=1)
+    p = mat.brdf_slices.preview_image
+    R["preview"] = {"ret": ret, "error": err, "image": bool(p), "size": list(p.size) if p else None}
+
+# -- enable / disable / re-enable in one process
+addon_utils.disable(NAME, default_set=True)
+R["disabled"] = {"ops": any(hasattr(bpy.types, name) for name in OPS), "prop": hasattr(bpy.types.Material, "brdf_slices"),
+                 "data_kept": "brdf_slices_data" in mat.keys()}
+addon_utils.enable(NAME, default_set=True)
+addon_utils.disable(NAME, default_set=True)
+addon_utils.enable(NAME, default_set=True)
+ret, err = call("brdf_slices.reconstruct", material=mat.name)
+R["reenabled"] = {"ops": all(hasattr(bpy.types, name) for name in OPS), "reconstruct": ret, "error": err,
+                  "method": mat.brdf_slices.method,
+                  "param": mat.brdf_slices.params.hybrid.min_delta_theta}
+
+mat.brdf_slices.method = "stencil"
+blend = os.path.join(out_dir, "scene.blend")
+bpy.ops.wm.save_as_mainfile(filepath=blend)
+R["blend"] = blend
+R["lut_file"] = bpy.path.abspath(mat.brdf_slices.lut_image.filepath)
+result(R)
+""".replace("ADDON", ADDON)
+
+REOPEN = r"""
+import importlib, os, sys
+import numpy as np
+import bpy, addon_utils
+blend, name, meas_path = sys.argv[1:4]
+NAME = "ADDON"
+R = {}
+bpy.ops.wm.read_factory_settings(use_empty=True)
+R["enabled_before"] = NAME in bpy.context.preferences.addons
+bpy.ops.wm.open_mainfile(filepath=blend)
+mat = bpy.data.materials.get(name)
+R["material"] = mat is not None
+# the stored data, read without the extension (plain ID properties)
+from brdf_slices.operators import storage
+from brdf_slices.core import io
+stored = storage.load(mat)
+original = io.read_measurement(meas_path)
+R["stored_type"] = type(stored).__name__
+R["stored_equal"] = bool(np.array_equal(stored.samples(), original.samples())
+                         and stored.alpha == original.alpha and stored.beta == original.beta
+                         and stored.pairs == original.pairs)
+# Blender 5 keeps bpy.props data apart from custom properties: without the extension only the
+# custom property with the measurement, the image and the nodes are visible
+luts = [bpy.data.images.get(mat.get("brdf_slices_lut", ""))]  # the image shading.material names
+luts = [i for i in luts if i is not None and "brdf_slices_theta" in i]
+R["image"] = len(luts) == 1
+if luts:
+    img = luts[0]
+    R["image_colorspace"] = img.colorspace_settings.name
+    R["image_file_exists"] = os.path.isfile(bpy.path.abspath(img.filepath))
+    R["image_size"] = list(img.size)
+    px = np.empty(img.size[0] * img.size[1] * 4, dtype=np.float32)
+    img.pixels.foreach_get(px)
+    R["image_max"] = float(px.reshape(-1, 4)[:, :3].max())
+R["use_nodes"] = mat.use_nodes
+R["node_types"] = sorted({n.bl_idname for n in mat.node_tree.nodes}) if mat.node_tree else []
+R["groups"] = sorted(g.name for g in bpy.data.node_groups)
+
+# the extension again (installed in this user folder), without the original file
+os.remove(meas_path)
+addon_utils.enable(NAME, default_set=True)
+st = mat.brdf_slices
+R["method_name"] = st.method
+R["hybrid_param"] = st.params.hybrid.min_delta_theta
+R["quality"] = st.quality_figures().get("method")
+R["lut_pointer"] = st.lut_image is not None and st.lut_image.name == luts[0].name
+try:
+    R["reconstruct_after_reopen"] = sorted(bpy.ops.brdf_slices.reconstruct(material=name, method="linear"))
+    R["method_after"] = mat.brdf_slices.method
+except RuntimeError as e:
+    R["reconstruct_after_reopen"] = str(e)
+result(R)
+""".replace("ADDON", ADDON)
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ext")
+    zip_path = built_zip(root / "dist")
+    data = make_data(root / "data")
+    data_json = root / "data.json"
+    import json
+    data_json.write_text(json.dumps(data))
+    out = root / "out"
+    out.mkdir()
+    R, proc = run_script(SCENARIO, [zip_path, data_json, out], root / "user", root / "tmp")
+    return {"R": R, "root": root, "data": data, "output": proc.stdout + proc.stderr, "out": out}
+
+
+def test_installs_and_registers(session):
+    R = session["R"]
+    assert R["install"] == ["FINISHED"]
+    assert R["enabled"]
+    assert all(R["ops"].values()), R["ops"]
+    assert R["lut_dir"].startswith(str(session["root"] / "user")), "user data must stay in the user folder"
+    assert os.sep + os.path.join("extensions", ".user", "user_default", "brdf_slices") in R["lut_dir"]
+
+
+@pytest.mark.parametrize("key", ["bad_truncated_bin", "bad_text_exr", "bad_csv", "bad_lut", "bad_missing"])
+def test_bad_file_leaves_nothing(session, key):
+    bad = session["R"]["bad"][key]
+    assert bad["ret"] == ["CANCELLED"]
+    assert bad["error"] and os.path.basename(session["data"][key]) in bad["error"], bad["error"]
+    assert bad["same_counts"] and bad["same_luts"]
+
+
+@pytest.mark.parametrize("key,kind", [("meas_exr", "MEASUREMENT"), ("meas_csv", "MEASUREMENT"),
+                                      ("brdf_bin", "BRDF"), ("brdf_exr", "BRDF")])
+def test_good_files_import(session, key, kind):
+    good = session["R"]["good"][key]
+    assert good["ret"] == ["FINISHED"], good["error"]
+    assert len(good["materials"]) == 1
+    assert good["kind"] == kind and good["has_data"]
+    if session["R"]["shading_ready"]:
+        assert good["lut"]
+        assert good["quality"]["method"] == ("auto" if kind == "MEASUREMENT" else "tabulated")
+
+
+def test_several_files_at_once_skip_only_the_bad_one(session):
+    multi = session["R"]["multi"]
+    assert multi["ret"] == ["FINISHED"]
+    assert multi["new"] == 2
+    assert multi["error"] is None  # a warning, not an error: the other two were imported
+    assert any("Warning" in line and "garbage.csv" in line for line in session["output"].splitlines())
+
+
+def test_reconstruct_every_method(session):
+    R = session["R"]
+    assert set(R["reconstruct"]) >= {"linear", "stencil", "hybrid", "auto"}
+    for method, rec in R["reconstruct"].items():
+        assert rec["ret"] == ["FINISHED"], rec["error"]
+        assert rec["stored_method"] == method
+        q = rec["quality"]
+        assert q["method"] == method and q["sample_residual"] < 1e-6 and q["subspaces_measured"] == 36
+    assert R["reconstruct"]["linear"]["quality"].get("stencil_subspaces") is None
+    assert R["reconstruct"]["hybrid"]["quality"]["stencil_subspaces"] > \
+        R["hybrid45"]["quality"]["stencil_subspaces"] > 0
+    assert R["hybrid45"]["quality"]["params"] == {"min_delta_theta": 45.0}
+    ret, err = R["reconstruct_plain"]
+    assert ret == ["CANCELLED"] and "plain" in err
+
+
+def test_bake_writes_non_color_exr_equal_to_reconstruction(session):
+    bake = session["R"]["bake"]
+    assert bake["ret"] == ["FINISHED"] and bake["ret2"] == ["FINISHED"], bake["error"]
+    assert bake["exists"] and bake["file"].endswith(".exr")
+    assert bake["colorspace"] == "Non-Color"
+    assert bake["same_image_count"], "baking again must reuse the image"
+    assert bake["max_diff"] == 0.0
+    assert bake["size"] == [6 * 50, 6 * 50]
+
+
+def test_create_material_and_preview(session):
+    R = session["R"]
+    if not R["shading_ready"]:
+        pytest.skip("shading/material.py is not there yet (issue 4)")
+    cm = R["create_material"]
+    assert cm["ret"] == ["FINISHED"] and cm["ret2"] == ["FINISHED"], (cm["error"], cm["error2"])
+    assert cm["reused"], "a second create_material must not duplicate node groups or images"
+    assert cm["use_nodes"]
+    assert R["preview"]["ret"] == ["FINISHED"], R["preview"]["error"]
+    assert R["preview"]["size"] == [32, 32]
+
+
+def test_disable_and_reenable(session):
+    R = session["R"]
+    assert R["disabled"] == {"ops": False, "prop": False, "data_kept": True}
+    assert R["reenabled"]["ops"] and R["reenabled"]["reconstruct"] == ["FINISHED"], R["reenabled"]["error"]
+    assert R["reenabled"]["method"] == "hybrid" and R["reenabled"]["param"] == 45.0
+
+
+@pytest.fixture(scope="module")
+def reopened(session):
+    R = session["R"]
+    root = session["root"]
+    meas = root / "moved_meas.exr"
+    shutil.copy(session["data"]["meas_exr"], meas)
+    # the scenario imported data["meas_exr"]; the reopen check compares with (then deletes) a copy
+    result, proc = run_script(REOPEN, [R["blend"], R["material"], meas], root / "user", root / "tmp2")
+    return result
+
+
+def test_reopen_in_factory_blender(reopened):
+    R = reopened
+    assert not R["enabled_before"]
+    assert R["material"]
+    assert R["stored_type"] == "SliceMeasurement" and R["stored_equal"]
+    assert R["image"] and R["image_colorspace"] == "Non-Color" and R["image_file_exists"]
+    assert R["image_size"] == [300, 300] and R["image_max"] > 0
+    assert R["use_nodes"] and "ShaderNodeGroup" in R["node_types"] and "ShaderNodeEmission" in R["node_types"]
+    # settings (bpy.props) come back with the extension
+    assert R["method_name"] == "stencil"
+    assert R["hybrid_param"] == 45.0
+    assert R["quality"] == "auto" or R["quality"]
+    assert R["lut_pointer"]
+
+
+def test_reconstruct_after_reopen_without_original_file(reopened):
+    assert reopened["reconstruct_after_reopen"] == ["FINISHED"]
+    assert reopened["method_after"] == "linear"
+

@@ -54,20 +54,18 @@ def _ensure_registered():
     return unregister
 
 
-def _uv_sphere(name, mat):
-    import bmesh
+def _preview_scene(mat, size=256, samples=16):
+    """The file's scene becomes the canonical preview scene (``shading.scene``: orthographic
+    camera, unit sphere with meridian UV tangents, front and left suns) with ``mat`` on the sphere,
+    so F12 renders the preview."""
     import bpy
-    mesh = bpy.data.meshes.new(name)
-    bm = bmesh.new()
-    bmesh.ops.create_uvsphere(bm, u_segments=64, v_segments=32, radius=1.0, calc_uvs=True)
-    bm.to_mesh(mesh)
-    bm.free()
-    for poly in mesh.polygons:
-        poly.use_smooth = True
-    mesh.materials.append(mat)
-    obj = bpy.data.objects.new(name, mesh)
-    bpy.context.scene.collection.objects.link(obj)
-    return obj
+    from ..shading import scene as shading_scene
+    bpy.context.scene.name = shading_scene.PREVIEW_SCENE
+    scene = shading_scene.setup_preview_scene(size=size, samples=samples)
+    sphere = scene.objects[f"{scene.name} Sphere"]
+    sphere.data.materials.clear()
+    sphere.data.materials.append(mat)
+    return scene
 
 
 def save_material_blend(input_path, output, method=None, params=None, rotation=0.0, shader="nodes", name=None):
@@ -75,7 +73,7 @@ def save_material_blend(input_path, output, method=None, params=None, rotation=0
 
     Starts from an empty file, so the .blend holds the material (with its stored measurement,
     method, parameters and quality), its lookup texture image (a file next to the .blend, relative
-    path), the node groups, and a smooth unit sphere using the material."""
+    path), the node groups, and the canonical preview scene with the material on its sphere."""
     import bpy
     from . import methods, pipeline
     from .props import settings
@@ -99,9 +97,9 @@ def save_material_blend(input_path, output, method=None, params=None, rotation=0
             image = pipeline.bake_material(mat, folder=folder, transaction=tx)
             lut = bpy.path.abspath(image.filepath)
             image.filepath = "//" + os.path.relpath(lut, folder).replace(os.sep, "/")
-            pipeline.build_material(mat, rotation=math.radians(rotation), shader=shader)
-            mat.use_fake_user = True
-            _uv_sphere(mat.name, mat)
+            scene = _preview_scene(mat)
+            pipeline.build_material(mat, rotation=math.radians(rotation), shader=shader,
+                                    suns=[o for o in scene.objects if o.type == 'LIGHT'])
             # Blender writes FILE.blend@ and renames it, so a failed save leaves no partial file
             bpy.ops.wm.save_as_mainfile(filepath=output, check_existing=False, relative_remap=False,
                                         compress=True)

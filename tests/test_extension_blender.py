@@ -86,6 +86,23 @@ R["multi"] = {"ret": ret, "error": err, "new": len(bpy.data.materials) - before}
 mat = bpy.data.materials[R["good"]["meas_exr"]["materials"][0]]
 R["material"] = mat.name
 
+# -- preferences: default method of new imports, LUT folder
+p = bpy.context.preferences.addons[NAME].preferences
+R["prefs_defaults"] = {"method": p.default_method, "lut_folder": p.lut_folder, "environment": p.environment}
+p.default_method = "linear"
+p.lut_folder = os.path.join(out_dir, "my_luts")
+names_before = {m.name for m in bpy.data.materials}
+ret, err = call("import_scene.brdf_slices", filepath=data["meas_csv"], build_material=shading_ready)
+pref_mat = [m for m in bpy.data.materials if m.name not in names_before][0]
+R["prefs_import"] = {"ret": ret, "error": err, "method": pref_mat.brdf_slices.method,
+                     "luts": sorted(os.listdir(p.lut_folder)) if os.path.isdir(p.lut_folder) else [],
+                     "lut_in_folder": bool(pref_mat.brdf_slices.lut_image) and
+                     bpy.path.abspath(pref_mat.brdf_slices.lut_image.filepath).startswith(p.lut_folder)}
+p.default_method = "auto"
+p.lut_folder = ""
+prefs_mod = importlib.import_module(NAME + ".operators.prefs")
+R["studio_lights"] = prefs_mod.studio_light_names()
+
 # -- reconstruct with every method, and a parameter
 methods = importlib.import_module(NAME + ".operators.methods")
 R["reconstruct"] = {}
@@ -144,6 +161,16 @@ blend = os.path.join(out_dir, "scene.blend")
 bpy.ops.wm.save_as_mainfile(filepath=blend)
 R["blend"] = blend
 R["lut_file"] = bpy.path.abspath(mat.brdf_slices.lut_image.filepath)
+
+# -- the command-line handler (blender -c brdf_slices ...) runs cli.main; last, as `material`
+# starts from an empty file
+handler = importlib.import_module(NAME + ".operators.cli_handler")
+R["cli_registered"] = len(handler._handles) == 1
+R["cli_help"] = handler.handle(["--help"])
+R["cli_material"] = handler.handle(["material", data["meas_exr"], "-o", os.path.join(out_dir, "cli", "c.blend")])
+R["cli_bad"] = handler.handle(["material", data["bad_csv"], "-o", os.path.join(out_dir, "cli", "d.blend")])
+R["cli_files"] = sorted(os.listdir(os.path.join(out_dir, "cli")))
+R["still_enabled"] = NAME in bpy.context.preferences.addons and hasattr(bpy.types, OPS[1])
 result(R)
 """.replace("ADDON", ADDON)
 
@@ -296,6 +323,26 @@ def test_disable_and_reenable(session):
     assert R["disabled"] == {"ops": False, "prop": False, "data_kept": True}
     assert R["reenabled"]["ops"] and R["reenabled"]["reconstruct"] == ["FINISHED"], R["reenabled"]["error"]
     assert R["reenabled"]["method"] == "hybrid" and R["reenabled"]["param"] == 45.0
+
+
+def test_preferences(session):
+    R = session["R"]
+    assert R["prefs_defaults"] == {"method": "auto", "lut_folder": "", "environment": "forest"}
+    pi = R["prefs_import"]
+    assert pi["ret"] == ["FINISHED"], pi["error"]
+    assert pi["method"] == "linear"
+    if R["shading_ready"]:
+        assert pi["lut_in_folder"] and len(pi["luts"]) == 1
+    assert {"forest", "studio", "city"} <= set(R["studio_lights"])
+
+
+def test_cli_handler(session):
+    R = session["R"]
+    assert R["cli_registered"]
+    assert R["cli_help"] == 0
+    assert R["cli_material"] == 0 and R["cli_bad"] == 1
+    assert "c.blend" in R["cli_files"] and "d.blend" not in R["cli_files"]
+    assert R["still_enabled"]
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ _QUALITY_LABELS = (
     ("seconds", "Time", "{:.3f} s"),
     ("sample_residual", "Sample Residual", "{:.2e}"),
     ("stencil_subspaces", "Stencil Subspaces", "{}"),
-    ("subspaces_measured", "Measured Subspaces", "{}"),
+    ("subspaces_covered", "Covered Subspaces", "{}"),
     ("negative_fraction", "Negative Values", "{:.2%}"),
     ("value_max", "Max Value", "{:.4g}"),
 )

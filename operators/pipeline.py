@@ -12,6 +12,7 @@ import hashlib
 import json
 import os
 import re
+import threading
 import time
 from collections import OrderedDict
 
@@ -160,7 +161,8 @@ def quality_report(measurement, brdf, method, params, seconds):
       reconstruction read back along the measured slices (``core.slices.simulate`` with the
       measurement's own plan); measured samples are kept, so it is ~0 unless samples lie off
       the grid or the method changes them.
-    * ``subspaces_measured`` / ``subspaces_total``: elevation pairs with data (the rest filled).
+    * ``subspaces_covered`` / ``subspaces_total``: elevation pairs measured or given by
+      reciprocity (θi ↔ θv); the rest are filled from the nearest covered pairs.
     * ``stencil_subspaces``: pairs reconstructed with stencils (method auto, hybrid, stencil).
     * ``negative_fraction``, ``value_min``, ``value_max``: the reconstructed values.
     """
@@ -178,7 +180,7 @@ def quality_report(measurement, brdf, method, params, seconds):
         "seconds": round(float(seconds), 4),
         "anisotropy": round(anisotropy(measurement)[0], 6),
         "sample_residual": float(np.sqrt(np.mean((back - measured) ** 2)) / denom),
-        "subspaces_measured": len(pairs),
+        "subspaces_covered": len(pairs),
         "subspaces_total": int(brdf.grid.theta.size ** 2),
         "negative_fraction": float(np.mean(values < 0)),
         "value_min": float(values.min()),
@@ -238,6 +240,59 @@ def reconstruct_material(mat, method=None, params=None):
     brdf, report = compute_reconstruction(data, method, values)
     apply_reconstruction(mat, method, values, brdf, report)
     return brdf, report
+
+
+class ReconstructionJob:
+    """A reconstruction whose numerical part runs in a background thread (numpy only, no bpy).
+
+    Main thread: ``job = ReconstructionJob(mat, method).start()``, poll ``job.done`` (the
+    operator's modal timer), then ``job.finish()`` stores the result on the material; or
+    ``job.cancel()``: the thread's result is then dropped and the material keeps its state (a
+    running numpy call cannot be interrupted, it just finishes unused)."""
+
+    def __init__(self, mat, method=None, params=None):
+        self.material_name = mat.name
+        self.data, self.method, self.values = prepare_reconstruction(mat, method, params)
+        self.result = self.error = None
+        self.cancelled = False
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        try:
+            self.result = compute_reconstruction(self.data, self.method, self.values)
+        except BRDFSlicesError as error:
+            self.error = error
+        except Exception as error:  # reported by finish() instead of lost in the thread
+            self.error = BRDFSlicesError(f"reconstruction failed: {type(error).__name__}: {error}")
+
+    def start(self):
+        self._thread.start()
+        return self
+
+    @property
+    def done(self):
+        return not self._thread.is_alive()
+
+    def wait(self, timeout=None):
+        self._thread.join(timeout)
+        return self.done
+
+    def cancel(self):
+        self.cancelled = True
+
+    def finish(self):
+        """Main thread, once done: store the result on the material; returns ``(mat, brdf, report)``."""
+        if self.cancelled:
+            raise BRDFSlicesError(f"reconstruction of '{self.material_name}' was cancelled")
+        if not self.done:
+            raise BRDFSlicesError(f"reconstruction of '{self.material_name}' has not finished")
+        if self.error is not None:
+            raise self.error
+        mat = bpy.data.materials.get(self.material_name)
+        if mat is None:
+            raise BRDFSlicesError(f"material '{self.material_name}' was removed during the reconstruction")
+        apply_reconstruction(mat, self.method, self.values, *self.result)
+        return (mat, *self.result)
 
 
 def _remember(key, brdf):

@@ -7,8 +7,6 @@ The parameters are the material's (``material.brdf_slices.params.<method>``), ed
 A material that already has a lookup texture gets it re-baked, so the material shows the result.
 """
 
-import threading
-
 import bpy
 from bpy.props import BoolProperty, EnumProperty
 from bpy.types import Operator
@@ -77,32 +75,22 @@ class BRDF_SLICES_OT_reconstruct(MaterialOperatorMixin, Operator):
         return {'FINISHED'}
 
     def invoke(self, context, event):
+        if context.window is None:  # no window to run a modal timer in (background, scripts)
+            return self.execute(context)
         mat = material_or_error(self, context)
         if mat is None:
             return {'CANCELLED'}
         try:
-            data, method, values = pipeline.prepare_reconstruction(mat, self._method())
+            self._job = pipeline.ReconstructionJob(mat, self._method()).start()
         except BRDFSlicesError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
-        self._job = {"mat": mat.name, "method": method, "values": values, "result": None, "error": None}
-
-        def work(job=self._job, data=data):
-            try:
-                job["result"] = pipeline.compute_reconstruction(data, job["method"], job["values"])
-            except BRDFSlicesError as error:
-                job["error"] = error
-            except Exception as error:  # reported in the UI instead of lost in the thread
-                job["error"] = BRDFSlicesError(f"reconstruction failed: {type(error).__name__}: {error}")
-
-        self._thread = threading.Thread(target=work, daemon=True)
-        self._thread.start()
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         self._ticks = 0
         wm.progress_begin(0, 100)
         wm.modal_handler_add(self)
-        self._status(context, f"BRDF Slices: reconstructing '{mat.name}' with {method} (Esc to cancel)")
+        self._status(context, f"BRDF Slices: reconstructing '{mat.name}' with {self._job.method} (Esc to cancel)")
         return {'RUNNING_MODAL'}
 
     def _status(self, context, text):
@@ -117,25 +105,26 @@ class BRDF_SLICES_OT_reconstruct(MaterialOperatorMixin, Operator):
 
     def modal(self, context, event):
         if event.type == 'ESC':
+            self._job.cancel()
             self._end(context)
             self.report({'WARNING'}, "Reconstruction cancelled; the material is unchanged")
             return {'CANCELLED'}
         if event.type != 'TIMER':
             return {'PASS_THROUGH'}
         self._ticks += 1
-        context.window_manager.progress_update(min(95, self._ticks))  # no finer progress from the core
-        if self._thread.is_alive():
+        context.window_manager.progress_update(min(95, self._ticks))  # the core gives no finer progress
+        if not self._job.done:
             return {'RUNNING_MODAL'}
         self._end(context)
-        job = self._job
-        mat = bpy.data.materials.get(job["mat"])
-        if job["error"] is not None or mat is None:
-            self.report({'ERROR'}, str(job["error"] or f"material '{job['mat']}' was removed"))
-            return {'CANCELLED'}
         try:
-            self._finish(context, mat, job["method"], job["values"], *job["result"])
+            had_lut = self._job.material_name in bpy.data.materials and \
+                props.settings(bpy.data.materials[self._job.material_name]).lut_image is not None
+            with pipeline.Transaction() as tx:
+                mat, brdf, report = self._job.finish()
+                if self.update_texture and had_lut:
+                    pipeline.bake_material(mat, transaction=tx, context=context)
         except BRDFSlicesError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
+        self.report({'INFO'}, f"{mat.name}: {summary(report)}")
         return {'FINISHED'}
-

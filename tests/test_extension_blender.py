@@ -117,6 +117,48 @@ no_data = bpy.data.materials.new("plain")
 R["reconstruct_plain"] = call("brdf_slices.reconstruct", material="plain")
 bpy.data.materials.remove(no_data)
 
+# -- the background job behind the modal operator: cancel leaves the material unchanged
+job = pipeline_mod = importlib.import_module(NAME + ".operators.pipeline")
+before_method, before_quality = mat.brdf_slices.method, mat.brdf_slices.quality
+job = pipeline_mod.ReconstructionJob(mat, "linear").start()
+job.cancel()
+job.wait(60)
+try:
+    job.finish()
+    cancelled = "finished anyway"
+except Exception as e:
+    cancelled = str(e)
+R["job_cancel"] = {"message": cancelled, "unchanged": (mat.brdf_slices.method, mat.brdf_slices.quality) ==
+                   (before_method, before_quality)}
+job = pipeline_mod.ReconstructionJob(mat, "stencil").start()
+job.wait(60)
+_, _, report = job.finish()
+R["job_done"] = {"method": mat.brdf_slices.method, "report_method": report["method"]}
+call("brdf_slices.reconstruct", material=mat.name, method="hybrid")
+
+# -- the panel draws (with a recording stand-in for the layout: there is no UI here)
+class Layout:
+    def __init__(self, log):
+        self.log = log
+    def __getattr__(self, name):
+        def record(*args, **kw):
+            self.log.append((name, [str(a) for a in args], {k: str(v) for k, v in kw.items()}))
+            return Layout(self.log)
+        return record
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+class Ctx:
+    material = mat
+    object = None
+    active_object = None
+    space_data = None
+log = []
+panel = importlib.import_module(NAME + ".operators.panel")
+panel.draw_brdf_slices(Layout(log), Ctx())
+R["panel"] = {"labels": [a[0] for n, a, k in log if n == "label" and a] + [k.get("text") for n, a, k in log if n == "label" and "text" in k],
+              "operators": [a[0] for n, a, k in log if n == "operator"],
+              "props": [a[1] for n, a, k in log if n == "prop"]}
+
 # -- bake: file, image, Non-Color, values equal to the reconstruction, reused when identical
 pipeline = importlib.import_module(NAME + ".operators.pipeline")
 core_lut = importlib.import_module(NAME + ".core.lut")
@@ -287,13 +329,29 @@ def test_reconstruct_every_method(session):
         assert rec["ret"] == ["FINISHED"], rec["error"]
         assert rec["stored_method"] == method
         q = rec["quality"]
-        assert q["method"] == method and q["sample_residual"] < 1e-6 and q["subspaces_measured"] == 36
+        assert q["method"] == method and q["sample_residual"] < 1e-6 and q["subspaces_covered"] == 36
     assert R["reconstruct"]["linear"]["quality"].get("stencil_subspaces") is None
     assert R["reconstruct"]["hybrid"]["quality"]["stencil_subspaces"] > \
         R["hybrid45"]["quality"]["stencil_subspaces"] > 0
     assert R["hybrid45"]["quality"]["params"] == {"min_delta_theta": 45.0}
     ret, err = R["reconstruct_plain"]
     assert ret == ["CANCELLED"] and "plain" in err
+
+
+def test_reconstruction_job_cancel_and_finish(session):
+    R = session["R"]
+    assert "cancelled" in R["job_cancel"]["message"] and R["job_cancel"]["unchanged"]
+    assert R["job_done"] == {"method": "stencil", "report_method": "stencil"}
+
+
+def test_panel_draws_summary_method_parameters_buttons_quality(session):
+    panel = session["R"]["panel"]
+    text = "\n".join(panel["labels"])
+    assert "21 elevation pairs, 36 slices" in text and "α 180°, β 180°" in text and "samples" in text
+    assert "Anisotropy score" in text and "Quality" in text and "Sample Residual" in text
+    assert panel["operators"] == ["brdf_slices.reconstruct", "brdf_slices.bake_lut",
+                                  "brdf_slices.create_material", "brdf_slices.render_preview"]
+    assert "method" in panel["props"] and "min_delta_theta" in panel["props"]
 
 
 def test_bake_writes_non_color_exr_equal_to_reconstruction(session):

@@ -287,49 +287,48 @@ def load_envmap(source, projection="auto"):
 # --- median cut (Debevec 2005) -----------------------------------------------------------------
 
 def median_cut(env, n_lights=64):
-    """Split the map into ``n_lights`` (a power of two) regions of equal energy.
+    """Split the map into ``n_lights`` regions of about equal energy (Debevec's median cut).
 
-    The energy of a pixel is its luminance times its solid angle; each region is cut across
-    its longer side (longitude measured on the sphere, × sin θ) at the energy median.  Returns
-    ``(directions (K, 3), colours (K, 3))``: each region's energy-weighted mean direction
-    (normalised) and its total L·ΔΩ, so that Σ f(ωk) colour_k cos θk approximates the integral.
+    The energy of a pixel is its luminance times its solid angle; level by level every region
+    is cut across its longer side (longitude measured on the sphere, × sin θ) at the energy
+    median; when a full level would overshoot ``n_lights`` (or a region is one pixel), the most
+    energetic regions are cut first.  Returns ``(directions (K, 3), colours (K, 3))`` with
+    K = ``n_lights`` (fewer only if the map has fewer pixels): each region's energy-weighted
+    mean direction (normalised) and its total L·ΔΩ, so Σ f(ωk) colour_k cos θk approximates
+    the integral.
     """
     n_lights = int(n_lights)
-    if n_lights < 1 or n_lights & (n_lights - 1):
-        raise BRDFSlicesError(f"median cut needs a power of two lights, got {n_lights}")
+    if n_lights < 1:
+        raise BRDFSlicesError(f"median cut needs at least one light, got {n_lights}")
     h, w = env.shape
     d = equirect_directions(h, w)
     weights = env.pixels.astype(np.float64) * equirect_solid_angles(h, w)[:, None, None]
     energy = weights @ LUMINANCE
     sin_theta = np.sin((np.arange(h) + 0.5) * (np.pi / h))
+
+    def split(r0, r1, c0, c1):
+        tall = (r1 - r0) >= (c1 - c0) * 2.0 * sin_theta[(r0 + r1) // 2]  # rows span π/h, columns 2π/w
+        if (tall and r1 - r0 >= 2) or c1 - c0 < 2:
+            k = r0 + _median_index(energy[r0:r1, c0:c1].sum(axis=1))
+            return [(r0, k, c0, c1), (k, r1, c0, c1)]
+        k = c0 + _median_index(energy[r0:r1, c0:c1].sum(axis=0))
+        return [(r0, r1, c0, k), (r0, r1, k, c1)]
+
     regions = [(0, h, 0, w)]
     while len(regions) < n_lights:
-        new = []
-        for r0, r1, c0, c1 in regions:
-            mid_sin = sin_theta[(r0 + r1) // 2]
-            tall = (r1 - r0) >= (c1 - c0) * 2.0 * mid_sin  # rows span π/h, columns 2π/w each
-            if (r1 - r0 < 2) and (c1 - c0 < 2):
-                new += [(r0, r1, c0, c1)]
-                continue
-            if tall and r1 - r0 >= 2 or c1 - c0 < 2:
-                profile = energy[r0:r1, c0:c1].sum(axis=1)
-                k = r0 + _median_index(profile)
-                new += [(r0, k, c0, c1), (k, r1, c0, c1)]
-            else:
-                profile = energy[r0:r1, c0:c1].sum(axis=0)
-                k = c0 + _median_index(profile)
-                new += [(r0, r1, c0, k), (r0, r1, k, c1)]
-        if len(new) == len(regions):
+        splittable = [i for i, (r0, r1, c0, c1) in enumerate(regions) if r1 - r0 > 1 or c1 - c0 > 1]
+        if not splittable:
             break
-        regions = new
+        budget = n_lights - len(regions)
+        if len(splittable) > budget:
+            splittable.sort(key=lambda i: -energy[regions[i][0]:regions[i][1], regions[i][2]:regions[i][3]].sum())
+        chosen = set(splittable[:budget])
+        regions = [part for i, r in enumerate(regions) for part in (split(*r) if i in chosen else [r])]
     directions, colours = [], []
     for r0, r1, c0, c1 in regions:
         e = energy[r0:r1, c0:c1]
         dd = d[r0:r1, c0:c1].reshape(-1, 3)
-        if e.sum() > 0:
-            v = (e.reshape(-1, 1) * dd).sum(axis=0)
-        else:
-            v = dd.sum(axis=0)
+        v = (e.reshape(-1, 1) * dd).sum(axis=0) if e.sum() > 0 else dd.sum(axis=0)
         norm = np.linalg.norm(v)
         v = v / norm if norm > 0 else dd[len(dd) // 2]
         directions.append(v)

@@ -42,7 +42,7 @@ def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", 
     out = tree.nodes.new("ShaderNodeOutputMaterial")
     out.location = (900, 0)
     emit = tree.nodes.new("ShaderNodeEmission")
-    emit.location = (700, 0)
+    emit.location = (600, 0)
     emit.inputs["Strength"].default_value = 1.0
     tree.links.new(emit.outputs["Emission"], out.inputs["Surface"])
     geo = tree.nodes.new("ShaderNodeNewGeometry")
@@ -133,12 +133,12 @@ def set_material_environment(material, env=None, n_lights=None, strength=1.0, li
     shader = material.get(_nodes._TAG + "_shader", "nodes")
     image = bpy.data.images[material[_nodes._TAG + "_lut"]]
     emit = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission")
-    old = tree.nodes.get(_ENV)
-    if old is not None:
-        tree.nodes.remove(old)
-    for n in [n for n in tree.nodes if n.name.startswith(_ENV + " Add")]:
-        tree.nodes.remove(n)
-    tree.links.new(node.outputs["Color"], emit.inputs["Color"])
+    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    for name in (_ENV, _ENV + " Add"):
+        old = tree.nodes.get(name)
+        if old is not None:
+            tree.nodes.remove(old)
+    tree.links.new(emit.outputs["Emission"], output.inputs["Surface"])
     if shader == "osl":
         from . import osl
         osl.set_environment(node, image, env, n_lights, strength, lights_folder)
@@ -156,13 +156,12 @@ def set_material_environment(material, env=None, n_lights=None, strength=1.0, li
     env_node.inputs["Strength"].default_value = float(strength)
     for sock in ("Normal", "Tangent", "Bitangent"):
         tree.links.new(node.outputs[sock], env_node.inputs[sock])
-    add = tree.nodes.new("ShaderNodeVectorMath")
-    add.operation = "ADD"
-    add.name = _ENV + " Add"
-    add.location = (480, -100)
-    tree.links.new(node.outputs["Color"], add.inputs[0])
-    tree.links.new(env_node.outputs["Color"], add.inputs[1])
-    tree.links.new(add.outputs["Vector"], emit.inputs["Color"])
+    add = tree.nodes.new("ShaderNodeAddShader")
+    add.name = add.label = _ENV + " Add"
+    add.location = (800, -150)
+    tree.links.new(emit.outputs["Emission"], add.inputs[0])
+    tree.links.new(env_node.outputs["Emission"], add.inputs[1])
+    tree.links.new(add.outputs["Shader"], output.inputs["Surface"])
     return material
 
 

@@ -16,7 +16,8 @@ Groups (one set per LUT image and filtering; reused when they exist, docs/shadin
   irradiance colour; :func:`drive_sun` drives them from Sun objects).  Outputs the colour and
   the frame, which an environment group (:func:`ensure_env_group`) takes.
 - ``BRDF Slices Env <image> <key> (<filtering>)``: a fixed set of directional lights (median cut
-  of an environment map, :func:`core.envmap.median_cut`), times a Strength input.
+  of an environment map, :func:`core.envmap.median_cut`), times a Strength input, as a shader
+  (a sum of Emission closures).
 
 bpy is imported inside the functions only.
 """
@@ -306,11 +307,13 @@ def ensure_node_group(image, filtering="linear"):
 
 
 def ensure_env_group(image, key, directions, colours, filtering="linear"):
-    """A group summing fixed directional lights (e.g. median-cut lights of an environment).
+    """A group of fixed directional lights (e.g. median-cut lights of an environment map).
 
     ``key`` names the light set (e.g. ``"grace 32"``); ``directions`` (K, 3) to the lights in
     world space, ``colours`` (K, 3) their L·ΔΩ.  Inputs Normal, Tangent, Bitangent (the main
-    group's frame outputs) and Strength; output Color.  Reused when it exists.
+    group's frame outputs) and Strength; output ``Emission``, a shader: one Emission per light
+    summed by Add Shader nodes, so Cycles compiles each light in its own closure branch (a plain
+    colour sum of more than ~8 lights runs out of SVM stack).  Reused when it exists.
     """
     name = f"BRDF Slices Env {image.name} {key} ({filtering})"
     full_key = f"env:{image.name}:{key}:{filtering}"
@@ -321,16 +324,24 @@ def ensure_env_group(image, key, directions, colours, filtering="linear"):
     v = "NodeSocketVector"
     group, b, gi, go = _new_group(name, [("Normal", v, None), ("Tangent", v, None), ("Bitangent", v, None),
                                          ("Strength", "NodeSocketFloat", 1.0)],
-                                  [("Color", "NodeSocketColor")], full_key)
+                                  [("Emission", "NodeSocketShader")], key=full_key)
     total = None
     for d, col in zip(directions, colours):
         out = b.group(light, Normal=gi["Normal"], Tangent=gi["Tangent"], Bitangent=gi["Bitangent"],
                       Direction=tuple(float(x) for x in d),
                       Color=tuple(float(x) for x in col) + (1.0,)).outputs["Color"]
-        total = out if total is None else b.vec("ADD", total, out)
-    if total is None:
-        total = b.combine(0.0, 0.0, 0.0)
-    group.links.new(b.vec("SCALE", total, scale=gi["Strength"]), go["Color"])
+        emit = b.node("ShaderNodeEmission")
+        b.feed(emit.inputs["Color"], out)
+        b.feed(emit.inputs["Strength"], gi["Strength"])
+        if total is None:
+            total = emit.outputs["Emission"]
+        else:
+            add = b.node("ShaderNodeAddShader")
+            b.feed(add.inputs[0], total)
+            b.feed(add.inputs[1], emit.outputs["Emission"])
+            total = add.outputs["Shader"]
+    if total is not None:
+        group.links.new(total, go["Emission"])
     return group
 
 

@@ -182,9 +182,21 @@ if shading_ready:
     R["create_material"] = {"ret": ret, "error": err, "ret2": ret2, "error2": err2,
                             "reused": counts() == counts1, "use_nodes": mat.use_nodes,
                             "node_types": sorted({n.bl_idname for n in mat.node_tree.nodes})}
+    shading_material = importlib.import_module(NAME + ".shading.material")
+    R["create_material"]["rotation"] = shading_material.brdf_node(mat).inputs["Rotation"].default_value
+    before = counts()
     ret, err = call("brdf_slices.render_preview", material=mat.name, size=32, samples=1)
     p = mat.brdf_slices.preview_image
-    R["preview"] = {"ret": ret, "error": err, "image": bool(p), "size": list(p.size) if p else None}
+    after = counts()
+    R["preview"] = {"ret": ret, "error": err, "image": bool(p), "size": list(p.size) if p else None,
+                    "max": max(p.pixels[:]) if p else None,
+                    "only_image_added": {k: after[k] - before[k] for k in after if after[k] != before[k]}}
+
+# -- damaged stored data is reported, not crashed on
+broken = mat.copy()
+broken["brdf_slices_data"]["slice_count"] = [1, 2, 3]
+R["damaged"] = call("brdf_slices.reconstruct", material=broken.name)
+bpy.data.materials.remove(broken)
 
 # -- enable / disable / re-enable in one process
 addon_utils.disable(NAME, default_set=True)
@@ -372,8 +384,15 @@ def test_create_material_and_preview(session):
     assert cm["ret"] == ["FINISHED"] and cm["ret2"] == ["FINISHED"], (cm["error"], cm["error2"])
     assert cm["reused"], "a second create_material must not duplicate node groups or images"
     assert cm["use_nodes"]
+    assert abs(cm["rotation"] - 0.3) < 1e-6
     assert R["preview"]["ret"] == ["FINISHED"], R["preview"]["error"]
-    assert R["preview"]["size"] == [32, 32]
+    assert R["preview"]["size"] == [32, 32] and R["preview"]["max"] > 0
+    assert R["preview"]["only_image_added"] == {"images": 1}, "the preview scene must not stay in the file"
+
+
+def test_damaged_stored_data_is_an_error(session):
+    ret, err = session["R"]["damaged"]
+    assert ret == ["CANCELLED"] and "damaged" in err and "fabric" in err
 
 
 def test_disable_and_reenable(session):

@@ -55,5 +55,8 @@ class BRDF_SLICES_OT_create_material(MaterialOperatorMixin, Operator):
         except BRDFSlicesError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
+        if self.shader == 'osl' and context.scene is not None and not context.scene.cycles.shading_system:
+            context.scene.cycles.shading_system = True  # or the OSL material renders black
+            self.report({'INFO'}, "Turned on Open Shading Language in the scene's Cycles settings")
         self.report({'INFO'}, f"{mat.name}: BRDF Slices shader ({self.shader})")
         return {'FINISHED'}

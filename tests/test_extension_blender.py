@@ -182,6 +182,11 @@ if shading_ready:
     R["create_material"] = {"ret": ret, "error": err, "ret2": ret2, "error2": err2,
                             "reused": counts() == counts1, "use_nodes": mat.use_nodes,
                             "node_types": sorted({n.bl_idname for n in mat.node_tree.nodes})}
+    osl_mat = mat.copy()
+    ret3, err3 = call("brdf_slices.create_material", material=osl_mat.name, shader="osl")
+    R["create_material"].update(osl=ret3, osl_error=err3, osl_osl=bpy.context.scene.cycles.shading_system,
+                                osl_nodes=sorted({n.bl_idname for n in osl_mat.node_tree.nodes}))
+    bpy.data.materials.remove(osl_mat)
     shading_material = importlib.import_module(NAME + ".shading.material")
     R["create_material"]["rotation"] = shading_material.brdf_node(mat).inputs["Rotation"].default_value
     before = counts()
@@ -385,6 +390,8 @@ def test_create_material_and_preview(session):
     assert cm["reused"], "a second create_material must not duplicate node groups or images"
     assert cm["use_nodes"]
     assert abs(cm["rotation"] - 0.3) < 1e-6
+    assert cm["osl"] == ["FINISHED"], cm["osl_error"]
+    assert "ShaderNodeScript" in cm["osl_nodes"] and cm["osl_osl"]
     assert R["preview"]["ret"] == ["FINISHED"], R["preview"]["error"]
     assert R["preview"]["size"] == [32, 32] and R["preview"]["max"] > 0
     assert R["preview"]["only_image_added"] == {"images": 1}, "the preview scene must not stay in the file"

@@ -53,6 +53,10 @@ class IMPORT_SCENE_OT_brdf_slices(Operator, ImportHelper):
     def poll(cls, context):
         return context.scene is not None
 
+    def invoke(self, context, event):
+        # a dropped file (FileHandler) has its path set: confirm with the options; else the file browser
+        return self.invoke_popup(context)
+
     def _paths(self):
         if self.files and self.directory:
             return [os.path.join(self.directory, f.name) for f in self.files if f.name]

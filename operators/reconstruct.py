@@ -8,7 +8,9 @@ A material that already has a lookup texture gets it re-baked, so the material s
 """
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty
+import json
+
+from bpy.props import BoolProperty, EnumProperty, StringProperty
 from bpy.types import Operator
 
 from ..core.errors import BRDFSlicesError
@@ -47,11 +49,25 @@ class BRDF_SLICES_OT_reconstruct(MaterialOperatorMixin, Operator):
 
     method: EnumProperty(name="Method", items=_method_items,
                          description="Reconstruction method (default: the one set on the material)")
+    parameters: StringProperty(name="Parameters", options={'SKIP_SAVE'},
+                               description="Method parameters as JSON, e.g. {\"min_delta_theta\": 45} "
+                               "(empty: the material's; for scripts)")
     update_texture: BoolProperty(name="Update Lookup Texture", default=True,
                                  description="Re-bake the lookup texture when the material has one")
 
     def _method(self):
         return None if self.method == CURRENT else self.method
+
+    def _parameters(self):
+        if not self.parameters:
+            return None
+        try:
+            params = json.loads(self.parameters)
+        except ValueError as error:
+            raise BRDFSlicesError(f"parameters are not JSON ({error}): {self.parameters!r}") from None
+        if not isinstance(params, dict):
+            raise BRDFSlicesError(f"parameters must be a JSON object, got {self.parameters!r}")
+        return params
 
     def _finish(self, context, mat, method, values, brdf, report):
         had_lut = props.settings(mat).lut_image is not None
@@ -66,7 +82,7 @@ class BRDF_SLICES_OT_reconstruct(MaterialOperatorMixin, Operator):
         if mat is None:
             return {'CANCELLED'}
         try:
-            data, method, values = pipeline.prepare_reconstruction(mat, self._method())
+            data, method, values = pipeline.prepare_reconstruction(mat, self._method(), self._parameters())
             brdf, report = pipeline.compute_reconstruction(data, method, values)
             self._finish(context, mat, method, values, brdf, report)
         except BRDFSlicesError as error:
@@ -81,7 +97,7 @@ class BRDF_SLICES_OT_reconstruct(MaterialOperatorMixin, Operator):
         if mat is None:
             return {'CANCELLED'}
         try:
-            self._job = pipeline.ReconstructionJob(mat, self._method()).start()
+            self._job = pipeline.ReconstructionJob(mat, self._method(), self._parameters()).start()
         except BRDFSlicesError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}

@@ -113,6 +113,13 @@ for method in methods.method_names():
 mat.brdf_slices.params.hybrid.min_delta_theta = 45.0
 ret, err = call("brdf_slices.reconstruct", material=mat.name, method="hybrid")
 R["hybrid45"] = {"ret": ret, "quality": mat.brdf_slices.quality_figures()}
+ret, err = call("brdf_slices.reconstruct", material=mat.name, method="auto",
+                parameters='{"min_delta_theta": 60}')
+R["params_json"] = {"ret": ret, "error": err, "stored": mat.brdf_slices.params.auto.min_delta_theta,
+                    "quality": mat.brdf_slices.quality_figures()["params"]}
+R["params_bad"] = [call("brdf_slices.reconstruct", material=mat.name, method="auto", parameters=p)
+                   for p in ('{"width": 3}', "not json", '{"min_delta_theta": "x"}')]
+mat.brdf_slices.params.auto.min_delta_theta = 30.0
 no_data = bpy.data.materials.new("plain")
 R["reconstruct_plain"] = call("brdf_slices.reconstruct", material="plain")
 bpy.data.materials.remove(no_data)
@@ -351,6 +358,10 @@ def test_reconstruct_every_method(session):
     assert R["reconstruct"]["hybrid"]["quality"]["stencil_subspaces"] > \
         R["hybrid45"]["quality"]["stencil_subspaces"] > 0
     assert R["hybrid45"]["quality"]["params"] == {"min_delta_theta": 45.0}
+    assert R["params_json"]["ret"] == ["FINISHED"], R["params_json"]["error"]
+    assert R["params_json"]["stored"] == 60.0 and R["params_json"]["quality"]["min_delta_theta"] == 60.0
+    for ret, err in R["params_bad"]:
+        assert ret == ["CANCELLED"] and err
     ret, err = R["reconstruct_plain"]
     assert ret == ["CANCELLED"] and "plain" in err
 

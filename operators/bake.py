@@ -36,6 +36,7 @@ class BRDF_SLICES_OT_bake_lut(MaterialOperatorMixin, Operator):
             with pipeline.Transaction() as tx:
                 image = pipeline.bake_material(mat, folder=self.directory or None, relative=self.relative,
                                                transaction=tx, context=context)
+                pipeline.refresh_material(mat)  # a built shader now reads the new texture
         except BRDFSlicesError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}

@@ -371,7 +371,23 @@ def build_material(mat, rotation=0.0, shader="nodes", tangent="uv", suns=None, e
     if env:
         from ..core.envmap import load_envmap
         shading_material.set_material_environment(mat, load_envmap(env))
+    s.environment = env or ""
     return mat
+
+
+def refresh_material(mat):
+    """Rebuild the BRDF Slices shader of ``mat`` on its current lookup texture, keeping its
+    shader kind, rotation, tangent source and environment (after a re-bake the old nodes still
+    read the old texture).  Does nothing to a material without the shader."""
+    from ..shading import material as shading_material
+    try:
+        node = shading_material.brdf_node(mat)
+    except BRDFSlicesError:
+        return False
+    tangent = "uv" if any(n.bl_idname == "ShaderNodeTangent" for n in mat.node_tree.nodes) else "meridian"
+    build_material(mat, rotation=node.inputs["Rotation"].default_value, shader=mat.get("brdf_slices_shader", "nodes"),
+                   tangent=tangent, env=settings(mat).environment or None)
+    return True
 
 
 def render_preview(mat, light="front", env=None, size=128, samples=16, engine="cycles", context=None):

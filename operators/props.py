@@ -84,6 +84,8 @@ class BRDFSLICES_PG_material(PropertyGroup):
                               "(median variation of its axial slices; 0 = isotropic)", default=-1.0)
     result_key: StringProperty(name="Result Key", description="Hash of measurement, method and parameters "
                                "of the BRDF the lookup texture was baked from")
+    environment: StringProperty(name="Environment", description="Environment map lighting the shader "
+                                "(file or bundled studio-light name; empty: none)")
     lut_image: PointerProperty(name="Lookup Texture", type=bpy.types.Image)
     preview_image: PointerProperty(name="Preview", type=bpy.types.Image)
 

@@ -4,7 +4,8 @@ From the UI (invoke) the numerical work runs in a background thread (numpy only,
 a modal timer shows progress in the window and the status bar; Esc cancels (the result is then
 discarded and the material keeps its previous state).  From scripts (execute) it runs at once.
 The parameters are the material's (``material.brdf_slices.params.<method>``), edited in the panel.
-A material that already has a lookup texture gets it re-baked, so the material shows the result.
+A material that already has a lookup texture gets it re-baked and its shader rebuilt on it, so
+the material shows the result.
 """
 
 import bpy
@@ -75,6 +76,7 @@ class BRDF_SLICES_OT_reconstruct(MaterialOperatorMixin, Operator):
             pipeline.apply_reconstruction(mat, method, values, brdf, report)
             if self.update_texture and had_lut:
                 pipeline.bake_material(mat, transaction=tx, context=context)
+                pipeline.refresh_material(mat)
         self.report({'INFO'}, f"{mat.name}: {summary(report)}")
 
     def execute(self, context):
@@ -139,6 +141,7 @@ class BRDF_SLICES_OT_reconstruct(MaterialOperatorMixin, Operator):
                 mat, brdf, report = self._job.finish()
                 if self.update_texture and had_lut:
                     pipeline.bake_material(mat, transaction=tx, context=context)
+                    pipeline.refresh_material(mat)
         except BRDFSlicesError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}

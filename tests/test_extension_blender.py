@@ -204,6 +204,16 @@ if shading_ready:
                     "max": max(p.pixels[:]) if p else None,
                     "only_image_added": {k: after[k] - before[k] for k in after if after[k] != before[k]}}
 
+# -- a new reconstruction re-bakes and rebuilds the shader on the new texture, keeping its settings
+if shading_ready:
+    old_lut = mat.brdf_slices.lut_image.name
+    ret, err = call("brdf_slices.reconstruct", material=mat.name, method="linear")
+    node = shading_material.brdf_node(mat)
+    R["refresh"] = {"ret": ret, "error": err, "new_lut": mat.brdf_slices.lut_image.name != old_lut,
+                    "group_uses_new": mat.brdf_slices.lut_image.name in node.node_tree.name,
+                    "rotation": node.inputs["Rotation"].default_value}
+    call("brdf_slices.reconstruct", material=mat.name, method="hybrid")
+
 # -- damaged stored data is reported, not crashed on
 broken = mat.copy()
 broken["brdf_slices_data"]["slice_count"] = [1, 2, 3]
@@ -406,6 +416,15 @@ def test_create_material_and_preview(session):
     assert R["preview"]["ret"] == ["FINISHED"], R["preview"]["error"]
     assert R["preview"]["size"] == [32, 32] and R["preview"]["max"] > 0
     assert R["preview"]["only_image_added"] == {"images": 1}, "the preview scene must not stay in the file"
+
+
+def test_reconstruct_refreshes_the_shader(session):
+    R = session["R"]
+    if not R["shading_ready"]:
+        pytest.skip("shading/material.py is not there yet (issue 4)")
+    assert R["refresh"]["ret"] == ["FINISHED"], R["refresh"]["error"]
+    assert R["refresh"]["new_lut"] and R["refresh"]["group_uses_new"]
+    assert abs(R["refresh"]["rotation"] - 0.3) < 1e-6
 
 
 def test_damaged_stored_data_is_an_error(session):

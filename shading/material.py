@@ -19,7 +19,7 @@ _MAIN = "BRDF Slices"
 _ENV = "BRDF Slices Environment"
 
 
-def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", filtering="linear",
+def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", filtering="closest",
                    uv_map=""):
     """A material ``name`` rendering LUT ``lut_image`` (a bpy image, see :func:`.nodes.load_lut_image`).
 
@@ -27,7 +27,8 @@ def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", 
     ``rotation``: anisotropy axis rotation about the normal, radians (the node's Rotation
     input).  ``tangent``: ``"uv"`` (the UV map's tangent, Tangent node; ``uv_map`` names the
     map, empty = the active one) or ``"meridian"`` (normalize(Z − (n·Z) n), the preview
-    sphere's exact tangent).  ``filtering``: ``"linear"`` or ``"closest"`` (see :mod:`.nodes`).
+    sphere's exact tangent).  ``filtering`` (node group only): ``"closest"`` (default; right in
+    Cycles and EEVEE) or ``"linear"`` (Cycles only, 4 instead of 16 lookups; see :mod:`.nodes`).
     An existing material of that name is rebuilt in place; node groups and images are reused.
     """
     import bpy
@@ -81,6 +82,10 @@ def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", 
         tree.links.new(node.outputs["Color"], emit.inputs["Color"])
     node.name = node.label = _MAIN
     node.location = (200, 0)
+    try:
+        mat.cycles.emission_sampling = "NONE"  # the sphere is not a light for other objects
+    except AttributeError:
+        pass
     mat[_nodes._TAG + "_shader"] = shader
     mat[_nodes._TAG + "_lut"] = lut_image.name
     mat[_nodes._TAG + "_filtering"] = filtering

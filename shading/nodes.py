@@ -32,7 +32,7 @@ __all__ = ["SUN_SLOTS", "FILTERINGS", "GROUP_VERSION", "lut_layout", "load_lut_i
 
 SUN_SLOTS = 2
 FILTERINGS = ("linear", "closest")
-GROUP_VERSION = 1
+GROUP_VERSION = 3
 _TAG = "brdf_slices"
 
 
@@ -102,32 +102,38 @@ class _Builder:
         elif value is not None:
             socket.default_value = value
 
+    def _fill(self, sockets, values):
+        """Feed ``values``; link the unused inputs to the first linked one (EEVEE turns every
+        unlinked input into a uniform, and their block is limited to 64 KiB; the operation
+        ignores those inputs)."""
+        first = next((v for v in values if isinstance(v, self._socket)), None)
+        for sock, value in zip(sockets, values):
+            self.feed(sock, first if value is None else value)
+
     def math(self, op, a, b=None, c=None):
         n = self.node("ShaderNodeMath", operation=op)
-        for i, v in enumerate((a, b, c)):
-            self.feed(n.inputs[i], v)
+        self._fill(n.inputs[:3], (a, b, c))
         return n.outputs[0]
 
     def vec(self, op, a, b=None, c=None, scale=None):
         n = self.node("ShaderNodeVectorMath", operation=op)
-        for i, v in enumerate((a, b, c)):
-            self.feed(n.inputs[i], v)
-        self.feed(n.inputs[3], scale)
+        self._fill(n.inputs[:4], (a, b, c, scale))
         return n.outputs["Value"] if op in ("DOT_PRODUCT", "LENGTH", "DISTANCE") else n.outputs["Vector"]
 
-    def combine(self, x, y, z=0.0):
+    def combine(self, x, y, z=None):
         n = self.node("ShaderNodeCombineXYZ")
-        for i, v in enumerate((x, y, z)):
-            self.feed(n.inputs[i], v)
+        self._fill(n.inputs[:3], (x, y, z))
         return n.outputs[0]
 
     def lerp(self, a, b, f):
-        """a + (b − a)·f on colours/vectors."""
-        return self.vec("MULTIPLY_ADD", self.vec("SUBTRACT", b, a), f, a)
+        """a + (b − a)·f on colours (a legacy MixRGB node: three linked inputs, no uniforms)."""
+        n = self.node("ShaderNodeMixRGB", blend_type="MIX", use_clamp=False)
+        self._fill(n.inputs, (f, a, b))
+        return n.outputs[0]
 
     def texture(self, image, u, v, interpolation):
         n = self.node("ShaderNodeTexImage", image=image, interpolation=interpolation, extension="EXTEND")
-        self.feed(n.inputs["Vector"], self.combine(u, v))
+        self.feed(n.inputs["Vector"], self.combine(u, v, u))  # z is ignored
         return n.outputs["Color"]
 
     def group(self, tree, **inputs):
@@ -203,32 +209,31 @@ def ensure_lookup_group(image, filtering="linear"):
     i0, fi = theta_split(gi["Theta In"])
     v0, fv = theta_split(gi["Theta Out"])
     ui, uv = phi_index(gi["Phi In"]), phi_index(gi["Phi Out"])
+    # Texture coordinates of pixel position p (top-down, in pixels): u = p/W, v = 1 − p/H, with
+    # p = tile·side + pad + φ index + 0.5.  linear: the continuous φ index (the filter does φ);
+    # closest: its floor and floor + 1 (texel centres), weighted explicitly.
     if filtering == "linear":
-        # pixel position (top-down) of the continuous index: tile·side + pad + u + 0.5
-        base_v = b.math("MULTIPLY_ADD", ui, -1.0 / height, 1.0 - (pad + 0.5) / height)
-        base_u = b.math("MULTIPLY_ADD", uv, 1.0 / width, (pad + 0.5) / width)
-        rows, cols = [base_v], [base_u]
-        weights_i = weights_v = None
+        ji, jv, steps = ui, uv, (0,)
     else:
-        ji = b.math("FLOOR", ui)
-        jv = b.math("FLOOR", uv)
-        weights_i, weights_v = b.math("SUBTRACT", ui, ji), b.math("SUBTRACT", uv, jv)
-        r0 = b.math("MULTIPLY_ADD", ji, -1.0 / height, 1.0 - (pad + 0.5) / height)
-        c0 = b.math("MULTIPLY_ADD", jv, 1.0 / width, (pad + 0.5) / width)
-        rows = [r0, b.math("ADD", r0, -1.0 / height)]
-        cols = [c0, b.math("ADD", c0, 1.0 / width)]
+        ji, jv, steps = b.math("FLOOR", ui), b.math("FLOOR", uv), (0, 1)
+    v_first = b.math("MULTIPLY_ADD", i0, -side / height,
+                     b.math("MULTIPLY_ADD", ji, -1.0 / height, 1.0 - (pad + 0.5) / height))
+    u_first = b.math("MULTIPLY_ADD", v0, side / width, b.math("MULTIPLY_ADD", jv, 1.0 / width, (pad + 0.5) / width))
+    # rows[a][j]: tile row i0 + a, texel step j; cols[c][k] likewise
+    rows = [[v_first if a == j == 0 else b.math("ADD", v_first, -(a * side + j) / height) for j in steps]
+            for a in (0, 1)]
+    cols = [[u_first if c == k == 0 else b.math("ADD", u_first, (c * side + k) / width) for k in steps]
+            for c in (0, 1)]
     interpolation = "Linear" if filtering == "linear" else "Closest"
+    if filtering == "closest":
+        wi, wv = b.math("SUBTRACT", ui, ji), b.math("SUBTRACT", uv, jv)
 
-    def tile(a_offset, c_offset):
-        """Colour of tile (i0 + a_offset, v0 + c_offset) at (φi, φv)."""
-        tv = b.math("MULTIPLY_ADD", i0, -side / height, -a_offset * side / height)
-        tu = b.math("MULTIPLY_ADD", v0, side / width, c_offset * side / width)
-        texels = [[b.texture(image, b.math("ADD", cu, tu), b.math("ADD", rv, tv), interpolation)
-                   for cu in cols] for rv in rows]
+    def tile(a, c):
+        """Colour of tile (i0 + a, v0 + c) at (φi, φv)."""
+        texels = [[b.texture(image, cols[c][k], rows[a][j], interpolation) for k in steps] for j in steps]
         if filtering == "linear":
             return texels[0][0]
-        return b.lerp(b.lerp(texels[0][0], texels[0][1], weights_v),
-                      b.lerp(texels[1][0], texels[1][1], weights_v), weights_i)
+        return b.lerp(b.lerp(texels[0][0], texels[0][1], wv), b.lerp(texels[1][0], texels[1][1], wv), wi)
 
     out = b.lerp(b.lerp(tile(0, 0), tile(0, 1), fv), b.lerp(tile(1, 0), tile(1, 1), fv), fi)
     group.links.new(out, go["Color"])
@@ -238,7 +243,7 @@ def ensure_lookup_group(image, filtering="linear"):
 def _local_angles(b, n, t, bt, w):
     """(θ, φ) of direction ``w`` in the frame (t, bt, n) (facts §2: φ from the tangent)."""
     z = b.vec("DOT_PRODUCT", n, w)
-    theta = b.math("ARCCOSINE", b.math("MINIMUM", b.math("MAXIMUM", z, -1.0), 1.0))
+    theta = b.math("ARCCOSINE", z)  # a safe acos in Cycles and EEVEE
     phi = b.math("ARCTAN2", b.vec("DOT_PRODUCT", bt, w), b.vec("DOT_PRODUCT", t, w))
     return z, theta, phi
 

@@ -34,11 +34,15 @@ def register():
     import bpy
     from . import cli_handler, importer, props
     props.build_parameter_groups()
-    for cls in classes():
-        bpy.utils.register_class(cls)
-    props.attach()
-    importer.add_menu()
-    cli_handler.register()
+    try:
+        for cls in classes():
+            bpy.utils.register_class(cls)
+        props.attach()
+        importer.add_menu()
+        cli_handler.register()
+    except Exception:
+        unregister()  # a failed enable leaves nothing registered
+        raise
 
 
 def unregister():
@@ -53,7 +57,7 @@ def unregister():
 
 
 def is_registered():
-    """Whether this package's classes are registered in the running Blender."""
+    """Whether BRDF Slices (this package or the enabled extension) is registered in this Blender."""
     import bpy
     from . import props
-    return hasattr(bpy.types.Material, props.ATTRIBUTE) and props.CLASSES[0].is_registered
+    return hasattr(bpy.types.Material, props.ATTRIBUTE)

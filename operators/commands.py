@@ -8,6 +8,8 @@ No bpy at module level: ``cli.py`` imports this module to build its parser in pl
     material and the measurement, the lookup texture written next to it (relative path).
 ``./brdfslices build [-o DIR]``
     the installable extension zips, one per platform, with Blender's own builder.
+
+:func:`demo_stage` is the ``demo`` command's extension stage (``out/demo/demo.blend``).
 """
 
 import math
@@ -117,6 +119,15 @@ def run_material(args):
     print(f"wrote {result['blend']} (material '{result['material']}', lookup texture {result['lut']})")
     print("quality: " + json.dumps(result["report"], sort_keys=True))
     return 0
+
+
+def demo_stage(out_dir, reference_path, measurement_path):
+    """The ``demo`` stage of the extension: the demo material saved as ``<out_dir>/demo.blend``
+    (lookup texture beside it), as ``material`` does."""
+    result = save_material_blend(measurement_path, os.path.join(out_dir, "demo.blend"), name="demo_fabric")
+    print(f"demo: material '{result['material']}' in {result['blend']} (lookup texture {result['lut']})",
+          file=sys.stderr)
+    return result
 
 
 # --- build ------------------------------------------------------------------------------------

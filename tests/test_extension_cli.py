@@ -97,3 +97,14 @@ def test_run_script_exit_codes(data, tmp_path):
     assert bad.returncode != 0 and "text.exr" in bad.stderr
     usage = run([script, "--", "no-such-command"], tmp_path, cwd=tmp_path)
     assert usage.returncode != 0
+
+
+def test_demo_stage_saves_demo_blend(data, tmp_path):
+    out = tmp_path / "demo"
+    out.mkdir()
+    code = ("import sys; from brdf_slices.operators.commands import demo_stage; "
+            "r = demo_stage(sys.argv[1], None, sys.argv[2]); print(r['material'])")
+    proc = run(["-c", code, str(out), data["meas_exr"]], tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert (out / "demo.blend").is_file() and "demo_fabric" in proc.stdout
+    assert [f for f in os.listdir(out) if f.endswith(".exr")][0].startswith("demo_fabric-")

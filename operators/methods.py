@@ -58,30 +58,7 @@ def parameter_specs(method):
 
 def coerce_parameters(method, values):
     """``values`` (name -> value or string, e.g. from ``--param k=v``) checked against the
-    method's parameters and converted to their types; raises BRDFSlicesError."""
-    from ..core.errors import BRDFSlicesError
-    if method not in _registry().METHODS:
-        raise BRDFSlicesError(f"unknown reconstruction method {method!r} (known: {', '.join(method_names())})")
-    specs = {s.name: s for s in parameter_specs(method)}
-    out = {}
-    for name, value in values.items():
-        spec = specs.get(name)
-        if spec is None:
-            known = ", ".join(specs) or "none"
-            raise BRDFSlicesError(f"method {method!r} has no parameter {name!r} (its parameters: {known})")
-        try:
-            if spec.kind == "bool":
-                if isinstance(value, str):
-                    if value.lower() not in ("1", "0", "true", "false", "yes", "no", "on", "off"):
-                        raise ValueError(value)
-                    value = value.lower() in ("1", "true", "yes", "on")
-                out[name] = bool(value)
-            elif spec.kind == "int":
-                out[name] = int(value)
-            elif spec.kind == "float":
-                out[name] = float(value)
-            else:
-                out[name] = str(value)
-        except ValueError:
-            raise BRDFSlicesError(f"parameter {name!r} of {method!r} must be a {spec.kind}, got {value!r}") from None
-    return out
+    method's parameters and converted (``core.reconstruct.method_parameters``); raises
+    BRDFSlicesError naming the unknown or bad parameter."""
+    full = _registry().method_parameters(method, values)
+    return {name: full[name] for name in values}

@@ -58,6 +58,8 @@ def content_hash(data):
 
 def store(id_block, data):
     """Store a SliceMeasurement or TabulatedBRDF on ``id_block`` (replacing what was there)."""
+    if not isinstance(data, (SliceMeasurement, TabulatedBRDF)):
+        raise BRDFSlicesError(f"cannot store a {type(data).__name__} (expected a measurement or a BRDF)")
     group = {
         "format": FORMAT, "version": VERSION, "name": str(data.name), "units": str(data.units),
         "channels": "\t".join(data.channels), "metadata": _metadata_json(data.metadata),
@@ -75,10 +77,8 @@ def store(id_block, data):
             "phi_v": np.ascontiguousarray(np.concatenate([s.phi_v for s in data.slices]), dtype=np.float64),
             "values": np.ascontiguousarray(data.samples(), dtype=np.float64).ravel(),
         })
-    elif isinstance(data, TabulatedBRDF):
-        group.update({"kind": "brdf", "values": np.ascontiguousarray(data.values, dtype=np.float32).ravel()})
     else:
-        raise BRDFSlicesError(f"cannot store a {type(data).__name__} (expected a measurement or a BRDF)")
+        group.update({"kind": "brdf", "values": np.ascontiguousarray(data.values, dtype=np.float32).ravel()})
     id_block[KEY] = group
 
 
@@ -129,7 +129,7 @@ def load(id_block):
         return SliceMeasurement(float(group["alpha"]), float(group["beta"]), slices, grid, **common)
     except BRDFSlicesError as error:
         raise BRDFSlicesError(f"stored measurement is damaged: {error.problem}", where) from None
-    except (KeyError, ValueError, TypeError, IndexError) as error:
+    except (KeyError, ValueError, TypeError, IndexError, ZeroDivisionError) as error:
         raise BRDFSlicesError(f"stored measurement is damaged ({type(error).__name__}: {error})", where) from None
 
 

@@ -73,4 +73,4 @@ def test_damaged_data_is_an_error(brdf, damage):
 def test_refuses_other_types():
     with pytest.raises(BRDFSlicesError):
         storage.store({}, {"not": "a measurement"})
-    assert json.loads(storage._metadata_json({"a": np.float64(1.5)})) == {"a": "1.5"}
+    assert json.loads(storage._metadata_json({"a": np.float64(1.5), "b": np.float32(2.5)})) == {"a": 1.5, "b": "2.5"}

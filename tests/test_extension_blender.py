@@ -162,6 +162,16 @@ class Ctx:
 log = []
 panel = importlib.import_module(NAME + ".operators.panel")
 panel.draw_brdf_slices(Layout(log), Ctx())
+importer_mod = importlib.import_module(NAME + ".operators.importer")
+class Area:
+    def __init__(self, t):
+        self.type = t
+class DropCtx:
+    def __init__(self, t):
+        self.area = Area(t)
+fh = importer_mod.BRDFSLICES_FH_import
+R["file_handler"] = {"extensions": fh.bl_file_extensions, "operator": fh.bl_import_operator,
+                     "drop": {t: fh.poll_drop(DropCtx(t)) for t in ("VIEW_3D", "NODE_EDITOR", "IMAGE_EDITOR")}}
 R["panel"] = {"labels": [a[0] for n, a, k in log if n == "label" and a] + [k.get("text") for n, a, k in log if n == "label" and "text" in k],
               "operators": [a[0] for n, a, k in log if n == "operator"],
               "props": [a[1] for n, a, k in log if n == "prop"]}
@@ -380,6 +390,13 @@ def test_reconstruction_job_cancel_and_finish(session):
     R = session["R"]
     assert "cancelled" in R["job_cancel"]["message"] and R["job_cancel"]["unchanged"]
     assert R["job_done"] == {"method": "stencil", "report_method": "stencil"}
+
+
+def test_file_handler_accepts_drops_on_viewport_and_shader_editor(session):
+    fh = session["R"]["file_handler"]
+    assert fh["operator"] == "import_scene.brdf_slices"
+    assert set(fh["extensions"].split(";")) == {".bin", ".exr", ".csv"}
+    assert fh["drop"] == {"VIEW_3D": True, "NODE_EDITOR": True, "IMAGE_EDITOR": False}
 
 
 def test_panel_draws_summary_method_parameters_buttons_quality(session):

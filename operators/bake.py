@@ -3,7 +3,8 @@
 The texture is the ``core.lut`` layout, an EXR written by ``core.exr`` (OpenEXR, or its numpy
 codec where OpenEXR is missing), loaded with colour space Non-Color.  Files go to the
 LUT folder of the preferences, else the extension's user folder (:mod:`.paths`); a file with the
-same table is reused, and so is an image datablock of the same file.
+same table is reused, and so is an image datablock of the same file.  ``pack`` packs the EXR
+into the .blend (the shader reads the layout from the image's properties, not the file).
 """
 
 from bpy.props import BoolProperty, StringProperty
@@ -25,6 +26,8 @@ class BRDF_SLICES_OT_bake_lut(MaterialOperatorMixin, Operator):
                               description="Where to write the EXR (empty: the preferences' LUT folder)")
     relative: BoolProperty(name="Relative Path", default=False,
                            description="Store the image path relative to the saved .blend")
+    pack: BoolProperty(name="Pack into .blend", default=False,
+                       description="Pack the EXR into the .blend, so the file works on other machines")
 
     def execute(self, context):
         mat = material_or_error(self, context)
@@ -37,6 +40,8 @@ class BRDF_SLICES_OT_bake_lut(MaterialOperatorMixin, Operator):
                 image = pipeline.bake_material(mat, folder=self.directory or None, relative=self.relative,
                                                transaction=tx, context=context)
                 pipeline.refresh_material(mat)  # a built shader now reads the new texture
+                if self.pack and image.packed_file is None:
+                    image.pack()
         except BRDFSlicesError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}

@@ -191,6 +191,13 @@ R["bake"] = {"ret": ret, "error": err, "ret2": ret2, "file": bpy.path.abspath(im
              "max_diff": float(abs(back.values - brdf.values.astype("float32")).max()),
              "size": list(img.size)}
 
+packed = mat.copy()
+packed.name = "packed copy"
+ret3, err3 = call("brdf_slices.bake_lut", material=packed.name, pack=True)
+R["bake"]["pack"] = {"ret": ret3, "error": err3, "packed": packed.brdf_slices.lut_image.packed_file is not None}
+packed.brdf_slices.lut_image.unpack(method='REMOVE')
+bpy.data.materials.remove(packed)
+
 # -- material and preview (shading issue)
 if shading_ready:
     ret, err = call("brdf_slices.create_material", material=mat.name, rotation=0.3)
@@ -417,6 +424,7 @@ def test_bake_writes_non_color_exr_equal_to_reconstruction(session):
     assert bake["same_image_count"], "baking again must reuse the image"
     assert bake["max_diff"] == 0.0
     assert bake["size"] == [6 * 50, 6 * 50]
+    assert bake["pack"]["ret"] == ["FINISHED"] and bake["pack"]["packed"], bake["pack"]["error"]
 
 
 def test_create_material_and_preview(session):

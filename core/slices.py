@@ -14,7 +14,7 @@ from .brdf import Grid, TabulatedBRDF
 from .errors import BRDFSlicesError
 from .measurement import AXIAL, DIAGONAL, Slice, SliceMeasurement, slice_phi_i
 
-__all__ = ["PlannedSlice", "measurement_plan", "simulate", "sample_count", "torus_interpolate"]
+__all__ = ["PlannedSlice", "measurement_plan", "simulate", "sample_count", "distinct_directions", "torus_interpolate"]
 
 
 @dataclass(frozen=True)
@@ -132,3 +132,21 @@ def simulate(brdf, alpha=180.0, beta=180.0, plan=None, name=None, **plan_options
         slices.append(Slice(p.kind, p.theta_i, p.theta_v, phi_v, torus_interpolate(sub, phi_i, phi_v)))
     return SliceMeasurement(alpha, beta, slices, grid, channels=brdf.channels, units=brdf.units,
                             name=brdf.name if name is None else name)
+
+
+def distinct_directions(plan, alpha=180.0, beta=180.0):
+    """Number of distinct (ωi, ωv) direction pairs a plan records.
+
+    Two samples are the same measurement when they are the same pair of directions: the two
+    slices of a subspace cross (twice for α = β = 180°), reciprocity identifies (ωi, ωv) with
+    (ωv, ωi) (a θi = θv subspace holds each pair twice), and at θ = 0 the azimuth is void.
+    """
+    seen = set()
+    for p in plan:
+        phi_v = np.asarray(p.phi_v, dtype=np.float64)
+        phi_i = slice_phi_i(p.kind, phi_v, alpha, beta)
+        for a, b in zip(np.round(phi_i, 9) % 360.0, np.round(phi_v, 9) % 360.0):
+            light = (p.theta_i, None if p.theta_i == 0.0 else float(a))
+            view = (p.theta_v, None if p.theta_v == 0.0 else float(b))
+            seen.add(tuple(sorted((light, view), key=lambda d: (d[0], -1.0 if d[1] is None else d[1]))))
+    return len(seen)

@@ -108,3 +108,12 @@ def test_cli_bench_json(tmp_path):
     assert r.returncode == 0, r.stderr
     figures = json.loads(js.read_text())
     assert set(figures["utia"]["prepare_ms"]) == set(figures["utia"]["apply_ms"]) == set(METHODS)
+
+
+def test_distinct_directions_of_the_utia_plan():
+    from brdf_slices.core.slices import PlannedSlice, distinct_directions
+    plan = measurement_plan(UTIA_GRID)
+    full = [PlannedSlice(k, a, b, tuple(np.arange(48) * 7.5)) for a in UTIA_GRID.theta for b in UTIA_GRID.theta
+            for k in ("axial", "diagonal")]
+    assert sample_count(full) == 3456                       # the paper's 36 · 96
+    assert distinct_directions(full) == distinct_directions(plan) == 1421

@@ -22,7 +22,7 @@ import numpy as np
 from ..core.brdf import TabulatedBRDF
 from ..core.errors import BRDFSlicesError
 from ..core.measurement import SliceMeasurement
-from . import methods, paths, prefs, storage
+from . import paths, prefs, storage
 from .props import settings
 
 # ID collections a step may add to, in the order they are removed on failure (users first).

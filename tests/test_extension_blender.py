@@ -9,7 +9,6 @@ scenario and the reopen check.  The individual tests read their results.
 import os
 import shutil
 
-import numpy as np
 import pytest
 
 from extension_harness import ADDON, built_zip, make_data, run_script
@@ -269,7 +268,6 @@ result(R)
 
 REOPEN = r"""
 import importlib, os, sys
-import numpy as np
 import bpy, addon_utils
 blend, name, meas_path = sys.argv[1:4]
 NAME = "ADDON"

@@ -268,6 +268,7 @@ result(R)
 
 REOPEN = r"""
 import importlib, os, sys
+import numpy as np
 import bpy, addon_utils
 blend, name, meas_path = sys.argv[1:4]
 NAME = "ADDON"

@@ -37,7 +37,8 @@ def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", 
     if tangent not in TANGENTS:
         raise BRDFSlicesError(f"unknown tangent source {tangent!r} (expected one of {', '.join(TANGENTS)})")
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    mat.use_nodes = True
+    if mat.node_tree is None:
+        mat.use_nodes = True  # new materials have a node tree in Blender 5
     tree = mat.node_tree
     tree.nodes.clear()
     out = tree.nodes.new("ShaderNodeOutputMaterial")

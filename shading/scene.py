@@ -83,7 +83,8 @@ def setup_preview_scene(size=128, samples=1, engine="cycles", name=PREVIEW_SCENE
         raise BRDFSlicesError(f"unknown engine {engine!r} (expected one of {', '.join(ENGINES)})")
     scene = bpy.data.scenes.get(name) or bpy.data.scenes.new(name)
     world = bpy.data.worlds.get(name) or bpy.data.worlds.new(name)
-    world.use_nodes = True
+    if world.node_tree is None:
+        world.use_nodes = True
     bg = next((n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground"), None)
     if bg is not None:
         bg.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)

@@ -30,12 +30,35 @@ import numpy as np
 from .errors import BRDFSlicesError
 
 __all__ = ["read_exr", "read_exr_header", "write_exr", "atomic_output", "is_exr_file", "backend",
-           "FORCE_BACKEND", "MAX_PIXELS", "EXR_MAGIC"]
+           "FORCE_BACKEND", "MAX_PIXELS", "EXR_MAGIC", "OpaqueAttribute", "MAX_EXPANSION"]
 
 EXR_MAGIC = b"\x76\x2f\x31\x01"
 MAX_PIXELS = 2 ** 26
 """Largest dataWindow (width × height) :func:`read_exr` accepts, checked before the pixels
 are read (a 5760 × 5760 mosaic of a θ 5° / φ 1° grid is 2^25)."""
+
+MAX_EXPANSION = {"NONE": 1, "RLE": 64, "ZIPS": 1100, "ZIP": 1100}
+"""Most pixel bytes one file byte can decode to per compression (RLE: a 2-byte run gives 128
+bytes; zlib's limit is about 1032); other methods get :data:`OTHER_EXPANSION`.  A dataWindow
+claiming more pixels than the file can hold is refused before any pixel buffer is allocated
+(issue 7: a header claiming a billion samples)."""
+OTHER_EXPANSION = 4096
+
+
+class OpaqueAttribute:
+    """A header attribute of a type the project does not use, kept uninterpreted (never decoded)."""
+
+    def __init__(self, type_name):
+        self.type_name = str(type_name)
+
+    def __repr__(self):
+        return f"<EXR attribute of type {self.type_name!r}>"
+
+    def __eq__(self, other):
+        return isinstance(other, OpaqueAttribute) and other.type_name == self.type_name
+
+    __hash__ = None
+
 
 _COMPRESSIONS = {"ZIP": "ZIP_COMPRESSION", "ZIPS": "ZIPS_COMPRESSION", "PIZ": "PIZ_COMPRESSION",
                  "RLE": "RLE_COMPRESSION", "NONE": "NO_COMPRESSION"}
@@ -112,9 +135,50 @@ def read_exr_header(path):
         return _np_read(path, header_only=True)[1]
     try:
         with OpenEXR.File(path, separate_channels=True, header_only=True) as f:
-            return dict(f.header())
+            header = dict(f.header())
     except Exception as error:
         raise BRDFSlicesError(f"cannot read the EXR header ({error})", path) from None
+    return {name: _plain(value, OpenEXR) for name, value in header.items()}
+
+
+def _plain(value, OpenEXR):
+    """Header values of unknown attribute types (the binding's OpaqueAttribute, whose repr may
+    fail on corrupt type names) become :class:`OpaqueAttribute`."""
+    if isinstance(value, OpenEXR.OpaqueAttribute):
+        try:
+            name = bytes(str(value.typeName), "utf-8", "replace").decode("ascii", "replace")
+        except Exception:  # noqa: BLE001 - the type name itself is corrupt
+            name = "?"
+        return OpaqueAttribute(name)
+    return value
+
+
+def _compression_name(header):
+    """``"ZIP"``, ``"NONE"``, ... from either backend's compression value."""
+    value = header.get("compression")
+    name = str(getattr(value, "name", value)).removesuffix("_COMPRESSION")
+    return "NONE" if name == "NO" else name
+
+
+def _channel_count(header):
+    channels = header.get("channels")
+    return len(channels) if isinstance(channels, (list, tuple)) else 1
+
+
+def _check_plausible(header, width, height, path, max_pixels):
+    """Refuse a dataWindow the reader will not allocate: above ``max_pixels``, or more pixel
+    bytes than the file could decode to (:data:`MAX_EXPANSION`)."""
+    if width * height > max_pixels:
+        raise BRDFSlicesError(
+            f"EXR dataWindow of {width} × {height} pixels is larger than the {max_pixels} "
+            f"pixels this reader accepts", path)
+    claimed = width * height * 4 * max(_channel_count(header), 1)
+    size = os.path.getsize(path)
+    factor = MAX_EXPANSION.get(_compression_name(header), OTHER_EXPANSION)
+    if claimed > size * factor + 65536:
+        raise BRDFSlicesError(
+            f"EXR dataWindow of {width} × {height} pixels cannot be held by a file of {size} bytes "
+            f"({_compression_name(header)} compression): the header is corrupt", path)
 
 
 def read_exr(path, max_pixels=MAX_PIXELS):
@@ -140,10 +204,7 @@ def read_exr(path, max_pixels=MAX_PIXELS):
     path = os.fspath(path)
     header = read_exr_header(path)
     width, height = _window_size(header, path)
-    if width * height > max_pixels:
-        raise BRDFSlicesError(
-            f"EXR dataWindow of {width} × {height} pixels is larger than the {max_pixels} "
-            f"pixels this reader accepts", path)
+    _check_plausible(header, width, height, path, max_pixels)
     if str(header.get("type", "")).split(".")[-1] in ("deepscanline", "deeptile"):
         raise BRDFSlicesError("deep EXR images are not supported", path)
     OpenEXR = _openexr(path)
@@ -321,7 +382,8 @@ class _Reader:
 
     def take(self, n):
         if n < 0 or self.pos + n > len(self.data):
-            raise BRDFSlicesError("the EXR file is truncated or corrupt (header runs past the end)", self.path)
+            raise BRDFSlicesError("the EXR file is truncated or corrupt (data runs past the end of the file)",
+                                  self.path)
         chunk = self.data[self.pos:self.pos + n]
         self.pos += n
         return chunk
@@ -365,7 +427,7 @@ def _np_attribute(kind, raw, path):
         return np.frombuffer(raw, "<f4").copy()
     if kind in ("v2d", "v3d"):
         return np.frombuffer(raw, "<f8").copy()
-    return raw  # other types: the raw bytes
+    return OpaqueAttribute(kind)  # other types: kept, not interpreted
 
 
 def _np_channels(raw, path):

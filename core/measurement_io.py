@@ -25,10 +25,10 @@ import numpy as np
 
 from .brdf import Grid, UTIA_GRID
 from .errors import BRDFSlicesError, BRDFSlicesWarning
-from .exr import atomic_output, read_exr, write_exr
+from .exr import _window_size, atomic_output, read_exr, read_exr_header, write_exr
 from .measurement import KINDS, Slice, SliceMeasurement
-from .utia import (A_CHANNELS, A_NAME, A_PHI_STEP, A_THETA, A_UNITS, format_numbers, parse_numbers,
-                   project_format)
+from .utia import (A_CHANNELS, A_NAME, A_PHI_STEP, A_THETA, A_UNITS, check_grid_size, format_numbers,
+                   header_strings, header_text, parse_numbers, project_format)
 
 __all__ = ["read_measurement", "write_measurement", "read_measurement_csv", "write_measurement_csv",
            "MEASUREMENT_FORMAT", "MEASUREMENT_VERSION", "PHI_CHANNEL", "is_measurement_header"]
@@ -43,6 +43,9 @@ A_SLICES = "brdfSlices.slices"
 A_METADATA = "brdfSlices.metadata"
 REQUIRED = (A_ALPHA, A_BETA, A_THETA, A_PHI_STEP, A_CHANNELS, A_SLICES)
 ON_NAN = ("error", "drop")
+MAX_CSV_BYTES = 256 * 2 ** 20
+"""Largest CSV accepted (a full UTIA table is about 10 MB of CSV); parsed numbers take ~20×
+the text's size in memory, so larger files are refused before they are read."""
 
 
 def is_measurement_header(header):
@@ -62,6 +65,7 @@ def _grid_from(theta, phi_step, path, where=""):
     n_phi = int(round(360.0 / step))
     if abs(n_phi * step - 360.0) > 1e-9 * 360:
         raise BRDFSlicesError(f"{where}phi step {step!r}° does not divide 360°", path)
+    check_grid_size(theta.size, n_phi, path, where)
     try:
         return Grid(theta, np.arange(n_phi) * (360.0 / n_phi))
     except BRDFSlicesError as error:
@@ -165,13 +169,8 @@ def write_measurement(path, m):
     write_exr(path, channels, header)
 
 
-def _header_list(header, key):
-    value = header[key]
-    return value.split(",") if isinstance(value, str) else [str(v) for v in value]
-
-
 def _header_float(header, key, path):
-    value = parse_numbers(header[key], key, path)
+    value = parse_numbers(header_text(header, key, path), key, path)
     if value.size != 1 or not np.isfinite(value[0]):
         raise BRDFSlicesError(f"{key} {header[key]!r} is not one finite number", path)
     return float(value[0])
@@ -189,24 +188,37 @@ def read_measurement(path, on_nan="error"):
     path = os.fspath(path)
     if on_nan not in ON_NAN:
         raise BRDFSlicesError(f"on_nan must be one of {ON_NAN}, got {on_nan!r}")
-    channels, header = read_exr(path)
+    header = read_exr_header(path)  # everything the header says is checked before the pixels are read
     project_format(header, path, MEASUREMENT_FORMAT, MEASUREMENT_VERSION)
     missing = [k for k in REQUIRED if k not in header]
     if missing:
         raise BRDFSlicesError(f"measurement header lacks the attribute(s) {', '.join(missing)}", path)
     alpha = _header_float(header, A_ALPHA, path)
     beta = _header_float(header, A_BETA, path)
-    grid = _grid_from(parse_numbers(header[A_THETA], A_THETA, path), _header_float(header, A_PHI_STEP, path),
-                      path, f"{A_THETA}/{A_PHI_STEP}: ")
-    names = _header_list(header, A_CHANNELS)
+    grid = _grid_from(parse_numbers(header_text(header, A_THETA, path), A_THETA, path),
+                      _header_float(header, A_PHI_STEP, path), path, f"{A_THETA}/{A_PHI_STEP}: ")
+    names = header_strings(header, A_CHANNELS, path)
+    rows = header_strings(header, A_SLICES, path)
+    units = header_text(header, A_UNITS, path, "1/sr")
+    name = header_text(header, A_NAME, path, _stem(path))
+    metadata = {}
+    if A_METADATA in header:
+        try:
+            metadata = json.loads(header_text(header, A_METADATA, path))
+        except (ValueError, RecursionError):
+            raise BRDFSlicesError(f"{A_METADATA} is not valid JSON", path) from None
+        if not isinstance(metadata, dict):
+            raise BRDFSlicesError(f"{A_METADATA} is not a JSON object", path)
+    width, height = _window_size(header, path)
+    if len(rows) != height:
+        raise BRDFSlicesError(f"{A_SLICES} lists {len(rows)} slices but the image has {height} rows", path)
+    channels, _ = read_exr(path)
     absent = [n for n in names + [PHI_CHANNEL] if n not in channels]
     if absent:
         raise BRDFSlicesError(f"measurement lacks the channel(s) {', '.join(absent)}", path)
-    rows = _header_list(header, A_SLICES)
     phi = channels[PHI_CHANNEL]
-    height, width = phi.shape
-    if len(rows) != height:
-        raise BRDFSlicesError(f"{A_SLICES} lists {len(rows)} slices but the image has {height} rows", path)
+    if phi.shape != (height, width):
+        raise BRDFSlicesError("the file changed while being read", path)
     values = np.stack([channels[n] for n in names], axis=-1)
     slices_data, dropped = [], 0
     for r, row in enumerate(rows):
@@ -231,16 +243,7 @@ def read_measurement(path, on_nan="error"):
                                         path, on_nan)
         dropped += n_bad
         slices_data.append((label, kind, ti, tv, p64, v64))
-    metadata = {}
-    if A_METADATA in header:
-        try:
-            metadata = json.loads(header[A_METADATA])
-        except (TypeError, ValueError):
-            raise BRDFSlicesError(f"{A_METADATA} is not valid JSON", path) from None
-        if not isinstance(metadata, dict):
-            raise BRDFSlicesError(f"{A_METADATA} is not a JSON object", path)
-    return _finish(slices_data, alpha, beta, grid, names, str(header.get(A_UNITS, "1/sr")),
-                   str(header.get(A_NAME, _stem(path))), metadata, path, dropped)
+    return _finish(slices_data, alpha, beta, grid, names, units, name, metadata, path, dropped)
 
 
 # --------------------------------------------------------------------------- CSV import
@@ -263,6 +266,9 @@ def read_measurement_csv(path, grid=None, on_nan="error"):
         raise BRDFSlicesError("file not found", path)
     if os.path.isdir(path):
         raise BRDFSlicesError("is a folder, not a file", path)
+    if os.path.getsize(path) > MAX_CSV_BYTES:
+        raise BRDFSlicesError(f"a CSV measurement of {os.path.getsize(path)} bytes is larger than the "
+                              f"{MAX_CSV_BYTES} bytes this reader accepts (use the EXR format)", path)
     try:
         with open(path, encoding="utf-8-sig", newline="") as f:
             text = f.read()

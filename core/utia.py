@@ -25,10 +25,11 @@ import numpy as np
 
 from .brdf import Grid, TabulatedBRDF, UTIA_GRID
 from .errors import BRDFSlicesError, BRDFSlicesWarning
-from .exr import atomic_output, read_exr, write_exr
+from .exr import _window_size, atomic_output, read_exr, read_exr_header, write_exr
 
 __all__ = ["read_utia_bin", "write_utia_bin", "read_utia_mosaic", "write_utia_mosaic",
-           "report_bad_values", "UTIA_BIN_BYTES", "MOSAIC_FORMAT", "ALTA_FLIPPED", "MATRIX"]
+           "report_bad_values", "UTIA_BIN_BYTES", "MOSAIC_FORMAT", "ALTA_FLIPPED", "MATRIX", "MAX_GRID_SIDE",
+           "header_text", "header_strings", "check_grid_size"]
 
 UTIA_BIN_BYTES = 3 * 288 * 288 * 8
 MOSAIC_FORMAT = "brdf-slices-mosaic"
@@ -46,6 +47,34 @@ A_NAME = "brdfSlices.name"
 A_UNITS = "brdfSlices.units"
 A_LAYOUT = "brdfSlices.layout"  # the lookup texture's attribute (core/lut.py)
 MOSAIC_VERSION = 1
+MAX_GRID_SIDE = 8192
+"""Largest nθ·nφ a file may name (the side of its mosaic; 8192² = exr.MAX_PIXELS): checked
+before any grid array is made, so a header claiming a billion samples is refused."""
+
+
+def header_text(header, key, path, default=None):
+    """A string header attribute (``default`` when absent); another type raises naming the file."""
+    value = header.get(key, default)
+    if not isinstance(value, str):
+        raise BRDFSlicesError(f"header attribute {key} is {value!r}, expected a string", path)
+    return value
+
+
+def header_strings(header, key, path):
+    """A list-of-strings attribute (a string vector, or one comma-separated string)."""
+    value = header[key]
+    if isinstance(value, str):
+        return value.split(",")
+    if isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
+        return [str(v) for v in value]
+    raise BRDFSlicesError(f"header attribute {key} is {value!r}, expected a list of names", path)
+
+
+def check_grid_size(n_theta, n_phi, path, where=""):
+    """Refuse grids with nθ·nφ above :data:`MAX_GRID_SIDE` before they are built."""
+    if n_theta * n_phi > MAX_GRID_SIDE:
+        raise BRDFSlicesError(f"{where}a grid of {n_theta} elevations × {n_phi} azimuths is larger than "
+                              f"this reader accepts (nθ·nφ ≤ {MAX_GRID_SIDE})", path)
 
 
 def format_numbers(values):
@@ -190,13 +219,14 @@ def mosaic_grid(header, width, height, path):
     if has_theta != has_phi:
         raise BRDFSlicesError(f"mosaic header has only one of {A_THETA} and {A_PHI_STEP}", path)
     if has_theta:
-        theta = parse_numbers(header[A_THETA], A_THETA, path)
-        step = parse_numbers(header[A_PHI_STEP], A_PHI_STEP, path)
+        theta = parse_numbers(header_text(header, A_THETA, path), A_THETA, path)
+        step = parse_numbers(header_text(header, A_PHI_STEP, path), A_PHI_STEP, path)
         if step.size != 1 or not (0 < step[0] <= 360):
             raise BRDFSlicesError(f"{A_PHI_STEP} {header[A_PHI_STEP]!r} is not one step in (0°, 360°]", path)
         n_phi = int(round(360.0 / step[0]))
         if abs(n_phi * step[0] - 360.0) > 1e-9 * 360:
             raise BRDFSlicesError(f"{A_PHI_STEP} {step[0]!r}° does not divide 360°", path)
+        check_grid_size(theta.size, n_phi, path, "mosaic header: ")
         try:
             grid = Grid(theta, np.arange(n_phi) * (360.0 / n_phi))
         except BRDFSlicesError as error:
@@ -211,32 +241,36 @@ def mosaic_grid(header, width, height, path):
 
 
 def read_utia_mosaic(path):
-    """Read a mosaic EXR (ours or ALTA's) into a TabulatedBRDF with float32 values as stored."""
+    """Read a mosaic EXR (ours or ALTA's) into a TabulatedBRDF with float32 values as stored.
+
+    The header (format, orientation, channel names, grid against the dataWindow) is checked
+    before the pixels are read.
+    """
     path = os.fspath(path)
-    channels, header = read_exr(path)
+    header = read_exr_header(path)
     project_format(header, path, MOSAIC_FORMAT, MOSAIC_VERSION, required=False)
-    orientation = header.get(A_ORIENTATION, ALTA_FLIPPED)
+    orientation = header_text(header, A_ORIENTATION, path, ALTA_FLIPPED)
     if orientation not in ORIENTATIONS:
         raise BRDFSlicesError(f"unknown {A_ORIENTATION} {orientation!r} (expected one of {ORIENTATIONS})", path)
-    if A_CHANNELS in header:
-        names = header[A_CHANNELS]
-        names = names.split(",") if isinstance(names, str) else list(names)
-    else:
-        names = ["R", "G", "B"]
+    names = header_strings(header, A_CHANNELS, path) if A_CHANNELS in header else ["R", "G", "B"]
     if len(set(names)) != len(names):
         raise BRDFSlicesError(f"{A_CHANNELS} repeats a name: {names}", path)
+    name = header_text(header, A_NAME, path, _stem(path))
+    units = header_text(header, A_UNITS, path, "as stored")
+    width, height = _window_size(header, path)
+    grid = mosaic_grid(header, width, height, path)
+    channels, _ = read_exr(path)
     missing = [n for n in names if n not in channels]
     if missing:
         raise BRDFSlicesError(f"mosaic lacks channel(s) {', '.join(missing)}; it has {', '.join(sorted(channels))}",
                               path)
-    height, width = channels[names[0]].shape
-    grid = mosaic_grid(header, width, height, path)
+    if channels[names[0]].shape != (height, width):
+        raise BRDFSlicesError("the file changed while being read", path)
     matrix = np.empty((height, width, len(names)), dtype=np.float32)
-    for c, name in enumerate(names):
-        plane = channels.pop(name)  # free each channel once copied (large grids)
+    for c, channel in enumerate(names):
+        plane = channels.pop(channel)  # free each channel once copied (large grids)
         matrix[:, :, c] = plane[::-1] if orientation == ALTA_FLIPPED else plane
     values = matrix.reshape(grid.shape + (len(names),))
     report_bad_values(values, path)
-    return TabulatedBRDF(grid, values, tuple(names), name=str(header.get(A_NAME, _stem(path))),
-                         units=str(header.get(A_UNITS, "as stored")),
+    return TabulatedBRDF(grid, values, tuple(names), name=name, units=units,
                          metadata={"source": path, "format": "utia-mosaic", "orientation": orientation})

@@ -1,4 +1,4 @@
-"""The ``brdfslices`` command line: one handler for ``./brdfslices``, ``blender -c brdf-slices``
+"""The ``brdfslices`` command line: one handler for ``./brdfslices``, ``blender -c brdf_slices``
 and ``blender -b -P scripts/run.py -- ...``.
 
 Each subcommand lives in a module exposing ``add_arguments(parser)`` and ``run(args) -> int``;

@@ -15,15 +15,17 @@ import numpy as np
 from ..brdf import TabulatedBRDF
 from ..errors import BRDFSlicesError
 from ..measurement import SliceMeasurement
-from . import auto, hybrid, linear, stencil
+from . import auto, halfvector, hybrid, linear, stencil
 from .anisotropy import anisotropy
 from .geometry import subspace_geometries
 from .operator import Operator
+from .selfcheck import selfcheck
 
-__all__ = ["METHODS", "DEFAULT_METHOD", "prepare", "reconstruct", "anisotropy", "method_parameters"]
+__all__ = ["METHODS", "DEFAULT_METHOD", "prepare", "reconstruct", "anisotropy", "method_parameters", "selfcheck",
+           "clear_cache"]
 
-METHODS = OrderedDict((m.NAME, m) for m in (linear, stencil, hybrid, auto))
-DEFAULT_METHOD = "auto"
+METHODS = OrderedDict((m.NAME, m) for m in (linear, stencil, hybrid, auto, halfvector))
+DEFAULT_METHOD = "halfvector"
 
 CACHE_SIZE = 8
 KEEP_LIMIT_BYTES = 512 * 2**20
@@ -55,6 +57,8 @@ def _build(measurement, method, values, keep):
     geoms = subspace_geometries(measurement)
     n = measurement.n_samples
     grid = measurement.grid
+    if method == "halfvector":
+        return halfvector.build(measurement, values, keep)
     if method == "auto":
         lin = Operator(grid, geoms, linear, {}, n, keep)
         sten = Operator(grid, geoms, hybrid, {"min_delta_theta": values["min_delta_theta"]}, n, keep)

@@ -13,7 +13,7 @@ geometry and picks per subspace at apply time.
 
 NAME = "auto"
 PARAMETERS = {
-    "min_delta_theta": (30.0, "use stencils only where |θi − θv| ≥ this (degrees)"),
+    "min_delta_theta": (45.0, "use stencils only where |θi − θv| ≥ this (degrees)"),
     "min_subspace_score": (0.05, "axial-slice variation above which a subspace counts as anisotropic"),
     "min_material_score": (0.05, "median variation above which the material counts as anisotropic"),
 }

@@ -15,7 +15,7 @@ import numpy as np
 from . import linear, stencil
 
 NAME = "hybrid"
-PARAMETERS = {"min_delta_theta": (30.0, "use stencils where |θi − θv| ≥ this (degrees)")}
+PARAMETERS = {"min_delta_theta": (45.0, "use stencils where |θi − θv| ≥ this (degrees)")}
 
 
 def choose(geom, min_delta_theta=PARAMETERS["min_delta_theta"][0]):

@@ -30,9 +30,11 @@ from .operator import project_onto_slice
 
 __all__ = ["selfcheck", "CALIBRATION"]
 
-# method -> (offset dB, spread dB): predicted PSNR = held-out PSNR + offset (tuning set).
-CALIBRATION = {"halfvector": (0.0, 99.0), "linear": (0.0, 99.0), "stencil": (0.0, 99.0),
-               "hybrid": (0.0, 99.0), "auto": (0.0, 99.0)}
+# method -> (offset dB, spread dB): predicted PSNR = held-out PSNR + offset; the median and the
+# standard deviation of (true − held-out) over the tuning materials (benchmarks/tune_selfcheck.py).
+# The held-out PSNR itself was below the true PSNR for every method on all 19 materials.
+CALIBRATION = {"linear": (2.5, 0.4), "stencil": (2.2, 0.4), "hybrid": (2.5, 0.4), "auto": (2.5, 0.4),
+               "halfvector": (5.3, 2.9)}
 
 _rows_cache = {}
 
@@ -106,14 +108,25 @@ def held_out_errors(measurement, method="halfvector", **params):
     return {k: a / n for k, (a, n) in sse.items()}
 
 
+def _calibrated_geometry(measurement):
+    """True for the geometry the offsets were measured on: α = β = 180°, samples on the grid."""
+    if measurement.alpha % 360.0 != 180.0 or measurement.beta % 360.0 != 180.0:
+        return False
+    step = measurement.grid.phi_step
+    return all(s.phi_v.size in (1, measurement.grid.phi.size) and np.allclose(s.phi_v / step, np.round(s.phi_v / step))
+               for s in measurement.slices)
+
+
 def selfcheck(measurement, method=None, **params):
     """A reference-free estimate of the reconstruction's quality.
 
     Returns ``{"method", "predicted_psnr_db", "uncertainty_db", "held_out_psnr_db",
     "relative_rms", "per_class": {|Δθ| degrees: held-out dB}, "worst_pair": [θi, θv],
-    "note"}``: the raw PSNR (dB, as :func:`core.metrics.psnr`) the reconstruction is expected
+    "calibrated", "note"}``: the raw PSNR (dB, as :func:`core.metrics.psnr`) the reconstruction is expected
     to reach, ± ``uncertainty_db``; ``relative_rms`` = 10^(−predicted/20), the RMS error as a
-    fraction of the peak value.  Values are None when no pair with θi, θv > 0 has both slices.
+    fraction of the peak value.  ``calibrated`` is False for geometries other than the tuning
+    one (α = β = 180°, grid-aligned samples): then the prediction is the held-out PSNR itself
+    with a doubled ±, and it can be optimistic (docs/accuracy.md).  Values are None when no pair with θi, θv > 0 has both slices.
     """
     from . import DEFAULT_METHOD
     if not isinstance(measurement, SliceMeasurement):
@@ -125,7 +138,7 @@ def selfcheck(measurement, method=None, **params):
     else:
         family = method
     errors = held_out_errors(measurement, family, **params)
-    result = {"method": method, "predicted_psnr_db": None, "uncertainty_db": None, "held_out_psnr_db": None,
+    result = {"method": method, "calibrated": False, "predicted_psnr_db": None, "uncertainty_db": None, "held_out_psnr_db": None,
               "relative_rms": None, "per_class": {}, "worst_pair": None}
     if not errors:
         result["note"] = "no elevation pair with both slices and θi, θv > 0: nothing to check against"
@@ -140,7 +153,10 @@ def selfcheck(measurement, method=None, **params):
     mse = sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / n_total
     db = lambda e: float(10 * np.log10(peak ** 2 / e)) if e > 0 else float("inf")
     held = db(mse)
-    offset, spread = CALIBRATION.get(method, CALIBRATION.get(family, (0.0, 99.0)))
+    offset, spread = CALIBRATION.get(method, CALIBRATION[family])
+    calibrated = _calibrated_geometry(measurement)
+    if not calibrated:  # the offsets were measured on the UTIA plan only
+        offset, spread = 0.0, 2.0 * spread + 2.0
     predicted = held + offset
     classes = {}
     for (a, b), e in errors.items():
@@ -150,9 +166,10 @@ def selfcheck(measurement, method=None, **params):
         "predicted_psnr_db": round(predicted, 2), "uncertainty_db": round(spread, 2),
         "held_out_psnr_db": round(held, 2), "relative_rms": float(10 ** (-predicted / 20)),
         "per_class": {float(k): round(db(np.mean(v)), 2) for k, v in sorted(classes.items())},
-        "worst_pair": [float(worst[0]), float(worst[1])],
+        "worst_pair": [float(worst[0]), float(worst[1])], "calibrated": calibrated,
     })
     result["note"] = (f"expected raw PSNR {predicted:.1f} ± {spread:.1f} dB (RMS error ≈ "
                       f"{100 * result['relative_rms']:.2g}% of the peak); least certain near "
-                      f"θi, θv = {worst[0]:g}°, {worst[1]:g}°")
+                      f"θi, θv = {worst[0]:g}°, {worst[1]:g}°"
+                      + ("" if calibrated else "; not calibrated for this geometry (held-out figure only)"))
     return result

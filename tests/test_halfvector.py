@@ -1,0 +1,92 @@
+"""The half-vector method (issue 5): accuracy against linear, device mode, off-grid samples,
+its operator, and the leave-one-slice-out self-check."""
+
+import numpy as np
+import pytest
+
+from brdf_slices.core import metrics, models
+from brdf_slices.core.brdf import UTIA_GRID
+from brdf_slices.core.errors import BRDFSlicesError
+from brdf_slices.core.reconstruct import DEFAULT_METHOD, METHODS, prepare, reconstruct, selfcheck
+from brdf_slices.core.reconstruct.halfvector import neighbour_rows
+from brdf_slices.core.slices import measurement_plan, simulate
+
+
+@pytest.fixture(scope="module")
+def materials():
+    mats = models.demo_materials()
+    names = ("fabric_twill_red", "fabric_velvet_15", "metal_brushed_gold_40", "plastic_near_isotropic")
+    return {n: models.tabulate(mats[n], name=n) for n in names}
+
+
+def test_halfvector_is_the_default_and_registered():
+    assert DEFAULT_METHOD == "halfvector" and "halfvector" in METHODS
+    assert set(METHODS["halfvector"].PARAMETERS) == {"sigma_h", "sigma_e", "neighbours", "radius"}
+
+
+def test_beats_linear_by_a_wide_margin_on_every_kind_of_material(materials):
+    for name, ref in materials.items():
+        m = simulate(ref)
+        gain = metrics.psnr(ref.values, reconstruct(m).values) - metrics.psnr(ref.values, reconstruct(m, "linear").values)
+        assert gain > (8.0 if "velvet" in name else 15.0), (name, gain)
+
+
+def test_device_mode_and_off_grid_samples_beat_linear(materials):
+    ref = materials["fabric_twill_red"]
+    pairs = [(15.0, 45.0), (45.0, 75.0), (15.0, 75.0), (45.0, 45.0)]
+    for m in (simulate(ref, plan=measurement_plan(UTIA_GRID, pairs=pairs)),
+              simulate(ref, alpha=150.0, beta=200.0, n_samples=37, phi_offset=3.3)):
+        hv, lin = reconstruct(m, "halfvector").values, reconstruct(m, "linear").values
+        assert np.all(np.isfinite(hv))
+        assert np.allclose(hv, hv.transpose(2, 3, 0, 1, 4), rtol=1e-12, atol=1e-12)
+        assert metrics.psnr(ref.values, hv) > metrics.psnr(ref.values, lin) + 3.0
+
+
+def test_rows_are_convex_and_exact_at_samples():
+    rng = np.random.default_rng(3)
+    h_s = rng.normal(size=(200, 3))
+    h_s /= np.linalg.norm(h_s, axis=1, keepdims=True)
+    e_s = rng.uniform(0.2, 1.2, size=(200, 2))
+    idx, w = neighbour_rows(h_s[:50], e_s[0], h_s, e_s, 0.05, 0.2, 4, 10.0)
+    assert np.allclose(w.sum(axis=1), 1.0) and np.all(w >= 0)
+    assert idx[0, np.argmax(w[0])] == 0 and w[0].max() == 1.0  # point 0 is sample 0 itself
+
+
+def test_operator_is_cached_fast_to_apply_and_linear_in_the_samples(materials):
+    a = simulate(materials["fabric_twill_red"])
+    b = simulate(materials["metal_brushed_gold_40"])
+    op = prepare(a, "halfvector")
+    assert op is prepare(b, "halfvector")
+    sa, sb = a.samples(), b.samples()
+    assert np.allclose(op.apply(2 * sa - sb), 2 * op.apply(sa) - op.apply(sb), rtol=1e-10, atol=1e-12)
+    assert reconstruct(a, "halfvector", neighbours=6).metadata["params"]["neighbours"] == 6.0
+
+
+def test_streaming_falls_back_to_linear(materials):
+    m = simulate(materials["fabric_twill_red"])
+    assert np.array_equal(reconstruct(m, "halfvector", keep=False).values, reconstruct(m, "linear").values)
+
+
+def test_bad_parameters():
+    m = simulate(models.tabulate(models.demo_fabric()))
+    with pytest.raises(BRDFSlicesError, match="positive"):
+        reconstruct(m, "halfvector", sigma_h=0)
+
+
+def test_selfcheck_is_a_calibrated_lower_bound(materials):
+    for name, ref in materials.items():
+        m = simulate(ref)
+        for method in ("halfvector", "linear"):
+            check = selfcheck(m, method)
+            true = metrics.psnr(ref.values, reconstruct(m, method).values)
+            assert check["held_out_psnr_db"] < true, (name, method)
+            assert abs(check["predicted_psnr_db"] - true) < 3 * check["uncertainty_db"] + 1.0, (name, method)
+            assert set(check["per_class"]) <= {0.0, 15.0, 30.0, 45.0, 60.0} and "dB" in check["note"]
+    assert selfcheck(m)["method"] == DEFAULT_METHOD
+
+
+def test_selfcheck_without_pairs_to_check():
+    ref = models.tabulate(models.demo_fabric())
+    m = simulate(ref, plan=[p for p in measurement_plan(UTIA_GRID) if p.theta_i == 0.0])
+    check = selfcheck(m)
+    assert check["predicted_psnr_db"] is None and "nothing to check" in check["note"]

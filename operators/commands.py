@@ -1,13 +1,15 @@
 """The extension's CLI subcommands (routed here by ``cli.py``): ``material`` and ``build``.
 
 No bpy at module level: ``cli.py`` imports this module to build its parser in plain Python;
-``run_material`` imports bpy when it runs.  (``library`` arrives with issue 6.)
+``run_material`` imports bpy when it runs.
 
 ``./brdfslices material MEAS -o FILE.blend``
     import, reconstruct, bake and build the material, save a .blend holding a sphere with the
     material and the measurement, the lookup texture written next to it (relative path).
 ``./brdfslices build [-o DIR]``
     the installable extension zips, one per platform, with Blender's own builder.
+``./brdfslices library INPUT... -o DIR [--jobs N] [--scheduler ADDR|local]``
+    measurements into a Blender asset library folder (:mod:`.library`, docs/library.md).
 
 :func:`demo_stage` is the ``demo`` command's extension stage (``out/demo/demo.blend``).
 """
@@ -128,6 +130,19 @@ def demo_stage(out_dir, reference_path, measurement_path):
     print(f"demo: material '{result['material']}' in {result['blend']} (lookup texture {result['lut']})",
           file=sys.stderr)
     return result
+
+
+# --- library ----------------------------------------------------------------------------------
+
+
+def add_arguments_library(parser):
+    from . import library
+    library.add_arguments(parser)
+
+
+def run_library(args):
+    from . import library
+    return library.run(args)
 
 
 # --- build ------------------------------------------------------------------------------------

@@ -1,0 +1,73 @@
+"""The batch of :mod:`core.batch` on Dask distributed (issue 6: "where users outgrow one machine").
+
+``scheduler="local"`` starts a ``LocalCluster`` of ``n_workers`` worker processes (one thread
+each) on this machine; any other value is the address of a running scheduler
+(``tcp://host:8786``), whose workers must have this package (and bpy) installed, the same
+paths to the inputs and the output folder (a shared file system), and their own
+``BLENDER_USER_RESOURCES``/``TMPDIR``.  Local workers are spawned from this process and
+inherit its environment.  Dask is imported inside the functions only (``./brdfslices --help``
+stays fast and the package works without it).
+
+A task whose worker process dies is retried by Dask on another worker; when it keeps killing
+workers (``KilledWorker``) it fails alone.
+"""
+
+import logging
+import os
+import time
+
+from .batch import FAILED, Result, _result, call
+from .errors import BRDFSlicesError
+
+__all__ = ["run_tasks_dask", "client_for"]
+
+
+def client_for(scheduler="local", n_workers=2):
+    """A ``dask.distributed.Client``: a new LocalCluster (``"local"``) or a scheduler address.
+    Returns ``(client, cluster or None)``; close both when done."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise BRDFSlicesError("Dask distributed is not installed (pip install 'dask[distributed]'; "
+                              "requirements.txt pins it)") from None
+    if scheduler in (None, "", "local"):
+        cluster = LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        return Client(cluster), cluster
+    try:
+        return Client(scheduler, timeout="20s"), None
+    except (OSError, TimeoutError) as error:
+        raise BRDFSlicesError(f"cannot reach the Dask scheduler at {scheduler} ({error})") from None
+
+
+def run_tasks_dask(tasks, worker, scheduler="local", n_workers=2, skipped=(), progress=None, retries=1):
+    """:func:`core.batch.run_tasks` on Dask: the same tasks, worker, results and progress."""
+    from dask.distributed import as_completed
+    tasks = list(tasks)
+    done = {}
+    for r in skipped:
+        done[r.key] = r
+        if progress:
+            progress.update(r)
+    if tasks:
+        client, cluster = client_for(scheduler, n_workers)
+        try:
+            stamp = f"{os.getpid()}-{time.time_ns()}"
+            futures = {client.submit(call, worker, t.payload, key=f"brdfslices-{stamp}-{i}", pure=False,
+                                     retries=retries): t for i, t in enumerate(tasks)}
+            for future in as_completed(futures):
+                task = futures[future]
+                try:
+                    result = _result(task, *future.result())
+                except Exception as error:  # KilledWorker, lost connection: this task only
+                    result = Result(task.key, task.label, FAILED, reason=f"Dask: {type(error).__name__}: {error}")
+                done[task.key] = result
+                if progress:
+                    progress.update(result)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    if progress:
+        progress.close()
+    return [done[k] for k in [r.key for r in skipped] + [t.key for t in tasks]]

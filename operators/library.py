@@ -1,0 +1,561 @@
+"""Material library export (issue 6): measurements -> a Blender asset library folder.
+
+``./brdfslices library INPUT... -o DIR [--jobs N] [--scheduler ADDR|local]`` and the operator
+``brdf_slices.export_library`` (docs/library.md).  One .blend per material, so materials are
+written independently (in parallel, by any worker) and updating one never rewrites another::
+
+    DIR/blender_assets.cats.txt         the catalog (merged: other catalogs are kept)
+    DIR/brdf_slices_library.json        what this tool owns: per input its hashes and files
+    DIR/<name>/<name>.blend             the material, marked as asset, with its preview
+    DIR/<name>/<name>-<hash>.exr        its lookup texture (relative path //<name>-<hash>.exr)
+    DIR/<name>/<name>.bin               the reconstructed BRDF, UTIA .bin (UTIA grid only)
+    DIR/<name>/<name>_mosaic.exr        the reconstructed BRDF, mosaic EXR (any grid)
+    DIR/<name>/<name>-preview.exr       the canonical preview render (linear, front + left suns)
+
+``<name>`` is the input's file name without extension, sanitised by ``core.names.safe_filename``.
+A task writes into a staging folder and moves its files in at the end (.blend last); the
+manifest and the catalog file are written by the main process only, atomically.  An input is
+skipped when its content hash, the export settings and the hashes of its files match the
+manifest.  Files and folders the manifest does not list are never touched.
+
+The worker (:func:`export_task`) needs bpy; everything else here is plain Python.
+"""
+
+import json
+import os
+import re
+import shutil
+import sys
+import time
+import uuid
+
+import numpy as np
+
+from ..core import batch
+from ..core.errors import BRDFSlicesError
+from ..core.measurement import AXIAL
+from ..core.names import safe_filename
+
+LIBRARY_VERSION = 1
+MANIFEST = "brdf_slices_library.json"
+CATALOGS = "blender_assets.cats.txt"
+DEFAULT_CATALOG = "BRDF Slices"
+INPUT_EXTENSIONS = (".bin", ".exr", ".csv")
+STAGING = ".brdf_slices-staging"
+_UUID_NAMESPACE = uuid.UUID("6c1d2f2e-5b0c-4a57-9a53-0b9b7d7c1f61")
+PREVIEW_LIGHTS = ("front", "left")
+
+
+# --- inputs -----------------------------------------------------------------------------------
+
+def collect_inputs(inputs, exclude=None):
+    """Absolute paths of the input files: files as given, folders searched recursively for
+    ``.bin``/``.exr``/``.csv`` (sorted; hidden entries and the ``exclude`` folder skipped)."""
+    exclude = os.path.abspath(exclude) if exclude else None
+    found = []
+    for item in inputs:
+        path = os.path.abspath(item)
+        if os.path.isdir(path):
+            for root, dirs, files in os.walk(path):
+                if exclude and (root == exclude or root.startswith(exclude + os.sep)):
+                    dirs[:] = []
+                    continue
+                dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+                found += [os.path.join(root, f) for f in sorted(files)
+                          if not f.startswith(".") and os.path.splitext(f)[1].lower() in INPUT_EXTENSIONS]
+        else:
+            found.append(path)  # a missing or unreadable file fails as its own task
+    unique = []
+    for p in found:
+        if p not in unique:
+            unique.append(p)
+    return unique
+
+
+# --- catalog ----------------------------------------------------------------------------------
+
+def catalog_uuid(catalog_path):
+    """The catalog's UUID, derived from its path (the same in every run and every library)."""
+    return str(uuid.uuid5(_UUID_NAMESPACE, catalog_path))
+
+
+_CATS_HEADER = """# This is an Asset Catalog Definition file for Blender.
+#
+# Empty lines and lines starting with `#` will be ignored.
+# The first non-ignored line should be the version indicator.
+# Other lines are of the format "UUID:catalog/path/for/assets:simple catalog name"
+
+VERSION 1
+
+"""
+
+
+def update_catalogs(folder, catalog_path):
+    """Make sure ``blender_assets.cats.txt`` in ``folder`` defines ``catalog_path``; returns its
+    UUID.  Existing lines (other catalogs, or ours renamed in Blender) are kept as they are;
+    the file is written (atomically) only when the catalog was missing."""
+    cid = catalog_uuid(catalog_path)
+    path = os.path.join(folder, CATALOGS)
+    text = ""
+    if os.path.isfile(path):
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+        for line in text.splitlines():
+            if line.split(":", 1)[0].strip() == cid:
+                return cid
+    if not text.strip():
+        text = _CATS_HEADER
+    simple = catalog_path.replace("/", "-")
+    line = f"{cid}:{catalog_path}:{simple}\n"
+    _write_text(path, (text if text.endswith("\n") else text + "\n") + line)
+    return cid
+
+
+def _write_text(path, text):
+    tmp = os.path.join(os.path.dirname(path), f".{os.path.basename(path)}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except OSError as error:
+        raise BRDFSlicesError(f"cannot write the file ({error.strerror or error})", path) from None
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+# --- manifest -----------------------------------------------------------------------------------
+
+def load_manifest(folder):
+    path = os.path.join(folder, MANIFEST)
+    if not os.path.isfile(path):
+        return {"format": "brdf_slices_library", "version": LIBRARY_VERSION, "entries": {}}
+    try:
+        with open(path, encoding="utf-8") as f:
+            manifest = json.load(f)
+        if manifest.get("format") != "brdf_slices_library" or not isinstance(manifest.get("entries"), dict):
+            raise ValueError("not a BRDF Slices library manifest")
+    except (OSError, ValueError) as error:
+        raise BRDFSlicesError(f"the library manifest is damaged ({error}); move it away to start over",
+                              path) from None
+    if int(manifest.get("version", 0)) > LIBRARY_VERSION:
+        raise BRDFSlicesError(f"the library was written by a newer version ({manifest['version']})", path)
+    return manifest
+
+
+def save_manifest(folder, manifest):
+    """Write the manifest atomically, and only when its content changed (idempotent runs)."""
+    path = os.path.join(folder, MANIFEST)
+    text = json.dumps(manifest, indent=1, sort_keys=True) + "\n"
+    if os.path.isfile(path):
+        with open(path, encoding="utf-8") as f:
+            if f.read() == text:
+                return False
+    _write_text(path, text)
+    return True
+
+
+def _outputs_intact(folder, files):
+    return bool(files) and all(os.path.isfile(os.path.join(folder, rel)) and
+                               batch.file_sha256(os.path.join(folder, rel)) == sha for rel, sha in files.items())
+
+
+def _owned(manifest):
+    owned = set()
+    for entry in manifest["entries"].values():
+        owned.add(entry["folder"])
+    return owned
+
+
+def _unique_folder(stem, used, folder):
+    """A folder name for a new entry: not used by another entry, not an existing file or folder
+    we do not own."""
+    base = safe_filename(stem, "material")
+    name, k = base, 1
+    while name in used or os.path.exists(os.path.join(folder, name)):
+        k += 1
+        name = f"{base}-{k}"
+    return name
+
+
+# --- planning ---------------------------------------------------------------------------------
+
+def export_settings(method=None, params=None, shader="nodes", rotation=0.0, catalog=DEFAULT_CATALOG,
+                    preview_size=128, preview_samples=4):
+    """The options that change what a material's files hold (their hash is in the manifest)."""
+    return {"library_version": LIBRARY_VERSION, "method": method, "params": dict(params or {}),
+            "shader": shader, "rotation": float(rotation), "catalog": catalog,
+            "preview_size": int(preview_size), "preview_samples": int(preview_samples)}
+
+
+def plan(paths, folder, settings, force=False):
+    """Split the inputs into tasks to run and skipped results; returns ``(tasks, skipped, manifest)``.
+
+    Input hashes are computed here (the main process); an unreadable input becomes a task too,
+    so it fails with its reason like any bad input."""
+    manifest = load_manifest(folder)
+    entries = manifest["entries"]
+    settings_sha = batch.settings_sha256(settings)
+    used = _owned(manifest)
+    catalog_id = catalog_uuid(settings["catalog"])
+    tasks, skipped = [], []
+    for path in paths:
+        stem = os.path.splitext(os.path.basename(path))[0]
+        try:
+            input_sha = batch.file_sha256(path) if os.path.isfile(path) else None
+        except BRDFSlicesError:
+            input_sha = None
+        entry = entries.get(path)
+        if entry is None:
+            sub = _unique_folder(stem, used, folder)
+            used.add(sub)
+            name = sub if sub != safe_filename(stem, "material") else stem
+        else:
+            sub, name = entry["folder"], entry["name"]
+        if (not force and entry is not None and input_sha is not None and entry.get("input_sha256") == input_sha
+                and entry.get("settings_sha256") == settings_sha and _outputs_intact(folder, entry.get("files", {}))):
+            skipped.append(batch.Result(path, name, batch.SKIPPED, reason="unchanged (same content hash)"))
+            continue
+        tasks.append(batch.Task(path, name, {
+            "input": path, "input_sha256": input_sha, "library": folder, "folder": sub, "name": name,
+            "settings": settings, "settings_sha256": settings_sha, "catalog_id": catalog_id,
+        }))
+    return tasks, skipped, manifest
+
+
+def apply_results(folder, manifest, results):
+    """Record the finished tasks in the manifest and remove the files they no longer use
+    (owned files only: those the previous entry listed)."""
+    entries = manifest["entries"]
+    for r in results:
+        if r.status != batch.DONE:
+            continue
+        value = r.value
+        old = entries.get(r.key)
+        if old is not None:
+            for rel in old.get("files", {}):
+                if rel not in value["files"]:
+                    try:
+                        os.remove(os.path.join(folder, rel))
+                    except OSError:
+                        pass
+        entries[r.key] = {k: value[k] for k in ("name", "folder", "input_sha256", "settings_sha256", "files",
+                                                "metadata")}
+    return manifest
+
+
+# --- the worker (bpy) -------------------------------------------------------------------------
+
+_WORKER = {"ready": False, "scene": None}
+
+
+def worker_setup():
+    """Once per worker process: an empty factory file, this package's classes registered.
+    Not used in the operator, which works inside the user's session."""
+    if _WORKER["ready"]:
+        return
+    if "bpy" not in sys.modules:
+        # A spawned worker gets its parent's sys.path, which (once the parent imported bpy) lists
+        # bpy's own scripts/modules first: its pure-Python ``bpy`` package would shadow the module.
+        sys.path[:] = [p for p in sys.path if not re.search(r"[/\\]bpy[/\\]\d+\.\d+[/\\]", p)]
+    # Blender's render log ("Saved: ...") would break the main process's progress bar; the
+    # results, errors included, come back through the batch runner.
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.close(devnull)
+    import bpy
+    from . import commands
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    commands._ensure_registered()  # stays registered for the life of the worker process
+    _WORKER["ready"] = True
+
+
+def export_task(payload):
+    """Worker entry (a worker process, a Dask worker): set up once, then :func:`export_material`."""
+    worker_setup()
+    return export_material(payload)
+
+
+def anisotropy_axis(measurement):
+    """Estimated anisotropy axis (degrees from the tangent, in [0, 180)) of a slice measurement.
+
+    The axial slices (light and camera rotating together, facts §3) are what an anisotropic
+    material changes along; the phase of their second azimuthal harmonic (cos 2φv, sin 2φv),
+    summed over the slices with θi, θv > 0, is the azimuth where they peak.  None when the
+    measurement has no such slice or no second harmonic (isotropic)."""
+    a = b = 0.0
+    for s in measurement.slices:
+        if s.kind != AXIAL or s.theta_i == 0.0 or s.theta_v == 0.0 or s.phi_v.size < 3:
+            continue
+        y = np.asarray(s.values, dtype=np.float64).mean(axis=1)
+        phi = np.radians(np.asarray(s.phi_v, dtype=np.float64))
+        a += float(np.sum((y - y.mean()) * np.cos(2 * phi)))
+        b += float(np.sum((y - y.mean()) * np.sin(2 * phi)))
+    if a == 0.0 and b == 0.0:
+        return None
+    return round(float(np.degrees(np.arctan2(b, a)) / 2.0) % 180.0, 3)
+
+
+def _thumbnail(pixels, size):
+    """RGBA float pixels (bottom-up rows, display-referred) of the asset thumbnail: the linear
+    preview scaled so its 99th percentile on the sphere is 0.9, sRGB encoded, alpha 0 off the
+    sphere."""
+    rgb = np.asarray(pixels, dtype=np.float64)
+    h, w = rgb.shape[:2]
+    y, x = np.mgrid[0:h, 0:w]
+    inside = ((x + 0.5 - w / 2) / (w / 2)) ** 2 + ((y + 0.5 - h / 2) / (h / 2)) ** 2 <= 1.0
+    level = float(np.percentile(rgb[inside].max(axis=-1), 99)) if inside.any() else 0.0
+    v = np.clip(rgb * (0.9 / level if level > 0 else 1.0), 0.0, 1.0)
+    v = np.where(v <= 0.0031308, 12.92 * v, 1.055 * v ** (1 / 2.4) - 0.055)
+    rgba = np.concatenate([v, inside[..., None].astype(np.float64)], axis=-1)[::-1]  # Blender: bottom-up
+    return np.ascontiguousarray(rgba, dtype=np.float32), (w, h)
+
+
+def _freeze_suns(mat, suns):
+    """Replace the sun drivers of ``mat`` (they point at the render scene's Sun objects) by
+    their current values, so the asset carries the canonical front and left suns and no
+    reference to objects that are not in its file."""
+    from ..shading import material as shading_material
+    from ..shading import nodes
+    node = shading_material.brdf_node(mat)
+    for slot in range(1, nodes.SUN_SLOTS + 1):
+        names = nodes._sun_socket_names(node, slot)
+        if slot <= len(suns):
+            sun = suns[slot - 1]
+            direction = [float(sun.matrix_world[r][2]) for r in range(3)]
+            colour = [float(sun.data.energy * c) for c in sun.data.color]
+        else:
+            direction, colour = [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]
+        for sock, value in ((node.inputs[names[0]], direction), (node.inputs[names[1]], colour)):
+            for i in range(3):
+                sock.driver_remove("default_value", i)
+            current = list(sock.default_value)
+            current[:3] = value
+            sock.default_value = current
+    if mat.node_tree.animation_data is not None and not mat.node_tree.animation_data.drivers:
+        mat.node_tree.animation_data_clear()
+
+
+PREVIEW_SCENE = "BRDF Slices Library Preview"
+
+
+def _preview_scene(size, samples):
+    from ..shading import scene as shading_scene
+    return shading_scene.setup_preview_scene(size=size, samples=samples, name=PREVIEW_SCENE)
+
+
+def _worker_scene(opts):
+    """The preview scene of a worker process, made once and kept for its next tasks."""
+    import bpy
+    scene = _WORKER["scene"]
+    try:
+        if scene is not None and scene.name in bpy.data.scenes:
+            return scene
+    except ReferenceError:
+        pass
+    _WORKER["scene"] = _preview_scene(opts["preview_size"], opts["preview_samples"])
+    return _WORKER["scene"]
+
+
+def export_material(payload):
+    """Export one input into ``<library>/<folder>/`` (bpy; runs in a worker or in the operator).
+
+    Reads and reconstructs the input, bakes the lookup texture, builds the shader, renders the
+    canonical preview (``shading.scene.render_preview``, front and left suns), sets the asset
+    thumbnail, catalog, tags and metadata, writes the .blend with ``bpy.data.libraries.write``
+    (only the material and what it uses) and the BRDF as UTIA .bin and mosaic EXR.  All files
+    go to a staging folder first and are moved in at the end; every ID block it made is
+    removed again, whatever happens.  Returns the manifest entry."""
+    import bpy
+    from ..core import io
+    from ..core.brdf import UTIA_GRID, TabulatedBRDF
+    from ..core.measurement import SliceMeasurement
+    from ..shading import scene as shading_scene
+    from . import methods, pipeline
+    from .props import settings as mat_settings
+    path, library, sub, name = payload["input"], payload["library"], payload["folder"], payload["name"]
+    opts = payload["settings"]
+    target = os.path.join(library, sub)
+    staging = os.path.join(library, STAGING, f"{sub}-{os.getpid()}-{time.time_ns()}")
+    os.makedirs(staging)
+    start = time.perf_counter()
+    scene = _worker_scene(opts) if _WORKER["ready"] else None
+    tx = pipeline.Transaction().__enter__()
+    try:
+        if scene is None:  # in the user's session: a scene of its own, removed with the rest
+            scene = _preview_scene(opts["preview_size"], opts["preview_samples"])
+        data, warnings = pipeline.read_input(path)
+        mat = pipeline.new_material(data, path, name=name, method=opts["method"])
+        s = mat_settings(mat)
+        if opts["params"]:
+            m = opts["method"] or s.method
+            s.set_parameters(m, methods.coerce_parameters(m, dict(opts["params"])))
+        brdf, report = pipeline.reconstruct_material(mat, opts["method"])
+        image = pipeline.bake_material(mat, folder=staging)
+        lut_name = os.path.basename(bpy.path.abspath(image.filepath))
+        pipeline.build_material(mat, rotation=np.radians(opts["rotation"]), shader=opts["shader"], suns=[])
+        preview_path = os.path.join(staging, f"{sub}-preview.exr")
+        pixels = shading_scene.render_preview(mat, preview_path, light=list(PREVIEW_LIGHTS),
+                                              size=opts["preview_size"], samples=opts["preview_samples"],
+                                              scene=scene)
+        suns = [scene.objects[f"{scene.name} Sun {light}"] for light in PREVIEW_LIGHTS]
+        _freeze_suns(mat, suns)
+        scene.objects[f"{scene.name} Sphere"].data.materials.clear()
+
+        # the asset: thumbnail, catalog, tags, metadata
+        rgba, size = _thumbnail(pixels, opts["preview_size"])
+        preview = mat.preview_ensure()
+        preview.image_size = size
+        preview.image_pixels_float.foreach_set(rgba.ravel())
+        mat.asset_mark()
+        asset = mat.asset_data
+        asset.catalog_id = payload["catalog_id"]
+        is_measurement = isinstance(data, SliceMeasurement)
+        axis = anisotropy_axis(data) if is_measurement else None
+        metadata = {
+            "source_file": path, "source_sha256": payload["input_sha256"],
+            "source_kind": "measurement" if is_measurement else "tabulated BRDF",
+            "alpha": float(data.alpha) if is_measurement else None,
+            "beta": float(data.beta) if is_measurement else None,
+            "method": report.get("method"), "params": report.get("params", {}),
+            "anisotropy": round(float(s.anisotropy), 6) if is_measurement else None,
+            "anisotropy_axis_deg": axis, "rotation_deg": float(opts["rotation"]),
+            "quality": {k: v for k, v in report.items() if k not in ("method", "params")},
+            "warnings": list(warnings),
+        }
+        asset.description = _description(metadata)
+        asset.author = "BRDF Slices"
+        tags = ["BRDF Slices", metadata["source_kind"], str(metadata["method"])]
+        if is_measurement:
+            tags.append("anisotropic" if s.anisotropy >= 0.05 else "isotropic")
+        for tag in tags:
+            asset.tags.new(tag, skip_if_exists=True)
+        for key, value in metadata.items():
+            if value is None:
+                continue
+            asset[key] = json.dumps(value, sort_keys=True) if isinstance(value, (dict, list)) else value
+
+        # the plain BRDF files other tools read
+        written = [os.path.basename(preview_path), lut_name]
+        if isinstance(brdf, TabulatedBRDF) and brdf.grid == UTIA_GRID and brdf.n_channels == 3:
+            io.write_brdf(os.path.join(staging, f"{sub}.bin"), brdf)
+            written.append(f"{sub}.bin")
+        io.write_brdf(os.path.join(staging, f"{sub}_mosaic.exr"), brdf)
+        written.append(f"{sub}_mosaic.exr")
+
+        # the .blend: only the material and what it uses; the LUT by a path relative to it
+        image.filepath_raw = "//" + lut_name
+        blend = f"{sub}.blend"
+        bpy.data.libraries.write(os.path.join(staging, blend), {mat}, fake_user=True, path_remap='NONE',
+                                 compress=True)
+        written.append(blend)
+        os.makedirs(target, exist_ok=True)
+        for f in written:  # the .blend last: it is what the asset browser reads
+            os.replace(os.path.join(staging, f), os.path.join(target, f))
+        files = {f"{sub}/{f}": batch.file_sha256(os.path.join(target, f)) for f in written}
+        metadata["seconds"] = round(time.perf_counter() - start, 3)
+        return {"name": mat.name, "folder": sub, "input_sha256": payload["input_sha256"],
+                "settings_sha256": payload["settings_sha256"], "files": files, "metadata": metadata}
+    finally:
+        tx.remove_created()
+        shutil.rmtree(staging, ignore_errors=True)
+        try:
+            os.rmdir(os.path.join(library, STAGING))
+        except OSError:
+            pass
+
+
+def _description(m):
+    parts = [f"Measured BRDF from {os.path.basename(m['source_file'])} ({m['source_kind']})"]
+    if m["alpha"] is not None:
+        parts.append(f"α {m['alpha']:g}°, β {m['beta']:g}°")
+    parts.append(f"method {m['method']}")
+    q = m["quality"]
+    if "sample_residual" in q:
+        parts.append(f"sample residual {q['sample_residual']:.3g}")
+    if m["anisotropy"] is not None:
+        parts.append(f"anisotropy {m['anisotropy']:.3g}")
+    if m["anisotropy_axis_deg"] is not None:
+        parts.append(f"axis {m['anisotropy_axis_deg']:g}°")
+    return "; ".join(parts)
+
+
+# --- the whole export -------------------------------------------------------------------------
+
+def can_spawn_bpy_workers():
+    """Worker processes need a Python that can import bpy: the bpy module can, Blender's own
+    Python (inside the Blender program) cannot, so there the export runs in-process."""
+    import bpy
+    return bool(getattr(bpy.app, "module", False))
+
+
+def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress=True, in_process=None,
+                   **options):
+    """Export ``inputs`` (files or folders) into the library folder ``output``.
+
+    ``jobs``: worker processes (``core.batch``); ``scheduler``: ``"local"`` or a Dask scheduler
+    address (``core.distributed``; ``jobs`` local workers).  ``options``: see
+    :func:`export_settings`.  Returns ``(results, seconds)``; the manifest and catalog file are
+    updated for the materials that were exported."""
+    start = time.perf_counter()
+    output = os.path.abspath(output)
+    if os.path.exists(output) and not os.path.isdir(output):
+        raise BRDFSlicesError("the library output must be a folder", output)
+    os.makedirs(output, exist_ok=True)
+    paths = collect_inputs(inputs, exclude=output)
+    if not paths:
+        raise BRDFSlicesError("no input files (.bin, .exr, .csv) found in " + ", ".join(map(str, inputs)))
+    settings = export_settings(**options)
+    tasks, skipped, manifest = plan(paths, output, settings, force=force)
+    bar = batch.Progress(len(paths), title="library") if progress else None
+    if scheduler:
+        from ..core.distributed import run_tasks_dask
+        results = run_tasks_dask(tasks, export_task, scheduler=scheduler, n_workers=jobs or 2, skipped=skipped,
+                                 progress=bar)
+    else:
+        if in_process is None:
+            in_process = not can_spawn_bpy_workers()
+        results = batch.run_tasks(tasks, export_material if in_process else export_task, jobs=jobs or 1,
+                                  skipped=skipped, progress=bar, in_process=in_process)
+    if any(r.status == batch.DONE for r in results):
+        update_catalogs(output, settings["catalog"])
+    save_manifest(output, apply_results(output, manifest, results))
+    return results, time.perf_counter() - start
+
+
+# --- CLI ----------------------------------------------------------------------------------------
+
+def add_arguments(parser):
+    from .commands import _param
+    parser.add_argument("inputs", nargs="+", metavar="INPUT", help="measurement or BRDF files, or folders of them")
+    parser.add_argument("-o", "--output", required=True, metavar="DIR", help="the asset library folder")
+    parser.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
+                        help="parallel worker processes (default 1; with --scheduler local: 2 Dask workers)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDR|local",
+                        help="run on Dask distributed: 'local' (a LocalCluster of --jobs worker processes) "
+                        "or a scheduler address such as tcp://host:8786")
+    parser.add_argument("--method", default=None, help="reconstruction method (default: the core's default)")
+    parser.add_argument("--param", action="append", type=_param, default=[], metavar="NAME=VALUE",
+                        help="a parameter of the method (repeatable)")
+    parser.add_argument("--shader", choices=("nodes", "osl"), default="nodes", help="shader of the materials")
+    parser.add_argument("--rotation", type=float, default=0.0, metavar="DEG",
+                        help="rotation of the anisotropy axis about the normal (degrees)")
+    parser.add_argument("--catalog", default=DEFAULT_CATALOG, help="asset catalog path (default: %(default)s)")
+    parser.add_argument("--preview-size", type=int, default=128, metavar="N", help="preview size in pixels")
+    parser.add_argument("--preview-samples", type=int, default=4, metavar="N", help="preview render samples")
+    parser.add_argument("--force", action="store_true", help="export every input again, even unchanged ones")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args):
+    if args.jobs is not None and args.jobs < 1:
+        raise BRDFSlicesError(f"--jobs must be at least 1, got {args.jobs}")
+    if args.preview_size < 8 or args.preview_samples < 1:
+        raise BRDFSlicesError("--preview-size must be at least 8 and --preview-samples at least 1")
+    results, seconds = export_library(
+        args.inputs, args.output, jobs=args.jobs, scheduler=args.scheduler, force=args.force,
+        progress=not args.no_progress, method=args.method, params=dict(args.param), shader=args.shader,
+        rotation=args.rotation, catalog=args.catalog, preview_size=args.preview_size,
+        preview_samples=args.preview_samples)
+    print(batch.summary(results, title=f"library {os.path.abspath(args.output)}", seconds=seconds))
+    return 1 if any(r.status == batch.FAILED for r in results) else 0

@@ -16,7 +16,7 @@ as a plain package.  Used as the preferences ``bl_idname`` and for user data fol
 
 def classes():
     """The registered classes, in registration order (property groups before their users)."""
-    from . import bake, importer, material, panel, prefs, preview, props, reconstruct
+    from . import bake, importer, library, material, panel, prefs, preview, props, reconstruct
     return (
         *props.CLASSES,
         prefs.BRDFSLICES_AP_preferences,
@@ -26,19 +26,21 @@ def classes():
         bake.BRDF_SLICES_OT_bake_lut,
         material.BRDF_SLICES_OT_create_material,
         preview.BRDF_SLICES_OT_render_preview,
+        library.operator_class(),
         *panel.CLASSES,
     )
 
 
 def register():
     import bpy
-    from . import cli_handler, importer, props
+    from . import cli_handler, importer, library, props
     props.build_parameter_groups()
     try:
         for cls in classes():
             bpy.utils.register_class(cls)
         props.attach()
         importer.add_menu()
+        library.add_menu()
         cli_handler.register()
     except Exception:
         unregister()  # a failed enable leaves nothing registered
@@ -47,8 +49,9 @@ def register():
 
 def unregister():
     import bpy
-    from . import cli_handler, importer, props
+    from . import cli_handler, importer, library, props
     cli_handler.unregister()
+    library.remove_menu()
     importer.remove_menu()
     props.detach()
     for cls in reversed(classes()):

@@ -283,7 +283,7 @@ def anisotropy_axis(measurement):
     material changes along; the phase of their second azimuthal harmonic (cos 2φv, sin 2φv),
     summed over the slices with θi, θv > 0, is the azimuth where they peak.  None when the
     measurement has no such slice or no second harmonic (isotropic)."""
-    a = b = 0.0
+    a = b = total = 0.0
     for s in measurement.slices:
         if s.kind != AXIAL or s.theta_i == 0.0 or s.theta_v == 0.0 or s.phi_v.size < 3:
             continue
@@ -291,7 +291,8 @@ def anisotropy_axis(measurement):
         phi = np.radians(np.asarray(s.phi_v, dtype=np.float64))
         a += float(np.sum((y - y.mean()) * np.cos(2 * phi)))
         b += float(np.sum((y - y.mean()) * np.sin(2 * phi)))
-    if a == 0.0 and b == 0.0:
+        total += float(np.sum(np.abs(y)))
+    if np.hypot(a, b) <= 1e-9 * total or total == 0.0:
         return None
     return round(float(np.degrees(np.arctan2(b, a)) / 2.0) % 180.0, 3)
 
@@ -381,10 +382,15 @@ def export_material(payload):
     start = time.perf_counter()
     scene = _worker_scene(opts) if _WORKER["ready"] else None
     tx = pipeline.Transaction().__enter__()
+    clash = None
     try:
         if scene is None:  # in the user's session: a scene of its own, removed with the rest
             scene = _preview_scene(opts["preview_size"], opts["preview_samples"])
         data, warnings = pipeline.read_input(path)
+        # In the user's session a material may have the name already: it steps aside meanwhile.
+        clash = bpy.data.materials.get(name)
+        if clash is not None:
+            clash.name = name + " (renamed during library export)"
         mat = pipeline.new_material(data, path, name=name, method=opts["method"])
         s = mat_settings(mat)
         if opts["params"]:
@@ -458,6 +464,8 @@ def export_material(payload):
                 "settings_sha256": payload["settings_sha256"], "files": files, "metadata": metadata}
     finally:
         tx.remove_created()
+        if clash is not None:
+            clash.name = name
         shutil.rmtree(staging, ignore_errors=True)
         try:
             os.rmdir(os.path.join(library, STAGING))
@@ -494,7 +502,8 @@ def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress
     """Export ``inputs`` (files or folders) into the library folder ``output``.
 
     ``jobs``: worker processes (``core.batch``); ``scheduler``: ``"local"`` or a Dask scheduler
-    address (``core.distributed``; ``jobs`` local workers).  ``options``: see
+    address (``core.distributed``; ``jobs`` local workers).  ``progress``: True (a bar on
+    stderr), False, or an object with ``update(result)`` and ``close()``.  ``options``: see
     :func:`export_settings`.  Returns ``(results, seconds)``; the manifest and catalog file are
     updated for the materials that were exported."""
     start = time.perf_counter()
@@ -507,7 +516,7 @@ def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress
         raise BRDFSlicesError("no input files (.bin, .exr, .csv) found in " + ", ".join(map(str, inputs)))
     settings = export_settings(**options)
     tasks, skipped, manifest = plan(paths, output, settings, force=force)
-    bar = batch.Progress(len(paths), title="library") if progress else None
+    bar = progress if hasattr(progress, "update") else batch.Progress(len(paths), title="library") if progress else None
     if scheduler:
         from ..core.distributed import run_tasks_dask
         results = run_tasks_dask(tasks, export_task, scheduler=scheduler, n_workers=jobs or 2, skipped=skipped,
@@ -521,6 +530,118 @@ def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress
         update_catalogs(output, settings["catalog"])
     save_manifest(output, apply_results(output, manifest, results))
     return results, time.perf_counter() - start
+
+
+# --- the operator -------------------------------------------------------------------------------
+
+_OPERATOR = []
+
+
+def operator_class():
+    """``brdf_slices.export_library`` (made on first use: this module imports no bpy at load)."""
+    if _OPERATOR:
+        return _OPERATOR[0]
+    import bpy
+    from bpy.props import BoolProperty, CollectionProperty, EnumProperty, StringProperty
+    from bpy.types import Operator, OperatorFileListElement
+
+    class WindowProgress:
+        def __init__(self, context, total):
+            self.context, self.total, self.n = context, total, 0
+            self.wm = context.window_manager
+            self.wm.progress_begin(0, max(total, 1))
+
+        def update(self, result):
+            self.n += 1
+            self.wm.progress_update(self.n)
+            if self.context.workspace is not None:
+                self.context.workspace.status_text_set(
+                    f"BRDF Slices: library {self.n}/{self.total}: {result.status} {result.label}")
+
+        def close(self):
+            self.wm.progress_end()
+            if self.context.workspace is not None:
+                self.context.workspace.status_text_set(None)
+
+    class BRDF_SLICES_OT_export_library(Operator):
+        """Export measurement files (or folders of them) as a Blender asset library folder: one
+        .blend per material, marked as asset, with preview, catalog, tags and metadata"""
+
+        bl_idname = "brdf_slices.export_library"
+        bl_label = "Export BRDF Slices Asset Library"
+        bl_options = {'REGISTER'}  # writes files only: the open file is left unchanged
+
+        filter_glob: StringProperty(default=";".join("*" + e for e in INPUT_EXTENSIONS), options={'HIDDEN'})
+        filepath: StringProperty(subtype='FILE_PATH', options={'SKIP_SAVE'})
+        files: CollectionProperty(type=OperatorFileListElement, options={'HIDDEN', 'SKIP_SAVE'})
+        directory: StringProperty(subtype='DIR_PATH', options={'HIDDEN', 'SKIP_SAVE'})
+        inputs: StringProperty(name="Inputs", options={'SKIP_SAVE'},
+                               description="Input files or folders, separated by ';' (for scripts; "
+                               "else the files selected in the file browser, or its folder)")
+        output: StringProperty(name="Library Folder", subtype='DIR_PATH',
+                               description="The asset library folder to create or update")
+        method: StringProperty(name="Method", description="Reconstruction method (empty: the default)")
+        shader: EnumProperty(name="Shader", items=(('nodes', "Node Group", "Cycles and EEVEE"),
+                                                   ('osl', "OSL", "Cycles CPU with OSL")), default='nodes')
+        catalog: StringProperty(name="Catalog", default=DEFAULT_CATALOG, description="Asset catalog path")
+        force: BoolProperty(name="Export All Again", default=False,
+                            description="Export unchanged inputs again too")
+
+        def invoke(self, context, event):
+            context.window_manager.fileselect_add(self)
+            return {'RUNNING_MODAL'}
+
+        def _inputs(self):
+            if self.inputs:
+                return [bpy.path.abspath(p.strip()) for p in self.inputs.split(";") if p.strip()]
+            if self.directory and any(f.name for f in self.files):
+                return [os.path.join(self.directory, f.name) for f in self.files if f.name]
+            if self.filepath and os.path.isfile(bpy.path.abspath(self.filepath)):
+                return [bpy.path.abspath(self.filepath)]
+            return [self.directory] if self.directory else []
+
+        def execute(self, context):
+            paths = self._inputs()
+            if not paths:
+                self.report({'ERROR'}, "No input files or folder given")
+                return {'CANCELLED'}
+            if not self.output:
+                self.report({'ERROR'}, "No library folder given (Library Folder)")
+                return {'CANCELLED'}
+            output = bpy.path.abspath(self.output)
+            try:
+                n = len(collect_inputs(paths, exclude=output))
+                results, seconds = export_library(
+                    paths, output, force=self.force, in_process=True, progress=WindowProgress(context, n),
+                    method=self.method or None, shader=self.shader, catalog=self.catalog or DEFAULT_CATALOG)
+            except BRDFSlicesError as error:
+                self.report({'ERROR'}, str(error))
+                return {'CANCELLED'}
+            c = batch.counts(results)
+            for r in results:
+                if r.status == batch.FAILED:
+                    self.report({'WARNING'} if c[batch.DONE] + c[batch.SKIPPED] else {'ERROR'}, f"{r.label}: {r.reason}")
+            self.report({'INFO'} if not c[batch.FAILED] else {'WARNING'},
+                        f"Library {output}: {c[batch.DONE]} exported, {c[batch.SKIPPED]} unchanged, "
+                        f"{c[batch.FAILED]} failed ({seconds:.1f} s)")
+            return {'FINISHED'} if c[batch.DONE] + c[batch.SKIPPED] else {'CANCELLED'}
+
+    _OPERATOR.append(BRDF_SLICES_OT_export_library)
+    return BRDF_SLICES_OT_export_library
+
+
+def menu_export(self, context):
+    self.layout.operator("brdf_slices.export_library", text="BRDF Slices Asset Library")
+
+
+def add_menu():
+    import bpy
+    bpy.types.TOPBAR_MT_file_export.append(menu_export)
+
+
+def remove_menu():
+    import bpy
+    bpy.types.TOPBAR_MT_file_export.remove(menu_export)
 
 
 # --- CLI ----------------------------------------------------------------------------------------

@@ -386,6 +386,9 @@ def export_material(payload):
     try:
         if scene is None:  # in the user's session: a scene of its own, removed with the rest
             scene = _preview_scene(opts["preview_size"], opts["preview_samples"])
+        if payload.get("threads"):  # parallel workers share the cores instead of each taking all
+            scene.render.threads_mode = 'FIXED'
+            scene.render.threads = int(payload["threads"])
         data, warnings = pipeline.read_input(path)
         # In the user's session a material may have the name already: it steps aside meanwhile.
         clash = bpy.data.materials.get(name)
@@ -516,18 +519,24 @@ def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress
         raise BRDFSlicesError("no input files (.bin, .exr, .csv) found in " + ", ".join(map(str, inputs)))
     settings = export_settings(**options)
     tasks, skipped, manifest = plan(paths, output, settings, force=force)
+    if tasks:
+        update_catalogs(output, settings["catalog"])  # (only written when the catalog is missing)
+    if scheduler:
+        in_process = False
+    elif in_process is None:
+        in_process = not can_spawn_bpy_workers()
+    workers = jobs or (2 if scheduler else 1)
+    if not in_process and scheduler in (None, "local"):  # local workers share the cores
+        for t in tasks:
+            t.payload["threads"] = max(1, (os.cpu_count() or 1) // workers)
     bar = progress if hasattr(progress, "update") else batch.Progress(len(paths), title="library") if progress else None
     if scheduler:
         from ..core.distributed import run_tasks_dask
-        results = run_tasks_dask(tasks, export_task, scheduler=scheduler, n_workers=jobs or 2, skipped=skipped,
+        results = run_tasks_dask(tasks, export_task, scheduler=scheduler, n_workers=workers, skipped=skipped,
                                  progress=bar)
     else:
-        if in_process is None:
-            in_process = not can_spawn_bpy_workers()
-        results = batch.run_tasks(tasks, export_material if in_process else export_task, jobs=jobs or 1,
+        results = batch.run_tasks(tasks, export_material if in_process else export_task, jobs=workers,
                                   skipped=skipped, progress=bar, in_process=in_process)
-    if any(r.status == batch.DONE for r in results):
-        update_catalogs(output, settings["catalog"])
     save_manifest(output, apply_results(output, manifest, results))
     return results, time.perf_counter() - start
 

@@ -62,10 +62,10 @@ def _grid_from(theta, phi_step, path, where=""):
     step = float(phi_step)
     if not (np.isfinite(step) and 0 < step <= 360):
         raise BRDFSlicesError(f"{where}phi step {step!r}° is not in (0°, 360°]", path)
+    check_grid_size(theta.size, step, path, where)
     n_phi = int(round(360.0 / step))
     if abs(n_phi * step - 360.0) > 1e-9 * 360:
         raise BRDFSlicesError(f"{where}phi step {step!r}° does not divide 360°", path)
-    check_grid_size(theta.size, n_phi, path, where)
     try:
         return Grid(theta, np.arange(n_phi) * (360.0 / n_phi))
     except BRDFSlicesError as error:
@@ -239,8 +239,9 @@ def read_measurement(path, on_nan="error"):
             found = int(np.count_nonzero(np.isfinite(p)))
             raise BRDFSlicesError(f"{label}: the header says {count} samples but the row holds {found} finite "
                                   f"azimuths (expected the first {count}, then NaN padding)", path)
-        p64, v64, n_bad = _check_values(label, p[:count].astype(np.float64), values[r, :count].astype(np.float64),
-                                        path, on_nan)
+        with np.errstate(invalid="ignore"):  # signalling NaNs from a damaged file
+            p64, v64 = p[:count].astype(np.float64), values[r, :count].astype(np.float64)
+        p64, v64, n_bad = _check_values(label, p64, v64, path, on_nan)
         dropped += n_bad
         slices_data.append((label, kind, ti, tv, p64, v64))
     return _finish(slices_data, alpha, beta, grid, names, units, name, metadata, path, dropped)

@@ -70,11 +70,11 @@ def header_strings(header, key, path):
     raise BRDFSlicesError(f"header attribute {key} is {value!r}, expected a list of names", path)
 
 
-def check_grid_size(n_theta, n_phi, path, where=""):
-    """Refuse grids with nθ·nφ above :data:`MAX_GRID_SIDE` before they are built."""
-    if n_theta * n_phi > MAX_GRID_SIDE:
-        raise BRDFSlicesError(f"{where}a grid of {n_theta} elevations × {n_phi} azimuths is larger than "
-                              f"this reader accepts (nθ·nφ ≤ {MAX_GRID_SIDE})", path)
+def check_grid_size(n_theta, phi_step, path, where=""):
+    """Refuse grids with nθ·nφ above :data:`MAX_GRID_SIDE` (nφ = 360° / ``phi_step``) before they are built."""
+    if float(phi_step) * MAX_GRID_SIDE < 360.0 * n_theta:  # nθ · 360/step > MAX, without dividing by tiny steps
+        raise BRDFSlicesError(f"{where}a grid of {n_theta} elevations with a φ step of {float(phi_step):g}° is "
+                              f"larger than this reader accepts (nθ·nφ ≤ {MAX_GRID_SIDE})", path)
 
 
 def format_numbers(values):
@@ -223,10 +223,10 @@ def mosaic_grid(header, width, height, path):
         step = parse_numbers(header_text(header, A_PHI_STEP, path), A_PHI_STEP, path)
         if step.size != 1 or not (0 < step[0] <= 360):
             raise BRDFSlicesError(f"{A_PHI_STEP} {header[A_PHI_STEP]!r} is not one step in (0°, 360°]", path)
+        check_grid_size(theta.size, step[0], path, "mosaic header: ")
         n_phi = int(round(360.0 / step[0]))
         if abs(n_phi * step[0] - 360.0) > 1e-9 * 360:
             raise BRDFSlicesError(f"{A_PHI_STEP} {step[0]!r}° does not divide 360°", path)
-        check_grid_size(theta.size, n_phi, path, "mosaic header: ")
         try:
             grid = Grid(theta, np.arange(n_phi) * (360.0 / n_phi))
         except BRDFSlicesError as error:

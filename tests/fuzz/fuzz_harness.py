@@ -495,7 +495,7 @@ def seeds_envmap_hdr(folder):
     img[:, 4:12] = 0.5  # runs for the RLE encoder
     probe = rng.random((8, 8, 3))
     return [encode_hdr(img, rle=True), encode_hdr(img, rle=False), encode_hdr(probe, rle=False),
-            encode_hdr(np.ones((4, 200, 3)), rle=True)]
+            encode_hdr(np.ones((64, 128, 3)), rle=True)]
 
 
 def seeds_csv(folder):
@@ -627,13 +627,41 @@ def run_one(target, data, workdir, index, time_limit):
     return failure, elapsed
 
 
+def _check_seeds(target, seeds, workdir):
+    """Every unmutated seed must read cleanly (with both EXR backends): the limits mask nothing."""
+    for k, seed in enumerate(seeds):
+        data = seed.data if isinstance(seed, ExrSeed) else seed.encode("utf-8") if isinstance(seed, str) else seed
+        if target.suffix is None:
+            data = FakeID()
+            data[storage.KEY] = seed
+        for index in (0, 1):
+            failure, _ = run_one(target, data, workdir, index, 10.0)
+            if failure is not None:
+                raise RuntimeError(f"seed {k} of {target.name} does not read cleanly: {failure}")
+            subject = os.path.join(workdir, f"input{index}{target.suffix}")
+            if target.suffix and os.path.exists(subject):
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    try:
+                        target.read(subject)
+                    except BRDFSlicesError as error:
+                        raise RuntimeError(f"seed {k} of {target.name} is refused: {error}") from None
+
+
+def _fast_folder():
+    """/dev/shm when usable (creating files there is ~50× faster than on an overlay disk)."""
+    shm = "/dev/shm"
+    return shm if os.path.isdir(shm) and os.access(shm, os.W_OK) else None
+
+
 def fuzz(target_name, n, seed=0, start=0, time_limit=2.0, save_dir=None, max_examples=3):
     """Fuzz one target with inputs ``start .. start + n − 1``; returns a summary dict."""
     target = TARGETS[target_name]
     seed_dir = tempfile.mkdtemp(prefix="fuzz-seeds-")
-    workdir = tempfile.mkdtemp(prefix="fuzz-work-")
+    workdir = tempfile.mkdtemp(prefix="fuzz-work-", dir=_fast_folder())
     try:
         seeds = target.make_seeds(seed_dir)
+        _check_seeds(target, seeds, workdir)
         signal.signal(signal.SIGALRM, _alarm)
         failures, kinds, slowest, t0 = {}, {}, 0.0, time.perf_counter()
         for index in range(start, start + n):
@@ -690,7 +718,7 @@ def main(argv=None):
         folder = tempfile.mkdtemp(prefix="fuzz-one-")
         seeds = target.make_seeds(folder)
         data = make_input(target, seeds, args.seed, args.index)
-        path = data if target.suffix is None else os.path.join(folder, f"input{target.suffix}")
+        path = data if target.suffix is None else os.path.join(folder, f"input{args.index % 2}{target.suffix}")
         if target.suffix:
             with open(path, "wb") as f:
                 f.write(data)
@@ -698,7 +726,8 @@ def main(argv=None):
         if target.exr_backends:
             exr.FORCE_BACKEND = "openexr" if args.index % 2 == 0 else "numpy"
             print("EXR backend", exr.FORCE_BACKEND)
-        warnings.simplefilter("always")
+        warnings.simplefilter("error")  # other warnings are failures too: show where they come from
+        warnings.simplefilter("always", BRDFSlicesWarning)
         result = target.read(path)
         print("result:", type(result).__name__)
         return 0

@@ -258,3 +258,45 @@ def test_without_the_openexr_package(tmp_path, monkeypatch):
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert result.stdout.strip() == "ok", result.stderr
     assert _read_with("openexr", monkeypatch, tmp_path / "m.exr")[0]["R"].shape == (288, 288)
+
+
+# --------------------------------------------------------------------------- hostile files (issue 7)
+
+def _forge(path, old, new):
+    data = path.read_bytes()
+    assert old in data and len(old) == len(new)
+    path.write_bytes(data.replace(old, new, 1))
+
+
+def test_unknown_attribute_types_are_opaque_on_both_backends(tmp_path):
+    path = tmp_path / "opaque.exr"
+    exr.write_exr(path, _channels(), {"brdfSlices.name": "x", "other": 3})
+    _forge(path, b"brdfSlices.name\0string\0", b"brdfSlices.name\0\xffzzzzz\0")
+    header = exr.read_exr_header(path)
+    value = header["brdfSlices.name"]
+    assert isinstance(value, exr.OpaqueAttribute)
+    assert "EXR attribute of type" in repr(value)   # repr never fails, even on a corrupt type name
+    assert header["other"] == 3
+    channels, _ = exr.read_exr(path)
+    assert set(channels) == set(_channels())
+
+
+@pytest.mark.parametrize("compression", ["NONE", "ZIP"])
+def test_pixels_claimed_beyond_what_the_file_can_hold_are_refused(tmp_path, compression):
+    """A dataWindow under MAX_PIXELS but far above what the file's bytes can decode to."""
+    path = tmp_path / "claim.exr"
+    exr.write_exr(path, {"Y": np.zeros((4, 4))}, compression=compression)
+    data = bytearray(path.read_bytes())
+    i = data.index(b"dataWindow\x00box2i\x00") + len(b"dataWindow\x00box2i\x00") + 4
+    data[i + 8:i + 16] = np.array([7999, 7999], dtype="<i4").tobytes()   # 8000² < MAX_PIXELS
+    path.write_bytes(bytes(data))
+    with pytest.raises(BRDFSlicesError, match="cannot be held by a file of") as error:
+        exr.read_exr(path)
+    assert "claim.exr" in str(error.value)
+
+
+def test_large_real_files_pass_the_plausibility_check(tmp_path):
+    path = tmp_path / "flat.exr"
+    exr.write_exr(path, {c: np.zeros((600, 600)) for c in "RGB"})   # constant: compresses ~1000×
+    channels, _ = exr.read_exr(path)
+    assert channels["R"].shape == (600, 600)

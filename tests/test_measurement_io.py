@@ -328,3 +328,77 @@ def test_csv_writer_refuses_multiline_text_and_leaves_nothing(tmp_path):
     with pytest.raises(BRDFSlicesError, match="one comment line"):
         mio.write_measurement_csv(tmp_path / "x.csv", m)
     assert os.listdir(tmp_path) == []
+
+
+# --------------------------------------------------------------------------- hostile files (issue 7)
+
+def _rewrite(path, **changes):
+    """Rewrite a measurement EXR with some header attributes replaced (None removes one)."""
+    channels, header = exr.read_exr(path)
+    header = {k: v for k, v in header.items() if k.startswith("brdfSlices.")}
+    for key, value in changes.items():
+        key = "brdfSlices." + key
+        if value is None:
+            header.pop(key, None)
+        else:
+            header[key] = value
+    exr.write_exr(path, channels, header)
+
+
+@pytest.mark.parametrize("changes, why", [
+    ({"metadata": "[" * 100000}, "is not valid JSON"),
+    ({"metadata": "{\"a\":" * 100000}, "is not valid JSON"),
+    ({"phiStep": "1e-320"}, "larger than this reader accepts"),
+    ({"phiStep": "0.0001"}, "larger than this reader accepts"),
+    ({"channels": 3}, "expected a list of names"),
+    ({"slices": 1.5}, "expected a list of names"),
+    ({"alpha": [1.0]}, "brdfSlices.alpha is \\[1.0\\], expected a string"),
+    ({"units": 7}, "brdfSlices.units is 7, expected a string"),
+    ({"slices": ["axial 0.0 0.0 1"]}, "lists 1 slices but the image has 5 rows"),
+])
+def test_exr_hostile_headers_refused_before_pixels(tmp_path, monkeypatch, changes, why):
+    path = tmp_path / "hostile.exr"
+    mio.write_measurement(path, _measurement())
+    _rewrite(path, **changes)
+    monkeypatch.setattr(mio, "read_exr", lambda *a: pytest.fail("pixels read before the header was checked"))
+    with pytest.raises(BRDFSlicesError, match=why) as error:
+        mio.read_measurement(path)
+    assert "hostile.exr" in str(error.value)
+
+
+def test_exr_signalling_nan_is_a_dead_pixel_not_a_warning(tmp_path, exr_backend):
+    path = tmp_path / "snan.exr"
+    m = _measurement()
+    mio.write_measurement(path, m)
+    channels, header = exr.read_exr(path)
+    g = channels["G"].copy()
+    g.view(np.uint32)[2, 3] = 0x7F800001   # a signalling NaN
+    channels["G"] = g
+    exr.write_exr(path, channels, {k: v for k, v in header.items() if k.startswith("brdfSlices.")})
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(BRDFSlicesError, match="non-finite value"):
+            mio.read_measurement(path)
+
+
+@pytest.mark.parametrize("comment, why", [
+    ("# phi_step = 1e-320", "larger than this reader accepts"),
+    ("# phi_step = 0.00000036", "larger than this reader accepts"),
+    ("# theta = " + " ".join(str(t) for t in range(90)) + "\n# phi_step = 1", "larger than this reader accepts"),
+])
+def test_csv_grid_claims_refused(tmp_path, comment, why):
+    path = tmp_path / "big.csv"
+    path.write_text(f"# alpha = 180\n# beta = 180\n{comment}\nkind,theta_i,theta_v,phi_v,Y\naxial,0,0,0,1\n")
+    with pytest.raises(BRDFSlicesError, match=why) as error:
+        mio.read_measurement_csv(path)
+    assert "big.csv" in str(error.value)
+
+
+def test_csv_too_large_is_refused_before_reading(tmp_path, monkeypatch):
+    path = tmp_path / "huge.csv"
+    path.write_text("# alpha = 180\n# beta = 180\nkind,theta_i,theta_v,phi_v,Y\n" + "axial,0,0,0,1\n" * 100)
+    monkeypatch.setattr(mio, "MAX_CSV_BYTES", 1000)
+    with pytest.raises(BRDFSlicesError, match="larger than the 1000 bytes") as error:
+        mio.read_measurement_csv(path)
+    assert "huge.csv" in str(error.value)

@@ -218,3 +218,34 @@ def test_mosaic_write_refuses_overflow_and_leaves_nothing(tmp_path):
     with pytest.raises(BRDFSlicesError, match="float32 range"):
         utia.write_utia_mosaic(tmp_path / "o.exr", b)
     assert os.listdir(tmp_path) == []
+
+
+# --------------------------------------------------------------------------- hostile headers (issue 7)
+
+@pytest.mark.parametrize("header, why", [
+    ({"brdfSlices.theta": "0 15", "brdfSlices.phiStep": "1e-320"}, "larger than this reader accepts"),
+    ({"brdfSlices.theta": "0 15", "brdfSlices.phiStep": "0.0001"}, "larger than this reader accepts"),
+    ({"brdfSlices.theta": " ".join(str(t) for t in range(0, 90)), "brdfSlices.phiStep": "1"}, "larger than"),
+    ({"brdfSlices.orientation": 3}, "brdfSlices.orientation is 3, expected a string"),
+    ({"brdfSlices.channels": 2.5}, "expected a list of names"),
+    ({"brdfSlices.name": [1.0, 2.0]}, "brdfSlices.name is \\[1.0, 2.0\\], expected a string"),
+    ({"brdfSlices.theta": 15, "brdfSlices.phiStep": "7.5"}, "brdfSlices.theta is 15, expected a string"),
+])
+def test_mosaic_hostile_headers_refused_before_pixels(tmp_path, monkeypatch, header, why):
+    path = tmp_path / "hostile.exr"
+    img = np.zeros((288, 288))
+    exr.write_exr(path, {"R": img, "G": img, "B": img}, header)
+    monkeypatch.setattr(utia, "read_exr", lambda *a: pytest.fail("pixels read before the header was checked"))
+    with pytest.raises(BRDFSlicesError, match=why) as error:
+        utia.read_utia_mosaic(path)
+    assert "hostile.exr" in str(error.value)
+
+
+def test_mosaic_unknown_attribute_type_is_refused_by_name(tmp_path):
+    path = tmp_path / "opaque.exr"
+    utia.write_utia_mosaic(path, _brdf(Grid.regular(30.0, 30.0, 60.0)))
+    data = path.read_bytes()
+    tag = b"brdfSlices.orientation\0string\0"
+    path.write_bytes(data.replace(tag, b"brdfSlices.orientation\0\xadtrin\xff\0", 1))
+    with pytest.raises(BRDFSlicesError, match="brdfSlices.orientation is <EXR attribute of type"):
+        utia.read_utia_mosaic(path)

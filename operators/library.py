@@ -521,6 +521,9 @@ def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress
     tasks, skipped, manifest = plan(paths, output, settings, force=force)
     if tasks:
         update_catalogs(output, settings["catalog"])  # (only written when the catalog is missing)
+    if scheduler == "local" and not can_spawn_bpy_workers():
+        raise BRDFSlicesError("--scheduler local needs the bpy module (./brdfslices): Blender's own Python "
+                              "cannot start bpy worker processes")
     if scheduler:
         in_process = False
     elif in_process is None:

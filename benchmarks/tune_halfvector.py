@@ -18,8 +18,8 @@ from tuning import tables  # noqa: E402
 from brdf_slices.core import metrics  # noqa: E402
 from brdf_slices.core.reconstruct import prepare, reconstruct  # noqa: E402
 
-GRID = {"sigma_h": (0.03, 0.05, 0.07), "sigma_e": (0.1, 0.15, 0.2, 0.3), "neighbours": (4.0, 6.0),
-        "radius": (0.45, 0.6, 0.8)}
+GRID = {"sigma_h": (0.04, 0.05, 0.06), "sigma_e": (0.3, 0.5, 0.8), "sigma_d": (0.07, 0.1, 0.15), "sigma_w": (2.0,),
+        "neighbours": (4.0,), "radius": (0.6, 0.8)}
 
 
 def gains(sets, params, base):

@@ -45,9 +45,11 @@ from .operator import AzimuthGrid, Operator, SparseRows, build_subspace, channel
 NAME = "halfvector"
 PARAMETERS = {
     "sigma_h": (0.05, "half-vector distance scale (chord of the unit sphere)"),
-    "sigma_e": (0.2, "elevation-pair distance scale (radians)"),
+    "sigma_e": (0.5, "elevation-pair distance scale (radians)"),
     "neighbours": (4.0, "number of nearest samples each value is interpolated from"),
-    "radius": (0.6, "only samples whose elevation pair is this close (radians)"),
+    "radius": (0.8, "only samples whose elevation pair is this close (radians)"),
+    "sigma_d": (0.07, "difference-angle θd scale (radians)"),
+    "sigma_w": (2.0, "light/view direction distance scale (chord; separates equal half vectors)"),
 }
 
 EXACT = 1e-9  # D² below this: the grid point is the sample
@@ -58,35 +60,80 @@ def half_vectors(wi, wv):
     return h / np.linalg.norm(h, axis=-1, keepdims=True)
 
 
-def sample_coordinates(measurement):
-    """Unit half vectors (N, 3) and elevation pairs (N, 2, radians) of every sample."""
-    hs, es = [], []
+def sample_directions(measurement):
+    """Light and view directions (N, 3) of every sample, in the measurement's sample order."""
+    wi, wv = [], []
     for s in measurement.slices:
-        ti, tv = np.radians(s.theta_i), np.radians(s.theta_v)
-        wi = to_cartesian(ti, np.radians(s.phi_i(measurement.alpha, measurement.beta)))
-        wv = to_cartesian(tv, np.radians(s.phi_v))
-        hs.append(half_vectors(wi, wv))
-        es.append(np.broadcast_to([ti, tv], (s.phi_v.size, 2)))
-    return np.concatenate(hs), np.concatenate(es)
+        wi.append(to_cartesian(np.radians(s.theta_i), np.radians(s.phi_i(measurement.alpha, measurement.beta))))
+        wv.append(to_cartesian(np.radians(s.theta_v), np.radians(s.phi_v)))
+    return np.concatenate(wi), np.concatenate(wv)
 
 
-def neighbour_rows(h_p, e_p, h_s, e_s, sigma_h, sigma_e, neighbours, radius):
-    """(idx, w) of shape (P, K): the Shepard rows of points with half vectors ``h_p`` (P, 3)
-    at one elevation pair ``e_p`` = (θi, θv) from samples (``h_s``, ``e_s``)."""
-    d_direct = ((e_s - e_p) ** 2).sum(axis=1)
-    d_swap = ((e_s[:, ::-1] - e_p) ** 2).sum(axis=1)
-    de = np.minimum(d_direct, d_swap)
+def _angle(a, b):
+    return np.arccos(np.clip((a * b).sum(axis=-1), -1.0, 1.0))
+
+
+def _elevations(w):
+    return np.arccos(np.clip(w[..., 2], -1.0, 1.0))
+
+
+def neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius):
+    """(idx, w) of shape (P, K): the Shepard rows of the configurations (``wi_p``, ``wv_p``)
+    (P, 3), all of one elevation pair, from the samples (``wi_s``, ``wv_s``) (N, 3).
+
+    D² = |ωh − ωh'|²/σh² + |e − e'|²/σe² + (|ωi − ωi'|² + |ωv − ωv'|²)/σw², e the elevation
+    pair, taken over the nearer of the sample's two orders (ωi, ωv) and (ωv, ωi)
+    (reciprocity; ωh is symmetric).  The last term separates configurations with the same
+    half vector and elevations (the rotation about ωh), e.g. the axial slice at θi = θv,
+    α = 180°, where ωh is the normal for every sample.  For unit vectors |a − b|² = 2 − 2 a·b,
+    so the ranking is two float32 matrix products; the chosen D² are recomputed in float64.
+    """
+    e_p = np.array([_elevations(wi_p[0]), _elevations(wv_p[0])])
+    t_i, t_v = _elevations(wi_s), _elevations(wv_s)
+    de_direct = (t_i - e_p[0]) ** 2 + (t_v - e_p[1]) ** 2
+    de_swap = (t_v - e_p[0]) ** 2 + (t_i - e_p[1]) ** 2
+    de = np.minimum(de_direct, de_swap)
     cand = np.flatnonzero(de <= radius * radius + 1e-12)
     if cand.size == 0:
         cand = np.flatnonzero(de <= de.min() + 1e-12)
-    dh = np.maximum(2.0 - 2.0 * (h_p @ h_s[cand].T), 0.0)
-    d2 = dh / sigma_h ** 2 + de[cand] / sigma_e ** 2
+    wi_s, wv_s, de_direct, de_swap = wi_s[cand], wv_s[cand], de_direct[cand], de_swap[cand]
+    h_p, h_s = half_vectors(wi_p, wv_p), half_vectors(wi_s, wv_s)
+    c_p, c_s = _angle(wi_p, h_p), _angle(wi_s, h_s)  # θd, the same for both orders
     k = int(min(max(neighbours, 1), cand.size))
-    near = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < cand.size else np.broadcast_to(
-        np.arange(cand.size), d2.shape)
-    dk = np.take_along_axis(d2, near, axis=1)
-    exact = dk < EXACT
-    w = np.where(exact.any(axis=1, keepdims=True), exact.astype(float), 1.0 / np.maximum(dk, EXACT))
+
+    def scores(near=None):
+        """D² of both orders, as the float32 ranking (near=None) or in float64 at ``near``."""
+        out = []
+        for s_i, s_v, e in ((wi_s, wv_s, de_direct), (wv_s, wi_s, de_swap)):
+            if near is None:
+                left = np.concatenate([h_p, wi_p, wv_p, np.ones((h_p.shape[0], 1)), c_p[:, None]], axis=1)
+                right = np.concatenate([-2.0 / sigma_h ** 2 * h_s.T, -2.0 / sigma_w ** 2 * s_i.T,
+                                        -2.0 / sigma_w ** 2 * s_v.T, (e / sigma_e ** 2 + c_s ** 2 / sigma_d ** 2)[None],
+                                        -2.0 / sigma_d ** 2 * c_s[None]])
+                out.append(left.astype(np.float32) @ right.astype(np.float32))
+            else:
+                dot = lambda a, b: np.einsum("pc,pkc->pk", a, b[near])
+                out.append(np.maximum(2.0 - 2.0 * dot(h_p, h_s), 0.0) / sigma_h ** 2 + e[near] / sigma_e ** 2
+                           + np.maximum(4.0 - 2.0 * (dot(wi_p, s_i) + dot(wv_p, s_v)), 0.0) / sigma_w ** 2
+                           + (c_p[:, None] - c_s[near]) ** 2 / sigma_d ** 2)
+        return out
+
+    if k < cand.size:
+        direct, swap = scores()
+        near = np.argpartition(np.minimum(direct, swap), k - 1, axis=1)[:, :k]
+    else:
+        near = np.broadcast_to(np.arange(cand.size), (h_p.shape[0], cand.size))
+    direct, swap = scores(near)
+    dk = np.minimum(direct, swap)
+    w = 1.0 / np.maximum(dk, EXACT)
+    # a grid point that is a sample reads it alone: the sample measured in this order first,
+    # else the one measured in the mirrored order (reciprocity)
+    for exact in (direct < EXACT, swap < EXACT):
+        rows = np.flatnonzero(exact.any(axis=1) & (w.max(axis=1) < np.inf))
+        if rows.size:
+            w[rows] = 0.0
+            w[rows, np.argmax(exact[rows], axis=1)] = np.inf
+    w = np.where(np.isinf(w).any(axis=1, keepdims=True), np.isinf(w).astype(float), w)
     w /= w.sum(axis=1, keepdims=True)
     return cand[near], w
 
@@ -109,7 +156,7 @@ class HalfVectorOperator:
             self.fallback = Operator(grid, subspace_geometries(measurement), linear, {}, self.n_samples, keep=False)
             return
         self.fallback = None
-        h_s, e_s = sample_coordinates(measurement)
+        wi_s, wv_s = sample_directions(measurement)
         az = AzimuthGrid.of(grid)
         t = np.radians(grid.theta)
         n_t, n_p = t.size, grid.phi.size
@@ -125,9 +172,7 @@ class HalfVectorOperator:
                 else:
                     wi = to_cartesian(t[a], az.phi_i)
                     wv = to_cartesian(t[b], az.phi_v)
-                    idx, w = neighbour_rows(half_vectors(wi, wv), np.array([t[a], t[b]]), h_s, e_s,
-                                            params["sigma_h"], params["sigma_e"], params["neighbours"],
-                                            params["radius"])
+                    idx, w = neighbour_rows(wi, wv, wi_s, wv_s, *shepard_parameters(params))
                     part = SparseRows(idx, w), np.arange(self.n_samples)
                 parts.append(part)
                 maps.append(rows)
@@ -156,7 +201,13 @@ class HalfVectorOperator:
         return np.moveaxis(out, 0, -1)
 
 
+def shepard_parameters(params):
+    return (params["sigma_h"], params["sigma_e"], params["sigma_w"], params["sigma_d"], params["neighbours"],
+            params["radius"])
+
+
 def build(measurement, values, keep):
-    if int(values["neighbours"]) < 1 or values["sigma_h"] <= 0 or values["sigma_e"] <= 0 or values["radius"] < 0:
-        raise BRDFSlicesError("halfvector needs neighbours ≥ 1 and positive sigma_h, sigma_e, radius")
+    if int(values["neighbours"]) < 1 or values["sigma_h"] <= 0 or values["sigma_e"] <= 0 or values["radius"] < 0 \
+            or values["sigma_w"] <= 0 or values["sigma_d"] <= 0:
+        raise BRDFSlicesError("halfvector needs neighbours ≥ 1 and positive sigma_h, sigma_e, sigma_w, sigma_d, radius")
     return HalfVectorOperator(measurement, values, keep)

@@ -25,7 +25,7 @@ from ..errors import BRDFSlicesError
 from ..measurement import SliceMeasurement
 from . import hybrid, linear, stencil
 from .geometry import subspace_geometries
-from .halfvector import half_vectors, neighbour_rows, sample_coordinates
+from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
 
 __all__ = ["selfcheck", "CALIBRATION"]
@@ -67,7 +67,7 @@ def _held_out_rows(measurement, method, params):
     geoms = subspace_geometries(measurement)
     out = []
     if method == "halfvector":
-        h_s, e_s = sample_coordinates(measurement)
+        wi, wv = sample_directions(measurement)
         starts = measurement.offsets()
         for s, start in zip(measurement.slices, starts):
             if s.theta_i == 0.0 or s.theta_v == 0.0 or measurement.slice(
@@ -75,8 +75,7 @@ def _held_out_rows(measurement, method, params):
                 continue
             left = np.arange(start, start + s.phi_v.size)
             rest = np.setdiff1d(np.arange(measurement.n_samples), left)
-            idx, w = neighbour_rows(h_s[left], np.radians([s.theta_i, s.theta_v]), h_s[rest], e_s[rest],
-                                    params["sigma_h"], params["sigma_e"], params["neighbours"], params["radius"])
+            idx, w = neighbour_rows(wi[left], wv[left], wi[rest], wv[rest], *shepard_parameters(params))
             out.append((s.pair, left, rest[idx], w))
     else:
         limit = params.get("min_delta_theta", 0.0 if method == "stencil" else 1e9)

@@ -182,8 +182,10 @@ def _unique_folder(stem, used, folder):
 
 def export_settings(method=None, params=None, shader="nodes", rotation=0.0, catalog=DEFAULT_CATALOG,
                     preview_size=128, preview_samples=4):
-    """The options that change what a material's files hold (their hash is in the manifest)."""
-    return {"library_version": LIBRARY_VERSION, "method": method, "params": dict(params or {}),
+    """The options that change what a material's files hold (their hash is in the manifest).
+    No method means the core's default, named here, so a new default exports again."""
+    from ..core.reconstruct import DEFAULT_METHOD
+    return {"library_version": LIBRARY_VERSION, "method": method or DEFAULT_METHOD, "params": dict(params or {}),
             "shader": shader, "rotation": float(rotation), "catalog": catalog,
             "preview_size": int(preview_size), "preview_samples": int(preview_samples)}
 
@@ -521,13 +523,14 @@ def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress
     tasks, skipped, manifest = plan(paths, output, settings, force=force)
     if tasks:
         update_catalogs(output, settings["catalog"])  # (only written when the catalog is missing)
+        shutil.rmtree(os.path.join(output, STAGING), ignore_errors=True)  # left by a killed run
     if scheduler == "local" and not can_spawn_bpy_workers():
         raise BRDFSlicesError("--scheduler local needs the bpy module (./brdfslices): Blender's own Python "
                               "cannot start bpy worker processes")
     if scheduler:
         in_process = False
     elif in_process is None:
-        in_process = not can_spawn_bpy_workers()
+        in_process = bool(tasks) and not can_spawn_bpy_workers()  # (nothing to do: no bpy import)
     workers = jobs or (2 if scheduler else 1)
     if not in_process and scheduler in (None, "local"):  # local workers share the cores
         for t in tasks:
@@ -556,6 +559,7 @@ def operator_class():
     import bpy
     from bpy.props import BoolProperty, CollectionProperty, EnumProperty, StringProperty
     from bpy.types import Operator, OperatorFileListElement
+    from . import prefs
 
     class WindowProgress:
         def __init__(self, context, total):
@@ -592,7 +596,8 @@ def operator_class():
                                "else the files selected in the file browser, or its folder)")
         output: StringProperty(name="Library Folder", subtype='DIR_PATH',
                                description="The asset library folder to create or update")
-        method: StringProperty(name="Method", description="Reconstruction method (empty: the default)")
+        method: StringProperty(name="Method", description="Reconstruction method (empty: the default "
+                               "method of the preferences)")
         shader: EnumProperty(name="Shader", items=(('nodes', "Node Group", "Cycles and EEVEE"),
                                                    ('osl', "OSL", "Cycles CPU with OSL")), default='nodes')
         catalog: StringProperty(name="Catalog", default=DEFAULT_CATALOG, description="Asset catalog path")
@@ -625,7 +630,7 @@ def operator_class():
                 n = len(collect_inputs(paths, exclude=output))
                 results, seconds = export_library(
                     paths, output, force=self.force, in_process=True, progress=WindowProgress(context, n),
-                    method=self.method or None, shader=self.shader, catalog=self.catalog or DEFAULT_CATALOG)
+                    method=self.method or prefs.get(context).default_method, shader=self.shader, catalog=self.catalog or DEFAULT_CATALOG)
             except BRDFSlicesError as error:
                 self.report({'ERROR'}, str(error))
                 return {'CANCELLED'}

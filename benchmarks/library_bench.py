@@ -44,15 +44,22 @@ def make_inputs(folder, n):
     return paths
 
 
+def _children_cpu():
+    import resource
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def run(args, env):
     load = os.getloadavg()[0]
+    cpu = _children_cpu()
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "brdf_slices.cli", "library", *args, "--no-progress"],
                           capture_output=True, text=True, env=env, cwd=ROOT)
     seconds = time.perf_counter() - start
     if proc.returncode != 0:
         raise SystemExit(f"library {' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr[-3000:]}")
-    return seconds, proc.stdout.strip().splitlines()[0], (load + os.getloadavg()[0]) / 2
+    return seconds, proc.stdout.strip().splitlines()[0], (load + os.getloadavg()[0]) / 2, _children_cpu() - cpu
 
 
 def main(argv=None):
@@ -76,11 +83,11 @@ def main(argv=None):
                    ("Dask LocalCluster, 2 workers", ["--scheduler", "local", "--jobs", "2"])]
         for label, extra in configs:
             out = os.path.join(tmp, "lib-" + label.split()[0].lower())
-            seconds, line, load = run([inputs, "-o", out, "--method", method, *extra], env)
-            rows.append((label, seconds, a.n / seconds * 60.0, line, load))
+            seconds, line, load, cpu = run([inputs, "-o", out, "--method", method, *extra], env)
+            rows.append((label, seconds, a.n / seconds * 60.0, line, load, cpu))
             print(f"{label}: {seconds:.1f} s, {a.n / seconds * 60.0:.1f} materials/min", file=sys.stderr)
-        seconds, line, load = run([inputs, "-o", out, "--method", method, "--jobs", "2"], env)
-        rows.append(("re-run, all unchanged", seconds, None, line, load))
+        seconds, line, load, cpu = run([inputs, "-o", out, "--method", method, "--jobs", "2"], env)
+        rows.append(("re-run, all unchanged", seconds, None, line, load, cpu))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     cmd = "  .venv/bin/python benchmarks/library_bench.py" + (f" -n {a.n}" if a.n != 50 else "") + \
@@ -92,13 +99,16 @@ def main(argv=None):
         "```", cmd, "```", "",
         f"Machine: {os.cpu_count()} cores, {platform.platform()}, Python {platform.python_version()}. "
         f"Run {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.", "",
-        "| configuration | wall time (s) | materials / min | load average |", "| --- | ---: | ---: | ---: |",
+        "| configuration | wall time (s) | materials / min | CPU s (all processes) | load average |",
+        "| --- | ---: | ---: | ---: | ---: |",
     ]
-    for label, seconds, rate, _, load in rows:
-        text.append(f"| {label} | {seconds:.1f} | {'' if rate is None else f'{rate:.1f}'} | {load:.1f} |")
+    for label, seconds, rate, _, load, cpu in rows:
+        text.append(f"| {label} | {seconds:.1f} | {'' if rate is None else f'{rate:.1f}'} | {cpu:.1f} | {load:.1f} |")
     text += ["", "Load average: the 1-minute load of the machine around the run (mean of start and end); "
-             "above 2 (the core count) other processes were competing for the CPU.", "",
-             "Summary lines:", ""] + [f"- {label}: `{line}`" for label, _, _, line, _ in rows]
+             "above 2 (the core count) other processes were competing for the CPU.  CPU s: user + system time "
+             "of the command and every worker process it waited for (Dask workers included), which other "
+             "load does not inflate.", "",
+             "Summary lines:", ""] + [f"- {label}: `{line}`" for label, _, _, line, _, _ in rows]
     with open(a.output, "w", encoding="utf-8") as f:
         f.write("\n".join(text) + "\n")
     print(json.dumps([r[:3] for r in rows]))

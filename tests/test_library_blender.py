@@ -216,3 +216,43 @@ def test_dask_local_cluster_runs_the_same_batch(lib, tmp_path):
             a, _ = read_exr(str(out / "fabric_meas" / "fabric_meas-preview.exr"))
             b, _ = read_exr(str(lib["out"] / "fabric_meas" / "fabric_meas-preview.exr"))
             assert all(np.array_equal(a[c], b[c]) for c in "RGB")
+
+
+def _free_port():
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_dask_scheduler_address_runs_the_batch_on_its_workers(lib, tmp_path):
+    """A scheduler and a worker started with Dask's own command line on 127.0.0.1, as a cluster
+    elsewhere would be; the export only gets the address."""
+    import time
+    dask = os.path.join(os.path.dirname(sys.executable), "dask")
+    port = _free_port()
+    env = blender_env(tmp_path / "user-worker", tmp_path / "tmp-worker")
+    procs = []
+    try:
+        procs.append(subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL))
+        procs.append(subprocess.Popen([dask, "worker", f"tcp://127.0.0.1:{port}", "--host", "127.0.0.1",
+                                       "--nthreads", "1", "--nworkers", "1", "--no-dashboard"], env=env,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        time.sleep(1)  # the client waits for the scheduler, tasks wait for the worker
+        out = tmp_path / "remote"
+        p = cli([lib["inputs"] / "fabric_meas.exr", lib["inputs"] / "text.exr", "-o", out,
+                 "--scheduler", f"tcp://127.0.0.1:{port}"], tmp_path, "remote")
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    assert p.returncode == 1 and "2 inputs: 1 done, 0 skipped, 1 failed" in p.stdout, p.stdout + p.stderr[-3000:]
+    entry = json.loads((out / "brdf_slices_library.json").read_text())["entries"][str(lib["inputs"] / "fabric_meas.exr")]
+    ours = lib["manifest"]["entries"][str(lib["inputs"] / "fabric_meas.exr")]
+    assert entry["files"]["fabric_meas/fabric_meas.bin"] == ours["files"]["fabric_meas/fabric_meas.bin"]

@@ -19,7 +19,8 @@ from brdf_slices.core import metrics  # noqa: E402
 from brdf_slices.core.reconstruct import prepare, reconstruct  # noqa: E402
 
 GRID = {"sigma_h": (0.04, 0.05, 0.06), "sigma_e": (0.3, 0.5, 0.8), "sigma_d": (0.07, 0.1, 0.15), "sigma_w": (2.0,),
-        "neighbours": (4.0,), "radius": (0.6, 0.8)}
+        "neighbours": (4.0,), "radius": (0.6, 0.8), "isotropic_ratio": (0.0,)}
+RATIOS = (0.0, 0.03, 0.1, 0.3, 1.0)  # second stage, at the chosen metric
 
 
 def gains(sets, params, base):
@@ -48,7 +49,18 @@ def main(argv=None):
     # the rule: among the settings within 0.5 dB of the best tuning mean, the best tuning minimum
     top = max(r["tuning_mean"] for r in rows)
     best = max((r for r in rows if r["tuning_mean"] >= top - 0.5), key=lambda r: r["tuning_min"])
+    print("best metric on the tuning set:", best)
+    stage2 = []
+    for ratio in RATIOS:
+        params = dict(best["params"], isotropic_ratio=ratio)
+        g = gains(sets, params, base)
+        stage2.append({"params": params, **{f"{w}_mean": float(np.mean(v)) for w, v in g.items()},
+                       **{f"{w}_min": float(np.min(v)) for w, v in g.items()}})
+        print(f"isotropic_ratio={ratio:g}", " ".join(f"{w}: mean {np.mean(v):+.2f} min {np.min(v):+.2f} ["
+              + " ".join(f"{x:+.1f}" for x in v) + "]" for w, v in g.items()), flush=True)
+    best = max(stage2, key=lambda r: r["tuning_mean"])
     print("best on the tuning set:", best)
+    rows += stage2
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"grid": rows, "best": best}, f, indent=1)

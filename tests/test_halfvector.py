@@ -22,7 +22,7 @@ def materials():
 def test_halfvector_is_the_default_and_registered():
     assert DEFAULT_METHOD == "halfvector" and "halfvector" in METHODS
     assert set(METHODS["halfvector"].PARAMETERS) == {"sigma_h", "sigma_e", "sigma_w", "sigma_d", "neighbours",
-                                                     "radius"}
+                                                     "radius", "isotropic_ratio"}
 
 
 def test_beats_linear_by_a_wide_margin_on_every_kind_of_material(materials):
@@ -77,6 +77,19 @@ def test_operator_is_cached_fast_to_apply_and_linear_in_the_samples(materials):
     sa, sb = a.samples(), b.samples()
     assert np.allclose(op.apply(2 * sa - sb), 2 * op.apply(sa) - op.apply(sb), rtol=1e-10, atol=1e-12)
     assert reconstruct(a, "halfvector", neighbours=6).metadata["params"]["neighbours"] == 6.0
+
+
+def test_isotropic_subspaces_are_chosen_by_evidence(materials):
+    """The isotropic rule replaces the half-vector rows only where the axial slice says so."""
+    for name, expect_some in (("fabric_twill_red", False), ("plastic_near_isotropic", True)):
+        ref = materials[name]
+        m = simulate(ref)
+        op = prepare(m, "halfvector")
+        chosen = op.isotropic_subspaces(m.samples())
+        assert bool(chosen) == expect_some, (name, chosen)
+        assert all(a < b for a, b in chosen)
+        never = reconstruct(m, "halfvector", isotropic_ratio=0).values
+        assert metrics.psnr(ref.values, reconstruct(m).values) >= metrics.psnr(ref.values, never) - 1e-9
 
 
 def test_streaming_falls_back_to_linear(materials):

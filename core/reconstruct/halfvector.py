@@ -39,8 +39,8 @@ import numpy as np
 from ..brdf import to_cartesian
 from ..errors import BRDFSlicesError
 from . import linear
-from .geometry import subspace_geometries
-from .operator import AzimuthGrid, Operator, SparseRows, build_subspace, channel_major
+from .geometry import TWO_PI, subspace_geometries
+from .operator import AzimuthGrid, Operator, SparseRows, build_subspace, channel_major, exact_samples
 
 NAME = "halfvector"
 PARAMETERS = {
@@ -50,6 +50,7 @@ PARAMETERS = {
     "radius": (0.8, "only samples whose elevation pair is this close (radians)"),
     "sigma_d": (0.07, "difference-angle θd scale (radians)"),
     "sigma_w": (2.0, "light/view direction distance scale (chord; separates equal half vectors)"),
+    "isotropic_ratio": (0.1, "isotropic rule where it predicts the left-out axial slice this much better (0: never)"),
 }
 
 EXACT = 1e-9  # D² below this: the grid point is the sample
@@ -138,6 +139,15 @@ def neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, n
     return cand[near], w
 
 
+def isotropic_rows(geom, phi_i, phi_v):
+    """(idx, w) in local numbers: the isotropic rule, B depends on φi − φv only (facts §3: the
+    axial slice of an isotropic BRDF is constant), so P reads the diagonal slice where
+    φi − φv is the same: φv' = (2π + β − (φi − φv))/2 and φv' + π, half each."""
+    centre = (TWO_PI + geom.beta - (phi_i - phi_v)) / 2
+    parts = [geom.diagonal.weights(centre + k * np.pi) for k in (0, 1)]
+    return np.concatenate([p[0] for p in parts], axis=-1), 0.5 * np.concatenate([p[1] for p in parts], axis=-1)
+
+
 class HalfVectorOperator:
     """The half-vector interpolation for one geometry: rows of the subspaces θi ≤ θv over
     the whole sample vector; the lower triangle is their transpose."""
@@ -179,6 +189,64 @@ class HalfVectorOperator:
                 self.blocks.append((a, b, start))
                 start += n_p * n_p
         self._rows = SparseRows.concatenate(parts, maps, start)
+        self._isotropic_setup(geoms, wi_s, wv_s, az, t, params)
+
+    def _isotropic_setup(self, geoms, wi_s, wv_s, az, t, params):
+        """Rows of the isotropic rule and the evidence to choose it (subspaces θi ≠ θv, both > 0,
+        with both slices): the axial slice predicted without itself by each rule."""
+        self.ratio = float(params["isotropic_ratio"])
+        self.checks, parts, maps = [], [], []
+        n_p = self.grid.phi.size
+        if self.ratio <= 0:
+            return
+        for a, b, start in self.blocks:
+            g = geoms.get((a, b))
+            if a == b or t[a] == 0.0 or g is None or g.axial is None or g.diagonal is None:
+                continue
+            phi_v = g.axial.phi_v
+            phi_i = g.axial_phi_i(phi_v)
+            left = g.sample_index[g.axial.index]
+            rest = np.setdiff1d(np.arange(self.n_samples), left)
+            h_idx, h_w = neighbour_rows(to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v), wi_s[rest], wv_s[rest],
+                                        *shepard_parameters(params))
+            i_idx, i_w = isotropic_rows(g, phi_i, phi_v)
+            self.checks.append(((a, b), left, rest[h_idx], h_w, g.sample_index[i_idx], i_w))
+            idx, w = exact_samples(g, az, *(np.array(x) for x in isotropic_rows(g, az.phi_i, az.phi_v)))
+            parts.append((SparseRows(idx, w), g.sample_index))
+            maps.append(np.arange(start, start + n_p * n_p))
+        self._isotropic = SparseRows.concatenate(parts, maps, self._rows.n_rows) if parts else None
+        self._combined = {}
+
+    def isotropic_subspaces(self, samples):
+        """Grid index pairs (a, b), a < b, where the isotropic rule predicts the left-out axial
+        slice at least 1/isotropic_ratio times better (mean squared error) than the half-vector
+        rows: there the subspace behaves isotropically and its diagonal slice is read along
+        φi − φv = const."""
+        chosen = []
+        for key, left, h_idx, h_w, i_idx, i_w in self.checks:
+            truth = samples[left]
+            e_h = np.mean((np.einsum("pk,pkc->pc", h_w, samples[h_idx]) - truth) ** 2)
+            e_i = np.mean((np.einsum("pk,pkc->pc", i_w, samples[i_idx]) - truth) ** 2)
+            if e_i < self.ratio * e_h:
+                chosen.append(key)
+        return frozenset(chosen)
+
+    def rows_for(self, chosen):
+        """The rows with the isotropic rule in the ``chosen`` subspaces (cached per choice)."""
+        if not chosen:
+            return self._rows
+        rows = self._combined.get(chosen)
+        if rows is None:
+            mask = np.zeros(self._rows.n_rows, dtype=bool)
+            size = self.grid.phi.size ** 2
+            for a, b, start in self.blocks:
+                if (a, b) in chosen:
+                    mask[start:start + size] = True
+            rows = self._rows.select(mask, self._isotropic)
+            self._combined[chosen] = rows
+            while len(self._combined) > 16:
+                self._combined.pop(next(iter(self._combined)))
+        return rows
 
     @property
     def nbytes(self):
@@ -190,7 +258,7 @@ class HalfVectorOperator:
             return self.fallback.apply(samples)
         samples_t = channel_major(samples, self.n_samples)
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
-        flat = self._rows.apply(samples_t)
+        flat = self.rows_for(self.isotropic_subspaces(samples_t.T)).apply(samples_t)
         out = np.empty((n_c,) + self.grid.shape)
         size = n_p * n_p
         for a, b, start in self.blocks:
@@ -207,6 +275,8 @@ def shepard_parameters(params):
 
 
 def build(measurement, values, keep):
+    if values["isotropic_ratio"] < 0:
+        raise BRDFSlicesError("halfvector needs isotropic_ratio ≥ 0")
     if int(values["neighbours"]) < 1 or values["sigma_h"] <= 0 or values["sigma_e"] <= 0 or values["radius"] < 0 \
             or values["sigma_w"] <= 0 or values["sigma_d"] <= 0:
         raise BRDFSlicesError("halfvector needs neighbours ≥ 1 and positive sigma_h, sigma_e, sigma_w, sigma_d, radius")

@@ -532,6 +532,9 @@ def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress
     elif in_process is None:
         in_process = bool(tasks) and not can_spawn_bpy_workers()  # (nothing to do: no bpy import)
     workers = jobs or (2 if scheduler else 1)
+    if in_process and workers > 1 and tasks:
+        print(f"brdfslices: warning: --jobs {workers} ignored: Blender's own Python cannot start bpy worker "
+              "processes, so the export runs in this process (use ./brdfslices for parallel runs)", file=sys.stderr)
     if not in_process and scheduler in (None, "local"):  # local workers share the cores
         for t in tasks:
             t.payload["threads"] = max(1, (os.cpu_count() or 1) // workers)

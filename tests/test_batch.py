@@ -19,7 +19,8 @@ def toy_worker(payload):
         raise ValueError(f"no {value}")
     if kind == "crash":
         os._exit(3)  # the process dies without a word
-    return {"twice": value * 2, "pid": os.getpid()}
+    return {"twice": value * 2, "pid": os.getpid(),
+            "env": [os.environ.get(k) for k in ("BLENDER_USER_RESOURCES", "XDG_CACHE_HOME", "TMPDIR")]}
 
 
 def _tasks(*items):
@@ -41,6 +42,8 @@ def test_processes_run_every_task_and_failures_stay_alone():
     assert by["t3"].reason == "ValueError: no y"
     assert by["t4"].reason == batch.DIED
     assert all(by[t].value["pid"] != os.getpid() for t in ("t0", "t2", "t5"))
+    env = [os.environ.get(k) for k in ("BLENDER_USER_RESOURCES", "XDG_CACHE_HOME", "TMPDIR")]
+    assert all(env) and by["t0"].value["env"] == env  # Blender's folders reach the workers
     lines = out.getvalue().splitlines()
     assert len(lines) == 7 and lines[-1].startswith("batch [") and "7/7" in lines[-1]
     assert "done 3  skipped 1  failed 3" in lines[-1]

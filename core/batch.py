@@ -21,7 +21,6 @@ import concurrent.futures as cf
 import hashlib
 import json
 import multiprocessing
-import os
 import sys
 import time
 from dataclasses import dataclass

@@ -7,7 +7,7 @@ written independently (in parallel, by any worker) and updating one never rewrit
     DIR/blender_assets.cats.txt         the catalog (merged: other catalogs are kept)
     DIR/brdf_slices_library.json        what this tool owns: per input its hashes and files
     DIR/<name>/<name>.blend             the material, marked as asset, with its preview
-    DIR/<name>/<name>-<hash>.exr        its lookup texture (relative path //<name>-<hash>.exr)
+    DIR/<name>/<material>-<hash>.exr    its lookup texture (relative path //<material>-<hash>.exr)
     DIR/<name>/<name>.bin               the reconstructed BRDF, UTIA .bin (UTIA grid only)
     DIR/<name>/<name>_mosaic.exr        the reconstructed BRDF, mosaic EXR (any grid)
     DIR/<name>/<name>-preview.exr       the canonical preview render (linear, front + left suns)

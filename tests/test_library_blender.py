@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from extension_harness import ADDON, REPO, blender_env, built_zip, make_data, run_script
+from extension_harness import REPO, blender_env, built_zip, make_data, run_script
 
 pytestmark = pytest.mark.blender
 

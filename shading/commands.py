@@ -222,6 +222,6 @@ def demo_stage(out_dir, reference_path, measurement_path, size=128):
 
 def find_grace():
     """``../shared/envmaps/grace.hdr`` beside the repository, or None (facts §8)."""
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    here = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))  # the repository, through the link
     path = os.path.join(os.path.dirname(here), "shared", "envmaps", "grace.hdr")
     return path if os.path.isfile(path) else None

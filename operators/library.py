@@ -44,6 +44,8 @@ INPUT_EXTENSIONS = (".bin", ".exr", ".csv")
 STAGING = ".brdf_slices-staging"
 _UUID_NAMESPACE = uuid.UUID("6c1d2f2e-5b0c-4a57-9a53-0b9b7d7c1f61")
 PREVIEW_LIGHTS = ("front", "left")
+ANISOTROPIC = 0.05
+"""Anisotropy score (``core.reconstruct.anisotropy``) from which a material is tagged anisotropic."""
 
 
 # --- inputs -----------------------------------------------------------------------------------
@@ -373,6 +375,8 @@ def export_material(payload):
     from ..core import io
     from ..core.brdf import UTIA_GRID, TabulatedBRDF
     from ..core.measurement import SliceMeasurement
+    from ..core.reconstruct import anisotropy
+    from ..core.slices import simulate
     from ..shading import scene as shading_scene
     from . import methods, pipeline
     from .props import settings as mat_settings
@@ -422,23 +426,24 @@ def export_material(payload):
         asset = mat.asset_data
         asset.catalog_id = payload["catalog_id"]
         is_measurement = isinstance(data, SliceMeasurement)
-        axis = anisotropy_axis(data) if is_measurement else None
+        # a full table: the same figures from the slices a measurement of it would have (facts §3)
+        slices_of = data if is_measurement else simulate(brdf)
+        score = float(s.anisotropy) if is_measurement else float(anisotropy(slices_of)[0])
         metadata = {
             "source_file": path, "source_sha256": payload["input_sha256"],
             "source_kind": "measurement" if is_measurement else "tabulated BRDF",
             "alpha": float(data.alpha) if is_measurement else None,
             "beta": float(data.beta) if is_measurement else None,
             "method": report.get("method"), "params": report.get("params", {}),
-            "anisotropy": round(float(s.anisotropy), 6) if is_measurement else None,
-            "anisotropy_axis_deg": axis, "rotation_deg": float(opts["rotation"]),
+            "anisotropy": round(score, 6), "anisotropy_axis_deg": anisotropy_axis(slices_of),
+            "rotation_deg": float(opts["rotation"]),
             "quality": {k: v for k, v in report.items() if k not in ("method", "params")},
             "warnings": list(warnings),
         }
         asset.description = _description(metadata)
         asset.author = "BRDF Slices"
         tags = ["BRDF Slices", metadata["source_kind"], str(metadata["method"])]
-        if is_measurement:
-            tags.append("anisotropic" if s.anisotropy >= 0.05 else "isotropic")
+        tags.append("anisotropic" if score >= ANISOTROPIC else "isotropic")
         for tag in tags:
             asset.tags.new(tag, skip_if_exists=True)
         for key, value in metadata.items():
@@ -486,8 +491,7 @@ def _description(m):
     q = m["quality"]
     if "sample_residual" in q:
         parts.append(f"sample residual {q['sample_residual']:.3g}")
-    if m["anisotropy"] is not None:
-        parts.append(f"anisotropy {m['anisotropy']:.3g}")
+    parts.append(f"anisotropy {m['anisotropy']:.3g}")
     if m["anisotropy_axis_deg"] is not None:
         parts.append(f"axis {m['anisotropy_axis_deg']:g}°")
     return "; ".join(parts)

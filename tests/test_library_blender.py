@@ -79,6 +79,10 @@ def test_export_reports_the_corrupted_inputs_and_exports_the_good_ones(lib):
     assert meta["alpha"] == 180.0 and meta["beta"] == 180.0 and meta["source_kind"] == "measurement"
     assert meta["quality"]["sample_residual"] < 1e-6 and meta["anisotropy"] > 0.05
     assert meta["anisotropy_axis_deg"] is not None
+    full = entries[str(lib["inputs"] / "fabric_full.bin")]["metadata"]  # the same fabric, tabulated
+    assert full["source_kind"] == "tabulated BRDF" and full["alpha"] is None
+    assert abs(full["anisotropy"] - meta["anisotropy"]) < 0.02
+    assert abs((full["anisotropy_axis_deg"] - meta["anisotropy_axis_deg"] + 90) % 180 - 90) < 2.0
 
 
 def test_second_run_changes_nothing(lib):

@@ -149,9 +149,14 @@ class Progress:
         self.counts = {DONE: 0, SKIPPED: 0, FAILED: 0}
         self.start = time.perf_counter()
         self._open = False
+        if self.tty:
+            self._draw(None)
 
     def update(self, result):
         self.counts[result.status] += 1
+        self._draw(result)
+
+    def _draw(self, result):
         n = sum(self.counts.values())
         filled = int(self.width * n / max(self.total, 1))
         bar = "#" * filled + "." * (self.width - filled)
@@ -159,7 +164,7 @@ class Progress:
         text = (f"{self.title} [{bar}] {n}/{self.total}  done {self.counts[DONE]}  skipped {self.counts[SKIPPED]}"
                 f"  failed {self.counts[FAILED]}  {elapsed:.0f} s")
         if self.tty:
-            self.stream.write("\r" + text + f"  {result.label[:30]}".ljust(34))
+            self.stream.write("\r" + text + f"  {result.label[:30] if result else ''}".ljust(34))
             self._open = True
         else:
             self.stream.write(f"{text}  {result.status} {result.label}\n")

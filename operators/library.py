@@ -461,6 +461,9 @@ def export_material(payload):
 
         # the .blend: only the material and what it uses; the LUT by a path relative to it
         image.filepath_raw = "//" + lut_name
+        if opts["shader"] == "osl":  # OSL's texture() wants an absolute path (facts §7): the final one
+            from ..shading import material as shading_material
+            shading_material.brdf_node(mat).inputs["Lut"].default_value = os.path.join(target, lut_name)
         blend = f"{sub}.blend"
         bpy.data.libraries.write(os.path.join(staging, blend), {mat}, fake_user=True, path_remap='NONE',
                                  compress=True)

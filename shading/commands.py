@@ -188,7 +188,7 @@ def run_render(args):
 
 # --- demo stage ----------------------------------------------------------------------------------
 
-def demo_stage(out_dir, reference_path, measurement_path, size=128):
+def demo_stage(out_dir, reference_path, measurement_path, size=128):  # noqa: ARG001 (measurement unused)
     """The contact sheet of ``demo``: reference and each reconstruction under front, left and an
     environment (../shared's grace when present, Blender's ``forest`` otherwise), with PSNRs
     against the reference, rendered by the reference renderer (like the paper's Figs. 9, 10, 12)."""
@@ -204,7 +204,8 @@ def demo_stage(out_dir, reference_path, measurement_path, size=128):
             brdfs.append((method, io.read_brdf(path)))
     env_path = find_grace()
     env = load_envmap(env_path or "forest")
-    lightings = [("front", {"light": "front"}), ("left", {"light": "left"}), (env.name, {"env": env})]
+    # 512 median-cut regions: ~60 dB from the dense quadrature, far below the methods' differences
+    lightings = [("front", {"light": "front"}), ("left", {"light": "left"}), (env.name, {"env": env, "env_lights": 512})]
     rows = []
     for _, kwargs in lightings:
         ref_image = render.render_preview(reference, size=size, **kwargs)

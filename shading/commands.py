@@ -160,7 +160,7 @@ def render_brdf(brdf, out_path, light="front", env=None, engine="cycles", shader
                                       rotation=math.radians(tangent_rotation), tangent="uv", filtering=filtering)
         sc = scene.setup_preview_scene(size, samples, engine)
         return scene.render_preview(mat, out_path, light=light, env=env, engine=engine, size=size, samples=samples,
-                                    env_lights=env_lights, env_strength=env_strength, scene=sc)
+                                    env_lights=env_lights, env_strength=env_strength, scene=sc, lights_folder=work)
     finally:
         if own:
             shutil.rmtree(work, ignore_errors=True)

@@ -153,8 +153,10 @@ def set_material_environment(material, env=None, n_lights=None, strength=1.0, li
         return material
     n_lights = int(n_lights or NODE_ENV_LIGHTS)
     directions, colours = median_cut(env, n_lights)
-    group = _nodes.ensure_env_group(image, f"{env.name} {n_lights}", directions, colours,
-                                    material.get(_nodes._TAG + "_filtering", "linear"))
+    from .osl import light_set_digest
+    group = _nodes.ensure_env_group(image, f"{env.name} {len(directions)} {light_set_digest(directions, colours)}",
+                                    directions, colours,
+                                    material.get(_nodes._TAG + "_filtering", "closest"))
     env_node = tree.nodes.new("ShaderNodeGroup")
     env_node.node_tree = group
     env_node.name = env_node.label = _ENV

@@ -143,13 +143,21 @@ class _Builder:
         return n
 
 
-def _new_group(name, inputs, outputs, key):
-    """A fresh shader node group with the given interface; returns (group, builder, in, out)."""
+def _by_key(key):
+    """The node groups built for ``key`` (any version), found by their custom property."""
     import bpy
-    old = bpy.data.node_groups.get(name)
-    if old is not None:
-        old.name = name + " (old)"
-    group = bpy.data.node_groups.new(name, "ShaderNodeTree")
+    return [g for g in bpy.data.node_groups if g.get(_TAG) == key]
+
+
+def _new_group(name, inputs, outputs, key):
+    """A fresh shader node group with the given interface; returns (group, builder, in, out).
+
+    Groups of the same key but an older GROUP_VERSION are replaced (their users remapped).
+    Names are for people (Blender may shorten or suffix them); groups are found by ``key``.
+    """
+    import bpy
+    stale = _by_key(key)
+    group = bpy.data.node_groups.new(name[:63], "ShaderNodeTree")
     for sock_name, kind in outputs:
         group.interface.new_socket(sock_name, in_out="OUTPUT", socket_type=kind)
     for sock_name, kind, default in inputs:
@@ -160,18 +168,17 @@ def _new_group(name, inputs, outputs, key):
             s.subtype = "ANGLE"
     group[_TAG] = key
     group[_TAG + "_version"] = GROUP_VERSION
-    if old is not None:
+    for old in stale:
         old.user_remap(group)
         bpy.data.node_groups.remove(old)
     b = _Builder(group)
     return group, b, b.node("NodeGroupInput").outputs, b.node("NodeGroupOutput").inputs
 
 
-def _existing(name, key):
-    import bpy
-    group = bpy.data.node_groups.get(name)
-    if group is not None and group.get(_TAG) == key and group.get(_TAG + "_version") == GROUP_VERSION:
-        return group
+def _existing(name, key):  # noqa: ARG001 (the name is not the identity)
+    for group in _by_key(key):
+        if group.get(_TAG + "_version") == GROUP_VERSION:
+            return group
     return None
 
 

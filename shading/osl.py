@@ -15,7 +15,7 @@ import numpy as np
 from ..core.errors import BRDFSlicesError
 
 __all__ = ["OSL_PATH", "OSL_ENV_LIGHTS", "script_text", "add_script_node", "set_environment",
-           "write_light_list"]
+           "write_light_list", "light_set_digest"]
 
 OSL_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "brdf_lut.osl")
 OSL_ENV_LIGHTS = 256
@@ -61,6 +61,14 @@ def add_script_node(tree, lut_image):
     return node
 
 
+def light_set_digest(directions, colours):
+    """A short hash of a light set (names files and node groups after their content)."""
+    import hashlib
+    data = np.ascontiguousarray(directions, dtype=np.float64).tobytes() + np.ascontiguousarray(
+        colours, dtype=np.float64).tobytes()
+    return hashlib.sha256(data).hexdigest()[:10]
+
+
 def write_light_list(path, directions, colours):
     """Write a light list EXR: width K, row 0 directions (R, G, B = x, y, z), row 1 colours."""
     from ..core.exr import write_exr
@@ -78,8 +86,10 @@ def set_environment(node, lut_image, env, n_lights=None, strength=1.0, folder=No
         return
     n_lights = int(n_lights or OSL_ENV_LIGHTS)
     folder = os.path.abspath(folder or os.path.dirname(node.inputs["Lut"].default_value))
-    path = os.path.join(folder, f"{env.name}_lights{n_lights}.exr")
     directions, colours = median_cut(env, n_lights)
+    # the content hash is in the name: OSL caches textures by file name for the process's life
+    digest = light_set_digest(directions, colours)
+    path = os.path.join(folder, f"{env.name}-{digest}_lights{len(directions)}.exr")
     write_light_list(path, directions, colours)
     node.inputs["Lights"].default_value = path
     node.inputs["LightCount"].default_value = len(directions)

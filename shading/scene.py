@@ -165,14 +165,16 @@ def set_engine(scene, engine, samples):
 
 
 def render_preview(material, out_path, light="front", env=None, engine="cycles", size=128, samples=1,
-                   tangent_rotation=None, env_lights=None, env_strength=1.0, scene=None):
+                   tangent_rotation=None, env_lights=None, env_strength=1.0, scene=None, lights_folder=None):
     """Render ``material`` on the preview sphere into the EXR ``out_path``; returns the pixels.
 
     ``light``: ``"front"``, ``"left"``, a list of them, or None; ``env``: an
     :class:`core.envmap.EnvironmentMap` or None (the material's environment lighting, with
     ``env_lights`` median-cut lights); ``tangent_rotation``: degrees, sets the material's
-    Rotation input when given.  The render is written atomically and read back from the file
-    (facts §7); returns float32 (size, size, 3), rows top-down.
+    Rotation input when given.  An OSL material's environment light list is written into
+    ``lights_folder`` (default: the output folder).  The render is written atomically and read
+    back from the file (facts §7); returns float32 (size, size, 3), rows top-down.  One sample is
+    enough for the BRDF Slices shaders (they are deterministic at the pixel centre).
     """
     import bpy
     from ..core.exr import read_exr
@@ -199,7 +201,7 @@ def render_preview(material, out_path, light="front", env=None, engine="cycles",
         _material.set_rotation(material, math.radians(float(tangent_rotation)))
     _material.drive_suns(material, [scene.objects[f"{scene.name} Sun {name}"] for name in lights])
     _material.set_material_environment(material, env, env_lights, env_strength,
-                                       lights_folder=os.path.dirname(os.path.abspath(out_path)))
+                                       lights_folder=lights_folder or os.path.dirname(os.path.abspath(out_path)))
     out_path = os.path.abspath(os.fspath(out_path))
     folder = os.path.dirname(out_path)
     if not os.path.isdir(folder):

@@ -173,3 +173,18 @@ def test_eevee_nodes_in_subprocess(brdf, tmp_path):
     for light, path in outs.items():
         value = render.psnr(read(path), render.render_preview(brdf, light=light, size=128))
         assert value >= 35.0, f"EEVEE {light}: {value:.1f} dB"
+
+
+def test_envmap_pixels_match_blender(shared_envmaps_or_none):
+    """core.envmap decodes .hdr (mantissa·2^(e−136)) and .exr exactly as Blender loads them."""
+    sources = [envmap.studio_light_dir() + "/forest.exr"]
+    if shared_envmaps_or_none.source.endswith(".hdr"):
+        sources.append(shared_envmaps_or_none.source)
+    for source in sources:
+        image = bpy.data.images.load(source, check_existing=True)
+        image.colorspace_settings.name = "Linear Rec.709"
+        w, h = image.size
+        px = np.empty(w * h * 4, dtype=np.float32)
+        image.pixels.foreach_get(px)
+        px = px.reshape(h, w, 4)[::-1, :, :3]  # Blender's rows run bottom-up
+        assert np.array_equal(px, envmap.load_envmap(source).pixels), source

@@ -32,9 +32,10 @@ __all__ = ["selfcheck", "CALIBRATION"]
 
 # method -> (offset dB, spread dB): predicted PSNR = held-out PSNR + offset; the median and the
 # standard deviation of (true − held-out) over the tuning materials (benchmarks/tune_selfcheck.py).
-# The held-out PSNR itself was below the true PSNR for every method on all 19 materials.
+# The held-out PSNR itself was below the true PSNR for every method on all 19 materials (tuning
+# and demo sets), so it is also reported as a lower bound.
 CALIBRATION = {"linear": (2.5, 0.4), "stencil": (2.2, 0.4), "hybrid": (2.5, 0.4), "auto": (2.5, 0.4),
-               "halfvector": (5.3, 2.9)}
+               "halfvector": (10.7, 5.9)}
 
 _rows_cache = {}
 
@@ -167,7 +168,7 @@ def selfcheck(measurement, method=None, **params):
         "per_class": {float(k): round(db(np.mean(v)), 2) for k, v in sorted(classes.items())},
         "worst_pair": [float(worst[0]), float(worst[1])], "calibrated": calibrated,
     })
-    result["note"] = (f"expected raw PSNR {predicted:.1f} ± {spread:.1f} dB (RMS error ≈ "
+    result["note"] = (f"expected raw PSNR {predicted:.1f} ± {spread:.1f} dB, at least {held:.1f} dB (RMS error ≈ "
                       f"{100 * result['relative_rms']:.2g}% of the peak); least certain near "
                       f"θi, θv = {worst[0]:g}°, {worst[1]:g}°"
                       + ("" if calibrated else "; not calibrated for this geometry (held-out figure only)"))

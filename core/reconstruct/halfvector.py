@@ -78,6 +78,19 @@ def _elevations(w):
     return np.arccos(np.clip(w[..., 2], -1.0, 1.0))
 
 
+def smallest(score, k):
+    """Column numbers (P, k) of the k smallest entries of each row of ``score`` (overwritten).
+
+    k passes of argmin: for the few neighbours used here about ten times faster than
+    ``np.argpartition``."""
+    rows = np.arange(score.shape[0])
+    out = np.empty((score.shape[0], k), dtype=np.intp)
+    for j in range(k):
+        out[:, j] = score.argmin(axis=1)
+        score[rows, out[:, j]] = np.inf
+    return out
+
+
 def neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius):
     """(idx, w) of shape (P, K): the Shepard rows of the configurations (``wi_p``, ``wv_p``)
     (P, 3), all of one elevation pair, from the samples (``wi_s``, ``wv_s``) (N, 3).
@@ -121,7 +134,7 @@ def neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, n
 
     if k < cand.size:
         direct, swap = scores()
-        near = np.argpartition(np.minimum(direct, swap), k - 1, axis=1)[:, :k]
+        near = smallest(np.minimum(direct, swap, out=direct), k)
     else:
         near = np.broadcast_to(np.arange(cand.size), (h_p.shape[0], cand.size))
     direct, swap = scores(near)

@@ -380,10 +380,10 @@ def _storage_value(rng, value):
                 v[rng.randrange(v.size)] = rng.choice(INTERESTING_INTS if v.dtype.kind == "i" else INTERESTING_FLOATS) \
                     if v.dtype.kind != "i" else np.int32(np.clip(rng.choice(INTERESTING_INTS), -2 ** 31, 2 ** 31 - 1))
             return v
-        return v.astype(np.float64 if v.dtype.kind == "i" else np.int32, casting="unsafe") \
-            if np.all(np.isfinite(v)) else v
+        with np.errstate(invalid="ignore"):
+            return v.astype(np.float64 if v.dtype.kind == "i" else np.int32, casting="unsafe")
     if isinstance(value, str) and value:
-        data = mutate_bytes(value.encode("utf-8"), rng)
+        data = mutate_bytes(value.encode("utf-8", "surrogatepass"), rng)
         return data.decode("utf-8", "replace")
     return {"nested": 1} if r == 5 else rng.choice(INTERESTING_STRINGS)
 
@@ -707,7 +707,8 @@ def main(argv=None):
     parser.add_argument("--start", type=int, default=0, help="first input index")
     parser.add_argument("--index", type=int, help="reproduce one input: print its outcome and traceback")
     parser.add_argument("--time-limit", type=float, default=2.0, help="seconds per input")
-    parser.add_argument("--memory-mb", type=int, default=0, help="address-space allowance above start-up")
+    parser.add_argument("--memory-mb", type=int, default=400,
+                        help="address-space allowance above start-up (0: none; hostile headers may then swap)")
     parser.add_argument("--save", help="folder for the inputs of failures")
     parser.add_argument("--json", help="write the summary here (the OpenEXR binding prints on stdout)")
     args = parser.parse_args(argv)

@@ -527,6 +527,69 @@ def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress
     if not paths:
         raise BRDFSlicesError("no input files (.bin, .exr, .csv) found in " + ", ".join(map(str, inputs)))
     settings = export_settings(**options)
+    with _library_lock(output):
+        return _export(paths, output, settings, jobs, scheduler, force, progress, in_process, start)
+
+
+LOCK = ".brdf_slices-lock"
+
+
+class _library_lock:
+    """``DIR/.brdf_slices-lock`` (holding the pid) while an export runs: a second export of the
+    same library refuses to start instead of overwriting the first one's manifest.  A lock left
+    by a process that no longer runs is taken over."""
+
+    def __init__(self, folder):
+        self.path = os.path.join(folder, LOCK)
+
+    def __enter__(self):
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                try:
+                    with open(self.path, encoding="utf-8") as f:
+                        pid = int(f.read().strip() or 0)
+                except (OSError, ValueError):
+                    pid = 0
+                if pid and pid != os.getpid() and _alive(pid, self.path):
+                    raise BRDFSlicesError(f"another export (process {pid}) is writing this library; "
+                                          f"wait for it, or remove {LOCK} if it is gone",
+                                          os.path.dirname(self.path)) from None
+                try:
+                    os.remove(self.path)  # stale
+                except OSError:
+                    pass
+                continue
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(str(os.getpid()))
+            return self
+        raise BRDFSlicesError("cannot take the library lock", self.path)
+
+    def __exit__(self, *exc):
+        try:
+            os.remove(self.path)
+        except OSError:
+            pass
+        return False
+
+
+def _alive(pid, path):
+    if os.name == "nt":  # there os.kill would end the process: a lock younger than 6 h counts
+        try:
+            return time.time() - os.path.getmtime(path) < 6 * 3600
+        except OSError:
+            return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True
+    return True
+
+
+def _export(paths, output, settings, jobs, scheduler, force, progress, in_process, start):
     tasks, skipped, manifest = plan(paths, output, settings, force=force)
     if tasks:
         update_catalogs(output, settings["catalog"])  # (only written when the catalog is missing)

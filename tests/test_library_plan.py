@@ -116,3 +116,17 @@ def test_anisotropy_axis_follows_the_material_rotation():
         assert abs(shift - r) <= 4.0, (axes, r)
     iso = models.Ward(rho_d=(0.1, 0.1, 0.1), rho_s=(0.5, 0.5, 0.5), alpha_x=0.2, alpha_y=0.2)
     assert library.anisotropy_axis(slices.simulate(models.tabulate(iso))) is None
+
+
+def test_a_second_export_of_the_same_library_refuses_to_start(tmp_path):
+    (tmp_path / "in.exr").write_bytes(b"x")
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / library.LOCK).write_text(str(os.getppid()))  # a running process holds it
+    with pytest.raises(BRDFSlicesError, match="another export"):
+        library.export_library([str(tmp_path / "in.exr")], str(lib))
+    assert (lib / library.LOCK).read_text() == str(os.getppid())
+    (lib / library.LOCK).write_text("999999999")  # its process is gone: taken over, then released
+    with library._library_lock(str(lib)):
+        assert (lib / library.LOCK).read_text() == str(os.getpid())
+    assert not (lib / library.LOCK).exists()

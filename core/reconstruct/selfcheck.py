@@ -35,7 +35,7 @@ __all__ = ["selfcheck", "CALIBRATION"]
 # The held-out PSNR itself was below the true PSNR for every method on all 19 materials (tuning
 # and demo sets), so it is also reported as a lower bound.
 CALIBRATION = {"linear": (2.5, 0.4), "stencil": (2.2, 0.4), "hybrid": (2.5, 0.4), "auto": (2.5, 0.4),
-               "halfvector": (10.7, 5.9)}
+               "halfvector": (8.7, 5.3)}
 
 _rows_cache = {}
 

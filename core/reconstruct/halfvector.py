@@ -8,27 +8,35 @@ every measured sample of every subspace says something about the same lobe, and 
 paper's future work, "general interpolation of anisotropic BRDFs from any sparsely
 distributed samples", becomes scattered-data interpolation in the space
 
-    D(P, s)² = |ωh(P) − ωh(s)|² / σh² + e(P, s)² / σe²,
+    D² = |ωh − ωh'|²/σh² + |e − e'|²/σe² + (θd − θd')²/σd² + (|ωi − ωi'|² + |ωv − ωv'|²)/σw²
 
-with ωh the unit half vector and e the distance of the elevation pairs, taken over both
-orders of the sample's pair (reciprocity: e = min(|(θi, θv) − (θi', θv')|,
-|(θi, θv) − (θv', θi')|), and ωh is symmetric in ωi, ωv).  A grid point P takes the
-inverse-square-distance weighted mean of its ``neighbours`` nearest samples (Shepard
-interpolation, weights 1 / D²) among those whose elevation pair lies within ``radius``.
+with ωh the unit half vector, e = (θi, θv) the elevation pair, θd the difference angle
+(between ωi and ωh) and the last term separating configurations that share ωh, e and θd (the
+rotation about ωh; e.g. the whole axial slice at θi = θv, α = 180°, has ωh = normal).  Each
+sample enters in both orders (ωi, ωv) and (ωv, ωi), D taking the nearer (reciprocity; ωh and
+θd are symmetric).  A grid point takes the inverse-square-distance weighted mean of its
+``neighbours`` nearest samples (Shepard interpolation, weights 1/D²) among those whose
+elevation pair lies within ``radius``.
 
 * The half-vector term lets the highlight of P be read wherever a slice of *any* subspace
   crossed the same half vector, e.g. the axial slice of a neighbouring elevation pair, which
-  the paper's two-slice stencil cannot use; the elevation term keeps the slowly varying
-  factor local.
+  the paper's two-slice stencil cannot use; the other terms keep the slowly varying factors
+  local.
+* Isotropic subspaces, by evidence: where a subspace (θi ≠ θv) predicts its own left-out
+  axial slice ``1/isotropic_ratio`` times better by isotropy (B a function of φi − φv, read
+  from the diagonal slice) than by the half-vector rows, that subspace uses the isotropic
+  rule (:func:`isotropic_rows`); the paper's "detect anisotropy and switch", per subspace.
 * Rows are data-independent, so the method is a sparse operator (prepared once per
-  geometry) like the others.  Its rows reference samples of any subspace, so it has its own
-  operator class (:class:`HalfVectorOperator`) built on :class:`.operator.SparseRows`.
+  geometry) like the others, plus the isotropic rows it may switch to.  Its rows reference
+  samples of any subspace, so it has its own operator class (:class:`HalfVectorOperator`)
+  built on :class:`.operator.SparseRows`.
 * Exactness and symmetry: subspaces with θi = 0 or θv = 0 that were measured come exactly
   from their slice (facts §3, :func:`.operator.one_slice_rows`); a grid point that is a
   measured sample has D = 0 and reproduces it; (θv, θi) is the transpose of (θi, θv), which
   the metric makes exact reciprocity.
 * Device mode (only some pairs measured) and off-grid or non-uniform samples need nothing
   special: unmeasured pairs are interpolated from the samples of the nearest measured ones.
+* Grids too fine to keep the rows (``keep=False``) fall back to the streamed linear operator.
 
 Defaults: measured by ``benchmarks/tune_halfvector.py`` on tuning materials that are not the
 demo set (see docs/accuracy.md).

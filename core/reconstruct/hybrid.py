@@ -6,8 +6,8 @@ Vávra & Filip, "BRDF Interpolation using Anisotropic Stencils", section "Test D
 Fig. 7c: the stencils degenerate near θi = θv, where the original method is used instead.
 
 ``min_delta_theta`` (degrees) is the switch: subspaces with |θi − θv| ≥ min_delta_theta use
-the stencil.  Its default is measured by ``benchmarks/tune_hybrid.py`` over the demo materials
-(see docs/accuracy.md).
+the stencil.  Its default, 45°, is measured by ``benchmarks/tune_hybrid.py``: the best mean raw
+PSNR over the tuning materials and over the demo materials alike (docs/accuracy.md).
 """
 
 import numpy as np

@@ -2,7 +2,7 @@
 1 and 2 worker processes and with Dask distributed (a LocalCluster of 2 worker processes), then
 an incremental re-run (everything unchanged).
 
-    .venv/bin/python benchmarks/library_bench.py [-n 50] [--method M] [-o docs/library_bench.md]
+    .venv/bin/python benchmarks/library_bench.py [-n 50] [--method M] [--repeat R] [-o docs/library_bench.md]
 
 The inputs are slice measurements simulated from the ten demo models of ``core.models``, each at
 ``n / 10`` rotations of its anisotropy axis.  Every configuration exports into a fresh folder
@@ -66,6 +66,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("-n", type=int, default=50, help="materials (default 50)")
     p.add_argument("--method", default=None, help="reconstruction method (default: the core's default)")
+    p.add_argument("--repeat", type=int, default=1, help="runs per configuration; the fastest counts")
     p.add_argument("-o", "--output", default=os.path.join(ROOT, "docs", "library_bench.md"))
     a = p.parse_args(argv)
     from brdf_slices.core.reconstruct import DEFAULT_METHOD
@@ -82,8 +83,12 @@ def main(argv=None):
         configs = [("1 process", ["--jobs", "1"]), ("2 processes", ["--jobs", "2"]),
                    ("Dask LocalCluster, 2 workers", ["--scheduler", "local", "--jobs", "2"])]
         for label, extra in configs:
-            out = os.path.join(tmp, "lib-" + label.split()[0].lower())
-            seconds, line, load, cpu = run([inputs, "-o", out, "--method", method, *extra], env)
+            best = None
+            for k in range(a.repeat):  # each into a fresh folder; the fastest run counts
+                out = os.path.join(tmp, f"lib-{label.split()[0].lower()}-{k}")
+                r = run([inputs, "-o", out, "--method", method, *extra], env)
+                best = r if best is None or r[0] < best[0] else best
+            seconds, line, load, cpu = best
             rows.append((label, seconds, a.n / seconds * 60.0, line, load, cpu))
             print(f"{label}: {seconds:.1f} s, {a.n / seconds * 60.0:.1f} materials/min", file=sys.stderr)
         seconds, line, load, cpu = run([inputs, "-o", out, "--method", method, "--jobs", "2"], env)
@@ -91,11 +96,12 @@ def main(argv=None):
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     cmd = "  .venv/bin/python benchmarks/library_bench.py" + (f" -n {a.n}" if a.n != 50 else "") + \
-        (f" --method {a.method}" if a.method else "")
+        (f" --method {a.method}" if a.method else "") + (f" --repeat {a.repeat}" if a.repeat != 1 else "")
     text = [
         "# Library export benchmark", "",
         f"{a.n} slice measurements (the demo models at several axis rotations), method `{method}`, "
-        "preview 128² with 4 samples, exported by `./brdfslices library` into a fresh folder.", "",
+        "preview 128² with 4 samples, exported by `./brdfslices library` into a fresh folder"
+        + (f", the fastest of {a.repeat} runs per configuration." if a.repeat > 1 else "."), "",
         "```", cmd, "```", "",
         f"Machine: {os.cpu_count()} cores, {platform.platform()}, Python {platform.python_version()}. "
         f"Run {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.", "",

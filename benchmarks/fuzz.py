@@ -44,8 +44,9 @@ def run_loop(target, n, seed, memory_mb, folder):
 
 def run_atheris(target, n, memory_mb, folder):
     out = Path(folder) / f"{target}.json"
+    # libFuzzer keeps its corpus and mutation buffers in the same address space (2 MB .bin inputs)
     command = [sys.executable, __file__, "--atheris-worker", target, "--per-reader", str(n),
-               "--memory-mb", str(memory_mb), "--json", str(out)]
+               "--memory-mb", str(max(memory_mb, 2000)), "--json", str(out)]
     t0 = time.perf_counter()
     done = subprocess.run(command, env=_env(), capture_output=True, text=True, cwd=folder)
     if not out.exists():

@@ -99,17 +99,30 @@ def smallest(score, k):
     return out
 
 
+CHUNK = 1 << 22  # score entries per block of points (16 MiB of float32)
+
+
 def neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius):
     """(idx, w) of shape (P, K): the Shepard rows of the configurations (``wi_p``, ``wv_p``)
     (P, 3), all of one elevation pair, from the samples (``wi_s``, ``wv_s``) (N, 3).
 
-    D² = |ωh − ωh'|²/σh² + |e − e'|²/σe² + (|ωi − ωi'|² + |ωv − ωv'|²)/σw², e the elevation
-    pair, taken over the nearer of the sample's two orders (ωi, ωv) and (ωv, ωi)
-    (reciprocity; ωh is symmetric).  The last term separates configurations with the same
-    half vector and elevations (the rotation about ωh), e.g. the axial slice at θi = θv,
-    α = 180°, where ωh is the normal for every sample.  For unit vectors |a − b|² = 2 − 2 a·b,
-    so the ranking is two float32 matrix products; the chosen D² are recomputed in float64.
+    D² = |ωh − ωh'|²/σh² + |e − e'|²/σe² + (θd − θd')²/σd² + (|ωi − ωi'|² + |ωv − ωv'|²)/σw²,
+    e the elevation pair, taken over the nearer of the sample's two orders (ωi, ωv) and
+    (ωv, ωi) (reciprocity; ωh and θd are symmetric).  The last term separates configurations
+    with the same half vector, elevations and θd (the rotation about ωh), e.g. the axial slice
+    at θi = θv, α = 180°, where ωh is the normal for every sample.  For unit vectors
+    |a − b|² = 2 − 2 a·b, so the ranking is two float32 matrix products; the chosen D² are
+    recomputed in float64.  Points are processed in blocks of at most ``CHUNK`` scores.
     """
+    step = max(1, CHUNK // max(1, wi_s.shape[0]))
+    if wi_p.shape[0] > step:
+        parts = [_neighbour_rows(wi_p[k:k + step], wv_p[k:k + step], wi_s, wv_s, sigma_h, sigma_e, sigma_w,
+                                 sigma_d, neighbours, radius) for k in range(0, wi_p.shape[0], step)]
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+    return _neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius)
+
+
+def _neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius):
     e_p = np.array([_elevations(wi_p[0]), _elevations(wv_p[0])])
     t_i, t_v = _elevations(wi_s), _elevations(wv_s)
     de_direct = (t_i - e_p[0]) ** 2 + (t_v - e_p[1]) ** 2

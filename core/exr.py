@@ -190,7 +190,8 @@ def read_exr(path, max_pixels=MAX_PIXELS):
         channel name -> (height, width) float32 array (half channels are widened exactly).
         Row 0 is the top scanline of the dataWindow.
     header : dict
-        Custom attributes as str, list of str, int, float, list of float.  Standard ones as the
+        Custom attributes as str, list of str, int, float, list of float; attributes of other
+        types as :class:`OpaqueAttribute`.  Standard ones as the
         backend gives them (``dataWindow`` is ``(array([xmin, ymin]), array([xmax, ymax]))``
         with both; ``compression`` an enum with OpenEXR, a name like ``"ZIP"`` with numpy).
 
@@ -198,8 +199,8 @@ def read_exr(path, max_pixels=MAX_PIXELS):
     ------
     BRDFSlicesError
         Naming the file: missing, not an EXR, unreadable or truncated, deep data, subsampled
-        or UINT channels, or a dataWindow above ``max_pixels`` (checked before the pixels
-        are read).
+        or UINT channels, or a dataWindow above ``max_pixels`` or above what the file's bytes
+        can decode to (:data:`MAX_EXPANSION`; both checked before any pixel buffer exists).
     """
     path = os.fspath(path)
     header = read_exr_header(path)

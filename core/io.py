@@ -17,7 +17,7 @@ from .brdf import TabulatedBRDF
 from .errors import BRDFSlicesError
 from .exr import is_exr_file, read_exr_header
 from .measurement import SliceMeasurement
-from . import measurement_io, utia
+from . import measurement_io, sanity, utia
 
 __all__ = ["read_any", "read_brdf", "read_measurement", "write_brdf", "write_measurement", "file_kind",
            "BRDF_EXTENSIONS", "MEASUREMENT_EXTENSIONS"]
@@ -61,39 +61,52 @@ def file_kind(path):
                           path)
 
 
-def read_any(path):
-    """Read a BRDF or a measurement, whichever the file holds (see the module docstring)."""
+def read_any(path, check=False):
+    """Read a BRDF or a measurement, whichever the file holds (see the module docstring).
+
+    ``check=True`` runs the physical sanity checks of :mod:`core.sanity` (negative values,
+    reciprocity, energy) and emits each problem as a BRDFSlicesWarning naming the file.
+    """
     kind = file_kind(path)
     path = os.fspath(path)
     if kind == "brdf-bin":
-        return utia.read_utia_bin(path)
-    if kind == "brdf-mosaic":
-        return utia.read_utia_mosaic(path)
-    if kind == "measurement-exr":
-        return measurement_io.read_measurement(path)
-    return measurement_io.read_measurement_csv(path)
+        data = utia.read_utia_bin(path)
+    elif kind == "brdf-mosaic":
+        data = utia.read_utia_mosaic(path)
+    elif kind == "measurement-exr":
+        data = measurement_io.read_measurement(path)
+    else:
+        data = measurement_io.read_measurement_csv(path)
+    if check:
+        sanity.warn_problems(sanity.check(data), path)
+    return data
 
 
-def read_brdf(path):
-    """Read a full tabulated BRDF (UTIA ``.bin`` or mosaic ``.exr``)."""
+def read_brdf(path, check=False):
+    """Read a full tabulated BRDF (UTIA ``.bin`` or mosaic ``.exr``); ``check`` as in :func:`read_any`."""
     kind = file_kind(path)
     if not kind.startswith("brdf"):
         raise BRDFSlicesError("this is a slice measurement, not a full tabulated BRDF", path)
-    return read_any(path)
+    return read_any(path, check=check)
 
 
-def read_measurement(path, grid=None, on_nan="error"):
+def read_measurement(path, grid=None, on_nan="error", check=False):
     """Read a slice measurement (the project's ``.exr`` or a ``.csv``).
 
-    ``grid`` applies to CSV files only (see :func:`measurement_io.read_measurement_csv`).
+    ``grid`` applies to CSV files only (see :func:`measurement_io.read_measurement_csv`);
+    ``check`` as in :func:`read_any`.
     """
     kind = file_kind(path)
     path = os.fspath(path)
     if kind == "measurement-exr":
-        return measurement_io.read_measurement(path, on_nan=on_nan)
-    if kind == "measurement-csv":
-        return measurement_io.read_measurement_csv(path, grid=grid, on_nan=on_nan)
-    raise BRDFSlicesError("this is a full tabulated BRDF, not a slice measurement", path)
+        m = measurement_io.read_measurement(path, on_nan=on_nan)
+    elif kind == "measurement-csv":
+        m = measurement_io.read_measurement_csv(path, grid=grid, on_nan=on_nan)
+    else:
+        raise BRDFSlicesError("this is a full tabulated BRDF, not a slice measurement", path)
+    if check:
+        sanity.warn_problems(sanity.check_measurement(m), path)
+    return m
 
 
 def write_brdf(path, brdf):

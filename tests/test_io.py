@@ -122,3 +122,31 @@ def test_measurement_module_round_trip_via_io(tmp_path, measurement):
     path = tmp_path / "m.exr"
     measurement_io.write_measurement(path, measurement)
     assert io.file_kind(path) == "measurement-exr"
+
+
+def test_check_reports_physical_problems_as_warnings(tmp_path):
+    import warnings
+    from brdf_slices.core import models
+    from brdf_slices.core.errors import BRDFSlicesWarning
+    grid = Grid.regular(30.0, 30.0, 60.0)
+    good = models.tabulate(models.demo_fabric(), grid)
+    path = tmp_path / "good.exr"
+    io.write_brdf(path, good)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        io.read_any(path, check=True)                 # nothing to report
+    values = good.values.copy()
+    values[1, 2, 2, 5] *= 3.0                         # a reciprocity violation
+    io.write_brdf(tmp_path / "bad.exr", TabulatedBRDF(grid, values))
+    with pytest.warns(BRDFSlicesWarning, match="bad.exr: reciprocity: 1 of"):
+        io.read_brdf(tmp_path / "bad.exr", check=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        io.read_brdf(tmp_path / "bad.exr")           # off by default
+    m = SliceMeasurement(180.0, 180.0, [Slice(AXIAL, 30.0, 30.0, [0.0, 90.0], [[-1.0], [1.0]])], grid, ("Y",))
+    io.write_measurement(tmp_path / "m.csv", m)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        io.read_measurement(tmp_path / "m.csv", check=True)
+    texts = [str(w.message) for w in caught if issubclass(w.category, BRDFSlicesWarning)]
+    assert any("m.csv: 1 of 2 measured values are negative (lowest -1)" in t for t in texts), texts

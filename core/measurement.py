@@ -54,7 +54,10 @@ class Slice:
         for name, t in (("theta_i", self.theta_i), ("theta_v", self.theta_v)):
             if not (0.0 <= t < 90.0):
                 raise BRDFSlicesError(f"{self.kind} slice {name} = {t}° is outside [0°, 90°)")
-        phi = np.mod(np.asarray(self.phi_v, dtype=np.float64).ravel(), 360.0)
+        phi = np.asarray(self.phi_v, dtype=np.float64).ravel()
+        if not np.all(np.isfinite(phi)):
+            raise BRDFSlicesError(f"{self.kind} slice ({self.theta_i:g}°, {self.theta_v:g}°) has non-finite azimuths")
+        phi = np.mod(phi, 360.0)
         values = np.asarray(self.values, dtype=np.float64)
         if values.ndim == 1:
             values = values[:, None]
@@ -64,8 +67,6 @@ class Slice:
                 f"but values of shape {values.shape}")
         if phi.size < 1:
             raise BRDFSlicesError(f"{self.kind} slice ({self.theta_i:g}°, {self.theta_v:g}°) has no samples")
-        if not np.all(np.isfinite(phi)):
-            raise BRDFSlicesError(f"{self.kind} slice ({self.theta_i:g}°, {self.theta_v:g}°) has non-finite azimuths")
         order = np.argsort(phi, kind="stable")
         phi, values = phi[order], values[order]
         if phi.size > 1 and np.min(np.diff(np.append(phi, phi[0] + 360.0))) < 1e-9:

@@ -11,6 +11,7 @@ import shutil
 
 import pytest
 
+from brdf_slices.core.reconstruct import DEFAULT_METHOD
 from extension_harness import ADDON, built_zip, make_data, run_script
 
 pytestmark = pytest.mark.blender
@@ -97,7 +98,7 @@ R["prefs_import"] = {"ret": ret, "error": err, "method": pref_mat.brdf_slices.me
                      "luts": sorted(os.listdir(p.lut_folder)) if os.path.isdir(p.lut_folder) else [],
                      "lut_in_folder": bool(pref_mat.brdf_slices.lut_image) and
                      bpy.path.abspath(pref_mat.brdf_slices.lut_image.filepath).startswith(p.lut_folder)}
-p.default_method = "auto"
+p.default_method = R["prefs_defaults"]["method"]
 p.lut_folder = ""
 prefs_mod = importlib.import_module(NAME + ".operators.prefs")
 R["studio_lights"] = prefs_mod.studio_light_names()
@@ -109,9 +110,9 @@ for method in methods.method_names():
     ret, err = call("brdf_slices.reconstruct", material=mat.name, method=method)
     R["reconstruct"][method] = {"ret": ret, "error": err, "stored_method": mat.brdf_slices.method,
                                 "quality": mat.brdf_slices.quality_figures()}
-mat.brdf_slices.params.hybrid.min_delta_theta = 45.0
+mat.brdf_slices.params.hybrid.min_delta_theta = 60.0
 ret, err = call("brdf_slices.reconstruct", material=mat.name, method="hybrid")
-R["hybrid45"] = {"ret": ret, "quality": mat.brdf_slices.quality_figures()}
+R["hybrid60"] = {"ret": ret, "quality": mat.brdf_slices.quality_figures()}
 ret, err = call("brdf_slices.reconstruct", material=mat.name, method="auto",
                 parameters='{"min_delta_theta": 60}')
 R["params_json"] = {"ret": ret, "error": err, "stored": mat.brdf_slices.params.auto.min_delta_theta,
@@ -361,7 +362,7 @@ def test_good_files_import(session, key, kind):
     assert good["kind"] == kind and good["has_data"]
     if session["R"]["shading_ready"]:
         assert good["lut"]
-        assert good["quality"]["method"] == ("auto" if kind == "MEASUREMENT" else "tabulated")
+        assert good["quality"]["method"] == (DEFAULT_METHOD if kind == "MEASUREMENT" else "tabulated")
 
 
 def test_several_files_at_once_skip_only_the_bad_one(session):
@@ -382,8 +383,8 @@ def test_reconstruct_every_method(session):
         assert q["method"] == method and q["sample_residual"] < 1e-6 and q["subspaces_covered"] == 36
     assert R["reconstruct"]["linear"]["quality"].get("stencil_subspaces") is None
     assert R["reconstruct"]["hybrid"]["quality"]["stencil_subspaces"] > \
-        R["hybrid45"]["quality"]["stencil_subspaces"] > 0
-    assert R["hybrid45"]["quality"]["params"] == {"min_delta_theta": 45.0}
+        R["hybrid60"]["quality"]["stencil_subspaces"] > 0
+    assert R["hybrid60"]["quality"]["params"] == {"min_delta_theta": 60.0}
     assert R["params_json"]["ret"] == ["FINISHED"], R["params_json"]["error"]
     assert R["params_json"]["stored"] == 60.0 and R["params_json"]["quality"]["min_delta_theta"] == 60.0
     for ret, err in R["params_bad"]:
@@ -460,12 +461,12 @@ def test_disable_and_reenable(session):
     R = session["R"]
     assert R["disabled"] == {"ops": False, "prop": False, "data_kept": True}
     assert R["reenabled"]["ops"] and R["reenabled"]["reconstruct"] == ["FINISHED"], R["reenabled"]["error"]
-    assert R["reenabled"]["method"] == "hybrid" and R["reenabled"]["param"] == 45.0
+    assert R["reenabled"]["method"] == "hybrid" and R["reenabled"]["param"] == 60.0
 
 
 def test_preferences(session):
     R = session["R"]
-    assert R["prefs_defaults"] == {"method": "auto", "lut_folder": "", "environment": "forest"}
+    assert R["prefs_defaults"] == {"method": DEFAULT_METHOD, "lut_folder": "", "environment": "forest"}
     pi = R["prefs_import"]
     assert pi["ret"] == ["FINISHED"], pi["error"]
     assert pi["method"] == "linear"
@@ -504,7 +505,7 @@ def test_reopen_in_factory_blender(reopened):
     assert R["use_nodes"] and "ShaderNodeGroup" in R["node_types"] and "ShaderNodeEmission" in R["node_types"]
     # settings (bpy.props) come back with the extension
     assert R["method_name"] == "stencil"
-    assert R["hybrid_param"] == 45.0
+    assert R["hybrid_param"] == 60.0
     assert R["quality"] == "auto" or R["quality"]
     assert R["lut_pointer"]
 

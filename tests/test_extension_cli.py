@@ -32,7 +32,7 @@ from brdf_slices.operators import storage
 ch, _ = read_exr(out)
 image = np.stack([ch[c] for c in "RGB"], axis=-1)
 mat = bpy.data.materials["fabric"]
-brdf = reconstruct.reconstruct(storage.load(mat))
+brdf = reconstruct.reconstruct(storage.load(mat), "hybrid", min_delta_theta=30)  # as the material was built
 reference = render.render_preview(brdf, light=["front", "left"], size=48)
 lut = bpy.data.images[mat["brdf_slices_lut"]]
 result({"psnr": float(render.psnr(image, reference)), "objects": sorted(o.name for o in scene.objects),

@@ -230,6 +230,7 @@ class HalfVectorOperator:
         with both slices): the axial slice predicted without itself by each rule."""
         self.ratio = float(params["isotropic_ratio"])
         self.checks, parts, maps = [], [], []
+        self._stacked = None
         n_p = self.grid.phi.size
         if self.ratio <= 0:
             return
@@ -256,13 +257,17 @@ class HalfVectorOperator:
         slice at least 1/isotropic_ratio times better (mean squared error) than the half-vector
         rows: there the subspace behaves isotropically and its diagonal slice is read along
         φi − φv = const."""
-        chosen = []
-        for key, left, h_idx, h_w, i_idx, i_w in self.checks:
-            truth = samples[left]
-            e_h = np.mean((np.einsum("pk,pkc->pc", h_w, samples[h_idx]) - truth) ** 2)
-            e_i = np.mean((np.einsum("pk,pkc->pc", i_w, samples[i_idx]) - truth) ** 2)
-            if e_i < self.ratio * e_h:
-                chosen.append(key)
+        if not self.checks:
+            return frozenset()
+        if self._stacked is None:  # all checks as one gather: (keys, segment starts, left, rows)
+            cat = lambda j: np.concatenate([c[j] for c in self.checks])
+            starts = np.cumsum([0] + [c[1].size for c in self.checks])[:-1]
+            self._stacked = ([c[0] for c in self.checks], starts, cat(1), cat(2), cat(3), cat(4), cat(5))
+        keys, starts, left, h_idx, h_w, i_idx, i_w = self._stacked
+        truth = samples[left]
+        err = lambda idx, w: np.add.reduceat((np.einsum("pk,pkc->pc", w, samples[idx]) - truth) ** 2, starts).sum(1)
+        e_h, e_i = err(h_idx, h_w), err(i_idx, i_w)
+        chosen = [k for k, a, b in zip(keys, e_h, e_i) if b < self.ratio * a]
         return frozenset(chosen)
 
     def rows_for(self, chosen):

@@ -21,12 +21,14 @@ they work with the classes unregistered (tests, other tools).
 
 import hashlib
 import json
+import warnings
 
 import numpy as np
 
 from ..core.brdf import Grid, TabulatedBRDF
 from ..core.errors import BRDFSlicesError
 from ..core.measurement import AXIAL, DIAGONAL, Slice, SliceMeasurement
+from ..core.utia import MAX_GRID_SIDE
 
 KEY = "brdf_slices_data"
 FORMAT = "brdf_slices"
@@ -103,34 +105,46 @@ def load(id_block):
     group = id_block[KEY]
     where = f"{type(id_block).__name__} '{id_block.name}'" if hasattr(id_block, "name") else "ID block"
     try:
-        if group.get("format") != FORMAT or int(group.get("version", 0)) > VERSION:
-            raise BRDFSlicesError(f"stored data has format {group.get('format')!r} version "
-                                  f"{group.get('version')!r}; this version reads {FORMAT!r} ≤ {VERSION}")
-        grid = Grid(_array(group, "grid_theta", np.float64),
-                    np.arange(int(group["grid_n_phi"])) * (360.0 / int(group["grid_n_phi"])))
-        channels = tuple(str(group["channels"]).split("\t"))
-        common = dict(channels=channels, units=str(group["units"]), name=str(group["name"]),
-                      metadata=json.loads(str(group["metadata"])))
-        if group["kind"] == "brdf":
-            values = _array(group, "values", np.float32).reshape(grid.shape + (len(channels),))
-            return TabulatedBRDF(grid, values, **common)
-        kinds = _array(group, "slice_kind", np.int32)
-        theta_i = _array(group, "slice_theta_i", np.float64)
-        theta_v = _array(group, "slice_theta_v", np.float64)
-        counts = _array(group, "slice_count", np.int64)
-        phi_v = _array(group, "phi_v", np.float64)
-        values = _array(group, "values", np.float64).reshape(-1, len(channels))
-        if not (kinds.size == theta_i.size == theta_v.size == counts.size) or counts.sum() != phi_v.size \
-                or phi_v.size != values.shape[0]:
-            raise BRDFSlicesError("stored slice arrays have inconsistent lengths")
-        starts = np.concatenate([[0], np.cumsum(counts)])
-        slices = [Slice(_KINDS[int(k)], ti, tv, phi_v[a:b], values[a:b])
-                  for k, ti, tv, a, b in zip(kinds, theta_i, theta_v, starts[:-1], starts[1:])]
-        return SliceMeasurement(float(group["alpha"]), float(group["beta"]), slices, grid, **common)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # numpy's cast and deprecation warnings mean damaged arrays
+            return _load(group)
     except BRDFSlicesError as error:
         raise BRDFSlicesError(f"stored measurement is damaged: {error.problem}", where) from None
-    except (KeyError, ValueError, TypeError, IndexError, ZeroDivisionError) as error:
+    except (KeyError, ValueError, TypeError, IndexError, ZeroDivisionError, OverflowError, RecursionError,
+            Warning) as error:
         raise BRDFSlicesError(f"stored measurement is damaged ({type(error).__name__}: {error})", where) from None
+
+
+def _load(group):
+    """The stored data of ``group`` (raises on damaged data; :func:`load` names the block)."""
+    if group.get("format") != FORMAT or int(group.get("version", 0)) > VERSION:
+        raise BRDFSlicesError(f"stored data has format {group.get('format')!r} version "
+                              f"{group.get('version')!r}; this version reads {FORMAT!r} ≤ {VERSION}")
+    theta = _array(group, "grid_theta", np.float64)
+    n_phi = float(group["grid_n_phi"])
+    if not (n_phi == int(n_phi) and n_phi >= 1 and theta.size >= 1 and theta.size * n_phi <= MAX_GRID_SIDE):
+        raise BRDFSlicesError(f"stored grid of {theta.size} elevations × {group['grid_n_phi']!r} azimuths is "
+                              f"not a valid grid (nθ·nφ ≤ {MAX_GRID_SIDE})")
+    grid = Grid(theta, np.arange(int(n_phi)) * (360.0 / int(n_phi)))
+    channels = tuple(str(group["channels"]).split("\t"))
+    common = dict(channels=channels, units=str(group["units"]), name=str(group["name"]),
+                  metadata=json.loads(str(group["metadata"])))
+    if group["kind"] == "brdf":
+        values = _array(group, "values", np.float32).reshape(grid.shape + (len(channels),))
+        return TabulatedBRDF(grid, values, **common)
+    kinds = _array(group, "slice_kind", np.int32)
+    theta_i = _array(group, "slice_theta_i", np.float64)
+    theta_v = _array(group, "slice_theta_v", np.float64)
+    counts = _array(group, "slice_count", np.int64)
+    phi_v = _array(group, "phi_v", np.float64)
+    values = _array(group, "values", np.float64).reshape(-1, len(channels))
+    if not (kinds.size == theta_i.size == theta_v.size == counts.size) or counts.sum() != phi_v.size \
+            or phi_v.size != values.shape[0]:
+        raise BRDFSlicesError("stored slice arrays have inconsistent lengths")
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    slices = [Slice(_KINDS[int(k)], ti, tv, phi_v[a:b], values[a:b])
+              for k, ti, tv, a, b in zip(kinds, theta_i, theta_v, starts[:-1], starts[1:])]
+    return SliceMeasurement(float(group["alpha"]), float(group["beta"]), slices, grid, **common)
 
 
 def clear(id_block):

@@ -104,3 +104,26 @@ def test_png_writer(tmp_path):
     raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + 3 * w)
     assert (w, h) == (7, 5) and np.array_equal(raw[:, 1:].reshape(5, 7, 3), img)
     assert render.to_srgb8(np.array([[[0.0, 1.0, 0.5]]]))[0, 0].tolist() == [0, 255, 188]
+
+
+def test_cli_reference_render_of_a_measurement(tmp_path):
+    """INPUT may be a slice measurement: it is reconstructed with the default method first."""
+    from brdf_slices import cli
+    from brdf_slices.core import io
+    from brdf_slices.core.exr import read_exr
+    from brdf_slices.core.reconstruct import reconstruct
+    from brdf_slices.core.slices import simulate
+    brdf = ward_table()
+    measurement = simulate(brdf)
+    io.write_measurement(tmp_path / "m.exr", measurement)
+    out = tmp_path / "r.exr"
+    assert cli.main(["reference-render", str(tmp_path / "m.exr"), "-o", str(out), "--size", "32"]) == 0
+    channels, _ = read_exr(out)
+    got = np.stack([channels[c] for c in "RGB"], axis=-1)
+    expected = render.render_preview(reconstruct(io.read_measurement(tmp_path / "m.exr")), light="front", size=32)
+    assert np.allclose(got, expected, atol=1e-6)
+    assert cli.main(["reference-render", str(tmp_path / "m.exr"), "-o", str(tmp_path / "r.png"), "--size", "16",
+                     "--light", "left"]) == 0
+    assert (tmp_path / "r.png").read_bytes()[:4] == b"\x89PNG"
+    assert cli.main(["reference-render", str(tmp_path / "m.exr"), "-o", str(tmp_path / "no" / "r.exr")]) == 1
+    assert cli.main(["reference-render", str(tmp_path / "m.exr"), "-o", str(out), "--env", "nope"]) == 1

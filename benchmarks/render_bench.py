@@ -132,7 +132,7 @@ def main():
                     continue
                 with open(out_json) as fh:
                     result = json.load(fh)
-                pixels = np.load(out_json + ".npy")
+                pixels = np.load(out_json + ".npy", allow_pickle=False)
                 images[(engine, shader, samples, lighting)] = pixels
                 value = render.psnr(pixels, refs[lighting]) if shader != "principled" else None
                 rows.append((engine, shader, samples, lighting, result["times"][0], result["times"][1], value))

@@ -138,7 +138,10 @@ def read_hdr(path):
     parts = data[pos:end].split()
     if len(parts) != 4 or parts[0] != b"-Y" or parts[2] != b"+X":
         raise BRDFSlicesError(f"unsupported Radiance resolution line {data[pos:end]!r} (only -Y H +X W)", path)
-    height, width = int(parts[1]), int(parts[3])
+    try:
+        height, width = int(parts[1]), int(parts[3])
+    except ValueError:
+        raise BRDFSlicesError(f"bad Radiance resolution line {data[pos:end]!r}", path) from None
     if height < 1 or width < 1 or height * width > 2 ** 26:
         raise BRDFSlicesError(f"implausible Radiance image size {width} × {height}", path)
     buf = np.frombuffer(data, dtype=np.uint8, offset=end + 1)

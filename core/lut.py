@@ -77,21 +77,29 @@ def lut_from_pixels(pixels, header, path=None):
     if header.get("brdfSlices.layout") != LAYOUT:
         raise BRDFSlicesError(f"not a BRDF Slices lookup texture (layout {header.get('brdfSlices.layout')!r}, "
                               f"expected {LAYOUT!r})", path)
+    pixels = np.asarray(pixels)
     try:
-        theta = np.array([float(t) for t in header["brdfSlices.theta"].split(",")])
+        theta = np.array([float(t) for t in str(header["brdfSlices.theta"]).split(",")])
         n_phi = int(header["brdfSlices.phiCount"])
         pad = int(header["brdfSlices.pad"])
-        grid = Grid(theta, np.arange(n_phi) * (360.0 / n_phi))
-    except (KeyError, ValueError, BRDFSlicesError) as error:
+    except (KeyError, ValueError) as error:
         raise BRDFSlicesError(f"lookup texture header is incomplete or wrong: {error}", path) from None
+    channels = tuple(str(header.get("brdfSlices.channels", "R,G,B")).split(","))
+    if not (1 <= n_phi <= 100000 and 0 <= pad <= 16 and 1 <= theta.size <= 10000):
+        raise BRDFSlicesError(f"lookup texture header gives an implausible grid ({theta.size} elevations, "
+                              f"{n_phi} azimuths, padding {pad})", path)
+    if len(channels) not in (1, 3):
+        raise BRDFSlicesError(f"lookup texture header names {len(channels)} channels, expected 1 or 3", path)
     side = n_phi + 2 * pad
     expected = (theta.size * side, theta.size * side, 3)
-    pixels = np.asarray(pixels)
     if pixels.shape != expected:
         raise BRDFSlicesError(f"lookup texture has pixels of shape {pixels.shape}, the header says {expected}", path)
+    try:
+        grid = Grid(theta, np.arange(n_phi) * (360.0 / n_phi))
+    except BRDFSlicesError as error:
+        raise BRDFSlicesError(f"lookup texture header has a bad grid: {error}", path) from None
     tiles = pixels.reshape(theta.size, side, theta.size, side, 3)
     values = tiles[:, pad:pad + n_phi, :, pad:pad + n_phi, :]
-    channels = tuple(header.get("brdfSlices.channels", "R,G,B").split(","))
     if len(channels) == 1:
         values = values[..., :1]
     return TabulatedBRDF(grid, np.ascontiguousarray(values), channels=channels,

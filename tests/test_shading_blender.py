@@ -81,11 +81,13 @@ def test_cycles_suns_match_reference(brdf, lut_image, preview, tmp_path, shader,
 
 
 def test_tangent_rotation_and_sun_drivers(brdf, lut_image, preview, tmp_path):
-    mat = material.build_material("Test rotation", lut_image, rotation=0.0)
-    pixels = scene.render_preview(mat, tmp_path / "r.exr", light="left", size=64, tangent_rotation=30.0,
-                                  scene=preview)
-    assert material.brdf_node(mat).inputs["Rotation"].default_value == pytest.approx(math.radians(30.0))
-    assert render.psnr(pixels, render.render_preview(brdf, light="left", size=64, tangent_rotation=30.0)) >= 40
+    ref = render.render_preview(brdf, light="left", size=64, tangent_rotation=30.0)
+    for shader in ("osl", "nodes"):
+        mat = material.build_material(f"Test rotation {shader}", lut_image, shader=shader, rotation=0.0)
+        pixels = scene.render_preview(mat, tmp_path / "r.exr", light="left", size=64, tangent_rotation=30.0,
+                                      scene=preview)
+        assert material.brdf_node(mat).inputs["Rotation"].default_value == pytest.approx(math.radians(30.0))
+        assert render.psnr(pixels, ref) >= 40, shader
     # the sun inputs follow the Sun object through drivers: turn the left sun to the front
     sun = preview.objects[f"{preview.name} Sun left"]
     try:
@@ -108,6 +110,12 @@ def test_environment_nodes_and_osl(brdf, lut_image, preview, env, tmp_path):
                                       scene=preview)
         value = render.psnr(pixels, ref)
         assert value >= minimum, f"{shader} under {env.name}: {value:.1f} dB"
+    # the light list is named after its content (OSL caches textures by file name)
+    lists = [f for f in os.listdir(tmp_path) if f.endswith(".exr") and "_lights" in f]
+    assert len(lists) == 1 and lists[0].startswith(env.name + "-")
+    dimmer = envmap.EnvironmentMap(env.pixels * 0.5, name=env.name)
+    material.set_material_environment(mat, dimmer, lights_folder=str(tmp_path))
+    assert len([f for f in os.listdir(tmp_path) if "_lights" in f]) == 2
     # removing the environment leaves the suns only
     material.set_material_environment(mat, None)
     pixels = scene.render_preview(mat, tmp_path / "front.exr", light="front", size=size, scene=preview)

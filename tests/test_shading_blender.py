@@ -196,3 +196,16 @@ def test_envmap_pixels_match_blender(shared_envmaps_or_none):
         image.pixels.foreach_get(px)
         px = px.reshape(h, w, 4)[::-1, :, :3]  # Blender's rows run bottom-up
         assert np.array_equal(px, envmap.load_envmap(source).pixels), source
+
+
+def test_other_grid(preview, tmp_path):
+    """A finer θ / coarser φ grid than UTIA's goes through the same LUT layout and shaders."""
+    from brdf_slices.core.brdf import Grid
+    brdf = ward_table(Grid.regular(10.0, 15.0, 80.0))
+    lut.write_lut(tmp_path / "grid.exr", brdf)
+    image = nodes.load_lut_image(tmp_path / "grid.exr")
+    ref = render.render_preview(brdf, light="left", size=64, tangent_rotation=20.0)
+    for shader in ("nodes", "osl"):
+        mat = material.build_material(f"Test grid {shader}", image, shader=shader, rotation=math.radians(20.0))
+        pixels = scene.render_preview(mat, tmp_path / f"{shader}.exr", light="left", size=64, scene=preview)
+        assert render.psnr(pixels, ref) >= 40, shader

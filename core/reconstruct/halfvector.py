@@ -70,12 +70,14 @@ def half_vectors(wi, wv):
 
 
 def sample_directions(measurement):
-    """Light and view directions (N, 3) of every sample, in the measurement's sample order."""
+    """Light and view directions (N, 3) of every sample, in the measurement's sample order,
+    and the number of the slice each sample belongs to (N,)."""
     wi, wv = [], []
     for s in measurement.slices:
         wi.append(to_cartesian(np.radians(s.theta_i), np.radians(s.phi_i(measurement.alpha, measurement.beta))))
         wv.append(to_cartesian(np.radians(s.theta_v), np.radians(s.phi_v)))
-    return np.concatenate(wi), np.concatenate(wv)
+    group = np.repeat(np.arange(len(measurement.slices)), [s.phi_v.size for s in measurement.slices])
+    return np.concatenate(wi), np.concatenate(wv), group
 
 
 def _angle(a, b):
@@ -102,9 +104,10 @@ def smallest(score, k):
 CHUNK = 1 << 22  # score entries per block of points (16 MiB of float32)
 
 
-def neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius):
+def neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius):
     """(idx, w) of shape (P, K): the Shepard rows of the configurations (``wi_p``, ``wv_p``)
-    (P, 3), all of one elevation pair, from the samples (``wi_s``, ``wv_s``) (N, 3).
+    (P, 3), all of one elevation pair, from the samples (``wi_s``, ``wv_s``) (N, 3) of the
+    slices ``group_s`` (N,): the nearest sample of each of the K nearest slices.
 
     D² = |ωh − ωh'|²/σh² + |e − e'|²/σe² + (θd − θd')²/σd² + (|ωi − ωi'|² + |ωv − ωv'|²)/σw²,
     e the elevation pair, taken over the nearer of the sample's two orders (ωi, ωv) and
@@ -112,17 +115,29 @@ def neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, n
     with the same half vector, elevations and θd (the rotation about ωh), e.g. the axial slice
     at θi = θv, α = 180°, where ωh is the normal for every sample.  For unit vectors
     |a − b|² = 2 − 2 a·b, so the ranking is two float32 matrix products; the chosen D² are
-    recomputed in float64.  Points are processed in blocks of at most ``CHUNK`` scores.
+    recomputed in float64.  Taking at most one neighbour per slice spreads the K neighbours
+    over several slice curves instead of K adjacent samples of one (+0.9 dB on the demo set,
+    +1.3 dB on the tuning set).  Points are processed in blocks of at most ``CHUNK`` scores.
     """
     step = max(1, CHUNK // max(1, wi_s.shape[0]))
     if wi_p.shape[0] > step:
-        parts = [_neighbour_rows(wi_p[k:k + step], wv_p[k:k + step], wi_s, wv_s, sigma_h, sigma_e, sigma_w,
-                                 sigma_d, neighbours, radius) for k in range(0, wi_p.shape[0], step)]
+        parts = [_neighbour_rows(wi_p[k:k + step], wv_p[k:k + step], wi_s, wv_s, group_s, sigma_h, sigma_e,
+                                 sigma_w, sigma_d, neighbours, radius) for k in range(0, wi_p.shape[0], step)]
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
-    return _neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius)
+    return _neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius)
 
 
-def _neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius):
+def _per_group(group):
+    """(G, L) positions of each group's members, padded with −1."""
+    labels, inverse, counts = np.unique(group, return_inverse=True, return_counts=True)
+    order = np.argsort(inverse, kind="stable")
+    pad = np.full((labels.size, counts.max()), -1, dtype=np.intp)
+    rank = np.arange(group.size) - np.repeat(np.cumsum(counts) - counts, counts)
+    pad[inverse[order], rank] = order
+    return pad
+
+
+def _neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius):
     e_p = np.array([_elevations(wi_p[0]), _elevations(wv_p[0])])
     t_i, t_v = _elevations(wi_s), _elevations(wv_s)
     de_direct = (t_i - e_p[0]) ** 2 + (t_v - e_p[1]) ** 2
@@ -132,9 +147,10 @@ def _neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, 
     if cand.size == 0:
         cand = np.flatnonzero(de <= de.min() + 1e-12)
     wi_s, wv_s, de_direct, de_swap = wi_s[cand], wv_s[cand], de_direct[cand], de_swap[cand]
+    pad = _per_group(group_s[cand])
     h_p, h_s = half_vectors(wi_p, wv_p), half_vectors(wi_s, wv_s)
     c_p, c_s = _angle(wi_p, h_p), _angle(wi_s, h_s)  # θd, the same for both orders
-    k = int(min(max(neighbours, 1), cand.size))
+    k = int(min(max(neighbours, 1), pad.shape[0]))
 
     def scores(near=None):
         """D² of both orders, as the float32 ranking (near=None) or in float64 at ``near``."""
@@ -153,23 +169,31 @@ def _neighbour_rows(wi_p, wv_p, wi_s, wv_s, sigma_h, sigma_e, sigma_w, sigma_d, 
                            + (c_p[:, None] - c_s[near]) ** 2 / sigma_d ** 2)
         return out
 
-    if k < cand.size:
-        direct, swap = scores()
-        near = smallest(np.minimum(direct, swap, out=direct), k)
-    else:
-        near = np.broadcast_to(np.arange(cand.size), (h_p.shape[0], cand.size))
+    direct, swap = scores()
+    score = np.minimum(direct, swap, out=direct)
+    by_group = np.where(pad >= 0, score[:, np.maximum(pad, 0)], np.inf)   # (P, G, L)
+    best = by_group.argmin(axis=2)                                         # nearest member of each group
+    groups = smallest(np.take_along_axis(by_group, best[..., None], axis=2)[..., 0], k)
+    near = pad[groups, np.take_along_axis(best, groups, axis=1)]
     direct, swap = scores(near)
     dk = np.minimum(direct, swap)
     w = 1.0 / np.maximum(dk, EXACT)
-    # a grid point that is a sample reads it alone: the sample measured in this order first,
-    # else the one measured in the mirrored order (reciprocity)
-    for exact in (direct < EXACT, swap < EXACT):
-        rows = np.flatnonzero(exact.any(axis=1) & (w.max(axis=1) < np.inf))
-        if rows.size:
-            w[rows] = 0.0
-            w[rows, np.argmax(exact[rows], axis=1)] = np.inf
-    w = np.where(np.isinf(w).any(axis=1, keepdims=True), np.isinf(w).astype(float), w)
     w /= w.sum(axis=1, keepdims=True)
+    # a grid point that is a sample reads it alone: the sample measured in this order first,
+    # else the one measured in the mirrored order (reciprocity).  float32 scores cannot
+    # separate such a sample from its mirror twin, so near-zero scores are checked in float64.
+    offset = 2.0 / sigma_h ** 2 + 4.0 / sigma_w ** 2 + c_p ** 2 / sigma_d ** 2  # D² = score + offset
+    rows, cols = np.nonzero(score < (1e-2 - offset)[:, None])
+    if rows.size:
+        pair = lambda a, b: np.einsum("pc,pc->p", a[rows], b[cols])
+        d = [np.maximum(2.0 - 2.0 * pair(h_p, h_s), 0.0) / sigma_h ** 2 + e[cols] / sigma_e ** 2
+             + np.maximum(4.0 - 2.0 * (pair(wi_p, s_i) + pair(wv_p, s_v)), 0.0) / sigma_w ** 2
+             + (c_p[rows] - c_s[cols]) ** 2 / sigma_d ** 2
+             for s_i, s_v, e in ((wi_s, wv_s, de_direct), (wv_s, wi_s, de_swap))]
+        for exact in (d[1] < EXACT, d[0] < EXACT):  # the direct match is written last and wins
+            near[rows[exact], 0] = cols[exact]
+            w[rows[exact]] = 0.0
+            w[rows[exact], 0] = 1.0
     return cand[near], w
 
 
@@ -200,7 +224,7 @@ class HalfVectorOperator:
             self.fallback = Operator(grid, subspace_geometries(measurement), linear, {}, self.n_samples, keep=False)
             return
         self.fallback = None
-        wi_s, wv_s = sample_directions(measurement)
+        wi_s, wv_s, group_s = sample_directions(measurement)
         az = AzimuthGrid.of(grid)
         t = np.radians(grid.theta)
         n_t, n_p = t.size, grid.phi.size
@@ -216,16 +240,16 @@ class HalfVectorOperator:
                 else:
                     wi = to_cartesian(t[a], az.phi_i)
                     wv = to_cartesian(t[b], az.phi_v)
-                    idx, w = neighbour_rows(wi, wv, wi_s, wv_s, *shepard_parameters(params))
+                    idx, w = neighbour_rows(wi, wv, wi_s, wv_s, group_s, *shepard_parameters(params))
                     part = SparseRows(idx, w), np.arange(self.n_samples)
                 parts.append(part)
                 maps.append(rows)
                 self.blocks.append((a, b, start))
                 start += n_p * n_p
         self._rows = SparseRows.concatenate(parts, maps, start)
-        self._isotropic_setup(geoms, wi_s, wv_s, az, t, params)
+        self._isotropic_setup(geoms, wi_s, wv_s, group_s, az, t, params)
 
-    def _isotropic_setup(self, geoms, wi_s, wv_s, az, t, params):
+    def _isotropic_setup(self, geoms, wi_s, wv_s, group_s, az, t, params):
         """Rows of the isotropic rule and the evidence to choose it (subspaces θi ≠ θv, both > 0,
         with both slices): the axial slice predicted without itself by each rule."""
         self.ratio = float(params["isotropic_ratio"])
@@ -243,7 +267,7 @@ class HalfVectorOperator:
             left = g.sample_index[g.axial.index]
             rest = np.setdiff1d(np.arange(self.n_samples), left)
             h_idx, h_w = neighbour_rows(to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v), wi_s[rest], wv_s[rest],
-                                        *shepard_parameters(params))
+                                        group_s[rest], *shepard_parameters(params))
             i_idx, i_w = isotropic_rows(g, phi_i, phi_v)
             self.checks.append(((a, b), left, rest[h_idx], h_w, g.sample_index[i_idx], i_w))
             idx, w = exact_samples(g, az, *(np.array(x) for x in isotropic_rows(g, az.phi_i, az.phi_v)))

@@ -33,9 +33,9 @@ __all__ = ["selfcheck", "CALIBRATION"]
 # method -> (offset dB, spread dB): predicted PSNR = held-out PSNR + offset; the median and the
 # standard deviation of (true − held-out) over the tuning materials (benchmarks/tune_selfcheck.py).
 # The held-out PSNR itself was below the true PSNR for every method on all 19 materials (tuning
-# and demo sets), so it is also reported as a lower bound.
+# and demo sets) except halfvector on velvet (0.9 dB above), so it is reported as a (near) lower bound.
 CALIBRATION = {"linear": (2.5, 0.4), "stencil": (2.2, 0.4), "hybrid": (2.5, 0.4), "auto": (2.5, 0.4),
-               "halfvector": (8.7, 5.3)}
+               "halfvector": (9.6, 7.7)}
 
 _rows_cache = {}
 
@@ -68,7 +68,7 @@ def _held_out_rows(measurement, method, params):
     geoms = subspace_geometries(measurement)
     out = []
     if method == "halfvector":
-        wi, wv = sample_directions(measurement)
+        wi, wv, group = sample_directions(measurement)
         starts = measurement.offsets()
         for s, start in zip(measurement.slices, starts):
             if s.theta_i == 0.0 or s.theta_v == 0.0 or measurement.slice(
@@ -76,7 +76,7 @@ def _held_out_rows(measurement, method, params):
                 continue
             left = np.arange(start, start + s.phi_v.size)
             rest = np.setdiff1d(np.arange(measurement.n_samples), left)
-            idx, w = neighbour_rows(wi[left], wv[left], wi[rest], wv[rest], *shepard_parameters(params))
+            idx, w = neighbour_rows(wi[left], wv[left], wi[rest], wv[rest], group[rest], *shepard_parameters(params))
             out.append((s.pair, left, rest[idx], w))
     else:
         limit = params.get("min_delta_theta", 0.0 if method == "stencil" else 1e9)

@@ -146,8 +146,10 @@ def _neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, 
     cand = np.flatnonzero(de <= radius * radius + 1e-12)
     if cand.size == 0:
         cand = np.flatnonzero(de <= de.min() + 1e-12)
+    cand = cand[np.argsort(group_s[cand], kind="stable")]  # each slice's samples contiguous
     wi_s, wv_s, de_direct, de_swap = wi_s[cand], wv_s[cand], de_direct[cand], de_swap[cand]
     pad = _per_group(group_s[cand])
+    starts = pad[:, 0]
     h_p, h_s = half_vectors(wi_p, wv_p), half_vectors(wi_s, wv_s)
     c_p, c_s = _angle(wi_p, h_p), _angle(wi_s, h_s)  # θd, the same for both orders
     k = int(min(max(neighbours, 1), pad.shape[0]))
@@ -171,10 +173,11 @@ def _neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, 
 
     direct, swap = scores()
     score = np.minimum(direct, swap, out=direct)
-    by_group = np.where(pad >= 0, score[:, np.maximum(pad, 0)], np.inf)   # (P, G, L)
-    best = by_group.argmin(axis=2)                                         # nearest member of each group
-    groups = smallest(np.take_along_axis(by_group, best[..., None], axis=2)[..., 0], k)
-    near = pad[groups, np.take_along_axis(best, groups, axis=1)]
+    groups = smallest(np.minimum.reduceat(score, starts, axis=1), k)     # the k nearest slices
+    members = pad[groups]                                                  # (P, k, L)
+    points = np.arange(score.shape[0])[:, None, None]
+    best = np.where(members >= 0, score[points, np.maximum(members, 0)], np.inf).argmin(axis=2)
+    near = np.take_along_axis(members, best[..., None], axis=2)[..., 0]    # nearest sample of each
     direct, swap = scores(near)
     dk = np.minimum(direct, swap)
     w = 1.0 / np.maximum(dk, EXACT)

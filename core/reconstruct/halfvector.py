@@ -14,9 +14,9 @@ with ωh the unit half vector, e = (θi, θv) the elevation pair, θd the differ
 (between ωi and ωh) and the last term separating configurations that share ωh, e and θd (the
 rotation about ωh; e.g. the whole axial slice at θi = θv, α = 180°, has ωh = normal).  Each
 sample enters in both orders (ωi, ωv) and (ωv, ωi), D taking the nearer (reciprocity; ωh and
-θd are symmetric).  A grid point takes the inverse-square-distance weighted mean of its
-``neighbours`` nearest samples (Shepard interpolation, weights 1/D²) among those whose
-elevation pair lies within ``radius``.
+θd are symmetric).  A grid point takes the inverse-square-distance weighted mean (Shepard
+interpolation, weights 1/D²) of the nearest sample of each of its ``neighbours`` nearest
+slices, among the samples whose elevation pair lies within ``radius``.
 
 * The half-vector term lets the highlight of P be read wherever a slice of *any* subspace
   crossed the same half vector, e.g. the axial slice of a neighbouring elevation pair, which

@@ -10,7 +10,7 @@ import numpy as np
 from . import metrics
 from .brdf import TabulatedBRDF
 from .errors import BRDFSlicesError
-from .reconstruct import DEFAULT_METHOD, METHODS, reconstruct
+from .reconstruct import DEFAULT_METHOD, METHODS, reconstruct, selfcheck
 from .slices import simulate
 
 __all__ = ["measured_mask", "evaluate_material", "evaluate", "format_table", "plot_report"]
@@ -49,14 +49,16 @@ def evaluate_material(reference, methods=None, alpha=180.0, beta=180.0, **plan_o
     """Per-method PSNRs of one reference BRDF.
 
     Returns ``{"name", "psnr": {method: {"raw", "log", "unmeasured"}},
-    "per_class": {method: {|Δθ|: raw dB}}, "n_samples"}``.
+    "per_class": {method: {|Δθ|: raw dB}}, "selfcheck": {method: {...}}, "n_samples"}``; the
+    self-check is what the measurement alone says of each method (``reconstruct.selfcheck``).
     """
     if not isinstance(reference, TabulatedBRDF):
         raise BRDFSlicesError("evaluation needs a full tabulated BRDF as reference")
     methods = list(METHODS) if methods is None else list(methods)
     measurement = simulate(reference, alpha=alpha, beta=beta, **plan_options)
     unmeasured = ~measured_mask(measurement)
-    result = {"name": reference.name, "n_samples": measurement.n_samples, "psnr": {}, "per_class": {}}
+    result = {"name": reference.name, "n_samples": measurement.n_samples, "psnr": {}, "per_class": {},
+              "selfcheck": {}}
     for method in methods:
         rec = reconstruct(measurement, method).values
         result["psnr"][method] = {
@@ -66,6 +68,7 @@ def evaluate_material(reference, methods=None, alpha=180.0, beta=180.0, **plan_o
         }
         per = metrics.psnr_per_elevation_difference(reference.values, rec, reference.grid.theta)
         result["per_class"][method] = {float(k): float(v) for k, v in per.items()}
+        result["selfcheck"][method] = selfcheck(measurement, method)
     return result
 
 
@@ -104,6 +107,11 @@ def format_table(report):
                       for m in methods)
     lines.append(f"{'mean':<{name_w}}  {cells}")
     lines.append(f"default method: {report['default_method']}")
+    default = report["default_method"]
+    for r in report["materials"]:
+        check = r.get("selfcheck", {}).get(default)
+        if check:
+            lines.append(f"self-check of {default} on {r['name']} (no reference used): {check['note']}")
     return "\n".join(lines)
 
 

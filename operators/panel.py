@@ -14,6 +14,9 @@ from .props import settings
 _QUALITY_LABELS = (
     ("method", "Method", "{}"),
     ("seconds", "Time", "{:.3f} s"),
+    ("selfcheck_psnr_db", "Self-check PSNR", "{:.1f} dB"),
+    ("selfcheck_uncertainty_db", "Self-check ±", "{:.1f} dB"),
+    ("selfcheck_held_out_psnr_db", "Held-out Slices", "{:.1f} dB"),
     ("sample_residual", "Sample Residual", "{:.2e}"),
     ("stencil_subspaces", "Stencil Subspaces", "{}"),
     ("subspaces_covered", "Covered Subspaces", "{}"),
@@ -65,6 +68,8 @@ def draw_brdf_slices(layout, context):
             if key in figures:
                 grid.label(text=label)
                 grid.label(text=fmt.format(figures[key]))
+        if figures.get("selfcheck_note"):
+            box.label(text=figures["selfcheck_note"])
     if s.lut_image is not None:
         layout.label(text=f"LUT: {s.lut_image.name}", icon='IMAGE_DATA')
     if s.preview_image is not None:

@@ -165,8 +165,11 @@ def quality_report(measurement, brdf, method, params, seconds):
       reciprocity (θi ↔ θv); the rest are filled from the nearest covered pairs.
     * ``stencil_subspaces``: pairs reconstructed with stencils (method auto, hybrid, stencil).
     * ``negative_fraction``, ``value_min``, ``value_max``: the reconstructed values.
+    * ``selfcheck_*``: how much to trust the result from the measurement alone
+      (``core.reconstruct.selfcheck``: whole slices left out and predicted, calibrated on the
+      tuning materials): expected raw PSNR, its ± and the held-out figure (a near lower bound).
     """
-    from ..core.reconstruct import anisotropy, prepare
+    from ..core.reconstruct import anisotropy, prepare, selfcheck
     from ..core.slices import PlannedSlice, simulate
     values = np.asarray(brdf.values)
     plan = [PlannedSlice(s.kind, s.theta_i, s.theta_v, tuple(float(p) for p in s.phi_v)) for s in measurement.slices]
@@ -186,6 +189,11 @@ def quality_report(measurement, brdf, method, params, seconds):
         "value_min": float(values.min()),
         "value_max": float(values.max()),
     }
+    check = selfcheck(measurement, method, **params)
+    for key in ("predicted_psnr_db", "uncertainty_db", "held_out_psnr_db"):
+        if check.get(key) is not None:
+            report["selfcheck_" + key.replace("predicted_", "")] = float(check[key])
+    report["selfcheck_note"] = check["note"]
     if method == "auto":
         choices = prepare(measurement, method, **params).choices(measurement)
         report["stencil_subspaces"] = sum(1 for v in choices.values() if v == "stencil")

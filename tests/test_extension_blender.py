@@ -381,6 +381,8 @@ def test_reconstruct_every_method(session):
         assert rec["stored_method"] == method
         q = rec["quality"]
         assert q["method"] == method and q["sample_residual"] < 1e-6 and q["subspaces_covered"] == 36
+        assert q["selfcheck_uncertainty_db"] > 0 and "PSNR" in q["selfcheck_note"]
+        assert q["selfcheck_held_out_psnr_db"] <= q["selfcheck_psnr_db"]
     assert R["reconstruct"]["linear"]["quality"].get("stencil_subspaces") is None
     assert R["reconstruct"]["hybrid"]["quality"]["stencil_subspaces"] > \
         R["hybrid60"]["quality"]["stencil_subspaces"] > 0

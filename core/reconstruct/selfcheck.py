@@ -168,7 +168,7 @@ def selfcheck(measurement, method=None, **params):
         "per_class": {float(k): round(db(np.mean(v)), 2) for k, v in sorted(classes.items())},
         "worst_pair": [float(worst[0]), float(worst[1])], "calibrated": calibrated,
     })
-    result["note"] = (f"expected raw PSNR {predicted:.1f} ± {spread:.1f} dB, at least {held:.1f} dB (RMS error ≈ "
+    result["note"] = (f"expected raw PSNR {predicted:.1f} ± {spread:.1f} dB; held-out slices predicted at {held:.1f} dB (RMS error ≈ "
                       f"{100 * result['relative_rms']:.2g}% of the peak); least certain near "
                       f"θi, θv = {worst[0]:g}°, {worst[1]:g}°"
                       + ("" if calibrated else "; not calibrated for this geometry (held-out figure only)"))

@@ -2,15 +2,17 @@
 
 Groups (one set per LUT image and filtering; reused when they exist, docs/shading.md):
 
-- ``BRDF Slices Lookup <image> (<filtering>)``: (θi, φi, θv, φv) in radians -> colour, the
+- ``BRDF Slices View <image> (<filtering>)``: the view side of the table read, computed once
+  per group: the view's local angles (Geometry > Incoming in the frame (t, b, n)), the θv
+  weight, the φv weight and the texture u coordinates of the two tile columns.
+- ``BRDF Slices Lookup <image> (<filtering>)``: (θi, φi) and the View outputs -> colour, the
   quadrilinear table read of :mod:`core.lut`: θ explicitly between two tile rows and two
   tile columns, φ by the texture's bilinear filter inside the padded tile (``linear``, four
   lookups, Cycles) or by four ``Closest`` lookups per tile and explicit weights (``closest``,
   sixteen lookups; for EEVEE, whose linear filter uses mipmaps that the tile jumps of the
   coordinates would blur).
 - ``BRDF Slices Light <image> (<filtering>)``: one directional light: the local angles of the
-  light direction and of the view (Geometry > Incoming) in the frame (t, b, n), then
-  f · colour · max(cos θi, 0).
+  light direction, the lookup, then f · colour · max(cos θi, 0).
 - ``BRDF Slices <image> (<filtering>)``: the material's group: frame from Normal, Tangent
   and Rotation (t rotated about n, b = n × t), plus ``SUN_SLOTS`` suns (direction to the light,
   irradiance colour; :func:`drive_sun` drives them from Sun objects).  Outputs the colour and
@@ -28,11 +30,11 @@ import os
 from ..core.errors import BRDFSlicesError
 
 __all__ = ["SUN_SLOTS", "FILTERINGS", "GROUP_VERSION", "lut_layout", "load_lut_image", "ensure_node_group",
-           "ensure_lookup_group", "ensure_light_group", "ensure_env_group", "drive_sun"]
+           "ensure_view_group", "ensure_lookup_group", "ensure_light_group", "ensure_env_group", "drive_sun"]
 
 SUN_SLOTS = 2
 FILTERINGS = ("linear", "closest")
-GROUP_VERSION = 3
+GROUP_VERSION = 4
 _TAG = "brdf_slices"
 
 
@@ -187,53 +189,91 @@ def _check_filtering(filtering):
         raise BRDFSlicesError(f"unknown texture filtering {filtering!r} (expected one of {', '.join(FILTERINGS)})")
 
 
-def ensure_lookup_group(image, filtering="linear"):
-    """The lookup group of LUT ``image`` (see the module docstring), created if missing."""
+def _layout(image):
+    lay = lut_layout(image)
+    theta = lay["theta"]
+    lay.update(n_theta=len(theta), theta0=math.radians(theta[0]), d_theta=math.radians(theta[1] - theta[0]),
+               d_phi=2.0 * math.pi / lay["phi_count"])
+    return lay
+
+
+def _theta_split(b, angle, lay):
+    """(tile index i0, weight) of an elevation: s = clamp((θ − θ0)/Δθ, 0, nθ − 1), i0 ≤ nθ − 2."""
+    n = lay["n_theta"]
+    s = b.math("MULTIPLY_ADD", angle, 1.0 / lay["d_theta"], -lay["theta0"] / lay["d_theta"])
+    s = b.math("MINIMUM", b.math("MAXIMUM", s, 0.0), n - 1.0)
+    i0 = b.math("MINIMUM", b.math("FLOOR", s), n - 2.0)
+    return i0, b.math("SUBTRACT", s, i0)
+
+
+def _phi_index(b, angle, lay):
+    """The continuous azimuth index u = (φ/Δφ) mod nφ."""
+    return b.math("FLOORED_MODULO", b.math("MULTIPLY", angle, 1.0 / lay["d_phi"]), float(lay["phi_count"]))
+
+
+# Texture coordinates of pixel position p (top-down, in pixels): u = p/W, v = 1 − p/H with
+# p = tile·side + pad + φ index + 0.5.  linear: the continuous φ index (the filter does φ);
+# closest: its floor and floor + 1 (texel centres), weighted explicitly.  The view side (θv,
+# φv: the columns) is computed once per group by the View group and shared by every light.
+_VIEW = ("Weight", "Phi Weight", "U0", "U1", "U2", "U3")  # cols[c][k] = U(2c + k)
+
+
+def ensure_view_group(image, filtering="closest"):
+    """The view side of the table read: θv weight, φv weight and the four column coordinates."""
     _check_filtering(filtering)
-    name = f"BRDF Slices Lookup {image.name} ({filtering})"
-    key = f"lookup:{image.name}:{filtering}"
-    group = _existing(name, key)
+    key = f"view:{image.name}:{filtering}"
+    group = _existing(None, key)
     if group is not None:
         return group
-    lay = lut_layout(image)
-    theta, n_phi, side, width, height = lay["theta"], lay["phi_count"], lay["side"], lay["width"], lay["height"]
-    n_theta, pad = len(theta), lay["pad"]
-    d_theta = math.radians(theta[1] - theta[0])
-    d_phi = 2.0 * math.pi / n_phi
-    f = "NodeSocketFloat"
-    group, b, gi, go = _new_group(name, [("Theta In", f, 0.0), ("Phi In", f, 0.0), ("Theta Out", f, 0.0),
-                                         ("Phi Out", f, 0.0)], [("Color", "NodeSocketColor")], key)
-
-    def theta_split(angle):
-        s = b.math("MULTIPLY_ADD", angle, 1.0 / d_theta, -math.radians(theta[0]) / d_theta)
-        s = b.math("MINIMUM", b.math("MAXIMUM", s, 0.0), n_theta - 1.0)
-        i0 = b.math("MINIMUM", b.math("FLOOR", s), n_theta - 2.0)
-        return i0, b.math("SUBTRACT", s, i0)
-
-    def phi_index(angle):
-        return b.math("FLOORED_MODULO", b.math("MULTIPLY", angle, 1.0 / d_phi), float(n_phi))
-
-    i0, fi = theta_split(gi["Theta In"])
-    v0, fv = theta_split(gi["Theta Out"])
-    ui, uv = phi_index(gi["Phi In"]), phi_index(gi["Phi Out"])
-    # Texture coordinates of pixel position p (top-down, in pixels): u = p/W, v = 1 − p/H, with
-    # p = tile·side + pad + φ index + 0.5.  linear: the continuous φ index (the filter does φ);
-    # closest: its floor and floor + 1 (texel centres), weighted explicitly.
-    if filtering == "linear":
-        ji, jv, steps = ui, uv, (0,)
-    else:
-        ji, jv, steps = b.math("FLOOR", ui), b.math("FLOOR", uv), (0, 1)
-    v_first = b.math("MULTIPLY_ADD", i0, -side / height,
-                     b.math("MULTIPLY_ADD", ji, -1.0 / height, 1.0 - (pad + 0.5) / height))
+    lay = _layout(image)
+    v = "NodeSocketVector"
+    group, b, gi, go = _new_group(f"BRDF Slices View {image.name} ({filtering})",
+                                  [("Normal", v, None), ("Tangent", v, None), ("Bitangent", v, None)],
+                                  [(name, "NodeSocketFloat") for name in _VIEW], key)
+    view = b.node("ShaderNodeNewGeometry").outputs["Incoming"]
+    _, theta_v, phi_v = _local_angles(b, gi["Normal"], gi["Tangent"], gi["Bitangent"], view)
+    v0, fv = _theta_split(b, theta_v, lay)
+    uv = _phi_index(b, phi_v, lay)
+    width, side, pad = lay["width"], lay["side"], lay["pad"]
+    jv = uv if filtering == "linear" else b.math("FLOOR", uv)
     u_first = b.math("MULTIPLY_ADD", v0, side / width, b.math("MULTIPLY_ADD", jv, 1.0 / width, (pad + 0.5) / width))
-    # rows[a][j]: tile row i0 + a, texel step j; cols[c][k] likewise
-    rows = [[v_first if a == j == 0 else b.math("ADD", v_first, -(a * side + j) / height) for j in steps]
-            for a in (0, 1)]
+    steps = (0,) if filtering == "linear" else (0, 1)
     cols = [[u_first if c == k == 0 else b.math("ADD", u_first, (c * side + k) / width) for k in steps]
             for c in (0, 1)]
-    interpolation = "Linear" if filtering == "linear" else "Closest"
+    group.links.new(fv, go["Weight"])
     if filtering == "closest":
-        wi, wv = b.math("SUBTRACT", ui, ji), b.math("SUBTRACT", uv, jv)
+        group.links.new(b.math("SUBTRACT", uv, jv), go["Phi Weight"])
+    for c in (0, 1):
+        for k in (0, 1):
+            group.links.new(cols[c][min(k, len(steps) - 1)], go[f"U{2 * c + k}"])
+    return group
+
+
+def ensure_lookup_group(image, filtering="closest"):
+    """The table read for one light direction (θi, φi) given the View group's outputs."""
+    _check_filtering(filtering)
+    key = f"lookup:{image.name}:{filtering}"
+    group = _existing(None, key)
+    if group is not None:
+        return group
+    lay = _layout(image)
+    f = "NodeSocketFloat"
+    group, b, gi, go = _new_group(f"BRDF Slices Lookup {image.name} ({filtering})",
+                                  [("Theta In", f, 0.0), ("Phi In", f, 0.0)] + [(n, f, 0.0) for n in _VIEW],
+                                  [("Color", "NodeSocketColor")], key)
+    height, side, pad = lay["height"], lay["side"], lay["pad"]
+    i0, fi = _theta_split(b, gi["Theta In"], lay)
+    ui = _phi_index(b, gi["Phi In"], lay)
+    steps = (0,) if filtering == "linear" else (0, 1)
+    ji = ui if filtering == "linear" else b.math("FLOOR", ui)
+    v_first = b.math("MULTIPLY_ADD", i0, -side / height,
+                     b.math("MULTIPLY_ADD", ji, -1.0 / height, 1.0 - (pad + 0.5) / height))
+    rows = [[v_first if a == j == 0 else b.math("ADD", v_first, -(a * side + j) / height) for j in steps]
+            for a in (0, 1)]
+    cols = [[gi[f"U{2 * c + k}"] for k in steps] for c in (0, 1)]
+    interpolation = "Linear" if filtering == "linear" else "Closest"
+    wi = b.math("SUBTRACT", ui, ji) if filtering == "closest" else None
+    wv, fv = gi["Phi Weight"], gi["Weight"]
 
     def tile(a, c):
         """Colour of tile (i0 + a, v0 + c) at (φi, φv)."""
@@ -248,38 +288,43 @@ def ensure_lookup_group(image, filtering="linear"):
 
 
 def _local_angles(b, n, t, bt, w):
-    """(θ, φ) of direction ``w`` in the frame (t, bt, n) (facts §2: φ from the tangent)."""
+    """(cos θ, θ, φ) of direction ``w`` in the frame (t, bt, n) (facts §2: φ from the tangent)."""
     z = b.vec("DOT_PRODUCT", n, w)
     theta = b.math("ARCCOSINE", z)  # a safe acos in Cycles and EEVEE
     phi = b.math("ARCTAN2", b.vec("DOT_PRODUCT", bt, w), b.vec("DOT_PRODUCT", t, w))
     return z, theta, phi
 
 
-def ensure_light_group(image, filtering="linear"):
-    """One directional light evaluated with the tabulated BRDF: f · Color · max(cos θi, 0)."""
-    name = f"BRDF Slices Light {image.name} ({filtering})"
+def ensure_light_group(image, filtering="closest"):
+    """One directional light evaluated with the tabulated BRDF: f · Color · max(cos θi, 0).
+
+    Inputs: the frame, Direction (to the light), Color, and the View group's outputs."""
     key = f"light:{image.name}:{filtering}"
-    group = _existing(name, key)
+    group = _existing(None, key)
     if group is not None:
         return group
     lookup = ensure_lookup_group(image, filtering)
     v = "NodeSocketVector"
-    group, b, gi, go = _new_group(name, [("Normal", v, None), ("Tangent", v, None), ("Bitangent", v, None),
-                                         ("Direction", v, (0.0, 0.0, 1.0)), ("Color", "NodeSocketColor",
-                                                                               (0.0, 0.0, 0.0, 1.0))],
+    group, b, gi, go = _new_group(f"BRDF Slices Light {image.name} ({filtering})",
+                                  [("Normal", v, None), ("Tangent", v, None), ("Bitangent", v, None),
+                                   ("Direction", v, (0.0, 0.0, 1.0)), ("Color", "NodeSocketColor", (0.0, 0.0, 0.0, 1.0))]
+                                  + [(n, "NodeSocketFloat", 0.0) for n in _VIEW],
                                   [("Color", "NodeSocketColor")], key)
-    n, t, bt = gi["Normal"], gi["Tangent"], gi["Bitangent"]
     wi = b.vec("NORMALIZE", gi["Direction"])
-    view = b.node("ShaderNodeNewGeometry").outputs["Incoming"]
-    zi, theta_i, phi_i = _local_angles(b, n, t, bt, wi)
-    _, theta_v, phi_v = _local_angles(b, n, t, bt, view)
-    f = b.group(lookup, Theta_In=theta_i, Phi_In=phi_i, Theta_Out=theta_v, Phi_Out=phi_v).outputs["Color"]
+    zi, theta_i, phi_i = _local_angles(b, gi["Normal"], gi["Tangent"], gi["Bitangent"], wi)
+    view = {n.replace(" ", "_"): gi[n] for n in _VIEW}
+    f = b.group(lookup, Theta_In=theta_i, Phi_In=phi_i, **view).outputs["Color"]
     out = b.vec("SCALE", b.vec("MULTIPLY", f, gi["Color"]), scale=b.math("MAXIMUM", zi, 0.0))
     group.links.new(out, go["Color"])
     return group
 
 
-def ensure_node_group(image, filtering="linear"):
+def _view_sockets(b, image, filtering, n, t, bt):
+    node = b.group(ensure_view_group(image, filtering), Normal=n, Tangent=t, Bitangent=bt)
+    return {name.replace(" ", "_"): node.outputs[name] for name in _VIEW}
+
+
+def ensure_node_group(image, filtering="closest"):
     """The material's BRDF group for LUT ``image`` (module docstring), created if missing.
 
     Inputs: Normal, Tangent, Rotation (radians about the normal), Sun k Direction (to the
@@ -306,10 +351,11 @@ def ensure_node_group(image, filtering="linear"):
     t = b.vec("ADD", b.vec("SCALE", t0, scale=b.math("COSINE", rot)),
               b.vec("SCALE", b.vec("CROSS_PRODUCT", n, t0), scale=b.math("SINE", rot)))
     bt = b.vec("CROSS_PRODUCT", n, t)
+    view = _view_sockets(b, image, filtering, n, t, bt)
     total = None
     for k in range(1, SUN_SLOTS + 1):
         col = b.group(light, Normal=n, Tangent=t, Bitangent=bt, Direction=gi[f"Sun {k} Direction"],
-                      Color=gi[f"Sun {k} Color"]).outputs["Color"]
+                      Color=gi[f"Sun {k} Color"], **view).outputs["Color"]
         total = col if total is None else b.vec("ADD", total, col)
     group.links.new(total, go["Color"])
     group.links.new(n, go["Normal"])
@@ -318,7 +364,7 @@ def ensure_node_group(image, filtering="linear"):
     return group
 
 
-def ensure_env_group(image, key, directions, colours, filtering="linear"):
+def ensure_env_group(image, key, directions, colours, filtering="closest"):
     """A group of fixed directional lights (e.g. median-cut lights of an environment map).
 
     ``key`` names the light set (e.g. ``"grace 32"``); ``directions`` (K, 3) to the lights in
@@ -337,11 +383,12 @@ def ensure_env_group(image, key, directions, colours, filtering="linear"):
     group, b, gi, go = _new_group(name, [("Normal", v, None), ("Tangent", v, None), ("Bitangent", v, None),
                                          ("Strength", "NodeSocketFloat", 1.0)],
                                   [("Emission", "NodeSocketShader")], key=full_key)
+    view = _view_sockets(b, image, filtering, gi["Normal"], gi["Tangent"], gi["Bitangent"])
     total = None
     for d, col in zip(directions, colours):
         out = b.group(light, Normal=gi["Normal"], Tangent=gi["Tangent"], Bitangent=gi["Bitangent"],
                       Direction=tuple(float(x) for x in d),
-                      Color=tuple(float(x) for x in col) + (1.0,)).outputs["Color"]
+                      Color=tuple(float(x) for x in col) + (1.0,), **view).outputs["Color"]
         emit = b.node("ShaderNodeEmission")
         b.feed(emit.inputs["Color"], out)
         b.feed(emit.inputs["Strength"], gi["Strength"])

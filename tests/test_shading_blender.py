@@ -167,20 +167,25 @@ def test_cli_bake_render_and_reference(brdf, tmp_path):
     assert cli.main(["render", str(src), "-o", str(tmp_path / "x.exr"), "--engine", "eevee", "--shader", "osl"]) == 1
 
 
-def test_eevee_nodes_in_subprocess(brdf, tmp_path):
+def test_eevee_nodes_in_subprocess(brdf, env, tmp_path):
+    """EEVEE (node group, closest filtering): suns at 128² and the environment (32 median-cut
+    lights, near EEVEE's 64 KiB uniform limit) at 64², through the CLI in a subprocess."""
     from brdf_slices.core import io
     src = tmp_path / "fabric.bin"
     io.write_brdf(src, brdf)
-    outs = {light: tmp_path / f"eevee_{light}.exr" for light in ("front", "left")}
-    code = ("import sys; from brdf_slices import cli; src, a, b = sys.argv[1:4]; "
+    outs = {light: tmp_path / f"eevee_{light}.exr" for light in ("front", "left", "env")}
+    code = ("import sys; from brdf_slices import cli; src, a, b, c, env = sys.argv[1:6]; "
             "sys.exit(cli.main(['render', src, '-o', a, '--engine', 'eevee', '--light', 'front']) or "
-            "cli.main(['render', src, '-o', b, '--engine', 'eevee', '--light', 'left']))")
-    proc = subprocess.run([sys.executable, "-c", code, str(src), str(outs["front"]), str(outs["left"])],
+            "cli.main(['render', src, '-o', b, '--engine', 'eevee', '--light', 'left']) or "
+            "cli.main(['render', src, '-o', c, '--engine', 'eevee', '--env', env, '--size', '64']))")
+    proc = subprocess.run([sys.executable, "-c", code, str(src), *map(str, outs.values()), env.source],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    for light, path in outs.items():
-        value = render.psnr(read(path), render.render_preview(brdf, light=light, size=128))
+    for light in ("front", "left"):
+        value = render.psnr(read(outs[light]), render.render_preview(brdf, light=light, size=128))
         assert value >= 35.0, f"EEVEE {light}: {value:.1f} dB"
+    value = render.psnr(read(outs["env"]), render.render_preview(brdf, env=env, size=64))
+    assert value >= 30.0, f"EEVEE under {env.name}: {value:.1f} dB"
 
 
 def test_envmap_pixels_match_blender(shared_envmaps_or_none):

@@ -174,4 +174,6 @@ def set_material_environment(material, env=None, n_lights=None, strength=1.0, li
 
 
 NODE_ENV_LIGHTS = 32
-"""Median-cut lights of the node group's environment (50 dB on grace with the demo fabric at 64)."""
+"""Median-cut lights of the node group's environment: 40 dB on grace, 34 dB on Blender's forest
+with the demo fabric; sharp metals under forest get 25–31 dB (64 lights: 32–36 dB, Cycles only:
+EEVEE's 64 KiB uniform block holds about 32 lights)."""

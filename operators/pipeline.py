@@ -398,7 +398,7 @@ def refresh_material(mat):
     return True
 
 
-def render_preview(mat, light="front", env=None, size=128, samples=16, engine="cycles", context=None):
+def render_preview(mat, light="front", env=None, size=128, samples=4, engine="cycles", context=None):
     """Render the canonical preview of ``mat`` (``shading.scene``) and load it as its preview image.
 
     The render uses a temporary copy of the material in a temporary preview scene, both

@@ -29,7 +29,8 @@ class BRDF_SLICES_OT_render_preview(MaterialOperatorMixin, Operator):
 
     light: EnumProperty(name="Light", items=LIGHTS, default='front')
     size: IntProperty(name="Size", default=128, min=16, max=2048)
-    samples: IntProperty(name="Samples", default=16, min=1, max=4096)
+    samples: IntProperty(name="Samples", default=4, min=1, max=4096,
+                         description="The shaders are noise-free; samples only smooth the silhouette")
     engine: EnumProperty(name="Engine", items=ENGINES, default='cycles')
 
     def execute(self, context):

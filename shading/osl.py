@@ -13,6 +13,7 @@ import os
 import numpy as np
 
 from ..core.errors import BRDFSlicesError
+from ..core.names import safe_filename
 
 __all__ = ["OSL_PATH", "OSL_ENV_LIGHTS", "script_text", "add_script_node", "set_environment",
            "write_light_list", "light_set_digest"]
@@ -89,7 +90,7 @@ def set_environment(node, lut_image, env, n_lights=None, strength=1.0, folder=No
     directions, colours = median_cut(env, n_lights)
     # the content hash is in the name: OSL caches textures by file name for the process's life
     digest = light_set_digest(directions, colours)
-    path = os.path.join(folder, f"{env.name}-{digest}_lights{len(directions)}.exr")
+    path = os.path.join(folder, f"{safe_filename(env.name, 'env')}-{digest}_lights{len(directions)}.exr")
     write_light_list(path, directions, colours)
     node.inputs["Lights"].default_value = path
     node.inputs["LightCount"].default_value = len(directions)

@@ -196,3 +196,13 @@ def test_bad_method_and_parameters(fabric):
     m.slices[3].values[5, 0] = np.nan
     with pytest.raises(BRDFSlicesError, match="NaN"):
         reconstruct(m, "linear")
+
+
+def test_halfvector_without_kept_rows_says_it_fell_back(fabric):
+    from brdf_slices.core.errors import BRDFSlicesWarning
+    m = simulate(fabric)
+    with pytest.warns(BRDFSlicesWarning, match="streamed linear"):
+        rec = reconstruct(m, "halfvector", keep=False)
+    assert rec.metadata["rows"] == "linear"
+    assert np.array_equal(rec.values, reconstruct(m, "linear").values)
+    assert "rows" not in reconstruct(m, "halfvector").metadata

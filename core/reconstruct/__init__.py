@@ -8,12 +8,13 @@ Every method is prepared once per geometry (grid, α, β, sample positions) into
 that is cached and then applied to any number of materials (:func:`prepare`).
 """
 
+import warnings
 from collections import OrderedDict
 
 import numpy as np
 
 from ..brdf import TabulatedBRDF
-from ..errors import BRDFSlicesError
+from ..errors import BRDFSlicesError, BRDFSlicesWarning
 from ..measurement import SliceMeasurement
 from . import auto, halfvector, hybrid, linear, stencil
 from .anisotropy import anisotropy
@@ -117,5 +118,9 @@ def reconstruct(measurement, method=None, keep=None, **params):
         values = op.apply(samples)
     metadata = {"method": method, "params": dict(op.params), "source": measurement.name,
                 "alpha": measurement.alpha, "beta": measurement.beta}
+    if getattr(op, "fallback", None) is not None:
+        metadata["rows"] = "linear"
+        warnings.warn(f"{measurement.name}: the grid is too fine to keep {method} rows in memory; "
+                      "reconstructed with the streamed linear method instead", BRDFSlicesWarning)
     return TabulatedBRDF(measurement.grid, values, channels=measurement.channels, name=measurement.name,
                          units=measurement.units, metadata=metadata)

@@ -88,6 +88,16 @@ def _result(task, ok, value, seconds):
 DIED = "the worker process died (crashed or was killed) while exporting it"
 
 
+def record_skipped(skipped, progress):
+    """{key: result} of the skipped inputs, each counted by ``progress``: where a run starts."""
+    done = {}
+    for r in skipped:
+        done[r.key] = r
+        if progress:
+            progress.update(r)
+    return done
+
+
 def run_tasks(tasks, worker, jobs=1, skipped=(), progress=None, initializer=None, in_process=False):
     """Run ``worker`` on every task; returns the results of ``skipped`` and ``tasks`` in order.
 
@@ -97,11 +107,7 @@ def run_tasks(tasks, worker, jobs=1, skipped=(), progress=None, initializer=None
     worker process.
     """
     tasks = list(tasks)
-    done = {}
-    for r in skipped:
-        done[r.key] = r
-        if progress:
-            progress.update(r)
+    done = record_skipped(skipped, progress)
 
     def finish(task, result):
         done[task.key] = result

@@ -16,7 +16,7 @@ import logging
 import os
 import time
 
-from .batch import FAILED, Result, _result, call
+from .batch import FAILED, Result, _result, call, record_skipped
 from .errors import BRDFSlicesError
 
 __all__ = ["run_tasks_dask", "client_for"]
@@ -44,11 +44,7 @@ def run_tasks_dask(tasks, worker, scheduler="local", n_workers=2, skipped=(), pr
     """:func:`core.batch.run_tasks` on Dask: the same tasks, worker, results and progress."""
     from dask.distributed import as_completed
     tasks = list(tasks)
-    done = {}
-    for r in skipped:
-        done[r.key] = r
-        if progress:
-            progress.update(r)
+    done = record_skipped(skipped, progress)
     if tasks:
         client, cluster = client_for(scheduler, n_workers)
         try:

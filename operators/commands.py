@@ -192,9 +192,19 @@ def wheel_platforms(filename):
     return set()
 
 
+def check_online_access():
+    """Inside Blender, refuse to download when the user has disabled online access."""
+    bpy = sys.modules.get("bpy")
+    app = getattr(bpy, "app", None)
+    if app is not None and not getattr(app, "online_access", True):
+        raise BRDFSlicesError("online access is disabled in Blender's preferences (System > Network); "
+                              "allow it, or put the OpenEXR wheels into the wheels folder yourself")
+
+
 def fetch_wheels(folder, requirement=OPENEXR, pythons=PYTHONS, platforms=PLATFORMS):
     """Download the binary wheels of ``requirement`` (no dependencies: numpy is Blender's own)
     for every Python and platform into ``folder`` (kept between builds); returns their paths."""
+    check_online_access()
     os.makedirs(folder, exist_ok=True)
     name, _, version = requirement.partition("==")
     wheels = []

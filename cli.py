@@ -10,8 +10,9 @@ are printed as ``brdfslices: error: MESSAGE`` and give exit code 1.
 import argparse
 import importlib
 import sys
+import warnings
 
-from .core.errors import BRDFSlicesError
+from .core.errors import BRDFSlicesError, BRDFSlicesWarning
 
 # name -> (module relative to this package, one-line help)
 SUBCOMMANDS = {
@@ -53,8 +54,20 @@ def build_parser():
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """The project's warnings as one line for people; others as Python shows them."""
+    if issubclass(category, BRDFSlicesWarning):
+        print(f"brdfslices: warning: {message}", file=sys.stderr)
+    else:
+        _python_show_warning(message, category, filename, lineno, file, line)
+
+
+_python_show_warning = warnings.showwarning
+
+
 def main(argv=None):
     """Run one subcommand; returns the process exit code."""
+    warnings.showwarning = _show_warning
     parser = build_parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:

@@ -18,7 +18,7 @@ def add_arguments(parser):
 def run(args):
     if not args.output.lower().endswith((".bin", ".exr")):
         raise BRDFSlicesError("the output must be a UTIA .bin or a mosaic .exr", args.output)
-    m = io.read_measurement(args.measurement)
+    m = io.read_measurement(args.measurement, check=True)
     method = args.method or DEFAULT_METHOD
     t0 = time.perf_counter()
     brdf = reconstruct(m, method, **method_params(args))

@@ -19,7 +19,7 @@ def add_arguments(parser):
 
 
 def run(args):
-    brdf = io.read_brdf(args.reference)
+    brdf = io.read_brdf(args.reference, check=True)
     pairs = parse_pairs(args.pairs) if args.pairs else None
     plan = measurement_plan(brdf.grid, pairs=pairs, n_samples=args.samples, phi_offset=args.phi_offset)
     m = simulate(brdf, alpha=args.alpha, beta=args.beta, plan=plan)

@@ -77,8 +77,8 @@ def read_any(path, check=False):
         data = measurement_io.read_measurement(path)
     else:
         data = measurement_io.read_measurement_csv(path)
-    if check:
-        sanity.warn_problems(sanity.check(data), path)
+    if check:  # the readers already report negative and non-finite values
+        sanity.warn_problems(sanity.check(data, values=False), path)
     return data
 
 
@@ -105,7 +105,7 @@ def read_measurement(path, grid=None, on_nan="error", check=False):
     else:
         raise BRDFSlicesError("this is a full tabulated BRDF, not a slice measurement", path)
     if check:
-        sanity.warn_problems(sanity.check_measurement(m), path)
+        sanity.warn_problems(sanity.check_measurement(m, values=False), path)  # values: see read_any
     return m
 
 

@@ -100,16 +100,17 @@ def _measurement_reciprocity(m, tolerance):
     return _reciprocity_message(np.array(diffs), len(diffs), "reciprocal sample pairs", tolerance, worst)
 
 
-def check_measurement(m, reciprocity_tolerance=RECIPROCITY_TOLERANCE):
+def check_measurement(m, reciprocity_tolerance=RECIPROCITY_TOLERANCE, values=True):
     """Sanity problems of a SliceMeasurement, as messages (empty list: nothing found).
 
-    Checks negative / NaN / infinite sample values and reciprocity between the measured
-    (θi, θv) and (θv, θi) subspaces (module docstring).
+    Checks negative / NaN / infinite sample values (unless ``values=False``: the file readers
+    report those themselves) and reciprocity between the measured (θi, θv) and (θv, θi)
+    subspaces (module docstring).
     """
     if not isinstance(m, SliceMeasurement):
         raise BRDFSlicesError(f"check_measurement needs a SliceMeasurement, got {type(m).__name__}")
-    samples = m.samples()
-    return _value_counts(samples, "measured values") + _measurement_reciprocity(m, reciprocity_tolerance)
+    counts = _value_counts(m.samples(), "measured values") if values else []
+    return counts + _measurement_reciprocity(m, reciprocity_tolerance)
 
 
 def _albedo_weights(grid):
@@ -159,15 +160,17 @@ def _brdf_reciprocity(brdf, tolerance):
     return _reciprocity_message(np.concatenate(diffs), count, "reciprocal table entries", tolerance, worst)
 
 
-def check_brdf(brdf, reciprocity_tolerance=RECIPROCITY_TOLERANCE, albedo_tolerance=ALBEDO_TOLERANCE):
+def check_brdf(brdf, reciprocity_tolerance=RECIPROCITY_TOLERANCE, albedo_tolerance=ALBEDO_TOLERANCE,
+               values=True):
     """Sanity problems of a TabulatedBRDF, as messages (empty list: nothing found).
 
-    Checks negative / NaN / infinite values, reciprocity of the table and the directional
-    albedo (energy above 1, reported with the elevation where it happens).
+    Checks negative / NaN / infinite values (unless ``values=False``), reciprocity of the
+    table and the directional albedo (energy above 1, reported with the elevation where it
+    happens).
     """
     if not isinstance(brdf, TabulatedBRDF):
         raise BRDFSlicesError(f"check_brdf needs a TabulatedBRDF, got {type(brdf).__name__}")
-    out = _value_counts(brdf.values, "table values")
+    out = _value_counts(brdf.values, "table values") if values else []
     out += _brdf_reciprocity(brdf, reciprocity_tolerance)
     with np.errstate(invalid="ignore"):
         albedo = directional_albedo(brdf)

@@ -91,7 +91,7 @@ def read_input(path):
         raise BRDFSlicesError("file not found" if not os.path.exists(path) else "not a file", path)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", BRDFSlicesWarning)
-        data = io.read_any(path)
+        data = io.read_any(path, check=True)  # physical sanity checks become warnings
     if not isinstance(data, (SliceMeasurement, TabulatedBRDF)):
         raise BRDFSlicesError(f"holds a {type(data).__name__}, not a measurement or BRDF", path)
     messages = [str(w.message) for w in caught if issubclass(w.category, BRDFSlicesWarning)]

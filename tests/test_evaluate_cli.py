@@ -117,3 +117,14 @@ def test_distinct_directions_of_the_utia_plan():
             for k in ("axial", "diagonal")]
     assert sample_count(full) == 3456                       # the paper's 36 · 96
     assert distinct_directions(full) == distinct_directions(plan) == 1421
+
+
+def test_cli_reports_physical_problems_as_warnings(tmp_path, fabric):
+    m = simulate(fabric)
+    m.slices[5].values[3] = -0.5
+    meas = tmp_path / "neg.exr"
+    io.write_measurement(meas, m)
+    r = cli("reconstruct", str(meas), "-o", str(tmp_path / "out.bin"))
+    assert r.returncode == 0, r.stderr
+    warnings = [line for line in r.stderr.splitlines() if line.startswith("brdfslices: warning:")]
+    assert warnings == [f"brdfslices: warning: {meas}: 3 negative of 5043 measured values (kept as stored)"]

@@ -149,4 +149,5 @@ def test_check_reports_physical_problems_as_warnings(tmp_path):
         warnings.simplefilter("always")
         io.read_measurement(tmp_path / "m.csv", check=True)
     texts = [str(w.message) for w in caught if issubclass(w.category, BRDFSlicesWarning)]
-    assert any("m.csv: 1 of 2 measured values are negative (lowest -1)" in t for t in texts), texts
+    negatives = [t for t in texts if "negative" in t]
+    assert negatives == [f"{tmp_path / 'm.csv'}: 1 negative of 2 measured values (kept as stored)"], texts

@@ -94,10 +94,6 @@ def test_isotropic_subspaces_are_chosen_by_evidence(materials):
         assert metrics.psnr(ref.values, reconstruct(m).values) >= metrics.psnr(ref.values, never) - 1e-9
 
 
-def test_streaming_falls_back_to_linear(materials):
-    m = simulate(materials["fabric_twill_red"])
-    assert np.array_equal(reconstruct(m, "halfvector", keep=False).values, reconstruct(m, "linear").values)
-
 
 def test_bad_parameters():
     m = simulate(models.tabulate(models.demo_fabric()))

@@ -193,10 +193,13 @@ def wheel_platforms(filename):
 
 
 def check_online_access():
-    """Inside Blender, refuse to download when the user has disabled online access."""
+    """Inside the Blender program, refuse to download when the user has disabled online access.
+
+    (bpy as a Python module — the project's own launcher and tests — has no user preferences:
+    its ``binary_path`` is empty and its ``online_access`` always off, so it is not asked.)"""
     bpy = sys.modules.get("bpy")
     app = getattr(bpy, "app", None)
-    if app is not None and not getattr(app, "online_access", True):
+    if app is not None and getattr(app, "binary_path", "") and not getattr(app, "online_access", True):
         raise BRDFSlicesError("online access is disabled in Blender's preferences (System > Network); "
                               "allow it, or put the OpenEXR wheels into the wheels folder yourself")
 

@@ -34,10 +34,15 @@ def test_the_build_download_respects_blenders_online_access(tmp_path, monkeypatc
     from brdf_slices.operators import commands
     calls = []
     monkeypatch.setattr(subprocess, "run", lambda *a, **k: calls.append(a))
-    monkeypatch.setitem(sys.modules, "bpy", types.SimpleNamespace(app=types.SimpleNamespace(online_access=False)))
+    app = types.SimpleNamespace(online_access=False, binary_path="/opt/blender/blender")
+    monkeypatch.setitem(sys.modules, "bpy", types.SimpleNamespace(app=app))
     with pytest.raises(BRDFSlicesError, match="online access is disabled"):
         commands.fetch_wheels(str(tmp_path / "wheels"))
     assert calls == [] and not (tmp_path / "wheels").exists()
+    app.online_access = True
+    commands.check_online_access()
+    app.online_access, app.binary_path = False, ""      # bpy as a module: no preferences to respect
+    commands.check_online_access()
 
 
 TAMPERED = r"""

@@ -5,6 +5,8 @@ input, with a message for people that names the file (when there is one) and the
 Callers (the CLI, the Blender operators) catch exactly this type and report its message.
 """
 
+import os
+
 
 class BRDFSlicesError(Exception):
     """Bad input or a failed step; ``str(error)`` is the message to show the user."""
@@ -17,3 +19,14 @@ class BRDFSlicesError(Exception):
 
 class BRDFSlicesWarning(UserWarning):
     """A non-fatal problem with data that looks usable (negative values, NaNs, ...)."""
+
+
+def existing_file(path):
+    """``path`` as a string when it names an existing file; BRDFSlicesError ("file not found",
+    "is a folder, not a file") naming it otherwise.  The first check of every reader."""
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise BRDFSlicesError("file not found", path)
+    if os.path.isdir(path):
+        raise BRDFSlicesError("is a folder, not a file", path)
+    return path

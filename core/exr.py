@@ -27,7 +27,7 @@ import zlib
 
 import numpy as np
 
-from .errors import BRDFSlicesError
+from .errors import BRDFSlicesError, existing_file
 
 __all__ = ["read_exr", "read_exr_header", "write_exr", "atomic_output", "is_exr_file", "backend",
            "FORCE_BACKEND", "MAX_PIXELS", "EXR_MAGIC", "OpaqueAttribute", "MAX_EXPANSION"]
@@ -100,10 +100,7 @@ def is_exr_file(path):
 
 
 def _check_readable(path):
-    if not os.path.exists(path):
-        raise BRDFSlicesError("file not found", path)
-    if os.path.isdir(path):
-        raise BRDFSlicesError("is a folder, not a file", path)
+    existing_file(path)
     if not is_exr_file(path):
         raise BRDFSlicesError("not an EXR file (no EXR magic number at the start)", path)
 

@@ -14,7 +14,7 @@ A file starting with the EXR magic number is read as EXR whatever its extension.
 import os
 
 from .brdf import TabulatedBRDF
-from .errors import BRDFSlicesError
+from .errors import BRDFSlicesError, existing_file
 from .exr import is_exr_file, read_exr_header
 from .measurement import SliceMeasurement
 from . import measurement_io, sanity, utia
@@ -27,15 +27,6 @@ MEASUREMENT_EXTENSIONS = (".exr", ".csv")
 _READABLE = (".bin", ".exr", ".csv")
 
 
-def _existing(path):
-    path = os.fspath(path)
-    if not os.path.exists(path):
-        raise BRDFSlicesError("file not found", path)
-    if os.path.isdir(path):
-        raise BRDFSlicesError("is a folder, not a file", path)
-    return path
-
-
 def _extension(path):
     return os.path.splitext(path)[1].lower()
 
@@ -43,7 +34,7 @@ def _extension(path):
 def file_kind(path):
     """``"brdf-bin"``, ``"brdf-mosaic"``, ``"measurement-exr"`` or ``"measurement-csv"`` (by content,
     then extension); raises for missing files, lookup textures and unknown extensions."""
-    path = _existing(path)
+    path = existing_file(path)
     ext = _extension(path)
     if is_exr_file(path):
         header = read_exr_header(path)

@@ -24,7 +24,7 @@ import warnings
 import numpy as np
 
 from .brdf import Grid, UTIA_GRID
-from .errors import BRDFSlicesError, BRDFSlicesWarning
+from .errors import BRDFSlicesError, BRDFSlicesWarning, existing_file
 from .exr import _window_size, atomic_output, read_exr, read_exr_header, write_exr
 from .measurement import KINDS, Slice, SliceMeasurement
 from .utia import (A_CHANNELS, A_NAME, A_PHI_STEP, A_THETA, A_UNITS, check_grid_size, format_numbers,
@@ -263,10 +263,7 @@ def read_measurement_csv(path, grid=None, on_nan="error"):
     path = os.fspath(path)
     if on_nan not in ON_NAN:
         raise BRDFSlicesError(f"on_nan must be one of {ON_NAN}, got {on_nan!r}")
-    if not os.path.exists(path):
-        raise BRDFSlicesError("file not found", path)
-    if os.path.isdir(path):
-        raise BRDFSlicesError("is a folder, not a file", path)
+    existing_file(path)
     if os.path.getsize(path) > MAX_CSV_BYTES:
         raise BRDFSlicesError(f"a CSV measurement of {os.path.getsize(path)} bytes is larger than the "
                               f"{MAX_CSV_BYTES} bytes this reader accepts (use the EXR format)", path)

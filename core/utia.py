@@ -24,7 +24,7 @@ import warnings
 import numpy as np
 
 from .brdf import Grid, TabulatedBRDF, UTIA_GRID
-from .errors import BRDFSlicesError, BRDFSlicesWarning
+from .errors import BRDFSlicesError, BRDFSlicesWarning, existing_file
 from .exr import _window_size, atomic_output, read_exr, read_exr_header, write_exr
 
 __all__ = ["read_utia_bin", "write_utia_bin", "read_utia_mosaic", "write_utia_mosaic",
@@ -145,11 +145,7 @@ def grid_matrix(values):
 
 def read_utia_bin(path):
     """Read a UTIA ``.bin`` (facts §6) into a TabulatedBRDF on the UTIA grid, float64 as stored."""
-    path = os.fspath(path)
-    if not os.path.exists(path):
-        raise BRDFSlicesError("file not found", path)
-    if os.path.isdir(path):
-        raise BRDFSlicesError("is a folder, not a file", path)
+    path = existing_file(path)
     size = os.path.getsize(path)
     if size != UTIA_BIN_BYTES:
         raise BRDFSlicesError(

@@ -86,9 +86,7 @@ def read_input(path):
     import warnings
     from ..core import io
     from ..core.errors import BRDFSlicesWarning
-    path = os.path.abspath(bpy.path.abspath(path))
-    if not os.path.isfile(path):
-        raise BRDFSlicesError("file not found" if not os.path.exists(path) else "not a file", path)
+    path = os.path.abspath(bpy.path.abspath(path))  # io.read_any refuses missing files and folders
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", BRDFSlicesWarning)
         data = io.read_any(path, check=True)  # physical sanity checks become warnings

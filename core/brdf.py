@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import BRDFSlicesError
 
-__all__ = ["Grid", "TabulatedBRDF", "UTIA_GRID", "to_cartesian", "to_spherical", "half_vector_azimuth"]
+__all__ = ["Grid", "TabulatedBRDF", "UTIA_GRID", "to_cartesian", "to_spherical"]
 
 
 def _regular(values, name):
@@ -147,9 +147,3 @@ def to_spherical(xyz):
     theta = np.arccos(np.clip(xyz[..., 2] / np.where(norm > 0, norm, 1.0), -1.0, 1.0))
     phi = np.mod(np.arctan2(xyz[..., 1], xyz[..., 0]), 2 * np.pi)
     return theta, phi
-
-
-def half_vector_azimuth(theta_i, phi_i, theta_v, phi_v):
-    """φh = atan2(yi + yv, xi + xv) (paper eq. 3, facts §2), radians in (−π, π]."""
-    si, sv = np.sin(theta_i), np.sin(theta_v)
-    return np.arctan2(si * np.sin(phi_i) + sv * np.sin(phi_v), si * np.cos(phi_i) + sv * np.cos(phi_v))

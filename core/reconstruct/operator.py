@@ -148,16 +148,6 @@ class SparseRows:
         result._groups = None
         return result
 
-    def dense(self, n_samples):
-        """The rows as a dense (rows, N) matrix (for tests on small geometries)."""
-        m = np.zeros((self.n_rows, n_samples))
-        rows = np.broadcast_to(np.arange(self.n_rows), self.idx.shape)
-        np.add.at(m, (rows.ravel(), self.idx.ravel()), self.w.ravel())
-        if self.extra_rows.size:
-            rows = np.broadcast_to(self.extra_rows, self.extra_idx.shape)
-            np.add.at(m, (rows.ravel(), self.extra_idx.ravel()), self.extra_w.ravel())
-        return m
-
 
 @dataclass(frozen=True, eq=False)
 class AzimuthGrid:

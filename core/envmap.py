@@ -149,7 +149,7 @@ def read_hdr(path):
     p = 0
     try:
         for y in range(height):
-            if 8 <= width < 32768 and buf[p] == 2 and buf[p + 1] == 2 and (buf[p + 2] << 8 | buf[p + 3]) == width:
+            if 8 <= width < 32768 and buf[p] == 2 and buf[p + 1] == 2 and (int(buf[p + 2]) << 8 | int(buf[p + 3])) == width:
                 p += 4
                 for c in range(4):
                     x = 0

@@ -366,7 +366,7 @@ def write_measurement_csv(path, m):
     path = os.fspath(path)
     out = io.StringIO()
     out.write(f"# {MEASUREMENT_FORMAT} csv\n")
-    entries = [("alpha", repr(m.alpha)), ("beta", repr(m.beta)), ("theta", format_numbers(m.grid.theta)),
+    entries = [("alpha", repr(float(m.alpha))), ("beta", repr(float(m.beta))), ("theta", format_numbers(m.grid.theta)),
                ("phi_step", format_numbers(m.grid.phi_step)), ("units", str(m.units)), ("name", str(m.name))]
     for key, value in m.metadata.items():
         key = str(key).strip().lower()
@@ -381,7 +381,7 @@ def write_measurement_csv(path, m):
     writer.writerow(list(CSV_COLUMNS) + list(m.channels))
     for s in m.slices:
         for phi, values in zip(s.phi_v, s.values):
-            writer.writerow([s.kind, repr(s.theta_i), repr(s.theta_v), repr(float(phi))]
+            writer.writerow([s.kind, repr(float(s.theta_i)), repr(float(s.theta_v)), repr(float(phi))]
                             + [repr(float(v)) for v in values])
     data = out.getvalue().encode("utf-8")
     with atomic_output(path) as tmp:

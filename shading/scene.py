@@ -17,12 +17,30 @@ import numpy as np
 from ..core.errors import BRDFSlicesError
 from ..core.render import LIGHTS
 
-__all__ = ["PREVIEW_SCENE", "ENGINES", "setup_preview_scene", "render_preview", "build_sphere_mesh",
+__all__ = ["PREVIEW_SCENE", "ENGINES", "engine_id", "setup_preview_scene", "render_preview", "build_sphere_mesh",
            "expose_bundled_modules"]
 
 PREVIEW_SCENE = "BRDF Slices Preview"
 ENGINES = {"cycles": "CYCLES", "eevee": "BLENDER_EEVEE"}
+"""Engine ids by name; :func:`engine_id` picks the id the running Blender offers (4.2–4.5 call EEVEE
+``BLENDER_EEVEE_NEXT``, facts §7)."""
 _SUN_ROTATION = {"front": (math.radians(90.0), 0.0, 0.0), "left": (math.radians(90.0), 0.0, math.radians(-60.0))}
+
+
+def engine_id(engine):
+    """The render engine id of ``engine`` (``"cycles"`` or ``"eevee"``) that this Blender offers.
+
+    EEVEE is ``BLENDER_EEVEE`` in 5.0+ and ``BLENDER_EEVEE_NEXT`` in 4.2–4.5 (facts §7): the id is
+    chosen from the engines the running Blender lists, not from its version number.
+    """
+    import bpy
+    if engine != "eevee":
+        return ENGINES[engine]  # Cycles is an add-on engine, not among the built-in ids below
+    offered = {item.identifier for item in bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items}
+    for wanted in ("BLENDER_EEVEE", "BLENDER_EEVEE_NEXT"):
+        if wanted in offered:
+            return wanted
+    raise BRDFSlicesError(f"this Blender ({bpy.app.version_string}) has no EEVEE render engine")
 
 
 def expose_bundled_modules():
@@ -149,7 +167,7 @@ def setup_preview_scene(size=128, samples=1, engine="cycles", name=PREVIEW_SCENE
 
 def set_engine(scene, engine, samples):
     """Engine and sampling for pixel-centre renders (facts §7)."""
-    scene.render.engine = ENGINES[engine]
+    scene.render.engine = engine_id(engine)
     cycles = scene.cycles
     cycles.device = "CPU"
     cycles.samples = int(samples)

@@ -4,22 +4,21 @@ import functools
 import importlib.util
 import subprocess
 import sys
-import sysconfig
 import tomllib
 from pathlib import Path
 
 import pytest
 
+from brdf_slices.operators.commands import builder_path
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
-BLENDER_EXT = Path(sysconfig.get_paths()["purelib"]) / "bpy/5.0/scripts/addons_core/bl_pkg/cli/blender_ext.py"
 MANIFEST = REPO_ROOT / "blender_manifest.toml"
 
 
 def validate(path):
     """Run ``blender_ext.py validate PATH``; returns (exit code, output)."""
-    assert BLENDER_EXT.is_file(), f"{BLENDER_EXT} not found (bpy 5.0.1 not installed?)"
     result = subprocess.run(
-        [sys.executable, str(BLENDER_EXT), "validate", str(path)],
+        [sys.executable, builder_path(), "validate", str(path)],
         capture_output=True, text=True, timeout=60,
     )
     return result.returncode, result.stdout + result.stderr
@@ -60,7 +59,7 @@ def test_broken_manifest_fails(tmp_path, old, new, complaint):
 
 @functools.cache
 def _load_blender_ext():
-    spec = importlib.util.spec_from_file_location("blender_ext", BLENDER_EXT)
+    spec = importlib.util.spec_from_file_location("blender_ext", builder_path())
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

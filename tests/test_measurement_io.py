@@ -74,7 +74,7 @@ def test_exr_layout_is_documented_one(tmp_path):
 
 def test_exr_any_alpha_beta_and_grid_exact(tmp_path):
     grid = Grid(np.arange(3) * 0.7 * 3, np.arange(7) * (360 / 7))
-    assert repr(grid.theta[1]) == "2.0999999999999996"  # needs all 17 digits
+    assert repr(float(grid.theta[1])) == "2.0999999999999996"  # needs all 17 digits
     slices = [Slice(AXIAL, grid.theta[1], grid.theta[2], [0.5, 200.25], [[1.0], [2.0]])]
     m = SliceMeasurement(179.3, -0.1, slices, Grid(grid.theta, grid.phi), ("Y",))
     path = tmp_path / "odd.exr"

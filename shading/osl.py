@@ -16,7 +16,7 @@ from ..core.errors import BRDFSlicesError
 from ..core.names import safe_filename
 
 __all__ = ["OSL_PATH", "OSL_ENV_LIGHTS", "script_text", "add_script_node", "set_environment",
-           "write_light_list", "light_set_digest"]
+           "write_light_list", "light_set_digest", "rows_up"]
 
 OSL_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "brdf_lut.osl")
 OSL_ENV_LIGHTS = 256
@@ -33,6 +33,18 @@ def script_text():
     if text.as_string() != source:
         text.from_string(source)
     return text
+
+
+def rows_up():
+    """1 where OSL ``texture()`` counts t from the bottom row of the file, else 0.
+
+    Measured (probe shaders reading single texels of a known EXR): Blender 4.5 and 5.0 read
+    file row 0 at t = 0 (OIIO's top-down convention), 5.2 and 5.3 the last row (bottom-up, as
+    Blender's own images); s and the bilinear filter are unchanged.  5.1 (not measured) is taken
+    to be as 5.2.
+    """
+    import bpy
+    return int(tuple(bpy.app.version) >= (5, 1, 0))
 
 
 def add_script_node(tree, lut_image):
@@ -59,6 +71,7 @@ def add_script_node(tree, lut_image):
     node.inputs["ThetaStep"].default_value = lay["theta"][1] - lay["theta"][0]
     node.inputs["PhiCount"].default_value = lay["phi_count"]
     node.inputs["Pad"].default_value = lay["pad"]
+    node.inputs["RowsUp"].default_value = rows_up()
     return node
 
 
@@ -81,6 +94,7 @@ def write_light_list(path, directions, colours):
 def set_environment(node, lut_image, env, n_lights=None, strength=1.0, folder=None):
     """Point the script node at a light list of ``env`` (median cut), or switch it off (None)."""
     from ..core.envmap import median_cut
+    node.inputs["RowsUp"].default_value = rows_up()  # a file saved in another Blender
     if env is None:
         node.inputs["LightCount"].default_value = 0
         node.inputs["Lights"].default_value = ""

@@ -1,8 +1,10 @@
-"""Tuning materials: analytic anisotropic BRDFs that are *not* the demo set.
+"""The material sets: tuning materials, the demo set and the generality families.
 
-Defaults of the reconstruction methods are chosen on these (``tune_*.py``) and then reported
-on :func:`core.models.demo_materials` as well, so no default is tuned on the evaluation set
-alone.  Parameters span narrower and wider lobes, other axis angles, more and less sheen.
+Defaults of the reconstruction methods are chosen on the tuning materials (``tune_*.py``) and
+then reported on :func:`core.models.demo_materials` as well, so no default is tuned on the
+evaluation set alone.  Parameters span narrower and wider lobes, other axis angles, more and
+less sheen.  The families of :func:`core.models.generality_families` (``fibre``, ``retro``)
+are for reporting only: nothing may be tuned on them.
 """
 
 from brdf_slices.core import models
@@ -36,9 +38,26 @@ def tuning_materials():
     }
 
 
+TUNING_SETS = ("tuning", "demo")
+REPORT_SETS = tuple(models.generality_families())
+SETS = TUNING_SETS + REPORT_SETS
+
+
+def materials(which):
+    """name -> model of one set: ``tuning``, ``demo`` or a generality family (``fibre``, ``retro``)."""
+    if which == "tuning":
+        return tuning_materials()
+    if which == "demo":
+        return models.demo_materials()
+    families = models.generality_families()
+    if which not in families:
+        raise ValueError(f"unknown material set {which!r}; available: {', '.join(SETS)}")
+    return families[which]
+
+
 def tables(which="tuning"):
-    """[(name, reference table, simulated UTIA measurement)] of the tuning or the demo set."""
-    mats = tuning_materials() if which == "tuning" else models.demo_materials()
+    """[(name, reference table, simulated UTIA measurement)] of one set (:func:`materials`)."""
+    mats = materials(which)
     out = []
     for name, model in mats.items():
         ref = models.tabulate(model, name=name)

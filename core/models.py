@@ -23,6 +23,9 @@ References
 - M. Ashikhmin and P. Shirley, "An anisotropic Phong BRDF model", JGT 5(2), 2000.
 - The paper, section "Our Contribution": anisotropic highlights lie where ωh·u = 0 for the
   anisotropy axis u; :class:`Fabric` puts one such fibre lobe on each weave axis.
+- S. R. Marschner, H. W. Jensen, M. Cammarano, S. Worley, P. Hanrahan, "Light scattering from
+  human hair fibers", SIGGRAPH 2003: the R, TT and TRT lobes of :class:`Fibre` (longitudinal
+  Gaussians in θh with shifts α, −α/2, −3α/2 and widths β, β/2, 2β).
 """
 
 import math
@@ -33,8 +36,8 @@ import numpy as np
 from .brdf import UTIA_GRID, TabulatedBRDF, to_cartesian
 from .errors import BRDFSlicesError
 
-__all__ = ["Ward", "AshikhminShirley", "Fabric", "tabulate", "directional_albedo",
-           "demo_materials", "demo_fabric", "model_parameters"]
+__all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "tabulate", "directional_albedo",
+           "demo_materials", "demo_fabric", "model_parameters", "generality_families"]
 
 CHANNELS = ("R", "G", "B")
 
@@ -255,6 +258,132 @@ class Fabric:
                         (self.rho_weft, weft), (self.rho_sheen, sheen))
 
 
+def _gauss(x, width):
+    """The unit-area Gaussian of ``width`` (standard deviation) at ``x``."""
+    return np.exp(-0.5 * (x / width) ** 2) / (width * math.sqrt(2 * math.pi))
+
+
+@dataclass(frozen=True)
+class Fibre:
+    """Threads lying in the surface along an axis u: Marschner's R, TT and TRT lobes around them.
+
+    Angles are taken about the thread (Marschner et al. 2003): the longitudinal angles
+    sin θ = ω·u of light and view, θh = (θi + θv)/2, and the azimuth difference φ about the
+    thread, measured in the plane normal to u from the surface normal.  Each lobe p is a
+    longitudinal Gaussian M_p(θh − α_p) of width β_p (α_R = ``shift``, α_TT = −shift/2,
+    α_TRT = −3 shift/2; β_R = ``width``, β_TT = width/2, β_TRT = 2 width) times an azimuthal
+    distribution N_p(φ) with ∫ N_p dφ ≤ 1: N_R = N_TRT = cos(φ/2)/4 (back-scattering, the
+    glints of the fibre's near side), N_TT a Gaussian of width ``tt_width`` about φ = π
+    (forward scattering through the fibre).  The BRDF is
+
+        f = ρd/π + Σ_p ρ_p M_p N_p / (2 max(cos θi, cos θv))    (surface elevations in the max)
+
+    Reciprocal: θh and the max are symmetric, swapping ωi and ωv turns φ into −φ and every N_p
+    is even.  Bounded: cos θv / max(…) ≤ 1, dω = cos θv dθv dφ about the thread and
+    θv = 2θh − θi give ∫ M_p N_p cos θv dω ≤ 2 per lobe, so the albedo is at most
+    ρd + ρR + ρTT + ρTRT ≤ 1.  ``weft_fraction`` moves that share of the lobes onto a second
+    thread axis at ``rotation + axis_angle`` (a woven cloth; 0 = one thread direction).
+    """
+
+    rho_d: tuple = (0.05, 0.05, 0.05)
+    rho_r: tuple = (0.15, 0.15, 0.15)
+    rho_tt: tuple = (0.3, 0.2, 0.1)
+    rho_trt: tuple = (0.2, 0.15, 0.1)
+    shift: float = -6.0
+    width: float = 8.0
+    tt_width: float = 25.0
+    rotation: float = 0.0
+    weft_fraction: float = 0.0
+    axis_angle: float = 90.0
+
+    def __post_init__(self):
+        for name in ("rho_d", "rho_r", "rho_tt", "rho_trt"):
+            _set(self, name, _rgb(getattr(self, name), f"Fibre {name}"))
+        for name in ("width", "tt_width"):
+            _set(self, name, _positive(getattr(self, name), f"Fibre {name}"))
+        for name in ("shift", "rotation", "axis_angle", "weft_fraction"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value):
+                raise BRDFSlicesError(f"Fibre {name} must be a finite number, got {value!r}")
+            _set(self, name, value)
+        if not 0.0 <= self.weft_fraction <= 1.0:
+            raise BRDFSlicesError(f"Fibre weft_fraction must lie within [0, 1], got {self.weft_fraction!r}")
+        _check_energy("Fibre", self.rho_d, self.rho_r, self.rho_tt, self.rho_trt)
+
+    def lobes(self, wi, wv, axis):
+        """(R, TT, TRT) values M_p N_p of the thread along ``axis`` (degrees from the tangent)."""
+        ix, iy, iz, vx, vy, vz, _ = _directions(wi, wv)
+        ui, bi = _rotate(ix, iy, axis)  # along the thread, across it in the surface plane
+        uv, bv = _rotate(vx, vy, axis)
+        theta_h = 0.5 * (np.arcsin(np.clip(ui, -1, 1)) + np.arcsin(np.clip(uv, -1, 1)))
+        phi = np.arctan2(bv, vz) - np.arctan2(bi, iz)
+        phi = np.abs(np.mod(phi + math.pi, 2 * math.pi) - math.pi)  # |φ| in [0, π]
+        a, b = math.radians(self.shift), math.radians(self.width)
+        back = np.cos(0.5 * phi) / 4
+        return (_gauss(theta_h - a, b) * back,
+                _gauss(theta_h + a / 2, b / 2) * _gauss(math.pi - phi, math.radians(self.tt_width)),
+                _gauss(theta_h + 1.5 * a, 2 * b) * back)
+
+    def evaluate(self, wi, wv):
+        _, _, iz, _, _, vz, above = _directions(wi, wv)
+        scale = 1.0 / (2 * np.where(above, np.maximum(iz, vz), 1.0))
+        warp = self.lobes(wi, wv, self.rotation)
+        terms = [(self.rho_r, warp[0]), (self.rho_tt, warp[1]), (self.rho_trt, warp[2])]
+        if self.weft_fraction > 0:
+            weft = self.lobes(wi, wv, self.rotation + self.axis_angle)
+            f = self.weft_fraction
+            terms = [(rho, (1 - f) * w + f * v) for (rho, w), v in zip(terms, weft)]
+        return _combine(above, np.asarray(self.rho_d) / math.pi, *((rho, w * scale) for rho, w in terms))
+
+
+@dataclass(frozen=True)
+class RetroReflector:
+    """A retro-reflective surface (road-sign sheeting, reflective tape, velvet's back-scatter).
+
+    The retro lobe is an anisotropic Gaussian in d = ωi − ωv along the rotated axes (du, dv, dz):
+
+        f = ρd/π + ρretro exp(−(du²/σu² + dv²/σv² + dz²/σv²)/2) / (2π σ² max(cos θi, cos θv))
+              + coat + ρsheen/π · (1 − cos θi cos θv)^k,   σ = max(σu, σv),
+
+    peaking where light and view coincide.  It is reciprocal (d → −d leaves the quadratic
+    form unchanged) and its albedo is at most ρretro: the Gaussian is at most
+    exp(−|d|²/2σ²), whose integral over the sphere is 2πσ²(1 − e^(−2/σ²)) ≤ 2πσ².  The coat is
+    an isotropic bounded Ward lobe (:class:`Ward`) of ``coat_roughness`` and albedo ≤ ρcoat
+    (the glossy top layer of a sign).  Each channel needs ρd + ρretro + ρcoat + ρsheen ≤ 1.
+    """
+
+    rho_d: tuple = (0.2, 0.02, 0.02)
+    rho_retro: tuple = (0.4, 0.3, 0.3)
+    width_u: float = 0.08
+    width_v: float = 0.2
+    rho_coat: tuple = (0.04, 0.04, 0.04)
+    coat_roughness: float = 0.1
+    rho_sheen: tuple = (0.0, 0.0, 0.0)
+    sheen_exponent: float = 4.0
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        for name in ("rho_d", "rho_retro", "rho_coat", "rho_sheen"):
+            _set(self, name, _rgb(getattr(self, name), f"RetroReflector {name}"))
+        for name in ("width_u", "width_v", "coat_roughness", "sheen_exponent"):
+            _set(self, name, _positive(getattr(self, name), f"RetroReflector {name}"))
+        _set(self, "rotation", float(self.rotation))
+        _check_energy("RetroReflector", self.rho_d, self.rho_retro, self.rho_coat, self.rho_sheen)
+
+    def evaluate(self, wi, wv):
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        du, dv = _rotate(ix - vx, iy - vy, self.rotation)
+        dz = iz - vz
+        sigma = max(self.width_u, self.width_v)
+        retro = (np.exp(-0.5 * ((du / self.width_u) ** 2 + (dv ** 2 + dz ** 2) / self.width_v ** 2))
+                 / (2 * math.pi * sigma ** 2 * np.where(above, np.maximum(iz, vz), 1.0)))
+        coat = Ward(rho_d=0.0, rho_s=1.0, alpha_x=self.coat_roughness, alpha_y=self.coat_roughness).evaluate(wi, wv)
+        with np.errstate(divide="ignore"):
+            sheen = np.exp(self.sheen_exponent * np.log(np.clip(1 - iz * vz, 0, None))) / math.pi
+        return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_retro, retro),
+                        (self.rho_coat, coat[..., 0]), (self.rho_sheen, sheen))
+
+
 def model_parameters(model):
     """``{"model": class name, parameter: value, ...}`` (for reports, JSON and metadata)."""
     params = {"model": type(model).__name__}
@@ -343,3 +472,41 @@ def demo_fabric():
     return Fabric(rho_d=(0.22, 0.06, 0.04), rho_warp=(0.40, 0.18, 0.10), rho_weft=(0.12, 0.20, 0.35),
                   width_warp=0.07, width_weft=0.10, falloff=0.6, rho_sheen=(0.10, 0.08, 0.08),
                   rotation=25.0, axis_angle=90.0)
+
+
+def generality_families():
+    """Model families *not* used to choose any default, for checking generality:
+    ``{family: {name: model}}``.  ``fibre``: threads with Marschner's R/TT/TRT lobes (hair-like
+    single threads and woven cloths); ``retro``: retro-reflective sheeting, tape and velvet.
+    Reported apart from the demo and tuning sets (benchmarks/tuning.py)."""
+    Fi, R = Fibre, RetroReflector
+    return {
+        "fibre": {
+            "fibre_hair_brown_0": Fi(rho_d=(0.02, 0.015, 0.01), rho_r=(0.12, 0.12, 0.12), rho_tt=(0.45, 0.25, 0.12),
+                                     rho_trt=(0.30, 0.18, 0.08), shift=-7.0, width=6.0, tt_width=20.0, rotation=0.0),
+            "fibre_blond_35": Fi(rho_d=(0.05, 0.04, 0.02), rho_r=(0.10, 0.10, 0.10), rho_tt=(0.50, 0.42, 0.25),
+                                 rho_trt=(0.30, 0.25, 0.15), shift=-5.0, width=4.0, tt_width=15.0, rotation=35.0),
+            "fibre_silk_weave_80": Fi(rho_d=(0.10, 0.03, 0.05), rho_r=(0.20, 0.20, 0.20), rho_tt=(0.35, 0.10, 0.20),
+                                      rho_trt=(0.20, 0.06, 0.12), shift=-4.0, width=9.0, tt_width=30.0,
+                                      rotation=80.0, weft_fraction=0.4),
+            "fibre_wool_twill_20": Fi(rho_d=(0.30, 0.25, 0.10), rho_r=(0.08, 0.08, 0.08), rho_tt=(0.25, 0.22, 0.10),
+                                      rho_trt=(0.15, 0.12, 0.05), shift=-9.0, width=15.0, tt_width=45.0,
+                                      rotation=20.0, weft_fraction=0.5, axis_angle=75.0),
+            "fibre_nylon_blue_130": Fi(rho_d=(0.02, 0.05, 0.15), rho_r=(0.25, 0.25, 0.25), rho_tt=(0.10, 0.20, 0.35),
+                                       rho_trt=(0.08, 0.15, 0.25), shift=-3.0, width=3.5, tt_width=12.0,
+                                       rotation=130.0, weft_fraction=0.2),
+        },
+        "retro": {
+            "retro_sign_red_0": R(rho_d=(0.25, 0.02, 0.02), rho_retro=(0.55, 0.08, 0.06), width_u=0.12, width_v=0.25,
+                                  rho_coat=(0.05, 0.05, 0.05), coat_roughness=0.08, rotation=0.0),
+            "retro_sign_white_45": R(rho_d=(0.30, 0.30, 0.30), rho_retro=(0.50, 0.50, 0.48), width_u=0.10,
+                                     width_v=0.30, rho_coat=(0.05, 0.05, 0.05), coat_roughness=0.05, rotation=45.0),
+            "retro_tape_yellow_100": R(rho_d=(0.30, 0.25, 0.02), rho_retro=(0.60, 0.50, 0.05), width_u=0.08,
+                                       width_v=0.15, rho_coat=(0.03, 0.03, 0.03), coat_roughness=0.15, rotation=100.0),
+            "retro_velvet_blue_60": R(rho_d=(0.03, 0.04, 0.20), rho_retro=(0.10, 0.12, 0.35), width_u=0.25,
+                                      width_v=0.45, rho_coat=(0.0, 0.0, 0.0), rho_sheen=(0.25, 0.25, 0.40),
+                                      sheen_exponent=3.0, rotation=60.0),
+            "retro_beads_grey_150": R(rho_d=(0.15, 0.15, 0.15), rho_retro=(0.40, 0.40, 0.40), width_u=0.15,
+                                      width_v=0.20, rho_coat=(0.10, 0.10, 0.10), coat_roughness=0.2, rotation=150.0),
+        },
+    }

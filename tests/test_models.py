@@ -9,11 +9,13 @@ import pytest
 from brdf_slices.core import models
 from brdf_slices.core.brdf import UTIA_GRID, Grid, to_cartesian
 from brdf_slices.core.errors import BRDFSlicesError
-from brdf_slices.core.models import AshikhminShirley, Fabric, Ward
+from brdf_slices.core.models import AshikhminShirley, Fabric, Fibre, RetroReflector, Ward
 
 DEMO = models.demo_materials()
+FAMILIES = models.generality_families()
 ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_default=AshikhminShirley(),
-           fabric_default=Fabric())
+           fabric_default=Fabric(), fibre_default=Fibre(), retro_default=RetroReflector(),
+           **{name: m for family in FAMILIES.values() for name, m in family.items()})
 
 
 def random_directions(rng, n, max_theta_deg=89.0):
@@ -68,6 +70,12 @@ def test_energy_bound(name):
     Fabric(rho_d=0, rho_warp=1, rho_weft=0, rho_sheen=0, width_warp=2.0, falloff=100.0),
     Fabric(rho_d=0, rho_warp=0.5, rho_weft=0.5, rho_sheen=0, width_warp=0.03, width_weft=0.05, falloff=100.0),
     Fabric(rho_d=0, rho_warp=0, rho_weft=0, rho_sheen=1, sheen_exponent=0.01),
+    Fibre(rho_d=0, rho_r=1, rho_tt=0, rho_trt=0, shift=0, width=40),
+    Fibre(rho_d=0, rho_r=0, rho_tt=1, rho_trt=0, shift=-10, width=2, tt_width=5, weft_fraction=0.5),
+    Fibre(rho_d=0, rho_r=0, rho_tt=0, rho_trt=1, shift=-10, width=30, rotation=40),
+    RetroReflector(rho_d=0, rho_retro=1, rho_coat=0, width_u=0.05, width_v=0.05),
+    RetroReflector(rho_d=0, rho_retro=1, rho_coat=0, width_u=1.0, width_v=0.3, rotation=20),
+    RetroReflector(rho_d=0, rho_retro=0, rho_coat=1, coat_roughness=0.05),
 ], ids=repr)
 def test_energy_bound_extreme_parameters(model):
     for theta in (0, 45, 75, 89):
@@ -130,6 +138,59 @@ def test_fabric_hand_value_at_normal():
     expected = (np.array(fabric.rho_d) / np.pi + np.array(fabric.rho_warp) * peak(0.07) / 4
                 + np.array(fabric.rho_weft) * peak(0.2) / 4)
     np.testing.assert_allclose(fabric.evaluate(n, n), expected, rtol=1e-13)
+
+
+def test_fibre_hand_value_at_normal():
+    fibre = Fibre(rho_d=(0.1, 0.1, 0.2), rho_r=(0.2, 0.2, 0.2), rho_tt=(0.3, 0.2, 0.1), rho_trt=(0.1, 0.1, 0.1),
+                  shift=-6.0, width=8.0, tt_width=25.0, rotation=33.0)
+    n = np.array([0.0, 0.0, 1.0])
+    g = lambda x, w: math.exp(-0.5 * (x / w) ** 2) / (w * math.sqrt(2 * math.pi))
+    a, b, c = math.radians(-6.0), math.radians(8.0), math.radians(25.0)
+    # θh = 0, φ = 0 about the thread: R and TRT back-scatter at cos(0)/4, TT at the far tail of its lobe
+    lobes = np.array([g(-a, b) / 4, g(a / 2, b / 2) * g(math.pi, c), g(1.5 * a, 2 * b) / 4]) / 2
+    expected = (np.array(fibre.rho_d) / np.pi + lobes[0] * np.array(fibre.rho_r) + lobes[1] * np.array(fibre.rho_tt)
+                + lobes[2] * np.array(fibre.rho_trt))
+    np.testing.assert_allclose(fibre.evaluate(n, n), expected, rtol=1e-13)
+
+
+def test_fibre_lobes_about_the_thread():
+    """R peaks on the shifted specular cone of the thread; TT forward through it (φ = π)."""
+    fibre = Fibre(rho_d=0, rho_r=1, rho_tt=0, rho_trt=0, shift=-5.0, width=3.0, rotation=0.0)
+    wi = np.array([math.sin(math.radians(30)), 0.0, math.cos(math.radians(30))])  # 30° along the thread
+    lon = np.radians(np.linspace(-60, 60, 241))
+    wv = np.stack([np.sin(lon), np.zeros_like(lon), np.cos(lon)], axis=-1)
+    f = fibre.evaluate(wi, wv)[:, 0]
+    assert math.degrees(lon[np.argmax(f)]) == pytest.approx(-40.0, abs=0.6)  # θh = (30° + θv)/2 = −5°
+    tt = Fibre(rho_d=0, rho_r=0, rho_tt=1, rho_trt=0, shift=0.0, width=10.0, tt_width=10.0)
+    side = lambda s: np.array([0.0, s * math.sin(math.radians(60)), math.cos(math.radians(60))])
+    assert tt.evaluate(side(1), side(-1))[0] > 100 * tt.evaluate(side(1), side(1))[0]
+
+
+def test_retro_reflector_hand_value_and_shape():
+    retro = RetroReflector(rho_d=(0.1, 0.0, 0.0), rho_retro=(0.5, 0.4, 0.3), width_u=0.1, width_v=0.2,
+                           rho_coat=(0.05, 0.05, 0.05), coat_roughness=0.1, rho_sheen=(0.1, 0.1, 0.1),
+                           sheen_exponent=2.0, rotation=15.0)
+    w = to_cartesian(math.radians(40), 0.7)
+    cos = math.cos(math.radians(40))
+    coat = Ward(rho_d=0.0, rho_s=1.0, alpha_x=0.1, alpha_y=0.1).evaluate(w, w)[0]
+    expected = (np.array(retro.rho_d) / np.pi + np.array(retro.rho_retro) / (2 * np.pi * 0.2 ** 2 * cos)
+                + 0.05 * coat + 0.1 * (1 - cos * cos) ** 2 / np.pi)
+    np.testing.assert_allclose(retro.evaluate(w, w), expected, rtol=1e-13)
+    bare = RetroReflector(rho_d=0, rho_retro=1, rho_coat=0, width_u=0.1, width_v=0.2, rotation=15.0)
+    r, n = math.radians(15), np.array([0.0, 0.0, 1.0])
+    moved = [n + 0.1 * np.array(d) for d in ((math.cos(r), math.sin(r), 0), (-math.sin(r), math.cos(r), 0))]
+    along, across = (bare.evaluate(n, m / np.linalg.norm(m))[0] for m in moved)
+    assert along < 0.75 * across < 0.75 * bare.evaluate(n, n)[0]  # narrower along the axis, peak at ωv = ωi
+
+
+def test_generality_families():
+    assert set(FAMILIES) == {"fibre", "retro"}
+    names = [n for family in FAMILIES.values() for n in family]
+    assert len(names) == len(set(names)) >= 10 and not set(names) & set(DEMO)
+    assert all(len(family) >= 4 for family in FAMILIES.values())
+    assert {type(m) for m in FAMILIES["fibre"].values()} == {Fibre}
+    assert {type(m) for m in FAMILIES["retro"].values()} == {RetroReflector}
+    assert models.generality_families() == FAMILIES
 
 
 def test_fabric_highlight_on_the_stencil_curve():
@@ -254,6 +315,12 @@ def test_demo_materials():
     lambda: Fabric(rho_d=0.5, rho_warp=0.3, rho_weft=0.3),
     lambda: Fabric(width_warp=0),
     lambda: Fabric(rho_sheen=(0.1, 0.2)),
+    lambda: Fibre(rho_r=0.5, rho_tt=0.5, rho_trt=0.1),
+    lambda: Fibre(width=0),
+    lambda: Fibre(weft_fraction=1.5),
+    lambda: Fibre(shift=float("inf")),
+    lambda: RetroReflector(rho_d=0.5, rho_retro=0.6),
+    lambda: RetroReflector(width_u=-0.1),
 ])
 def test_bad_parameters(make):
     with pytest.raises(BRDFSlicesError):

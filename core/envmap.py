@@ -22,7 +22,8 @@ import numpy as np
 from .errors import BRDFSlicesError
 
 __all__ = ["EnvironmentMap", "load_envmap", "read_hdr", "studio_light_dir", "studio_light_names",
-           "equirect_directions", "equirect_solid_angles", "angular_to_equirect", "median_cut"]
+           "equirect_directions", "equirect_solid_angles", "angular_to_equirect", "median_cut",
+           "median_cut_regions"]
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
@@ -289,24 +290,14 @@ def load_envmap(source, projection="auto"):
 
 # --- median cut (Debevec 2005) -----------------------------------------------------------------
 
-def median_cut(env, n_lights=64):
-    """Split the map into ``n_lights`` regions of about equal energy (Debevec's median cut).
-
-    The energy of a pixel is its luminance times its solid angle; level by level every region
-    is cut across its longer side (longitude measured on the sphere, × sin θ) at the energy
-    median; when a full level would overshoot ``n_lights`` (or a region is one pixel), the most
-    energetic regions are cut first.  Returns ``(directions (K, 3), colours (K, 3))`` with
-    K = ``n_lights`` (fewer only if the map has fewer pixels): each region's energy-weighted
-    mean direction (normalised) and its total L·ΔΩ, so Σ f(ωk) colour_k cos θk approximates
-    the integral.
-    """
+def median_cut_regions(env, n_lights=64):
+    """The ``n_lights`` pixel rectangles ``(r0, r1, c0, c1)`` (rows top-down, end exclusive) of
+    Debevec's median cut of ``env``, as used by :func:`median_cut`."""
     n_lights = int(n_lights)
     if n_lights < 1:
         raise BRDFSlicesError(f"median cut needs at least one light, got {n_lights}")
     h, w = env.shape
-    d = equirect_directions(h, w)
-    weights = env.pixels.astype(np.float64) * equirect_solid_angles(h, w)[:, None, None]
-    energy = weights @ LUMINANCE
+    energy = (env.pixels.astype(np.float64) * equirect_solid_angles(h, w)[:, None, None]) @ LUMINANCE
     sin_theta = np.sin((np.arange(h) + 0.5) * (np.pi / h))
 
     def split(r0, r1, c0, c1):
@@ -327,6 +318,25 @@ def median_cut(env, n_lights=64):
             splittable.sort(key=lambda i: -energy[regions[i][0]:regions[i][1], regions[i][2]:regions[i][3]].sum())
         chosen = set(splittable[:budget])
         regions = [part for i, r in enumerate(regions) for part in (split(*r) if i in chosen else [r])]
+    return regions
+
+
+def median_cut(env, n_lights=64):
+    """Split the map into ``n_lights`` regions of about equal energy (Debevec's median cut).
+
+    The energy of a pixel is its luminance times its solid angle; level by level every region
+    is cut across its longer side (longitude measured on the sphere, × sin θ) at the energy
+    median; when a full level would overshoot ``n_lights`` (or a region is one pixel), the most
+    energetic regions are cut first (:func:`median_cut_regions`).  Returns ``(directions (K, 3),
+    colours (K, 3))`` with K = ``n_lights`` (fewer only if the map has fewer pixels): each
+    region's energy-weighted mean direction (normalised) and its total L·ΔΩ, so
+    Σ f(ωk) colour_k cos θk approximates the integral.
+    """
+    regions = median_cut_regions(env, n_lights)
+    h, w = env.shape
+    d = equirect_directions(h, w)
+    weights = env.pixels.astype(np.float64) * equirect_solid_angles(h, w)[:, None, None]
+    energy = weights @ LUMINANCE
     directions, colours = [], []
     for r0, r1, c0, c1 in regions:
         e = energy[r0:r1, c0:c1]

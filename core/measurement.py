@@ -6,6 +6,12 @@ For each measured elevation pair (θi, θv) the device records an *axial* slice
 view azimuth φv; the light azimuth follows from the slice kind, α and β.  Where θi = 0 or
 θv = 0 one slice determines the whole subspace and one slice is enough.
 
+A device may record further *slice families* (:class:`SliceFamily`), each a line of the
+(φi, φv) torus of one of the two types: axial-type, u = φi − φv = −offset (the
+retro-reflection slice φi = φv is axial-type with offset 0), or diagonal-type,
+w = φi + φv = 2π + offset.  The classic families are ``axial`` (offset α) and ``diagonal``
+(offset β); a slice of another family carries its :class:`SliceFamily`.
+
 A measurement also names the grid the full BRDF is reconstructed on.
 """
 
@@ -16,28 +22,88 @@ import numpy as np
 from .brdf import Grid
 from .errors import BRDFSlicesError
 
-__all__ = ["Slice", "SliceMeasurement", "AXIAL", "DIAGONAL", "slice_phi_i"]
+__all__ = ["Slice", "SliceMeasurement", "SliceFamily", "AXIAL", "DIAGONAL", "RETRO", "slice_phi_i"]
 
 AXIAL = "axial"
 DIAGONAL = "diagonal"
 KINDS = (AXIAL, DIAGONAL)
+TYPES = KINDS
+
+
+@dataclass(frozen=True)
+class SliceFamily:
+    """A family of slices: one line of each (φi, φv) subspace torus (generalised eq. 1).
+
+    ``type`` ``axial``: φi = φv − offset (light and camera rotate together);
+    ``diagonal``: φi = 2π − φv + offset (they rotate in opposite directions).  ``offset`` in
+    degrees.  ``name`` identifies the family in a measurement (one word); ``axial`` and
+    ``diagonal`` are reserved for the classic families with offsets α and β.
+    """
+
+    name: str
+    type: str
+    offset: float
+
+    def __post_init__(self):
+        name = str(self.name)
+        if not name or name.split() != [name] or name.startswith("#"):
+            raise BRDFSlicesError(f"slice family name {self.name!r} must be one word")
+        if self.type not in TYPES:
+            raise BRDFSlicesError(f"slice family {name!r}: unknown type {self.type!r} (expected 'axial' or 'diagonal')")
+        offset = float(self.offset)
+        if not np.isfinite(offset):
+            raise BRDFSlicesError(f"slice family {name!r}: offset must be a finite angle")
+        object.__setattr__(self, "name", name)
+        object.__setattr__(self, "offset", offset)
+
+    def phi_i(self, phi_v):
+        """Light azimuth (degrees, in [0, 360)) at view azimuths ``phi_v``."""
+        phi_v = np.asarray(phi_v, dtype=np.float64)
+        if self.type == AXIAL:
+            return np.mod(phi_v - self.offset, 360.0)
+        return np.mod(360.0 - phi_v + self.offset, 360.0)
+
+    def text(self):
+        """``NAME TYPE OFFSET`` (offset as a round-trip decimal), as files store it."""
+        return f"{self.name} {self.type} {self.offset!r}"
+
+    @classmethod
+    def parse(cls, text):
+        parts = str(text).split()
+        if len(parts) != 3:
+            raise BRDFSlicesError(f"slice family {text!r} is not 'NAME TYPE OFFSET'")
+        try:
+            offset = float(parts[2])
+        except ValueError:
+            raise BRDFSlicesError(f"slice family {text!r}: offset {parts[2]!r} is not a number") from None
+        return cls(parts[0], parts[1], offset)
+
+
+RETRO = SliceFamily("retro", AXIAL, 0.0)
+"""The retro-reflection slice φi = φv (ωi = ωv where θi = θv): axial-type, α = 0."""
+
+
+def classic_families(alpha, beta):
+    return (SliceFamily(AXIAL, AXIAL, alpha), SliceFamily(DIAGONAL, DIAGONAL, beta))
 
 
 def slice_phi_i(kind, phi_v, alpha, beta):
-    """Light azimuth (degrees, in [0, 360)) of slice samples at view azimuths ``phi_v`` (eq. 1)."""
-    phi_v = np.asarray(phi_v, dtype=np.float64)
-    if kind == AXIAL:
-        return np.mod(phi_v - alpha, 360.0)
-    if kind == DIAGONAL:
-        return np.mod(360.0 - phi_v + beta, 360.0)
-    raise BRDFSlicesError(f"unknown slice kind {kind!r} (expected 'axial' or 'diagonal')")
+    """Light azimuth (degrees, in [0, 360)) of slice samples at view azimuths ``phi_v`` (eq. 1);
+    ``kind`` is ``axial``, ``diagonal`` or a :class:`SliceFamily` (α, β then unused)."""
+    if isinstance(kind, SliceFamily):
+        return kind.phi_i(phi_v)
+    if kind in KINDS:
+        return classic_families(alpha, beta)[KINDS.index(kind)].phi_i(phi_v)
+    raise BRDFSlicesError(f"unknown slice kind {kind!r} (expected 'axial', 'diagonal' or a SliceFamily)")
 
 
 @dataclass(eq=False)
 class Slice:
     """One measured slice: ``values[k, channel]`` at view azimuths ``phi_v[k]`` (degrees).
 
-    ``phi_v`` is normalised to [0, 360) and sorted; samples must be distinct.
+    ``kind`` is ``axial``, ``diagonal`` or a :class:`SliceFamily` (then ``kind`` becomes its
+    name and ``family`` holds it; ``family`` is None for the classic kinds).  ``phi_v`` is
+    normalised to [0, 360) and sorted; samples must be distinct.
     """
 
     kind: str
@@ -45,10 +111,16 @@ class Slice:
     theta_v: float
     phi_v: np.ndarray
     values: np.ndarray
+    family: SliceFamily = None
 
     def __post_init__(self):
-        if self.kind not in KINDS:
-            raise BRDFSlicesError(f"unknown slice kind {self.kind!r} (expected 'axial' or 'diagonal')")
+        if isinstance(self.kind, SliceFamily):
+            self.family, self.kind = self.kind, self.kind.name
+        if self.family is not None and (self.family.name in KINDS or self.family.name != self.kind):
+            raise BRDFSlicesError(f"slice family {self.family.name!r}: the names 'axial' and 'diagonal' are the "
+                                  "classic families (offsets α and β); give those as the plain kind")
+        if self.family is None and self.kind not in KINDS:
+            raise BRDFSlicesError(f"unknown slice kind {self.kind!r} (expected 'axial', 'diagonal' or a SliceFamily)")
         self.theta_i = float(self.theta_i)
         self.theta_v = float(self.theta_v)
         for name, t in (("theta_i", self.theta_i), ("theta_v", self.theta_v)):
@@ -78,11 +150,17 @@ class Slice:
     def pair(self):
         return (self.theta_i, self.theta_v)
 
+    @property
+    def type(self):
+        """``axial`` or ``diagonal``: the line type of the slice's family."""
+        return self.kind if self.family is None else self.family.type
+
     def phi_i(self, alpha, beta):
-        return slice_phi_i(self.kind, self.phi_v, alpha, beta)
+        return slice_phi_i(self.kind if self.family is None else self.family, self.phi_v, alpha, beta)
 
     def key(self):
-        return (self.kind, self.theta_i, self.theta_v, self.phi_v.tobytes())
+        family = None if self.family is None else (self.family.type, self.family.offset)
+        return (self.kind, family, self.theta_i, self.theta_v, self.phi_v.tobytes())
 
 
 @dataclass(eq=False)
@@ -91,7 +169,8 @@ class SliceMeasurement:
 
     ``alpha``/``beta`` are the initial azimuth differences of eq. 1 in degrees; ``grid`` is
     the grid the full BRDF is reconstructed on; ``channels`` names the value columns;
-    ``units`` is free text.  At most one slice of each kind per elevation pair.
+    ``units`` is free text.  At most one slice of each family per elevation pair; slices of
+    one family name share one :class:`SliceFamily`.
     """
 
     alpha: float
@@ -112,7 +191,11 @@ class SliceMeasurement:
         if not self.slices:
             raise BRDFSlicesError("the measurement holds no slices")
         seen = set()
+        families = {}
         for s in self.slices:
+            if s.family is not None and families.setdefault(s.kind, s.family) != s.family:
+                raise BRDFSlicesError(f"slice family {s.kind!r} is defined twice, as {families[s.kind].text()!r} "
+                                      f"and {s.family.text()!r}")
             if s.values.shape[1] != len(self.channels):
                 raise BRDFSlicesError(
                     f"{s.kind} slice ({s.theta_i:g}°, {s.theta_v:g}°) has {s.values.shape[1]} channels, "
@@ -127,6 +210,23 @@ class SliceMeasurement:
                 raise BRDFSlicesError(
                     f"slice elevations ({s.theta_i:g}°, {s.theta_v:g}°) are not on the reconstruction "
                     f"grid's θ axis {list(self.grid.theta)}")
+
+    @property
+    def families(self):
+        """Every slice family: the classic ``axial`` (α) and ``diagonal`` (β), then the others
+        in the order of their first slice."""
+        extra = {}
+        for s in self.slices:
+            if s.family is not None:
+                extra.setdefault(s.kind, s.family)
+        return classic_families(self.alpha, self.beta) + tuple(extra.values())
+
+    def family(self, kind):
+        """The :class:`SliceFamily` named ``kind`` (classic ones with this measurement's α, β)."""
+        for f in self.families:
+            if f.name == kind:
+                return f
+        raise BRDFSlicesError(f"the measurement has no slice family {kind!r}")
 
     @property
     def pairs(self):

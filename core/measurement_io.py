@@ -6,9 +6,11 @@ The formats are specified in docs/measurement-format.md.  In short:
   column per sample (sorted by φv, padded with NaN up to the longest slice); one float32
   channel per value channel plus ``phi_v`` (the view azimuth of the sample, degrees).
   Header attributes (all ``brdfSlices.*``) carry α, β, the reconstruction grid, the channel
-  names, units, name and per row ``"KIND THETA_I THETA_V COUNT"``.  Numbers that must be
-  exact are decimal strings (exact for float64); pixel data are float32.
-- CSV: ``kind,theta_i,theta_v,phi_v,<channels...>`` rows with ``# key = value`` comments.
+  names, units, name, per row ``"KIND THETA_I THETA_V COUNT"`` and, when slices of further
+  families are present, ``"NAME TYPE OFFSET"`` per family.  Numbers that must be exact are
+  decimal strings (exact for float64); pixel data are float32.
+- CSV: ``kind,theta_i,theta_v,phi_v,<channels...>`` rows with ``# key = value`` comments
+  (``# family.NAME = TYPE OFFSET`` defines a further slice family).
 
 Non-finite measured values are errors naming the slice and the sample (``on_nan="drop"``
 drops those samples with a warning instead); negative values are kept and reported with
@@ -26,7 +28,7 @@ import numpy as np
 from .brdf import Grid, UTIA_GRID
 from .errors import BRDFSlicesError, BRDFSlicesWarning, existing_file
 from .exr import _window_size, atomic_output, read_exr, read_exr_header, write_exr
-from .measurement import KINDS, Slice, SliceMeasurement
+from .measurement import KINDS, Slice, SliceFamily, SliceMeasurement
 from .utia import (A_CHANNELS, A_NAME, A_PHI_STEP, A_THETA, A_UNITS, check_grid_size, format_numbers,
                    header_strings, header_text, parse_numbers, project_format)
 
@@ -41,6 +43,7 @@ A_ALPHA = "brdfSlices.alpha"
 A_BETA = "brdfSlices.beta"
 A_SLICES = "brdfSlices.slices"
 A_METADATA = "brdfSlices.metadata"
+A_FAMILIES = "brdfSlices.families"
 REQUIRED = (A_ALPHA, A_BETA, A_THETA, A_PHI_STEP, A_CHANNELS, A_SLICES)
 ON_NAN = ("error", "drop")
 MAX_CSV_BYTES = 256 * 2 ** 20
@@ -83,6 +86,31 @@ def _check_values(label, phi, values, path, on_nan, where=lambda k: f"sample {k}
             f"{label}, {where(k)} (φv {phi[k]:g}°) has a non-finite value {values[k].tolist()} "
             f"(a dead pixel?); fix the data or read with on_nan='drop'", path)
     return phi[~bad], values[~bad], int(bad.sum())
+
+
+def _families(texts, path, where):
+    """{name: SliceFamily} from ``NAME TYPE OFFSET`` entries (classic names refused)."""
+    families = {}
+    for r, text in enumerate(texts):
+        try:
+            family = SliceFamily.parse(text)
+        except BRDFSlicesError as error:
+            raise BRDFSlicesError(f"{where(r)}: {error.problem}", path) from None
+        if family.name in KINDS or family.name in families:
+            raise BRDFSlicesError(f"{where(r)}: slice family {family.name!r} is "
+                                  f"{'a classic kind' if family.name in KINDS else 'defined twice'}", path)
+        families[family.name] = family
+    return families
+
+
+def _kind(text, families, path, where):
+    """A slice kind as Slice takes it: a classic kind or a declared family."""
+    if text in KINDS:
+        return text
+    if text in families:
+        return families[text]
+    known = ", ".join(list(KINDS) + list(families))
+    raise BRDFSlicesError(f"{where}: unknown slice kind {text!r} (expected one of {known})", path)
 
 
 def _finish(slices_data, alpha, beta, grid, channels, units, name, metadata, path, dropped):
@@ -164,6 +192,8 @@ def write_measurement(path, m):
     }
     if m.metadata:
         header[A_METADATA] = json.dumps(m.metadata, sort_keys=True, default=str)
+    if len(m.families) > 2:
+        header[A_FAMILIES] = [f.text() for f in m.families[2:]]
     channels = {PHI_CHANNEL: phi}
     channels.update({name: values[:, :, c] for c, name in enumerate(names)})
     write_exr(path, channels, header)
@@ -199,6 +229,8 @@ def read_measurement(path, on_nan="error"):
                       _header_float(header, A_PHI_STEP, path), path, f"{A_THETA}/{A_PHI_STEP}: ")
     names = header_strings(header, A_CHANNELS, path)
     rows = header_strings(header, A_SLICES, path)
+    families = _families(header_strings(header, A_FAMILIES, path) if A_FAMILIES in header else [], path,
+                         lambda r: f"{A_FAMILIES} entry {r}")
     units = header_text(header, A_UNITS, path, "1/sr")
     name = header_text(header, A_NAME, path, _stem(path))
     metadata = {}
@@ -229,9 +261,8 @@ def read_measurement(path, on_nan="error"):
                 raise ValueError
         except (ValueError, IndexError):
             raise BRDFSlicesError(f"{A_SLICES} entry {r} {row!r} is not 'KIND THETA_I THETA_V COUNT'", path) from None
-        if kind not in KINDS:
-            raise BRDFSlicesError(f"{A_SLICES} entry {r}: unknown slice kind {kind!r} (expected {KINDS})", path)
         label = f"row {r}, " + _label(kind, ti, tv)
+        kind = _kind(kind, families, path, f"{A_SLICES} entry {r}")
         if not 1 <= count <= width:
             raise BRDFSlicesError(f"{label}: sample count {count} is not within 1..{width} (the image width)", path)
         p = phi[r]
@@ -299,9 +330,6 @@ def read_measurement_csv(path, grid=None, on_nan="error"):
         if len(fields) != len(columns):
             raise BRDFSlicesError(f"line {number}: {len(fields)} fields, the header line has {len(columns)}", path)
         kind = fields[0].lower()
-        if kind not in KINDS:
-            raise BRDFSlicesError(f"line {number}: unknown slice kind {fields[0]!r} (expected axial or diagonal)",
-                                  path)
         try:
             numbers = [float(x) for x in fields[1:]]
         except ValueError:
@@ -331,6 +359,11 @@ def read_measurement_csv(path, grid=None, on_nan="error"):
         return value
 
     alpha, beta = number("alpha"), number("beta")
+    names = [k for k in metadata if k.startswith("family.")]
+    families = _families([f"{k[len('family.'):]} {metadata[k]}" for k in names], path,
+                         lambda r: f"line {key_lines[names[r]]}")
+    for k in names:
+        del metadata[k]
     if grid is None:
         theta = UTIA_GRID.theta
         if "theta" in keys:
@@ -349,6 +382,7 @@ def read_measurement_csv(path, grid=None, on_nan="error"):
             raise BRDFSlicesError(f"lines {a} and {b}: the same azimuth φv {phi[order[k]]:g}° twice in the "
                                   f"{_label(kind, ti, tv)}", path)
         label = f"line {first}: " + _label(kind, ti, tv)
+        kind = _kind(kind, families, path, f"line {first}")
         values = np.array(vals, dtype=np.float64)
         phi, values, n_bad = _check_values(label, phi, values, path, on_nan,
                                            where=lambda k: f"line {lines[k]}")
@@ -368,9 +402,10 @@ def write_measurement_csv(path, m):
     out.write(f"# {MEASUREMENT_FORMAT} csv\n")
     entries = [("alpha", repr(float(m.alpha))), ("beta", repr(float(m.beta))), ("theta", format_numbers(m.grid.theta)),
                ("phi_step", format_numbers(m.grid.phi_step)), ("units", str(m.units)), ("name", str(m.name))]
+    entries += [(f"family.{f.name}", f"{f.type} {f.offset!r}") for f in m.families[2:]]
     for key, value in m.metadata.items():
         key = str(key).strip().lower()
-        if key in CSV_KEYS or not key or "=" in key:
+        if key in CSV_KEYS or not key or "=" in key or key.startswith("family."):
             raise BRDFSlicesError(f"metadata entry {key!r} cannot be written as a '# key = value' comment", path)
         entries.append((key, str(value)))
     for key, value in entries:

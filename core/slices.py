@@ -1,7 +1,9 @@
 """Slice geometry, measurement plans and simulated measurements (paper eq. 1, facts §3).
 
 A *plan* lists the slices a device records: for each elevation pair an axial slice
-(φi = φv − α) and a diagonal slice (φi = 2π − φv + β), each with its own view azimuths.
+(φi = φv − α) and a diagonal slice (φi = 2π − φv + β), each with its own view azimuths, and
+optionally slices of further families (e.g. the retro-reflection slice φi = φv,
+:data:`.measurement.RETRO`).
 :func:`simulate` samples a full tabulated BRDF along a plan, interpolating bilinearly on the
 (φi, φv) torus when samples fall between grid points.
 """
@@ -14,12 +16,13 @@ from .brdf import Grid, TabulatedBRDF
 from .errors import BRDFSlicesError
 from .measurement import AXIAL, DIAGONAL, Slice, SliceMeasurement, slice_phi_i
 
-__all__ = ["PlannedSlice", "measurement_plan", "simulate", "sample_count", "distinct_directions", "torus_interpolate"]
+__all__ = ["PlannedSlice", "measurement_plan", "plan_of", "simulate", "sample_count", "distinct_directions", "torus_interpolate"]
 
 
 @dataclass(frozen=True)
 class PlannedSlice:
-    """One slice of a plan: kind, elevations (degrees) and view azimuths ``phi_v`` (degrees)."""
+    """One slice of a plan: kind (``axial``, ``diagonal`` or a :class:`.measurement.SliceFamily`),
+    elevations (degrees) and view azimuths ``phi_v`` (degrees)."""
 
     kind: str
     theta_i: float
@@ -34,7 +37,7 @@ def _azimuths(n, offset=0.0):
     return tuple(float(x) for x in np.mod(phi, 360.0))
 
 
-def measurement_plan(grid, pairs=None, n_samples=None, phi_offset=0.0, reciprocity=True):
+def measurement_plan(grid, pairs=None, n_samples=None, phi_offset=0.0, reciprocity=True, families=()):
     """The slices a device records on ``grid``.
 
     Parameters
@@ -50,6 +53,9 @@ def measurement_plan(grid, pairs=None, n_samples=None, phi_offset=0.0, reciproci
         Azimuth of the first sample of every slice (degrees); non-zero gives off-grid samples.
     reciprocity : bool
         With the default pairs, measure only θi ≤ θv (the mirror pair follows by reciprocity).
+    families : sequence of SliceFamily
+        Extra slice families, each measured (``n_samples`` azimuths) in every pair with
+        θi, θv > 0, after the classic two.
 
     Notes
     -----
@@ -70,9 +76,15 @@ def measurement_plan(grid, pairs=None, n_samples=None, phi_offset=0.0, reciproci
         elif theta_i == 0.0 or theta_v == 0.0:
             plan.append(PlannedSlice(AXIAL, theta_i, theta_v, _azimuths(n, phi_offset)))
         else:
-            plan.append(PlannedSlice(AXIAL, theta_i, theta_v, _azimuths(n, phi_offset)))
-            plan.append(PlannedSlice(DIAGONAL, theta_i, theta_v, _azimuths(n, phi_offset)))
+            for kind in (AXIAL, DIAGONAL) + tuple(families):
+                plan.append(PlannedSlice(kind, theta_i, theta_v, _azimuths(n, phi_offset)))
     return plan
+
+
+def plan_of(measurement):
+    """The plan a measurement followed (its slices' kinds, elevations and azimuths)."""
+    return [PlannedSlice(s.kind if s.family is None else s.family, s.theta_i, s.theta_v,
+                         tuple(float(p) for p in s.phi_v)) for s in measurement.slices]
 
 
 def sample_count(plan):

@@ -168,10 +168,9 @@ def quality_report(measurement, brdf, method, params, seconds):
       tuning materials): expected raw PSNR, its ± and the held-out figure (a near lower bound).
     """
     from ..core.reconstruct import anisotropy, prepare, selfcheck
-    from ..core.slices import PlannedSlice, simulate
+    from ..core.slices import plan_of, simulate
     values = np.asarray(brdf.values)
-    plan = [PlannedSlice(s.kind, s.theta_i, s.theta_v, tuple(float(p) for p in s.phi_v)) for s in measurement.slices]
-    back = simulate(brdf, measurement.alpha, measurement.beta, plan=plan).samples()
+    back = simulate(brdf, measurement.alpha, measurement.beta, plan=plan_of(measurement)).samples()
     measured = measurement.samples()
     denom = float(np.sqrt(np.mean(measured ** 2))) or 1.0
     pairs = {p for p in measurement.pairs} | {(b, a) for a, b in measurement.pairs}

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..core.brdf import Grid, TabulatedBRDF
 from ..core.errors import BRDFSlicesError
-from ..core.measurement import AXIAL, DIAGONAL, Slice, SliceMeasurement
+from ..core.measurement import AXIAL, DIAGONAL, Slice, SliceFamily, SliceMeasurement
 from ..core.utia import MAX_GRID_SIDE
 
 KEY = "brdf_slices_data"
@@ -49,7 +49,7 @@ def content_hash(data):
     if isinstance(data, SliceMeasurement):
         h.update(np.array([data.alpha, data.beta], dtype=np.float64).tobytes())
         for s in data.slices:
-            h.update(f"{s.kind} {s.theta_i!r} {s.theta_v!r}".encode())
+            h.update(f"{s.kind if s.family is None else s.family.text()} {s.theta_i!r} {s.theta_v!r}".encode())
             h.update(np.ascontiguousarray(s.phi_v, dtype=np.float64).tobytes())
             h.update(np.ascontiguousarray(s.values, dtype=np.float64).tobytes())
     else:
@@ -72,7 +72,9 @@ def store(id_block, data):
     if isinstance(data, SliceMeasurement):
         group.update({
             "kind": "measurement", "alpha": float(data.alpha), "beta": float(data.beta),
-            "slice_kind": np.array([_KINDS.index(s.kind) for s in data.slices], dtype=np.int32),
+            "families": "\n".join(f.text() for f in data.families[2:]),
+            "slice_kind": np.array([[f.name for f in data.families].index(s.kind) for s in data.slices],
+                                   dtype=np.int32),
             "slice_theta_i": np.array([s.theta_i for s in data.slices], dtype=np.float64),
             "slice_theta_v": np.array([s.theta_v for s in data.slices], dtype=np.float64),
             "slice_count": np.array([s.phi_v.size for s in data.slices], dtype=np.int32),
@@ -142,7 +144,8 @@ def _load(group):
             or phi_v.size != values.shape[0]:
         raise BRDFSlicesError("stored slice arrays have inconsistent lengths")
     starts = np.concatenate([[0], np.cumsum(counts)])
-    slices = [Slice(_KINDS[int(k)], ti, tv, phi_v[a:b], values[a:b])
+    kinds_by_number = _KINDS + tuple(SliceFamily.parse(t) for t in str(group.get("families", "")).splitlines())
+    slices = [Slice(kinds_by_number[int(k)], ti, tv, phi_v[a:b], values[a:b])
               for k, ti, tv, a, b in zip(kinds, theta_i, theta_v, starts[:-1], starts[1:])]
     return SliceMeasurement(float(group["alpha"]), float(group["beta"]), slices, grid, **common)
 

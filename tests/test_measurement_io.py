@@ -53,6 +53,48 @@ def test_exr_round_trip_exact(tmp_path):
     assert (tmp_path / "again.exr").read_bytes() == path.read_bytes()
 
 
+def _with_families():
+    """The test measurement plus a retro-reflection slice and a tilted diagonal-type family."""
+    from brdf_slices.core.measurement import RETRO, SliceFamily
+    m = _measurement()
+    tilted = SliceFamily("tilted", DIAGONAL, 37.25)
+    m.slices += [Slice(RETRO, 30, 30, [0.0, 7.5, 100.25], np.ones((3, 3))),
+                 Slice(tilted, 15, 45, [1.0, 2.0], np.full((2, 3), 2.0)),
+                 Slice(RETRO, 15, 45, [5.0], np.full((1, 3), 3.0))]
+    return SliceMeasurement(m.alpha, m.beta, m.slices, m.grid, m.channels, m.units, m.name, m.metadata)
+
+
+@pytest.mark.parametrize("suffix", [".exr", ".csv"])
+def test_extra_slice_families_round_trip(tmp_path, suffix):
+    m = _with_families()
+    path = tmp_path / f"f{suffix}"
+    (mio.write_measurement if suffix == ".exr" else mio.write_measurement_csv)(path, m)
+    r = (mio.read_measurement if suffix == ".exr" else mio.read_measurement_csv)(path)
+    _assert_same(m, r, float32=suffix == ".exr")
+    assert r.families == m.families and [f.text() for f in r.families[2:]] == ["retro axial 0.0",
+                                                                               "tilted diagonal 37.25"]
+    assert r.metadata == {k: v if suffix == ".exr" else str(v) for k, v in m.metadata.items()}
+    assert [s.phi_i(r.alpha, r.beta).tolist() for s in r.slices[-2:]] == [[36.25, 35.25], [5.0]]
+
+
+def test_extra_slice_family_errors(tmp_path):
+    for families, message in ((["retro axial"], "not 'NAME TYPE OFFSET'"), (["retro radial 0"], "unknown type"),
+                              (["axial axial 0", "tilted diagonal 37.25"], "classic kind"),
+                              (["tilted diagonal 37.25"], "unknown slice kind 'retro'")):
+        _write_raw(tmp_path / "bad.exr", _with_families(), {"brdfSlices.families": families})
+        with pytest.raises(BRDFSlicesError, match=message) as error:
+            mio.read_measurement(tmp_path / "bad.exr")
+        assert "bad.exr" in str(error.value)
+    csv = tmp_path / "f.csv"
+    csv.write_text("# alpha = 180\n# beta = 180\n# family.retro = axial zero\nkind,theta_i,theta_v,phi_v,Y\n"
+                   "retro,15,15,0,1\n")
+    with pytest.raises(BRDFSlicesError, match="line 3: .*offset 'zero' is not a number"):
+        mio.read_measurement_csv(csv)
+    csv.write_text("# alpha = 180\n# beta = 180\nkind,theta_i,theta_v,phi_v,Y\nretro,15,15,0,1\n")
+    with pytest.raises(BRDFSlicesError, match="line 4: unknown slice kind 'retro'"):
+        mio.read_measurement_csv(csv)
+
+
 def test_exr_layout_is_documented_one(tmp_path):
     m = _measurement()
     path = tmp_path / "layout.exr"

@@ -206,3 +206,64 @@ def test_halfvector_without_kept_rows_says_it_fell_back(fabric):
     assert rec.metadata["rows"] == "linear"
     assert np.array_equal(rec.values, reconstruct(m, "linear").values)
     assert "rows" not in reconstruct(m, "halfvector").metadata
+
+
+def _retro_band_error(rec, ref):
+    """Mean squared error where |φi − φv| ≤ 15° in the subspaces θi = θv > 0 (the front view)."""
+    phi = np.radians(UTIA_GRID.phi)
+    band = np.abs(wrap(phi[:, None] - phi[None, :])) <= np.radians(15.01)
+    return np.mean([np.mean((rec[k, :, k][band] - ref[k, :, k][band]) ** 2) for k in range(1, 6)])
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+def test_every_method_uses_an_extra_slice_family(fabric, method):
+    """A retro-reflection slice (φi = φv) as a third family: kept exactly, reciprocal, and it
+    makes the front-view neighbourhood better than the classic two alone."""
+    from brdf_slices.core.measurement import RETRO
+    m = simulate(fabric, families=(RETRO,))
+    assert [f.name for f in m.families] == ["axial", "diagonal", "retro"]
+    assert sum(s.kind == "retro" for s in m.slices) == 15
+    rec = reconstruct(m, method).values
+    theta = list(UTIA_GRID.theta)
+    for s in m.slices:
+        i, j = theta.index(s.theta_i), theta.index(s.theta_v)
+        a = np.round(s.phi_i(m.alpha, m.beta) / 7.5).astype(int) % 48
+        b = np.round(s.phi_v / 7.5).astype(int) % 48
+        assert np.array_equal(rec[i, a, j, b], s.values), (s.kind, s.pair)
+    assert np.allclose(rec, rec.transpose(2, 3, 0, 1, 4), rtol=1e-12, atol=1e-12)
+    classic = reconstruct(simulate(fabric), method).values
+    assert _retro_band_error(rec, fabric.values) < 0.2 * _retro_band_error(classic, fabric.values)
+
+
+def test_linear_blends_any_number_of_slices_by_inverse_distance():
+    from brdf_slices.core.reconstruct.operator import blend, blend_many
+    rng = np.random.default_rng(4)
+    d = rng.uniform(0, 1, (3, 50))
+    d[:, :5] = 0.0
+    d[2, 5:10] = 0.0
+    one = lambda k: (np.full((50, 1), k), np.ones((50, 1)), d[k])
+    two = blend(*one(0), *one(1))
+    assert np.allclose(blend_many([one(0), one(1)])[1], two[1]) and np.allclose(two[1].sum(1), 1)
+    idx, w = blend_many([one(0), one(1), one(2)])
+    assert np.allclose(w.sum(axis=1), 1.0)
+    assert np.allclose(w[:5], 1 / 3) and np.allclose(w[5:10], [0, 0, 1])     # zero distances share
+    expected = (1 / d[:, 10:]) / (1 / d[:, 10:]).sum(axis=0)
+    assert np.allclose(w[10:], expected.T)
+
+
+def test_slice_families_are_checked():
+    from brdf_slices.core.measurement import RETRO, Slice, SliceFamily, SliceMeasurement
+    with pytest.raises(BRDFSlicesError, match="unknown type"):
+        SliceFamily("retro", "radial", 0.0)
+    with pytest.raises(BRDFSlicesError, match="one word"):
+        SliceFamily("two words", "axial", 0.0)
+    with pytest.raises(BRDFSlicesError, match="classic families"):
+        Slice(SliceFamily("axial", "axial", 10.0), 15, 15, [0.0], [1.0])
+    with pytest.raises(BRDFSlicesError, match="unknown slice kind 'retro'"):
+        Slice("retro", 15, 15, [0.0], [1.0])
+    other = SliceFamily("retro", "axial", 5.0)
+    with pytest.raises(BRDFSlicesError, match="defined twice"):
+        SliceMeasurement(180, 180, [Slice(RETRO, 15, 15, [0.0], [1.0]), Slice(other, 30, 30, [0.0], [1.0])],
+                         UTIA_GRID, ("Y",))
+    s = Slice(SliceFamily("tilted", "diagonal", 40.0), 15, 30, [10.0], [1.0])
+    assert s.type == "diagonal" and s.phi_i(180.0, 180.0).tolist() == [30.0]

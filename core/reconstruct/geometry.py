@@ -10,6 +10,11 @@ Where a pair was not measured but its mirror (θv, θi) was, reciprocity B(ωi, 
 turns the mirror's slices into slices of this pair: a mirrored axial slice is an axial slice
 with α' = −α, a mirrored diagonal slice a diagonal slice with the same β, each sample's new
 view azimuth being its old light azimuth.
+
+Slices of further families (:class:`..measurement.SliceFamily`, e.g. the retro-reflection
+slice) are ``extra`` :class:`FamilySlice` entries, numbered after the classic two; mirrored
+like the classic ones (an axial-type offset changes sign).  :attr:`SubspaceGeometry.slices`
+lists all of a subspace's slices, classic first, so a method can use every family.
 """
 
 from dataclasses import dataclass
@@ -88,6 +93,28 @@ class SliceSamples:
 
 
 @dataclass(frozen=True, eq=False)
+class FamilySlice:
+    """One slice of a subspace as a line of the torus: ``type`` ``axial`` (φi = φv − offset) or
+    ``diagonal`` (φi = 2π − φv + offset), ``offset`` in radians, and its samples."""
+
+    type: str
+    offset: float
+    samples: SliceSamples
+
+    def phi_i(self, phi_v):
+        return phi_v - self.offset if self.type == AXIAL else TWO_PI - phi_v + self.offset
+
+    def on_line(self, phi_i, phi_v, tol=1e-9):
+        """True where (φi, φv) lies on this slice's line."""
+        if self.type == AXIAL:
+            return np.abs(wrap(phi_i - phi_v + self.offset)) < tol
+        return np.abs(wrap(phi_i + phi_v - TWO_PI - self.offset)) < tol
+
+    def key(self):
+        return (self.type, self.offset, self.samples.key())
+
+
+@dataclass(frozen=True, eq=False)
 class SubspaceGeometry:
     """What a method needs to reconstruct the subspace (θi, θv) of the grid.
 
@@ -105,6 +132,15 @@ class SubspaceGeometry:
     diagonal: SliceSamples
     sample_index: np.ndarray
     mirrored: bool = False
+    extra: tuple = ()
+
+    @property
+    def slices(self):
+        """Every available slice as a :class:`FamilySlice`, classic axial and diagonal first."""
+        out = [FamilySlice(AXIAL, self.alpha, self.axial)] if self.axial is not None else []
+        if self.diagonal is not None:
+            out.append(FamilySlice(DIAGONAL, self.beta, self.diagonal))
+        return out + list(self.extra)
 
     def axial_phi_i(self, phi_v):
         return phi_v - self.alpha
@@ -118,7 +154,7 @@ class SubspaceGeometry:
             self.theta_i == 0.0, self.theta_v == 0.0)
         return (self.alpha, self.beta, elevations,
                 None if self.axial is None else self.axial.key(),
-                None if self.diagonal is None else self.diagonal.key())
+                None if self.diagonal is None else self.diagonal.key(), tuple(f.key() for f in self.extra))
 
 
 def _sorted_slice(phi_v_deg, global_index, start):
@@ -130,7 +166,7 @@ def _sorted_slice(phi_v_deg, global_index, start):
 def subspace_geometries(measurement):
     """Map (θi, θv) in degrees -> :class:`SubspaceGeometry` for every pair that a slice or
     reciprocity covers (own slices first, mirrored ones where a kind is missing)."""
-    alpha, beta = np.radians(measurement.alpha), np.radians(measurement.beta)
+    families = measurement.families
     own = {}
     for s, start in zip(measurement.slices, measurement.offsets()):
         own.setdefault(s.pair, {})[s.kind] = (s, np.arange(start, start + s.phi_v.size))
@@ -138,23 +174,28 @@ def subspace_geometries(measurement):
     for pair in sorted(set(own) | {(b, a) for (a, b) in own}):
         mine = own.get(pair, {})
         mirror = own.get((pair[1], pair[0]), {})
-        parts, slices, a_alpha, n = [], {}, alpha, 0
-        for kind in (AXIAL, DIAGONAL):
-            if kind in mine:
-                s, idx = mine[kind]
+        parts, slices, n = [], [], 0
+        for family in families:
+            offset = np.radians(family.offset)
+            if family.name in mine:
+                s, idx = mine[family.name]
                 phi = s.phi_v
-            elif kind in mirror:
-                s, idx = mirror[kind]
+            elif family.name in mirror:
+                s, idx = mirror[family.name]
                 phi = s.phi_i(measurement.alpha, measurement.beta)
-                if kind == AXIAL:
-                    a_alpha = -alpha
+                if family.type == AXIAL:
+                    offset = -offset
             else:
-                slices[kind] = None
+                slices.append(None)
                 continue
-            slices[kind], global_idx = _sorted_slice(phi, idx, n)
+            samples, global_idx = _sorted_slice(phi, idx, n)
+            slices.append(FamilySlice(family.type, offset, samples))
             parts.append(global_idx)
             n += global_idx.size
-        result[pair] = SubspaceGeometry(np.radians(pair[0]), np.radians(pair[1]), a_alpha, beta,
-                                        slices[AXIAL], slices[DIAGONAL], np.concatenate(parts),
-                                        mirrored=not mine)
+        axial, diagonal = slices[0], slices[1]
+        result[pair] = SubspaceGeometry(
+            np.radians(pair[0]), np.radians(pair[1]), np.radians(measurement.alpha) if axial is None else axial.offset,
+            np.radians(measurement.beta), None if axial is None else axial.samples,
+            None if diagonal is None else diagonal.samples, np.concatenate(parts), mirrored=not mine,
+            extra=tuple(f for f in slices[2:] if f is not None))
     return result

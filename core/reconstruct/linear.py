@@ -10,9 +10,12 @@ line s = 2π + β (mod 2π).  P is projected orthogonally onto the nearest copy 
 slice is read there by linear interpolation along the slice, and the two readings are blended
 by inverse distance: P = v_axial · d_diag / (d_axial + d_diag) + v_diag · d_axial / (…).
 Tie rule: a point halfway between two copies of a line takes the mean of both feet.
+With further slice families (e.g. the retro-reflection slice) every slice is read at its
+projection and the readings are blended by inverse distance (weights ∝ 1/d), which is the
+formula above for two slices.
 """
 
-from .operator import blend, project_onto_slice
+from .operator import blend_many, project
 
 NAME = "linear"
 PARAMETERS = {}
@@ -20,7 +23,5 @@ ELEVATION_DEPENDENT = False  # the projection lives in the azimuthal plane only
 
 
 def subspace_rows(geom, az):
-    """Rows (idx, w) of one subspace with both slices (θi, θv > 0) at azimuths ``az``."""
-    ia, wa, da = project_onto_slice(geom, "axial", az.phi_i, az.phi_v)
-    idd, wd, dd = project_onto_slice(geom, "diagonal", az.phi_i, az.phi_v)
-    return blend(ia, wa, da, idd, wd, dd)
+    """Rows (idx, w) of one subspace with two or more slices (θi, θv > 0) at azimuths ``az``."""
+    return blend_many([project(line, az.phi_i, az.phi_v) for line in geom.slices])

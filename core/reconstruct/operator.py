@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BRDFSlicesError
-from .geometry import TWO_PI, wrap
+from ..measurement import AXIAL, DIAGONAL
+from .geometry import TWO_PI, FamilySlice, wrap
 
 MAIN_WIDTH = 4
 FILL_NEIGHBOURS = 4
@@ -172,22 +173,24 @@ class AzimuthGrid:
                                                self.cos_v, self.sin_v)))
 
 
-def project_onto_slice(geom, kind, phi_i, phi_v):
+def project(line, phi_i, phi_v):
     """Orthogonal projection onto the nearest copy of a slice line on the torus (facts §5).
 
-    Returns ``(idx, w, distance)``: interpolation entries (…, 2) along the slice at the foot
-    and the Euclidean distance to it in azimuthal space.  With u = φi − φv the axial line is
-    u = −α; with s = φi + φv the diagonal line is s = 2π + β.  Tie rule: a point exactly
-    halfway between two copies (offset ±π) takes the mean of both feet.
+    ``line`` is a :class:`.geometry.FamilySlice`.  Returns ``(idx, w, distance)``:
+    interpolation entries (…, 2) along the slice at the foot and the Euclidean distance to it
+    in azimuthal space.  With u = φi − φv an axial-type line is u = −offset; with
+    s = φi + φv a diagonal-type line is s = 2π + offset.  Tie rule: a point exactly halfway
+    between two copies (offset ±π) takes the mean of both feet.
     """
-    if kind == "axial":
-        delta = wrap(phi_i - phi_v + geom.alpha)          # offset in u from the nearest copy
+    if line.type == AXIAL:
+        delta = wrap(phi_i - phi_v + line.offset)          # offset in u from the nearest copy
         foot = phi_v + delta / 2
-        samples, sign = geom.axial, 1.0
+        sign = 1.0
     else:
-        delta = wrap(phi_i + phi_v - TWO_PI - geom.beta)   # offset in s from the nearest copy
+        delta = wrap(phi_i + phi_v - TWO_PI - line.offset)   # offset in s from the nearest copy
         foot = phi_v - delta / 2
-        samples, sign = geom.diagonal, -1.0
+        sign = -1.0
+    samples = line.samples
     distance = np.abs(delta) * np.sqrt(0.5)
     idx, w = samples.weights(foot)
     tie = np.abs(np.abs(delta) - np.pi) < 1e-12
@@ -199,44 +202,56 @@ def project_onto_slice(geom, kind, phi_i, phi_v):
     return idx, w, distance
 
 
+def project_onto_slice(geom, kind, phi_i, phi_v):
+    """:func:`project` onto the classic ``axial`` or ``diagonal`` slice of ``geom``."""
+    line = FamilySlice(AXIAL, geom.alpha, geom.axial) if kind == AXIAL else FamilySlice(DIAGONAL, geom.beta,
+                                                                                        geom.diagonal)
+    return project(line, phi_i, phi_v)
+
+
 def blend(idx_a, w_a, d_a, idx_b, w_b, d_b):
     """Inverse-distance blend of two slice readings (paper eq. 8, facts §5):
     value = v_a · d_b / (d_a + d_b) + v_b · d_a / (d_a + d_b); equal weights where both are 0."""
-    total = d_a + d_b
-    safe = np.where(total > 0, total, 1.0)
-    wa = np.where(total > 0, d_b / safe, 0.5)
-    return (np.concatenate([idx_a, idx_b], axis=-1),
-            np.concatenate([w_a * wa[..., None], w_b * (1.0 - wa)[..., None]], axis=-1))
+    return blend_many([(idx_a, w_a, d_a), (idx_b, w_b, d_b)])
+
+
+def blend_many(readings):
+    """Inverse-distance blend of any number of slice readings (idx, w, d): weights
+    ∝ 1/d_k, i.e. Π_{j≠k} d_j / Σ_k Π_{j≠k} d_j (eq. 8 for two); where several distances are
+    0 those readings share equally."""
+    d = np.stack([r[2] for r in readings], axis=-1)
+    others = np.stack([np.prod(np.delete(d, k, axis=-1), axis=-1) for k in range(d.shape[-1])], axis=-1)
+    total = others.sum(axis=-1, keepdims=True)
+    zero = d == 0
+    share = np.where(total > 0, others / np.where(total > 0, total, 1.0),
+                     np.where(zero, 1.0, 0.0) / np.maximum(zero.sum(axis=-1, keepdims=True), 1))
+    return (np.concatenate([r[0] for r in readings], axis=-1),
+            np.concatenate([r[1] * share[..., k, None] for k, r in enumerate(readings)], axis=-1))
 
 
 def one_slice_rows(geom, az):
-    """Rows of a subspace with θi = 0 or θv = 0, or with one slice kind only.
+    """Rows of a subspace with θi = 0 or θv = 0, or with one slice only.
 
     θi = 0: B depends on φv alone, so every slice sample with the same φv gives it; θv = 0:
-    B depends on φi alone (axial: φv = φi + α, diagonal: φv = 2π + β − φi).  Otherwise the
-    single available slice is read at the orthogonal projection.
+    B depends on φi alone (axial-type: φv = φi + offset, diagonal-type: φv = 2π + offset − φi).
+    Otherwise the single available slice is read at the orthogonal projection.  The first
+    available slice is used (classic axial, diagonal, then the other families).
     """
-    kind, samples = ("axial", geom.axial) if geom.axial is not None else ("diagonal", geom.diagonal)
+    line = geom.slices[0]
     if geom.theta_i == 0.0:
-        return samples.weights(az.phi_v)
+        return line.samples.weights(az.phi_v)
     if geom.theta_v == 0.0:
-        q = az.phi_i + geom.alpha if kind == "axial" else TWO_PI + geom.beta - az.phi_i
-        return samples.weights(q)
-    idx, w, _ = project_onto_slice(geom, kind, az.phi_i, az.phi_v)
+        q = az.phi_i + line.offset if line.type == AXIAL else TWO_PI + line.offset - az.phi_i
+        return line.samples.weights(q)
+    idx, w, _ = project(line, az.phi_i, az.phi_v)
     return idx, w
 
 
 def exact_samples(geom, az, idx, w):
     """Make rows at measured sample positions one-hot on that sample (measured values are kept)."""
-    for kind, samples in (("axial", geom.axial), ("diagonal", geom.diagonal)):
-        if samples is None:
-            continue
-        if kind == "axial":
-            on = np.abs(wrap(az.phi_i - az.phi_v + geom.alpha)) < 1e-9
-        else:
-            on = np.abs(wrap(az.phi_i + az.phi_v - TWO_PI - geom.beta)) < 1e-9
-        rows = np.flatnonzero(on)
-        hit = samples.is_sample(az.phi_v[rows])
+    for line in geom.slices:
+        rows = np.flatnonzero(line.on_line(az.phi_i, az.phi_v))
+        hit = line.samples.is_sample(az.phi_v[rows])
         rows, hit = rows[hit >= 0], hit[hit >= 0]
         if rows.size:
             idx[rows] = 0
@@ -255,7 +270,7 @@ def subspace_method(method, geom, params):
 
 def build_subspace(method, geom, az, params):
     """(idx, w) of all rows of one covered subspace, in local sample numbers."""
-    if geom.theta_i == 0.0 or geom.theta_v == 0.0 or geom.axial is None or geom.diagonal is None:
+    if geom.theta_i == 0.0 or geom.theta_v == 0.0 or len(geom.slices) < 2:
         idx, w = one_slice_rows(geom, az)
     else:
         idx, w = method.subspace_rows(geom, az, **method_params(method, params))

@@ -18,14 +18,16 @@ forms printed as eq. 6–7 do not satisfy eq. 4–5 (facts §4); the exact ones 
   distances on the azimuthal torus from P to A (diagonal) and B (axial).
 
 Where a stencil is degenerate, or φh(P) is undefined (ωi + ωv vertical), the row falls back to
-the linear method.
+the linear method.  Further slice families (axial-type with offset α', diagonal-type with β')
+give one more stencil point each, by the same closed forms; all points are blended by inverse
+distance (eq. 8 for two).
 """
 
 import numpy as np
 
 from . import linear
 from .geometry import TWO_PI, wrap
-from .operator import blend
+from .operator import blend_many
 
 NAME = "stencil"
 PARAMETERS = {}
@@ -61,23 +63,37 @@ def torus_distance(phi_i, phi_v, qi, qv):
     return np.hypot(wrap(phi_i - qi), wrap(phi_v - qv))
 
 
+def degenerate(line, theta_i, theta_v):
+    """True where the stencil point on ``line`` is not unique (facts §4)."""
+    si, sv = np.sin(theta_i), np.sin(theta_v)
+    if line.type == "axial":
+        return np.hypot(sv + si * np.cos(line.offset), si * np.sin(line.offset)) < DEGENERATE
+    return abs(sv - si) < DEGENERATE
+
+
+def stencil_point(line, theta_i, theta_v, phi_h):
+    """View azimuth of the point of ``line`` with half-vector azimuth φh (eq. 4 or 5)."""
+    if line.type == "axial":
+        return axial_point(theta_i, theta_v, line.offset, phi_h)
+    return diagonal_point(theta_i, theta_v, line.offset, phi_h)
+
+
 def subspace_rows(geom, az):
-    """Rows (idx, w) of one subspace with both slices (θi, θv > 0) at azimuths ``az``."""
+    """Rows (idx, w) of one subspace with two or more slices (θi, θv > 0) at azimuths ``az``."""
     ti, tv = geom.theta_i, geom.theta_v
     si, sv = np.sin(ti), np.sin(tv)
-    v0 = np.hypot(sv + si * np.cos(geom.alpha), si * np.sin(geom.alpha))
-    if v0 < DEGENERATE or abs(sv - si) < DEGENERATE:
+    lines = geom.slices
+    if any(degenerate(line, ti, tv) for line in lines):
         return linear.subspace_rows(geom, az)
     hx = si * az.cos_i + sv * az.cos_v
     hy = si * az.sin_i + sv * az.sin_v
     phi_h = np.arctan2(hy, hx)
-    b_v = axial_point(ti, tv, geom.alpha, phi_h)
-    a_v = diagonal_point(ti, tv, geom.beta, phi_h)
-    d_b = torus_distance(az.phi_i, az.phi_v, geom.axial_phi_i(b_v), b_v)
-    d_a = torus_distance(az.phi_i, az.phi_v, geom.diagonal_phi_i(a_v), a_v)
-    ib, wb = geom.axial.weights(b_v)
-    ia, wa = geom.diagonal.weights(a_v)
-    idx, w = blend(ib, wb, d_b, ia, wa, d_a)
+    readings = []
+    for line in lines:
+        q_v = stencil_point(line, ti, tv, phi_h)
+        idx, w = line.samples.weights(q_v)
+        readings.append((idx, w, torus_distance(az.phi_i, az.phi_v, line.phi_i(q_v), q_v)))
+    idx, w = blend_many(readings)
     bad = np.flatnonzero(np.hypot(hx, hy) < DEGENERATE)
     if bad.size:
         f_idx, f_w = linear.subspace_rows(geom, az.subset(bad))

@@ -16,8 +16,8 @@ import numpy as np
 from .errors import BRDFSlicesError
 from .lut import _split_phi, _split_theta, continuous_indices
 
-__all__ = ["LIGHTS", "sun_direction", "preview_frames", "render_lights", "render_preview", "psnr",
-           "psnr_mask", "to_srgb8", "write_png"]
+__all__ = ["LIGHTS", "sun_direction", "preview_frames", "view_collapsed", "collapsed_lookup", "render_lights",
+           "render_preview", "psnr", "psnr_mask", "to_srgb8", "write_png"]
 
 LIGHTS = ("front", "left")
 PSNR_RADIUS = 0.96
@@ -59,7 +59,7 @@ def preview_frames(size, tangent_rotation=0.0):
     return hit, n, t, b
 
 
-def _view_collapsed(brdf, theta_v, phi_v):
+def view_collapsed(brdf, theta_v, phi_v):
     """Per-pixel table over (θi, φi) with the view interpolation done: (P, nθ, nφ, C) float32."""
     grid, table = brdf.grid, np.asarray(brdf.values, dtype=np.float32)
     sv, uv = continuous_indices(theta_v, phi_v, grid)
@@ -71,6 +71,22 @@ def _view_collapsed(brdf, theta_v, phi_v):
             w = (wc * wd).astype(np.float32)[:, None, None, None]
             out = out + w * np.moveaxis(table[:, :, ic, idd, :], 2, 0)
     return out
+
+
+def collapsed_lookup(table, theta_i, phi_i, grid):
+    """BRDF values (P, J, C) of per-pixel tables (:func:`view_collapsed`) at light angles (P, J),
+    bilinear in (θi, φi) as :func:`core.lut.evaluate`."""
+    n_t, n_p = grid.theta.size, grid.phi.size
+    flat = table.reshape(-1, table.shape[-1])
+    si, ui = continuous_indices(theta_i, phi_i, grid)
+    a0, a1, fa = _split_theta(si, n_t)
+    b0, b1, fb = _split_phi(ui, n_p)
+    base = (np.arange(theta_i.shape[0]) * (n_t * n_p))[:, None]
+    f = 0.0
+    for ia, wa in ((a0, 1 - fa), (a1, fa)):
+        for ib, wb in ((b0, 1 - fb), (b1, fb)):
+            f = f + (wa * wb)[..., None] * flat[base + ia * n_p + ib]
+    return f
 
 
 def render_lights(brdf, directions, radiance, size=128, tangent_rotation=0.0, chunk=1 << 21):
@@ -95,25 +111,16 @@ def render_lights(brdf, directions, radiance, size=128, tangent_rotation=0.0, ch
     view = np.array([0.0, -1.0, 0.0])
     theta_v = np.arccos(np.clip(n @ view, -1.0, 1.0))
     phi_v = np.arctan2(b @ view, t @ view)
-    grid = brdf.grid
-    n_t, n_p = grid.theta.size, grid.phi.size
     result = np.zeros((idx.size, brdf.n_channels), dtype=np.float64)
     step = min(4096, max(1, chunk // max(1, directions.shape[0])))
     for lo in range(0, idx.size, step):
         sl = slice(lo, lo + step)
-        table = _view_collapsed(brdf, theta_v[sl], phi_v[sl]).reshape(-1, brdf.n_channels)
+        table = view_collapsed(brdf, theta_v[sl], phi_v[sl])
         dirs = directions.T.astype(np.float32)
         cos_i = n[sl].astype(np.float32) @ dirs
         theta_i = np.arccos(np.clip(cos_i, -1.0, 1.0))
         phi_i = np.arctan2(b[sl].astype(np.float32) @ dirs, t[sl].astype(np.float32) @ dirs)
-        si, ui = continuous_indices(theta_i, phi_i, grid)
-        a0, a1, fa = _split_theta(si, n_t)
-        b0, b1, fb = _split_phi(ui, n_p)
-        base = (np.arange(cos_i.shape[0]) * (n_t * n_p))[:, None]
-        f = 0.0
-        for ia, wa in ((a0, 1 - fa), (a1, fa)):
-            for ib, wb in ((b0, 1 - fb), (b1, fb)):
-                f = f + (wa * wb)[..., None] * table[base + ia * n_p + ib]
+        f = collapsed_lookup(table, theta_i, phi_i, brdf.grid)
         weight = np.clip(cos_i, 0.0, None)[..., None] * radiance[None, :, :].astype(np.float32)
         result[sl] = np.sum(f * weight, axis=1, dtype=np.float64)
     image.reshape(-1, brdf.n_channels)[idx] = result

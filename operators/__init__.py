@@ -33,6 +33,7 @@ def classes():
 
 def register():
     import bpy
+    from ..shading import sync
     from . import cli_handler, importer, library, props
     props.build_parameter_groups()
     try:
@@ -42,6 +43,7 @@ def register():
         importer.add_menu()
         library.add_menu()
         cli_handler.register()
+        sync.register()
     except Exception:
         unregister()  # a failed enable leaves nothing registered
         raise
@@ -49,7 +51,9 @@ def register():
 
 def unregister():
     import bpy
+    from ..shading import sync
     from . import cli_handler, importer, library, props
+    sync.unregister()
     cli_handler.unregister()
     library.remove_menu()
     importer.remove_menu()

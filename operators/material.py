@@ -1,24 +1,25 @@
 """``brdf_slices.create_material``: give the material the BRDF Slices shader (``shading.material``).
 
 The node setup reads the material's lookup texture (baked first when there is none or it is
-stale) and has a Rotation input for the anisotropy axis.  The sun inputs are driven by the
-scene's Sun lights; the environment of the preferences can light it too.  Node groups and
-images are reused: running it again rebuilds the material's nodes without duplicating data.
+stale) and has a Rotation input for the anisotropy axis.  The material is lit by the scene: its
+lights and world, with shadows, kept in sync by ``shading.sync`` (issue 11; the preferences'
+environment lights only the preview sphere).  Node groups and images are reused: running it
+again rebuilds the material's nodes without duplicating data.
 """
 
 import math
 
-from bpy.props import BoolProperty, EnumProperty, FloatProperty
+from bpy.props import EnumProperty, FloatProperty
 from bpy.types import Operator
 
 from ..core.errors import BRDFSlicesError
-from . import pipeline, prefs
+from . import pipeline
 from .common import MaterialOperatorMixin, material_or_error
 from .props import settings
 
 SHADERS = (
-    ('nodes', "Node Group", "Shader nodes (Cycles and EEVEE): the BRDF lookup for sun lights and "
-     "representative directions of the environment"),
+    ('nodes', "Node Group", "Shader nodes (Cycles and EEVEE): the BRDF lookup for every light "
+     "and sampled directions of the world, with Raycast shadows (Blender 5.1+)"),
     ('osl', "OSL", "OSL script (Cycles CPU with Open Shading Language on)"),
 )
 TANGENTS = (
@@ -38,8 +39,6 @@ class BRDF_SLICES_OT_create_material(MaterialOperatorMixin, Operator):
                             description="Rotation of the anisotropy axis about the normal")
     shader: EnumProperty(name="Shader", items=SHADERS, default='nodes')
     tangent: EnumProperty(name="Tangent", items=TANGENTS, default='uv')
-    use_environment: BoolProperty(name="Environment Lighting", default=False,
-                                  description="Light the material by the environment map of the preferences")
 
     def execute(self, context):
         mat = material_or_error(self, context)
@@ -49,14 +48,15 @@ class BRDF_SLICES_OT_create_material(MaterialOperatorMixin, Operator):
             with pipeline.Transaction() as tx:
                 if settings(mat).lut_image is None or settings(mat).result_key != pipeline.result_key(mat):
                     pipeline.bake_material(mat, transaction=tx, context=context)
-                env = prefs.environment_spec(context) if self.use_environment else None
-                pipeline.build_material(mat, rotation=self.rotation, shader=self.shader, tangent=self.tangent,
-                                        env=env)
+                pipeline.build_material(mat, rotation=self.rotation, shader=self.shader, tangent=self.tangent)
         except BRDFSlicesError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
         if self.shader == 'osl' and context.scene is not None and not context.scene.cycles.shading_system:
             context.scene.cycles.shading_system = True  # or the OSL material renders black
             self.report({'INFO'}, "Turned on Open Shading Language in the scene's Cycles settings")
-        self.report({'INFO'}, f"{mat.name}: BRDF Slices shader ({self.shader})")
+        from ..shading import sync
+        for text in sync.last_warnings():
+            self.report({'WARNING'}, text)
+        self.report({'INFO'}, f"{mat.name}: BRDF Slices shader ({self.shader}), lit by the scene")
         return {'FINISHED'}

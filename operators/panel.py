@@ -1,8 +1,9 @@
 """The BRDF Slices panel, in Material Properties and in the Shader Editor sidebar.
 
 It shows the measurement summary (elevation pairs, α, β, sample count, anisotropy score), the
-method and its parameters, the reconstruct / bake / material / preview buttons, the quality
-figures of the last reconstruction and the preview image.
+method and its parameters, the reconstruct / bake / material / preview buttons, the lighting
+(the scene's, and whether the node group can cast shadows in this Blender), the quality figures
+of the last reconstruction and the preview image.
 """
 
 from bpy.types import Panel
@@ -58,6 +59,7 @@ def draw_brdf_slices(layout, context):
     row.operator("brdf_slices.bake_lut", icon='TEXTURE').material = mat.name
     row.operator("brdf_slices.create_material", icon='MATERIAL').material = mat.name
     layout.operator("brdf_slices.render_preview", icon='RENDER_STILL').material = mat.name
+    draw_lighting(layout, mat)
 
     figures = s.quality_figures()
     if figures:
@@ -75,6 +77,22 @@ def draw_brdf_slices(layout, context):
     if s.preview_image is not None:
         s.preview_image.preview_ensure()
         layout.template_icon(icon_value=s.preview_image.preview.icon_id, scale=8.0)
+
+
+def draw_lighting(layout, mat):
+    """Where the material's light comes from, and the node group's shadow support (issue 11)."""
+    from ..shading import material as shading_material
+    from ..shading import nodes
+    if mat.node_tree is None or "BRDF Slices" not in mat.node_tree.nodes:
+        return
+    if not shading_material.uses_scene_lighting(mat):
+        layout.label(text="Lighting: fixed (preview suns / environment)", icon='LIGHT_SUN')
+        return
+    layout.label(text="Lighting: the scene's lights and world", icon='WORLD')
+    if mat.get("brdf_slices_shader", "nodes") == "nodes" and not nodes.has_raycast():
+        box = layout.box()
+        box.label(text="No shadows: the node group needs Blender 5.1+", icon='ERROR')
+        box.label(text="(Raycast node). Use the OSL shader for shadows.")
 
 
 class BRDFSLICES_PT_material(Panel):

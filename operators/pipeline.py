@@ -359,30 +359,31 @@ def bake_material(mat, folder=None, relative=False, transaction=None, context=No
 def build_material(mat, rotation=0.0, shader="nodes", tangent="uv", suns=None, env=None):
     """Give ``mat`` the BRDF Slices shader reading its lookup texture (``shading.material``).
 
-    ``rotation``: anisotropy axis about the normal (radians).  ``suns``: Sun objects driving the
-    shader's sun inputs (default: the first Sun lights of the scene).  ``env``: an environment
-    (file path or bundled studio-light name) lighting the material, or None."""
+    By default the material is lit by its scene: every light and the world, with shadows, kept
+    in sync by ``shading.sync`` (issue 11).  ``suns`` (Sun objects driving the sun inputs) or
+    ``env`` (an environment file path or bundled studio-light name) give fixed lighting instead,
+    as the preview and the library use.  ``rotation``: anisotropy axis about the normal (radians)."""
     from ..shading import material as shading_material
-    from ..shading import nodes
+    from ..shading import nodes, sync
     s = settings(mat)
     if s.lut_image is None:
         raise BRDFSlicesError(f"material '{mat.name}' has no lookup texture yet (bake it first)")
     shading_material.build_material(mat.name, s.lut_image, shader=shader, rotation=rotation, tangent=tangent)
-    if suns is None:
-        scene = bpy.context.scene
-        suns = [o for o in (scene.objects if scene else []) if o.type == 'LIGHT' and o.data.type == 'SUN']
+    s.environment = env or ""
+    if suns is None and not env:
+        sync.sync_material(mat, bpy.context.scene)
+        return mat
     if suns:
         shading_material.drive_suns(mat, list(suns)[:nodes.SUN_SLOTS])
     if env:
         from ..core.envmap import load_envmap
         shading_material.set_material_environment(mat, load_envmap(env))
-    s.environment = env or ""
     return mat
 
 
 def refresh_material(mat):
     """Rebuild the BRDF Slices shader of ``mat`` on its current lookup texture, keeping its
-    shader kind, rotation, tangent source and environment (after a re-bake the old nodes still
+    shader kind, rotation, tangent source and lighting (after a re-bake the old nodes still
     read the old texture).  Does nothing to a material without the shader."""
     from ..shading import material as shading_material
     try:
@@ -390,8 +391,10 @@ def refresh_material(mat):
     except BRDFSlicesError:
         return False
     tangent = "uv" if any(n.bl_idname == "ShaderNodeTangent" for n in mat.node_tree.nodes) else "meridian"
+    scene_lit = shading_material.uses_scene_lighting(mat)
     build_material(mat, rotation=node.inputs["Rotation"].default_value, shader=mat.get("brdf_slices_shader", "nodes"),
-                   tangent=tangent, env=settings(mat).environment or None)
+                   tangent=tangent, env=None if scene_lit else (settings(mat).environment or None),
+                   suns=None if scene_lit or settings(mat).environment else [])
     return True
 
 

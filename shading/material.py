@@ -177,3 +177,105 @@ NODE_ENV_LIGHTS = 32
 """Median-cut lights of the node group's environment: 40 dB on grace, 34 dB on Blender's forest
 with the demo fabric; sharp metals under forest get 25–31 dB (64 lights: 32–36 dB, Cycles only:
 EEVEE's 64 KiB uniform block holds about 32 lights)."""
+
+
+# --- scene lighting (issue 11) ---------------------------------------------------------------------
+
+LIGHTING = _nodes._TAG + "_lighting"
+"""Material property: ``"scene"`` (lit by the scene's lights and world, kept in sync by
+:mod:`.sync`) or absent (the preview's fixed suns and environment)."""
+_SCENE = "BRDF Slices Scene"
+WORLD_SLOTS = 4
+"""World directions sampled per shading sample by the node group (stratified over the regions)."""
+OSL_WORLD_LIGHTS = 256
+"""Median-cut lights of the world handed to the OSL shader (:func:`.osl.set_scene_lights`)."""
+
+
+def uses_scene_lighting(material):
+    return material.get(LIGHTING) == "scene"
+
+
+def use_scene_lighting(material):
+    """Mark ``material`` as lit by its scene; :func:`.sync.sync_material` fills in the lights."""
+    brdf_node(material)
+    material[LIGHTING] = "scene"
+    _dark_suns(material)
+    return material
+
+
+def _dark_suns(material):
+    node = brdf_node(material)
+    drive_suns(material, [])
+    if "LightCount" in node.inputs:
+        node.inputs["LightCount"].default_value = 0
+
+
+def clear_scene_lighting(material):
+    """Back to fixed lighting (the preview): remove the scene node and reconnect the Emission."""
+    tree = material.node_tree
+    if LIGHTING in material:
+        del material[LIGHTING]
+    old = tree.nodes.get(_SCENE) if tree else None
+    if old is not None:
+        tree.nodes.remove(old)
+        emit = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission")
+        output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+        tree.links.new(emit.outputs["Emission"], output.inputs["Surface"])
+    shader = material.get(_nodes._TAG + "_shader", "nodes")
+    if shader == "osl":
+        from . import osl
+        node = brdf_node(material)
+        if hasattr(osl, "clear_scene_lights"):
+            osl.clear_scene_lights(node)
+
+
+def apply_scene_lighting(material, lights, world, lights_folder=None):
+    """Light a node-group material by ``lights`` (:class:`.lights.SceneLight` list) and ``world``
+    (a captured :class:`core.envmap.EnvironmentMap` or None); OSL materials get the same through
+    :func:`.osl.set_scene_lights`.  The node layout is rebuilt only when the kinds of lights or
+    the world change; otherwise only input values are written (nothing when nothing changed).
+    Returns whether anything was written."""
+    import bpy
+    node = brdf_node(material)
+    shader = material.get(_nodes._TAG + "_shader", "nodes")
+    if shader == "osl":
+        from . import osl
+        from ..core.envmap import median_cut
+        world_lights = None if world is None else median_cut(world, OSL_WORLD_LIGHTS)
+        osl.set_scene_lights(node, lights, world_lights, folder=lights_folder)
+        return True
+    tree = material.node_tree
+    image = bpy.data.images[material[_nodes._TAG + "_lut"]]
+    filtering = material.get(_nodes._TAG + "_filtering", "closest")
+    world_data = None if world is None else _nodes.world_images(world)
+    kinds = tuple(light.kind for light in lights)
+    signature = repr((kinds, None if world_data is None else (world_data[0].name, world_data[1].name, world_data[2]),
+                      WORLD_SLOTS, _nodes.has_raycast(), image.name, filtering, _nodes.GROUP_VERSION))
+    scene_node = tree.nodes.get(_SCENE)
+    group = scene_node.node_tree if scene_node is not None else None
+    changed = False
+    if group is None or group.get(_nodes._TAG + "_signature") != signature:
+        group = _nodes.build_scene_group(f"{_SCENE} {material.name}", image, filtering, kinds, world_data,
+                                         WORLD_SLOTS if world_data is not None else 0)
+        group[_nodes._TAG + "_signature"] = signature
+        changed = True
+    if scene_node is None:
+        scene_node = tree.nodes.new("ShaderNodeGroup")
+        scene_node.name = scene_node.label = _SCENE
+        scene_node.location = (500, -300)
+    if scene_node.node_tree is not group:
+        scene_node.node_tree = group
+    for sock in ("Normal", "Tangent", "Bitangent"):
+        if not scene_node.inputs[sock].is_linked:
+            tree.links.new(node.outputs[sock], scene_node.inputs[sock])
+    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    surface = output.inputs["Surface"]
+    if not (surface.is_linked and surface.links[0].from_node == scene_node):
+        for name in (_ENV, _ENV + " Add"):
+            if tree.nodes.get(name) is not None:
+                tree.nodes.remove(tree.nodes[name])
+        tree.links.new(scene_node.outputs["Emission"], surface)
+        changed = True
+    for i, light in enumerate(lights):
+        changed |= _nodes.set_inputs(group.nodes[f"Light {i}"], _nodes.light_sample_inputs(light))
+    return changed

@@ -441,3 +441,326 @@ def _sun_socket_names(node, slot):
         if names[0] in node.inputs and names[1] in node.inputs:
             return names
     raise BRDFSlicesError(f"node {node.name!r} has no inputs for sun {slot}")
+
+
+# --- scene lighting (issue 11): sampled lights with Raycast shadows --------------------------------
+#
+# Each light slot of a material's scene group yields, per shading sample, a direction to the light
+# and the colour arriving along it (irradiance for a sun, I/d² for points and spots, L·A·cos/d² for
+# a point on an area light, L·ΔΩ·K/M for a direction in a world region), already weighted by 1/p
+# and by the Raycast visibility; the Light group then multiplies by f · max(cos θi, 0).  Random
+# numbers come from a White Noise texture of the shading position (it changes with every sample's
+# pixel jitter), seeded per slot.  The sum over samples converges to the direct lighting.
+
+SHADOW_OFFSET = 1e-4
+"""Ray origins start this far (scene units) off the surface, on the light's side of its true normal."""
+RAY_LENGTH = 1e5
+"""Length of shadow rays toward suns and world directions (scene units)."""
+WORLD_REGIONS = 256
+"""Median-cut regions of the captured world that the world slots sample (a multiple of the slots)."""
+
+
+def has_raycast():
+    """Whether this Blender has the Raycast shader node (5.1+; facts §7)."""
+    import bpy
+    return hasattr(bpy.types, "ShaderNodeRaycast")
+
+
+def _basis(b, d):
+    """Two unit vectors orthogonal to unit vector ``d`` (Duff et al. 2017, branchless)."""
+    sep = b.node("ShaderNodeSeparateXYZ")
+    b.feed(sep.inputs[0], d)
+    x, y, z = sep.outputs
+    s = b.math("MULTIPLY_ADD", b.math("GREATER_THAN", z, 0.0), 2.0, -1.0)
+    a = b.math("DIVIDE", -1.0, b.math("ADD", s, z))
+    bb = b.math("MULTIPLY", b.math("MULTIPLY", x, y), a)
+    t1 = b.combine(b.math("MULTIPLY_ADD", b.math("MULTIPLY", b.math("MULTIPLY", x, x), a), s, 1.0),
+                   b.math("MULTIPLY", s, bb), b.math("MULTIPLY", b.math("MULTIPLY", s, x), -1.0))
+    t2 = b.combine(bb, b.math("MULTIPLY_ADD", b.math("MULTIPLY", y, y), a, s), b.math("MULTIPLY", y, -1.0))
+    return t1, t2
+
+
+def _random(b, seed_socket):
+    """Three uniform random numbers (a vector) from the shading position and ``seed_socket``."""
+    noise = b.node("ShaderNodeTexWhiteNoise", noise_dimensions="4D")
+    b.feed(noise.inputs["Vector"], b.node("ShaderNodeNewGeometry").outputs["Position"])
+    b.feed(noise.inputs["W"], seed_socket)
+    sep = b.node("ShaderNodeSeparateXYZ")
+    b.feed(sep.inputs[0], noise.outputs["Color"])
+    return sep.outputs
+
+
+def _visibility(b, direction, length, use_shadow):
+    """1 − Is Hit of a Raycast from the shading point toward ``direction`` (``use_shadow`` = 0: 1)."""
+    geo = b.node("ShaderNodeNewGeometry")
+    ng = geo.outputs["True Normal"]
+    side = b.math("MULTIPLY_ADD", b.math("GREATER_THAN", b.vec("DOT_PRODUCT", ng, direction), 0.0),
+                  2.0 * SHADOW_OFFSET, -SHADOW_OFFSET)
+    origin = b.vec("ADD", geo.outputs["Position"], b.vec("SCALE", ng, scale=side))
+    ray = b.node("ShaderNodeRaycast")
+    b.feed(ray.inputs["Position"], origin)
+    b.feed(ray.inputs["Direction"], direction)
+    b.feed(ray.inputs["Length"], length)
+    return b.math("SUBTRACT", 1.0, b.math("MULTIPLY", ray.outputs["Is Hit"], use_shadow))
+
+
+def _disk(b, r1, r2):
+    """A point of the unit disk (x, y) from two uniform numbers (polar mapping)."""
+    rho = b.math("SQRT", r1)
+    angle = b.math("MULTIPLY", r2, 2.0 * math.pi)
+    return b.math("MULTIPLY", rho, b.math("COSINE", angle)), b.math("MULTIPLY", rho, b.math("SINE", angle))
+
+
+_SAMPLE_OUT = [("Direction", "NodeSocketVector"), ("Color", "NodeSocketColor")]
+_F, _V, _C = "NodeSocketFloat", "NodeSocketVector", "NodeSocketColor"
+_COMMON_IN = [("Color", _C, (0.0, 0.0, 0.0, 1.0)), ("Seed", _F, 0.0), ("Shadow", _F, 1.0)]
+
+
+def _finish_sample(group, b, go, direction, colour, length, use_shadow):
+    shadows = has_raycast()
+    if shadows:
+        colour = b.vec("SCALE", colour, scale=_visibility(b, direction, length, use_shadow))
+    group.links.new(direction, go["Direction"])
+    group.links.new(colour, go["Color"])
+
+
+def ensure_sun_sample_group():
+    """A sun: direction uniform in its cone (half-angle Radius) around To Light; colour = E·V."""
+    key = f"sample:sun:{has_raycast()}"
+    group = _existing(None, key)
+    if group is not None:
+        return group
+    group, b, gi, go = _new_group("BRDF Slices Sample Sun", [("To Light", _V, (0.0, 0.0, 1.0)),
+                                                             ("Radius", _F, 0.0)] + _COMMON_IN, _SAMPLE_OUT, key)
+    r = _random(b, gi["Seed"])
+    d = b.vec("NORMALIZE", gi["To Light"])
+    t1, t2 = _basis(b, d)
+    cos_a = b.math("MULTIPLY_ADD", r[0], b.math("SUBTRACT", b.math("COSINE", gi["Radius"]), 1.0), 1.0)
+    sin_a = b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", cos_a, b.math("MULTIPLY", cos_a, -1.0), 1.0), 0.0))
+    angle = b.math("MULTIPLY", r[1], 2.0 * math.pi)
+    w = b.vec("ADD", b.vec("SCALE", d, scale=cos_a),
+              b.vec("ADD", b.vec("SCALE", t1, scale=b.math("MULTIPLY", sin_a, b.math("COSINE", angle))),
+                    b.vec("SCALE", t2, scale=b.math("MULTIPLY", sin_a, b.math("SINE", angle)))))
+    _finish_sample(group, b, go, w, gi["Color"], RAY_LENGTH, gi["Shadow"])
+    return group
+
+
+def ensure_point_sample_group():
+    """A point or spot light: a point of the disk of Radius facing the shading point; colour =
+    I/d² × the spot's smoothstep cone (Spot Cos = cos of the half angle, Spot Smooth =
+    1/((1 − Spot Cos)·blend); a point light has Spot Cos −2) × V."""
+    key = f"sample:point:{has_raycast()}"
+    group = _existing(None, key)
+    if group is not None:
+        return group
+    group, b, gi, go = _new_group("BRDF Slices Sample Point",
+                                  [("Location", _V, (0.0, 0.0, 0.0)), ("Radius", _F, 0.0),
+                                   ("Spot Axis", _V, (0.0, 0.0, -1.0)), ("Spot Cos", _F, -2.0),
+                                   ("Spot Smooth", _F, 1.0)] + _COMMON_IN, _SAMPLE_OUT, key)
+    r = _random(b, gi["Seed"])
+    pos = b.node("ShaderNodeNewGeometry").outputs["Position"]
+    w0 = b.vec("NORMALIZE", b.vec("SUBTRACT", gi["Location"], pos))
+    t1, t2 = _basis(b, w0)
+    dx, dy = _disk(b, r[0], r[1])
+    target = b.vec("ADD", gi["Location"], b.vec("ADD", b.vec("SCALE", t1, scale=b.math("MULTIPLY", dx, gi["Radius"])),
+                                                 b.vec("SCALE", t2, scale=b.math("MULTIPLY", dy, gi["Radius"]))))
+    to = b.vec("SUBTRACT", target, pos)
+    dist = b.vec("LENGTH", to)
+    w = b.vec("NORMALIZE", to)
+    c = b.math("MULTIPLY", b.vec("DOT_PRODUCT", w0, gi["Spot Axis"]), -1.0)
+    x = b.math("MINIMUM", b.math("MAXIMUM", b.math("MULTIPLY", b.math("SUBTRACT", c, gi["Spot Cos"]),
+                                                    gi["Spot Smooth"]), 0.0), 1.0)
+    spot = b.math("MULTIPLY", b.math("MULTIPLY", x, x), b.math("MULTIPLY_ADD", x, -2.0, 3.0))
+    scale = b.math("DIVIDE", spot, b.math("MULTIPLY", dist, dist))
+    _finish_sample(group, b, go, w, b.vec("SCALE", gi["Color"], scale=scale), dist, gi["Shadow"])
+    return group
+
+
+def ensure_area_sample_group():
+    """An area light: a uniform point of its rectangle (Disk = 0) or ellipse (Disk = 1); colour =
+    L·A·max(cos θl, 0)/d² × V (one-sided, emitting along Light Direction)."""
+    key = f"sample:area:{has_raycast()}"
+    group = _existing(None, key)
+    if group is not None:
+        return group
+    group, b, gi, go = _new_group("BRDF Slices Sample Area",
+                                  [("Location", _V, (0.0, 0.0, 0.0)), ("Light Direction", _V, (0.0, 0.0, -1.0)),
+                                   ("Axis X", _V, (1.0, 0.0, 0.0)), ("Axis Y", _V, (0.0, 1.0, 0.0)),
+                                   ("Size X", _F, 1.0), ("Size Y", _F, 1.0), ("Disk", _F, 0.0), ("Area", _F, 1.0)]
+                                  + _COMMON_IN, _SAMPLE_OUT, key)
+    r = _random(b, gi["Seed"])
+    dx, dy = _disk(b, r[0], r[1])
+    disk = gi["Disk"]
+    # rectangle: (ξ − 0.5)·size; ellipse: disk point · size/2; blended by the Disk flag (0 or 1)
+    ax = b.math("MULTIPLY_ADD", disk, b.math("SUBTRACT", b.math("MULTIPLY", dx, 0.5), b.math("SUBTRACT", r[0], 0.5)),
+                b.math("SUBTRACT", r[0], 0.5))
+    ay = b.math("MULTIPLY_ADD", disk, b.math("SUBTRACT", b.math("MULTIPLY", dy, 0.5), b.math("SUBTRACT", r[1], 0.5)),
+                b.math("SUBTRACT", r[1], 0.5))
+    target = b.vec("ADD", gi["Location"],
+                   b.vec("ADD", b.vec("SCALE", gi["Axis X"], scale=b.math("MULTIPLY", ax, gi["Size X"])),
+                         b.vec("SCALE", gi["Axis Y"], scale=b.math("MULTIPLY", ay, gi["Size Y"]))))
+    to = b.vec("SUBTRACT", target, b.node("ShaderNodeNewGeometry").outputs["Position"])
+    dist = b.vec("LENGTH", to)
+    w = b.vec("NORMALIZE", to)
+    cos_l = b.math("MAXIMUM", b.math("MULTIPLY", b.vec("DOT_PRODUCT", w, gi["Light Direction"]), -1.0), 0.0)
+    scale = b.math("DIVIDE", b.math("MULTIPLY", gi["Area"], cos_l), b.math("MULTIPLY", dist, dist))
+    _finish_sample(group, b, go, w, b.vec("SCALE", gi["Color"], scale=scale), dist, gi["Shadow"])
+    return group
+
+
+def ensure_world_sample_group(map_image, regions_image, n_regions):
+    """A world direction: region j = ⌊(Stratum + ξ)·K/Slots⌋ of the median cut (its bounds
+    (u0, u1, z0, z1) read from ``regions_image``, one pixel per region), a direction uniform in
+    solid angle inside it, the radiance L of ``map_image`` there (Closest: the texel quadrature);
+    colour = L·ΔΩj·K/Slots × V.  Unbiased for the captured map (each stratum picks uniformly
+    among its K/Slots regions)."""
+    key = f"sample:world:{map_image.name}:{regions_image.name}:{n_regions}:{has_raycast()}"
+    group = _existing(None, key)
+    if group is not None:
+        return group
+    group, b, gi, go = _new_group(f"BRDF Slices Sample World {map_image.name}",
+                                  [("Stratum", _F, 0.0), ("Slots", _F, 1.0), ("Seed", _F, 0.0),
+                                   ("Strength", _F, 1.0), ("Shadow", _F, 1.0)], _SAMPLE_OUT, key)
+    k = float(n_regions)
+    r = _random(b, gi["Seed"])
+    per = b.math("DIVIDE", k, gi["Slots"])
+    j = b.math("MINIMUM", b.math("FLOOR", b.math("MULTIPLY", b.math("ADD", gi["Stratum"], r[0]), per)), k - 1.0)
+    bounds = b.node("ShaderNodeTexImage", image=regions_image, interpolation="Closest", extension="EXTEND")
+    b.feed(bounds.inputs["Vector"], b.combine(b.math("MULTIPLY_ADD", j, 1.0 / k, 0.5 / k), 0.5, 0.0))
+    sep = b.node("ShaderNodeSeparateColor")
+    b.feed(sep.inputs[0], bounds.outputs["Color"])
+    u0, u1, z0 = sep.outputs
+    z1 = bounds.outputs["Alpha"]
+    u = b.math("MULTIPLY_ADD", r[1], b.math("SUBTRACT", u1, u0), u0)
+    z = b.math("MULTIPLY_ADD", r[2], b.math("SUBTRACT", z1, z0), z0)
+    phi = b.math("MULTIPLY_ADD", u, -2.0 * math.pi, math.pi)
+    st = b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", z, b.math("MULTIPLY", z, -1.0), 1.0), 0.0))
+    w = b.combine(b.math("MULTIPLY", st, b.math("COSINE", phi)), b.math("MULTIPLY", st, b.math("SINE", phi)), z)
+    v = b.math("MULTIPLY_ADD", b.math("ARCCOSINE", z), -1.0 / math.pi, 1.0)
+    radiance = b.texture(map_image, u, v, "Closest")
+    solid = b.math("MULTIPLY", b.math("MULTIPLY", b.math("SUBTRACT", u1, u0), b.math("SUBTRACT", z1, z0)),
+                   2.0 * math.pi)
+    scale = b.math("MULTIPLY", b.math("MULTIPLY", solid, per), gi["Strength"])
+    _finish_sample(group, b, go, w, b.vec("SCALE", radiance, scale=scale), RAY_LENGTH, gi["Shadow"])
+    return group
+
+
+SAMPLE_GROUPS = {"SUN": ensure_sun_sample_group, "POINT": ensure_point_sample_group,
+                 "SPOT": ensure_point_sample_group, "AREA": ensure_area_sample_group}
+
+
+def light_sample_inputs(light):
+    """The sample-group input values of a :class:`.lights.SceneLight`."""
+    colour = tuple(light.color) + (1.0,)
+    common = {"Color": colour, "Shadow": 1.0 if light.shadow else 0.0}
+    if light.kind == "SUN":
+        return dict(common, **{"To Light": tuple(-x for x in light.direction), "Radius": light.radius})
+    if light.kind in ("POINT", "SPOT"):
+        values = dict(common, **{"Location": light.position, "Radius": light.radius, "Spot Axis": light.direction,
+                                 "Spot Cos": -2.0, "Spot Smooth": 1.0})
+        if light.kind == "SPOT":
+            cos_half = math.cos(0.5 * light.spot_size)
+            blend = (1.0 - cos_half) * light.spot_blend
+            values.update({"Spot Cos": cos_half, "Spot Smooth": 1.0 / blend if blend > 1e-9 else 1e9})
+        return values
+    disk = light.shape in ("DISK", "ELLIPSE")
+    return dict(common, **{"Location": light.position, "Light Direction": light.direction,
+                           "Axis X": light.axis_x, "Axis Y": light.axis_y, "Size X": light.size_x,
+                           "Size Y": light.size_y, "Disk": 1.0 if disk else 0.0,
+                           "Area": light.size_x * light.size_y * (math.pi / 4.0 if disk else 1.0)})
+
+
+def set_inputs(node, values):
+    """Set ``node``'s input defaults from ``values`` (name -> value), writing only what differs."""
+    changed = False
+    for name, value in values.items():
+        sock = node.inputs[name]
+        current = sock.default_value
+        if isinstance(value, tuple):
+            if tuple(round(float(x), 7) for x in current) != tuple(round(float(x), 7) for x in value):
+                sock.default_value = value
+                changed = True
+        elif round(float(current), 7) != round(float(value), 7):
+            sock.default_value = value
+            changed = True
+    return changed
+
+
+def build_scene_group(name, image, filtering, kinds, world=None, world_slots=0):
+    """The scene-lighting group of one material: one slot per light (``kinds``: their types, in
+    order; nodes ``Light <i>``) and ``world_slots`` stratified world slots (nodes ``World <m>``,
+    when ``world`` = (map image, regions image, K) is given).  Inputs Normal, Tangent, Bitangent
+    (the BRDF group's frame); output Emission, a shader (one Emission per slot, Add Shader sums,
+    as :func:`ensure_env_group`).  Values are set by :func:`light_sample_inputs`."""
+    import bpy
+    group = bpy.data.node_groups.get(name)
+    if group is None or group.get(_TAG) != "scene":
+        group = bpy.data.node_groups.new(name[:63], "ShaderNodeTree")
+        group[_TAG] = "scene"
+        for sock_name in ("Normal", "Tangent", "Bitangent"):
+            group.interface.new_socket(sock_name, in_out="INPUT", socket_type=_V)
+        group.interface.new_socket("Emission", in_out="OUTPUT", socket_type="NodeSocketShader")
+    group.nodes.clear()
+    b = _Builder(group)
+    gi, go = b.node("NodeGroupInput").outputs, b.node("NodeGroupOutput").inputs
+    light = ensure_light_group(image, filtering)
+    view = _view_sockets(b, image, filtering, gi["Normal"], gi["Tangent"], gi["Bitangent"])
+    slots = [(f"Light {i}", SAMPLE_GROUPS[kind](), {"Seed": float(i + 1)}) for i, kind in enumerate(kinds)]
+    if world is not None and world_slots > 0:
+        sample = ensure_world_sample_group(*world)
+        slots += [(f"World {m}", sample, {"Stratum": float(m), "Slots": float(world_slots), "Seed": 101.0 + m})
+                  for m in range(world_slots)]
+    total = None
+    for node_name, tree, values in slots:
+        node = b.node("ShaderNodeGroup", node_tree=tree)
+        node.name = node.label = node_name
+        set_inputs(node, values)
+        col = b.group(light, Normal=gi["Normal"], Tangent=gi["Tangent"], Bitangent=gi["Bitangent"],
+                      Direction=node.outputs["Direction"], Color=node.outputs["Color"], **view).outputs["Color"]
+        emit = b.node("ShaderNodeEmission")
+        b.feed(emit.inputs["Color"], col)
+        emit.inputs["Strength"].default_value = 1.0
+        if total is None:
+            total = emit.outputs["Emission"]
+        else:
+            add = b.node("ShaderNodeAddShader")
+            b.feed(add.inputs[0], total)
+            b.feed(add.inputs[1], emit.outputs["Emission"])
+            total = add.outputs["Shader"]
+    if total is not None:
+        group.links.new(total, go["Emission"])
+    return group
+
+
+def world_images(env, n_regions=WORLD_REGIONS):
+    """Packed Blender images of a captured world (an :class:`core.envmap.EnvironmentMap`):
+    ``(map image, regions image, K)``.  The map is the lat-long radiance (Non-Color, full float,
+    rows bottom-up as Blender stores them); the regions image has one pixel per median-cut region
+    (:func:`core.envmap.median_cut_regions`), RGBA = (u0, u1, z0, z1): its columns as texture u
+    and its rows as z = cos θ (z0 < z1).  Named after their content and reused."""
+    import hashlib
+    import bpy
+    import numpy as np
+    from ..core.envmap import median_cut_regions
+    pixels = np.ascontiguousarray(env.pixels, dtype=np.float32)
+    digest = hashlib.sha256(pixels.tobytes() + str(pixels.shape).encode()).hexdigest()[:12]
+    h, w = pixels.shape[:2]
+    map_name, regions_name = f"BRDF Slices World {digest}", f"BRDF Slices World {digest} regions {n_regions}"
+
+    def image(name, width, height, rgba):
+        img = bpy.data.images.get(name)
+        if img is not None and tuple(img.size) == (width, height):
+            return img
+        img = bpy.data.images.new(name, width, height, alpha=True, float_buffer=True)
+        img.colorspace_settings.name = "Non-Color"
+        img.alpha_mode = "CHANNEL_PACKED"
+        img.pixels.foreach_set(np.ascontiguousarray(rgba, dtype=np.float32).ravel())
+        img.pack()
+        return img
+
+    rgba = np.concatenate([pixels[::-1], np.ones((h, w, 1), np.float32)], axis=-1)
+    map_image = image(map_name, w, h, rgba)
+    regions = median_cut_regions(env, n_regions)
+    table = np.array([(c0 / w, c1 / w, math.cos(r1 * math.pi / h), math.cos(r0 * math.pi / h))
+                      for r0, r1, c0, c1 in regions], dtype=np.float32)
+    return map_image, image(regions_name, len(regions), 1, table[None]), len(regions)

@@ -217,6 +217,7 @@ def render_preview(material, out_path, light="front", env=None, engine="cycles",
     sphere.data.materials.append(material)
     if tangent_rotation is not None:
         _material.set_rotation(material, math.radians(float(tangent_rotation)))
+    _material.clear_scene_lighting(material)  # the preview's own suns and environment light it
     _material.drive_suns(material, [scene.objects[f"{scene.name} Sun {name}"] for name in lights])
     _material.set_material_environment(material, env, env_lights, env_strength,
                                        lights_folder=lights_folder or os.path.dirname(os.path.abspath(out_path)))

@@ -19,7 +19,8 @@ from ..core.slices import simulate
 from .evaluate import write_json
 
 # (module, function) of optional later stages: f(out_dir, reference_path, measurement_path) -> None
-STAGES = ((".operators.commands", "demo_stage"), (".shading.commands", "demo_stage"))
+STAGES = ((".operators.commands", "demo_stage"), (".shading.commands", "demo_stage"),
+          (".shading.commands", "demo_scene_stage"))
 
 
 def add_arguments(parser):

@@ -130,8 +130,13 @@ def add_arguments_render(parser):
     _scene_arguments(parser)
     parser.add_argument("--engine", choices=("cycles", "eevee"), default="cycles")
     parser.add_argument("--shader", choices=("nodes", "osl"), default="nodes")
-    parser.add_argument("--samples", type=int, default=1,
-                        help="samples per pixel (default 1: the shaders are deterministic)")
+    parser.add_argument("--samples", type=int, default=None,
+                        help="samples per pixel (default: 1 on the preview sphere, where the shaders are "
+                             "deterministic; the file's setting with --scene)")
+    parser.add_argument("--scene", default=None, metavar="FILE.blend",
+                        help="render the material on --object of this scene file with its camera, world "
+                             "and lights (shadows included) instead of the preview sphere")
+    parser.add_argument("--object", default=None, metavar="NAME", help="the object of --scene to put it on")
 
 
 def render_brdf(brdf, out_path, light="front", env=None, engine="cycles", shader="nodes", size=128, samples=1,
@@ -166,10 +171,97 @@ def render_brdf(brdf, out_path, light="front", env=None, engine="cycles", shader
             shutil.rmtree(work, ignore_errors=True)
 
 
+def render_in_scene(brdf, out_path, blend_path, object_name, shader="nodes", samples=None, tangent_rotation=0.0,
+                    work_dir=None):
+    """Render ``brdf`` on object ``object_name`` of the scene file ``blend_path`` with the file's
+    camera, world and lights (scene lighting, issue 11); returns the pixels (rows top-down).
+
+    Engine, resolution and sampling are the file's (``samples`` overrides them).  The render is
+    written to ``out_path`` (EXR) atomically.  A scene without lights or world renders the
+    material black with a one-line warning (:mod:`.sync`)."""
+    import bpy
+    from ..core import lut
+    from ..core.exr import read_exr
+    from . import material, nodes, sync
+    from .scene import engine_id
+    blend_path = os.path.abspath(blend_path)
+    if not os.path.isfile(blend_path) or not blend_path.lower().endswith(".blend"):
+        raise BRDFSlicesError("not a .blend scene file", blend_path)
+    bpy.ops.wm.open_mainfile(filepath=blend_path, load_ui=False)
+    scene = bpy.context.scene
+    obj = scene.objects.get(object_name or "")
+    if obj is None or obj.type != "MESH":
+        meshes = ", ".join(sorted(o.name for o in scene.objects if o.type == "MESH")) or "none"
+        raise BRDFSlicesError(f"scene {scene.name!r} has no mesh object {object_name!r} (meshes: {meshes})",
+                              blend_path)
+    if scene.camera is None:
+        raise BRDFSlicesError(f"scene {scene.name!r} has no camera", blend_path)
+    if shader == "osl" and scene.render.engine != "CYCLES":
+        raise BRDFSlicesError("the OSL shader renders with Cycles only (use --shader nodes)", blend_path)
+    work = work_dir or tempfile.mkdtemp(prefix="brdfslices-render-")
+    try:
+        lut_path = os.path.join(work, "lut.exr")
+        lut.write_lut(lut_path, brdf)
+        image = nodes.load_lut_image(lut_path)
+        image.reload()
+        mat = material.build_material("BRDF Slices Render", image, shader=shader,
+                                      rotation=math.radians(tangent_rotation), tangent="uv")
+        if not obj.material_slots:
+            obj.data.materials.append(mat)
+        else:
+            obj.material_slots[obj.active_material_index].material = mat
+        if shader == "osl":
+            scene.cycles.shading_system = True
+        if samples is not None:
+            scene.cycles.samples = int(samples)
+            if scene.render.engine == engine_id("eevee"):
+                scene.eevee.taa_render_samples = int(samples)
+        sync.sync_material(mat, scene)
+        for text in sync.last_warnings():
+            _say(f"warning: {text}")
+        out_path = os.path.abspath(out_path)
+        tmp = os.path.join(os.path.dirname(out_path), f".{os.path.basename(out_path)}.{os.getpid()}.render.exr")
+        r = scene.render
+        r.image_settings.file_format = "OPEN_EXR"
+        r.image_settings.color_depth = "32"
+        r.image_settings.color_mode = "RGB"
+        r.filepath, r.use_file_extension = tmp, False
+        try:
+            bpy.ops.render.render(write_still=True, scene=scene.name)
+            if not os.path.isfile(tmp):
+                raise BRDFSlicesError("Blender did not write the render", out_path)
+            channels, _ = read_exr(tmp)
+            pixels = np.stack([channels[c] for c in "RGB"], axis=-1)
+            os.replace(tmp, out_path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        return pixels
+    finally:
+        if work_dir is None:
+            shutil.rmtree(work, ignore_errors=True)
+
+
 def run_render(args):
     _check_output_folder(args.output)
-    if args.samples < 1:
+    if args.samples is not None and args.samples < 1:
         raise BRDFSlicesError(f"--samples must be at least 1, got {args.samples}")
+    if args.scene is not None:
+        if not args.object:
+            raise BRDFSlicesError("--scene needs --object NAME (the object to put the material on)")
+        brdf = load_brdf(args.input, args.method)
+        work = tempfile.mkdtemp(prefix="brdfslices-render-")
+        try:
+            exr = args.output if not args.output.lower().endswith(".png") else os.path.join(work, "render.exr")
+            pixels = render_in_scene(brdf, exr, args.scene, args.object, shader=args.shader, samples=args.samples,
+                                     tangent_rotation=args.tangent_rotation, work_dir=work)
+            if args.output.lower().endswith(".png"):
+                _write_image(args.output, pixels)
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+        _say(f"wrote {args.output}")
+        return 0
+    args.samples = args.samples or 1
     light, env = _scene_inputs(args)
     brdf = load_brdf(args.input, args.method)
     work = tempfile.mkdtemp(prefix="brdfslices-render-")
@@ -226,3 +318,105 @@ def find_grace():
     here = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))  # the repository, through the link
     path = os.path.join(os.path.dirname(here), "shared", "envmaps", "grace.hdr")
     return path if os.path.isfile(path) else None
+
+
+# --- the scene demo (issue 11) -------------------------------------------------------------------
+
+def drape_mesh(name, n=96, size=2.0):
+    """A draped cloth from numpy: a square sheet of side ``size`` fallen over a low mound, with
+    folds; UV map ``UVMap`` runs along the sheet's warp (u, along x) and weft (v, along y) in
+    proportion to arc length, so the UV tangent is the warp direction."""
+    import bpy
+    s = np.linspace(-0.5, 0.5, n) * size
+    x, y = np.meshgrid(s, s, indexing="xy")
+    r2 = (x * x + y * y) / (0.45 * size) ** 2
+    z = 0.55 * size * 0.5 * np.exp(-r2) + 0.03 * size * np.sin(9.0 * np.arctan2(y, x)) * np.clip(r2, 0, 1.5)
+    verts = np.stack([x, y, z], axis=-1).reshape(-1, 3)
+    # arc length along rows (u) and columns (v), normalised to the sheet
+    du = np.concatenate([np.zeros((n, 1)), np.cumsum(np.linalg.norm(np.diff(verts.reshape(n, n, 3), axis=1), axis=-1),
+                                                     axis=1)], axis=1)
+    dv = np.concatenate([np.zeros((1, n)), np.cumsum(np.linalg.norm(np.diff(verts.reshape(n, n, 3), axis=0), axis=-1),
+                                                     axis=0)], axis=0)
+    uv = np.stack([du / du.max(), dv / dv.max()], axis=-1).reshape(-1, 2)
+    idx = np.arange(n * n).reshape(n, n)
+    faces = np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]], axis=-1).reshape(-1, 4)
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts.tolist(), [], faces.tolist())
+    mesh.uv_layers.new(name="UVMap").data.foreach_set("uv", uv[faces.ravel()].astype(np.float32).ravel())
+    mesh.shade_smooth()
+    mesh.validate()
+    mesh.update()
+    return mesh
+
+
+def build_demo_scene(path, hdri="sunrise", size=(320, 240), samples=32):
+    """Save the demo scene file: the draped cloth (``Cloth``), a ball beside it (the occluder),
+    a ground plane, a world of Blender's bundled ``hdri`` and a sun, a camera; Cycles."""
+    import bpy
+    from ..core.envmap import studio_light_dir
+    from .scene import build_sphere_mesh
+
+    def diffuse_material(name, albedo):
+        mat = bpy.data.materials.new(name)
+        bsdf = mat.node_tree.nodes.get("Principled BSDF")
+        bsdf.inputs["Base Color"].default_value = tuple(albedo) + (1.0,)
+        bsdf.inputs["Roughness"].default_value = 1.0
+        return mat
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    cloth = bpy.data.objects.new("Cloth", drape_mesh("Cloth"))
+    ball = bpy.data.objects.new("Ball", build_sphere_mesh("Ball", 64, 32))
+    ball.location, ball.scale = (1.05, -0.55, 0.4), (0.4, 0.4, 0.4)
+    ground_mesh = bpy.data.meshes.new("Ground")
+    ground_mesh.from_pydata([(-4, -4, 0), (4, -4, 0), (4, 4, 0), (-4, 4, 0)], [], [(0, 1, 2, 3)])
+    ground = bpy.data.objects.new("Ground", ground_mesh)
+    ground.location.z = -0.01
+    ground.data.materials.append(diffuse_material("Ground", (0.35, 0.35, 0.33)))
+    ball.data.materials.append(diffuse_material("Ball", (0.7, 0.25, 0.2)))
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy, sun.data.angle = 3.0, math.radians(2.0)
+    sun.rotation_euler = (math.radians(50.0), 0.0, math.radians(60.0))
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    cam.location, cam.rotation_euler = (0.3, -4.4, 2.6), (math.radians(62.0), 0.0, math.radians(4.0))
+    for obj in (cloth, ball, ground, sun, cam):
+        scene.collection.objects.link(obj)
+    scene.camera = cam
+    world = bpy.data.worlds.new("Demo World")
+    scene.world = world
+    tree = world.node_tree
+    tex = tree.nodes.new("ShaderNodeTexEnvironment")
+    tex.image = bpy.data.images.load(os.path.join(studio_light_dir(), f"{hdri}.exr"))
+    mapping = tree.nodes.new("ShaderNodeMapping")
+    coords = tree.nodes.new("ShaderNodeTexCoord")
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(30.0))
+    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    tree.links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
+    tree.links.new(tex.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    r = scene.render
+    r.engine = "CYCLES"
+    r.resolution_x, r.resolution_y, r.resolution_percentage = size[0], size[1], 100
+    scene.cycles.samples = samples
+    scene.cycles.device = "CPU"
+    scene.cycles.use_denoising = False
+    scene.view_settings.view_transform = "Standard"
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(path))
+    return path
+
+
+def demo_scene_stage(out_dir, reference_path, measurement_path=None, samples=32):  # noqa: ARG001
+    """``demo``: the demo fabric on a draped cloth beside a ball, lit by a bundled HDRI world and a
+    sun with shadows (the node group, Cycles): ``scene.png`` (and ``scene.blend``) in ``out_dir``."""
+    from ..core import io
+    blend = build_demo_scene(os.path.join(out_dir, "scene.blend"), samples=samples)
+    brdf = io.read_brdf(reference_path)
+    work = tempfile.mkdtemp(prefix="brdfslices-demo-")
+    try:
+        pixels = render_in_scene(brdf, os.path.join(work, "scene.exr"), blend, "Cloth", shader="nodes",
+                                 samples=samples, work_dir=work)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    path = os.path.join(out_dir, "scene.png")
+    _write_image(path, pixels)
+    _say(f"demo: scene render {path}")
+    return path

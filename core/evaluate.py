@@ -117,7 +117,11 @@ def format_table(report):
 
 def plot_report(report, path):
     """A PNG bar chart of raw PSNR per material and method (like the paper's Fig. 11)."""
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError:
+        raise BRDFSlicesError("the chart needs matplotlib, which is not installed in this Python "
+                              "(pip install matplotlib, or leave out --plot)", path) from None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

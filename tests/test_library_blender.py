@@ -205,6 +205,7 @@ def test_operator_of_the_installed_extension_leaves_the_open_file_unchanged(lib,
 
 
 def test_dask_local_cluster_runs_the_same_batch(lib, tmp_path):
+    pytest.importorskip("distributed")  # not in the compatibility venvs
     from brdf_slices.core.exr import read_exr
     out = tmp_path / "dask"
     p = cli([lib["inputs"], "-o", out, "--scheduler", "local", "--jobs", "2"], tmp_path, "dask")
@@ -232,6 +233,7 @@ def _free_port():
 def test_dask_scheduler_address_runs_the_batch_on_its_workers(lib, tmp_path):
     """A scheduler and a worker started with Dask's own command line on 127.0.0.1, as a cluster
     elsewhere would be; the export only gets the address."""
+    pytest.importorskip("distributed")  # not in the compatibility venvs
     import time
     dask = os.path.join(os.path.dirname(sys.executable), "dask")
     port = _free_port()

@@ -36,7 +36,7 @@ def test_manifest_fields():
     assert manifest["id"] == "brdf_slices"
     assert manifest["name"] == "BRDF Slices"
     assert manifest["type"] == "add-on"
-    assert manifest["blender_version_min"] == "4.2.0"
+    assert manifest["blender_version_min"] == "4.5.0"
     assert manifest["license"] == ["SPDX:GPL-3.0-or-later"]
     assert set(manifest["permissions"]) == {"files"}
 
@@ -45,7 +45,7 @@ def test_manifest_fields():
     ('tagline = "Anisotropic materials from slice-measured BRDFs"',
      'tagline = "Anisotropic materials from slice-measured BRDFs."', "tagline"),
     ('id = "brdf_slices"', 'id = "brdf-slices"', "id"),
-    ('blender_version_min = "4.2.0"', 'blender_version_min = "four"', "blender_version_min"),
+    ('blender_version_min = "4.5.0"', 'blender_version_min = "four"', "blender_version_min"),
 ])
 def test_broken_manifest_fails(tmp_path, old, new, complaint):
     text = MANIFEST.read_text()

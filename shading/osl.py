@@ -15,13 +15,19 @@ import numpy as np
 from ..core.errors import BRDFSlicesError
 from ..core.names import safe_filename
 
-__all__ = ["OSL_PATH", "OSL_ENV_LIGHTS", "script_text", "add_script_node", "set_environment",
-           "write_light_list", "light_set_digest", "rows_up"]
+__all__ = ["OSL_PATH", "OSL_ENV_LIGHTS", "OSL_WORLD_REGIONS", "OSL_WORLD_SAMPLES", "script_text",
+           "add_script_node", "set_environment", "write_light_list", "light_set_digest", "rows_up",
+           "scene_light_table", "env_region_table", "set_scene_lights", "clear_scene_lights"]
 
 OSL_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "brdf_lut.osl")
 OSL_ENV_LIGHTS = 256
 """Median-cut lights of the OSL environment integral at its default quality."""
+OSL_WORLD_REGIONS = 256
+"""Median-cut regions of the world the OSL shader samples inside (docs/scene-rendering.md)."""
+OSL_WORLD_SAMPLES = 4
+"""World directions the OSL shader traces per shading sample (stratified over the regions)."""
 _TEXT = "brdf_lut.osl"
+_KINDS = {"SUN": 0.0, "POINT": 1.0, "SPOT": 2.0, "AREA": 3.0}
 
 
 def script_text():
@@ -109,3 +115,129 @@ def set_environment(node, lut_image, env, n_lights=None, strength=1.0, folder=No
     node.inputs["Lights"].default_value = path
     node.inputs["LightCount"].default_value = len(directions)
     node.inputs["LightStrength"].default_value = float(strength)
+
+
+# --- the scene's lighting (issue 11, docs/scene-rendering.md) -------------------------------------
+
+def _write_table(path, rows, layout):
+    """Write a small float table EXR: ``rows`` (R, K, 3), row 0 on top."""
+    from ..core.exr import write_exr
+    rows = np.asarray(rows, dtype=np.float32)
+    write_exr(path, {c: rows[..., i] for i, c in enumerate("RGB")}, {"brdfSlices.layout": layout})
+    return path
+
+
+def scene_light_table(lights):
+    """The light table of :class:`.lights.SceneLight` s: (7, K, 3), one column per light.
+
+    Rows: (kind 0 sun/1 point/2 spot/3 area, radius, shadow), colour (Blender's units, facts §7),
+    position, direction the light points along, (cos of the spot's half angle, 1/(smoothstep
+    width), 0) or the area's (size x, size y, ellipse), the area's axis x, axis y.
+    """
+    columns = []
+    for light in lights:
+        if light.kind not in _KINDS:
+            raise BRDFSlicesError(f"light {light.name!r}: the OSL shader cannot follow a {light.kind} light")
+        row4 = (0.0, 0.0, 0.0)
+        if light.kind == "SPOT":
+            cos_half = float(np.cos(0.5 * light.spot_size))
+            width = (1.0 - cos_half) * float(light.spot_blend)
+            row4 = (cos_half, 1.0 / width if width > 1e-9 else 1e9, 0.0)
+        elif light.kind == "AREA":
+            row4 = (light.size_x, light.size_y, 1.0 if light.shape in ("DISK", "ELLIPSE") else 0.0)
+        columns.append([(_KINDS[light.kind], float(light.radius), float(getattr(light, "shadow", True))),
+                        tuple(light.color), tuple(light.position), tuple(light.direction), row4,
+                        tuple(light.axis_x), tuple(light.axis_y)])
+    return np.asarray(columns, dtype=np.float64).reshape(-1, 7, 3).transpose(1, 0, 2)
+
+
+def env_region_table(world, n_regions=OSL_WORLD_REGIONS):
+    """The world's region table (2, K, 3) and the map to sample (or None).
+
+    ``world``: a :class:`core.envmap.EnvironmentMap`: its median-cut rectangles with energy,
+    row 0 (u0, u1, 0), row 1 (cos θ0, cos θ1, solid angle), sampled inside (exact in the limit);
+    or ``(directions, colours)`` of a median cut: row 0 the direction, row 1 L·ΔΩ (fixed points).
+    """
+    from ..core.envmap import EnvironmentMap, LUMINANCE, median_cut_regions
+    if isinstance(world, EnvironmentMap):
+        h, w = world.shape
+        energy = world.pixels @ LUMINANCE
+        rows = []
+        for r0, r1, c0, c1 in median_cut_regions(world, n_regions):
+            if not np.any(energy[r0:r1, c0:c1] > 0):
+                continue
+            cos0, cos1 = np.cos(r0 * np.pi / h), np.cos(r1 * np.pi / h)
+            rows.append([(c0 / w, c1 / w, 0.0), (cos0, cos1, 2.0 * np.pi * (c1 - c0) / w * (cos0 - cos1))])
+        return np.asarray(rows, dtype=np.float64).reshape(-1, 2, 3).transpose(1, 0, 2), world
+    try:
+        directions, colours = (np.asarray(a, dtype=np.float64).reshape(-1, 3) for a in world)
+    except (TypeError, ValueError):
+        raise BRDFSlicesError("the world must be an EnvironmentMap or (directions, colours) of a median cut") from None
+    if directions.shape != colours.shape:
+        raise BRDFSlicesError(f"world directions {directions.shape} and colours {colours.shape} differ in shape")
+    keep = np.any(colours > 0, axis=1)
+    return np.stack([directions[keep], colours[keep]]), None
+
+
+def _table_file(folder, stem, table):
+    digest = light_set_digest(table, np.zeros(0))
+    return os.path.join(folder, f"{stem}-{digest}.exr")
+
+
+def set_scene_lights(node, lights, world, folder=None, n_regions=OSL_WORLD_REGIONS, samples=OSL_WORLD_SAMPLES):
+    """Point the script node at the scene's ``lights`` (:class:`.lights.SceneLight` list) and
+    ``world`` (see :func:`env_region_table`; None: no world), with shadows.
+
+    Content-hashed table EXRs (OSL caches textures by file name for the process's life) are
+    written into ``folder`` (default: beside the LUT); nothing is rewritten when nothing
+    changed.  The preview's fixed lighting (suns, light list) is left to the caller.
+    Returns the files the node reads.
+    """
+    folder = os.path.abspath(folder or os.path.dirname(node.inputs["Lut"].default_value))
+    if not os.path.isdir(folder):
+        raise BRDFSlicesError(f"the folder for the OSL light tables {folder} does not exist")
+    node.inputs["RowsUp"].default_value = rows_up()
+    files = []
+    table = scene_light_table(lights)
+    if table.shape[1]:
+        path = _table_file(folder, "scene-lights", table)
+        if not os.path.isfile(path):
+            _write_table(path, table, "scene-lights/1")
+        files.append(path)
+        _set(node, "SceneLights", path)
+    else:
+        _set(node, "SceneLights", "")
+    _set(node, "SceneLightCount", table.shape[1])
+    regions, env = (np.zeros((2, 0, 3)), None) if world is None else env_region_table(world, n_regions)
+    env_path = ""
+    if env is not None and regions.shape[1]:
+        env_path = _table_file(folder, f"{safe_filename(env.name, 'world')}-map", env.pixels)
+        if not os.path.isfile(env_path):
+            _write_table(env_path, env.pixels, "lat-long/1")
+        files.append(env_path)
+    if regions.shape[1]:
+        path = _table_file(folder, "world-regions", regions)
+        if not os.path.isfile(path):
+            _write_table(path, regions, "world-regions/1")
+        files.append(path)
+        _set(node, "EnvRegions", path)
+    else:
+        _set(node, "EnvRegions", "")
+    _set(node, "EnvMap", env_path)
+    _set(node, "EnvRegionCount", regions.shape[1])
+    _set(node, "EnvSamples", int(samples))
+    return files
+
+
+def clear_scene_lights(node):
+    """Switch the scene's lighting off on the script node (the preview's lighting stays)."""
+    for name, value in (("SceneLights", ""), ("SceneLightCount", 0), ("EnvRegions", ""), ("EnvRegionCount", 0),
+                        ("EnvMap", "")):
+        _set(node, name, value)
+
+
+def _set(node, name, value):
+    """Write an input only when it differs (a write re-syncs Cycles' shaders)."""
+    sock = node.inputs[name]
+    if sock.default_value != value:
+        sock.default_value = value

@@ -104,23 +104,27 @@ def build_test_scene(ts, plane_material, folder, name=TEST_SCENE, engine="cycles
         raise BRDFSlicesError(f"the folder {folder} does not exist")
     scene = bpy.data.scenes.get(name) or bpy.data.scenes.new(name)
 
-    def obj(suffix, data):
+    def obj(suffix, data, matrix=None):
+        """The object, its matrix set directly (matrix_world is read before any depsgraph update)."""
         o = bpy.data.objects.get(f"{name} {suffix}")
         if o is None:
             o = bpy.data.objects.new(f"{name} {suffix}", data)
         if o.name not in scene.collection.objects:
             scene.collection.objects.link(o)
         o.data = data
-        o.matrix_world = Matrix.Identity(4)
+        o.matrix_world = Matrix(np.eye(4).tolist() if matrix is None else np.asarray(matrix).tolist())
         return o
+
+    def placed(location, scale=1.0):
+        m = np.diag([scale, scale, scale, 1.0])
+        m[:3, 3] = location
+        return m
 
     plane = obj("Plane", _plane_mesh(f"{name} Plane {ts.plane_half:g}", ts.plane_half))
     plane.data.materials.clear()
     plane.data.materials.append(plane_material)
     ball_mesh = bpy.data.meshes.get(f"{name} Ball") or build_sphere_mesh(f"{name} Ball", 128, 64)
-    ball = obj("Ball", ball_mesh)
-    ball.location = tuple(ts.sphere_center)
-    ball.scale = (ts.sphere_radius,) * 3
+    ball = obj("Ball", ball_mesh, placed(ts.sphere_center, ts.sphere_radius))
     ball.data.materials.clear()
     ball.data.materials.append(diffuse_material(f"{name} Ball", ts.sphere_albedo))
     cam_data = bpy.data.cameras.get(name) or bpy.data.cameras.new(name)
@@ -128,29 +132,25 @@ def build_test_scene(ts, plane_material, folder, name=TEST_SCENE, engine="cycles
     cam_data.lens, cam_data.sensor_width, cam_data.sensor_fit = float(ts.lens), float(ts.sensor), "HORIZONTAL"
     cam_data.shift_x = cam_data.shift_y = 0.0
     cam_data.clip_start, cam_data.clip_end = 0.05, 200.0
-    cam = obj("Camera", cam_data)
     right, up, forward = camera_frame(ts)
     m = np.eye(4)
     m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = right, up, -forward, ts.camera_position
-    cam.matrix_world = Matrix(m.tolist())
+    cam = obj("Camera", cam_data, m)
     scene.camera = cam
     sun_data = bpy.data.lights.get(f"{name} Sun") or bpy.data.lights.new(f"{name} Sun", "SUN")
     sun_data.energy, sun_data.color = _colour_power(ts.sun_irradiance)
     sun_data.angle = 0.0
-    sun = obj("Sun", sun_data)
-    s = ts.sun()
-    z = s  # the sun's local +Z points toward it (it shines along −Z)
+    z = ts.sun()  # the sun's local +Z points toward it (it shines along −Z)
     x = np.cross([0.0, 1.0, 0.0] if abs(z[1]) < 0.9 else [1.0, 0.0, 0.0], z)
     x /= np.linalg.norm(x)
     m = np.eye(4)
     m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, np.cross(z, x), z, z * 10.0
-    sun.matrix_world = Matrix(m.tolist())
+    obj("Sun", sun_data, m)
     point_data = bpy.data.lights.get(f"{name} Point") or bpy.data.lights.new(f"{name} Point", "POINT")
     intensity, point_data.color = _colour_power(ts.point_intensity)
     point_data.energy = 4.0 * np.pi * intensity
     point_data.shadow_soft_size = 0.0
-    point = obj("Point", point_data)
-    point.location = tuple(ts.point_position)
+    obj("Point", point_data, placed(ts.point_position))
     _world(scene, ts, name, folder)
     r = scene.render
     r.resolution_x = r.resolution_y = int(ts.size)

@@ -1,45 +1,95 @@
-"""Calibrate the self-check: true raw PSNR − held-out PSNR per method on the tuning materials.
+"""Calibrate the self-check: true raw PSNR − bootstrap PSNR per method (core/reconstruct/selfcheck.py).
 
-Run: ``.venv/bin/python benchmarks/tune_selfcheck.py``.  Prints the per-material figures for
-the tuning and the demo set and the (offset, spread) = (median, standard deviation) of the
-difference on the tuning set, the values of ``core.reconstruct.selfcheck.CALIBRATION``; on the
-demo set it reports how far the calibrated prediction is from the truth.
+Run: ``nice .venv/bin/python benchmarks/tune_selfcheck.py [--methods a,b] [--write] [--geometries]``
+(about two minutes on two cores for every method).  The offset of each method is the mean of
+(true − bootstrap) over the tuning and demo sets, its ± the 90th percentile of the prediction
+error there; the generality families (``fibre``, ``retro``) are only reported, never fitted.
+Prints per set the prediction error's mean (bias), standard deviation (spread) and how many
+materials fall inside the ±, a per-material table of the default method, and the
+``CALIBRATION`` line; ``--write`` puts that line into selfcheck.py.  ``--geometries`` adds the
+demo set at α = β = 90°, at α = 135°, β = 45° and off-grid (not calibrated there).
 """
 
+import argparse
+import math
 import os
+import re
 import sys
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from tuning import tables  # noqa: E402
+from tuning import REPORT_SETS, TUNING_SETS, tables  # noqa: E402
 
 from brdf_slices.core import metrics  # noqa: E402
-from brdf_slices.core.reconstruct import METHODS, reconstruct, selfcheck  # noqa: E402
+from brdf_slices.core.reconstruct import DEFAULT_METHOD, METHODS, reconstruct, selfcheck  # noqa: E402
+from brdf_slices.core.slices import simulate  # noqa: E402
+
+selfcheck_module = sys.modules["brdf_slices.core.reconstruct.selfcheck"]  # the package exports the function
+SELFCHECK = selfcheck_module.__file__
+GEOMETRIES = {"α = β = 90°": {"alpha": 90.0, "beta": 90.0}, "α = 135°, β = 45°": {"alpha": 135.0, "beta": 45.0},
+              "off-grid (37 samples from 3.3°, α = 150°, β = 200°)": {"alpha": 150.0, "beta": 200.0, "n_samples": 37,
+                                                                      "phi_offset": 3.3}}
 
 
-def differences(which):
-    out = {m: [] for m in METHODS}
-    for name, ref, m in tables(which):
-        line = []
-        for method in METHODS:
-            true = metrics.psnr(ref.values, reconstruct(m, method).values)
-            held = selfcheck(m, method)["held_out_psnr_db"]
-            out[method].append(true - held)
-            line.append(f"{method} {true:5.1f}/{held:5.1f}")
-        print(f"{which:6s} {name:24s} true/held-out: " + "  ".join(line), flush=True)
+def figures(items, methods, **simulate_options):
+    """{method: [(name, true dB, bootstrap dB)]}."""
+    out = {m: [] for m in methods}
+    for name, ref, m in items:
+        if simulate_options:
+            m = simulate(ref, **simulate_options)
+        for method in methods:
+            rec = reconstruct(m, method)
+            check = selfcheck(m, method, reconstruction=rec)
+            out[method].append((name, metrics.psnr(ref.values, rec.values), check["bootstrap_psnr_db"]))
     return out
 
 
+def summary(rows, offset, band):
+    err = np.array([t - (b + offset) for _, t, b in rows])
+    inside = int(np.sum(np.abs(err) <= band))
+    return f"bias {err.mean():+.2f} dB, spread {err.std():.2f} dB, max |error| {np.abs(err).max():.2f} dB, inside ± {band:.1f}: {inside}/{len(err)}"
+
+
 def main():
-    tune = differences("tuning")
-    calib = {m: (round(float(np.median(d)), 1), round(float(np.std(d)), 1)) for m, d in tune.items()}
-    print("CALIBRATION =", calib)
-    demo = differences("demo")
-    for m, d in demo.items():
-        err = np.array(d) - calib[m][0]
-        print(f"demo {m:10s}: prediction error mean {err.mean():+.2f} dB, max |error| {np.abs(err).max():.2f} dB, "
-              f"held-out below the truth on {int(np.sum(np.array(d) > 0))}/{len(d)}")
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--methods", default=",".join(METHODS))
+    parser.add_argument("--write", action="store_true", help="write the CALIBRATION line into selfcheck.py")
+    parser.add_argument("--geometries", action="store_true")
+    args = parser.parse_args()
+    methods = [m for m in args.methods.split(",") if m]
+    sets = {which: tables(which) for which in TUNING_SETS + REPORT_SETS}
+    data = {which: figures(items, methods) for which, items in sets.items()}
+    calib = dict(selfcheck_module.CALIBRATION)
+    for method in methods:
+        fit = [r for which in TUNING_SETS for r in data[which][method]]
+        offset = float(np.mean([t - b for _, t, b in fit]))
+        band = math.ceil(10 * float(np.quantile([abs(t - b - offset) for _, t, b in fit], 0.9))) / 10
+        calib[method] = (round(offset, 1), band)
+        print(f"\n{method}: offset {offset:+.2f} dB, ± {band:.1f} dB (fitted on {' + '.join(TUNING_SETS)})")
+        for which in sets:
+            tag = "fitted" if which in TUNING_SETS else "not fitted"
+            print(f"  {which:7s} ({tag:10s}): {summary(data[which][method], calib[method][0], band)}")
+    if DEFAULT_METHOD in methods:
+        offset, band = calib[DEFAULT_METHOD]
+        print(f"\n{DEFAULT_METHOD} per material | set | true | predicted ± | bootstrap | error")
+        for which in sets:
+            for name, t, b in data[which][DEFAULT_METHOD]:
+                print(f"| {name} | {which} | {t:.1f} | {b + offset:.1f} ± {band:.1f} | {b:.1f} | {t - b - offset:+.1f} |")
+    line = "CALIBRATION = {" + ", ".join(f'"{m}": ({o}, {u})' for m, (o, u) in calib.items()) + "}"
+    print("\n" + line)
+    if args.write:
+        text = open(SELFCHECK, encoding="utf-8").read()
+        text = re.sub(r"CALIBRATION = \{.*?\}\n", line.replace("\\", "\\\\") + "\n", text, count=1, flags=re.S)
+        with open(SELFCHECK, "w", encoding="utf-8") as f:
+            f.write(text)
+        print(f"written to {SELFCHECK}")
+    if args.geometries and DEFAULT_METHOD in methods:
+        offset, band = calib[DEFAULT_METHOD]
+        for label, options in GEOMETRIES.items():
+            for which in ("demo",) + REPORT_SETS:
+                rows = figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD]
+                print(f"{label}, {which}: {summary(rows, offset, 2 * band)} (± doubled: not calibrated)")
 
 
 if __name__ == "__main__":

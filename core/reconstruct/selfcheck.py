@@ -1,23 +1,35 @@
-"""How far to trust a reconstruction, from the measurement alone (leave-one-slice-out).
+"""How far to trust a reconstruction, from the measurement alone (a parametric bootstrap).
 
-Leaving out single samples is far too optimistic: a left-out sample has its neighbours on the
-same slice 7.5° away, while the values a reconstruction invents lie between the slices.  So
-the self-check leaves out a *whole slice*: for every elevation pair with θi, θv > 0 and both
-slices measured, each slice in turn is predicted from the rest of the measurement with the
-method's own rule, without the slice:
+Leaving data out of the measurement answers the wrong question: a left-out sample has its
+slice neighbours 7.5° away, a left-out slice takes the very features with it (the specular
+ridge of the α = 180° axial slice) that the real reconstruction has measured.  Either way
+the figure hardly follows the truth (docs/accuracy.md, "Self-check").  So the self-check
+asks the reconstruction ``R`` itself (B. Efron, "Bootstrap methods", Ann. Statist. 7, 1979:
+the fitted model stands in for the unknown truth):
+
+1. turn ``R`` about the normal by ``ROTATION`` (60°, whole grid steps: exact on the grid), so
+   the material's features move off the places the slices crossed;
+2. measure the turned table along the measurement's own slices, with the diagonal family
+   shifted by one azimuth step (β + Δφ: the slices fall between the diagonal samples the
+   data had, which an isotropic material, unchanged by any turn, needs to be tested at all);
+3. reconstruct that measurement with the same method and compare with the turned ``R``.
+
+The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
+is smoother than the truth; a per-method offset measured on the tuning and demo sets
+(``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the 90th percentile
+of the prediction error there is the stated ±.
+
+The older leave-one-slice-out figure is still reported as ``held_out_psnr_db`` (a near lower
+bound, slices predicted from the rest with the method's own rule):
 
 * ``halfvector``: the same Shepard rows (:func:`.halfvector.neighbour_rows`), over all samples
   except the left-out slice;
 * ``linear``: the other slice read at the orthogonal projection (facts §5);
 * ``stencil`` (where the hybrid/auto rule uses it): the other slice at the point with the
   same half-vector azimuth (eq. 4–5).
-
-The held-out error, pooled like the table PSNR (every subspace counts equally, subspaces with
-θ = 0 are exact), gives a held-out PSNR.  A held-out slice lies farther from the data than a
-typical reconstructed value, so the held-out PSNR is pessimistic; a per-method offset
-measured on the tuning materials (``benchmarks/tune_selfcheck.py``) turns it into a
-predicted PSNR, and the spread of that offset is the ± of the prediction.
 """
+
+import warnings
 
 import numpy as np
 
@@ -28,14 +40,14 @@ from .geometry import subspace_geometries
 from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
 
-__all__ = ["selfcheck", "CALIBRATION"]
+__all__ = ["selfcheck", "bootstrap", "held_out_errors", "CALIBRATION", "ROTATION"]
 
-# method -> (offset dB, spread dB): predicted PSNR = held-out PSNR + offset; the median and the
-# standard deviation of (true − held-out) over the tuning materials (benchmarks/tune_selfcheck.py).
-# The held-out PSNR itself was below the true PSNR for every method on all 19 materials (tuning
-# and demo sets) except halfvector on velvet (0.9 dB above), so it is reported as a (near) lower bound.
-CALIBRATION = {"linear": (2.5, 0.4), "stencil": (2.2, 0.4), "hybrid": (2.5, 0.4), "auto": (2.5, 0.4),
-               "halfvector": (9.6, 7.7)}
+ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
+
+# method -> (offset dB, ± dB): predicted PSNR = bootstrap PSNR + offset, the mean of
+# (true − bootstrap) over the tuning and demo sets; ± = the 90th percentile of |true − predicted|
+# there (benchmarks/tune_selfcheck.py, which prints this line).
+CALIBRATION = {"linear": (-3.8, 1.0), "stencil": (-4.2, 0.8), "hybrid": (-3.8, 1.0), "auto": (-3.8, 1.0), "halfvector": (-4.1, 3.2)}
 
 _rows_cache = {}
 
@@ -108,6 +120,25 @@ def held_out_errors(measurement, method="halfvector", **params):
     return {k: a / n for k, (a, n) in sse.items()}
 
 
+def bootstrap(measurement, method="halfvector", rotation=ROTATION, reconstruction=None, **params):
+    """The bootstrap of the module docstring: ``(turned R, its reconstruction)`` as value arrays.
+
+    ``reconstruction`` is ``R`` if already at hand (a TabulatedBRDF of ``measurement``).
+    """
+    from . import reconstruct
+    from ..brdf import TabulatedBRDF
+    from ..slices import plan_of, simulate
+    with warnings.catch_warnings():  # a fine grid's fallback was reported by the reconstruction itself
+        warnings.simplefilter("ignore")
+        rec = reconstruction if reconstruction is not None else reconstruct(measurement, method, **params)
+        grid = measurement.grid
+        k = int(round(float(rotation) / grid.phi_step))
+        turned = np.roll(np.asarray(rec.values, dtype=np.float64), (k, k), axis=(1, 3))
+        table = TabulatedBRDF(grid, turned, channels=measurement.channels)
+        again = simulate(table, measurement.alpha, measurement.beta + grid.phi_step, plan=plan_of(measurement))
+        return turned, reconstruct(again, method, **params).values
+
+
 def _calibrated_geometry(measurement):
     """True for the geometry the offsets were measured on: α = β = 180°, samples on the grid."""
     if measurement.alpha % 360.0 != 180.0 or measurement.beta % 360.0 != 180.0:
@@ -117,59 +148,63 @@ def _calibrated_geometry(measurement):
                for s in measurement.slices)
 
 
-def selfcheck(measurement, method=None, **params):
+def selfcheck(measurement, method=None, reconstruction=None, **params):
     """A reference-free estimate of the reconstruction's quality.
 
-    Returns ``{"method", "predicted_psnr_db", "uncertainty_db", "held_out_psnr_db",
-    "relative_rms", "per_class": {|Δθ| degrees: held-out dB}, "worst_pair": [θi, θv],
-    "calibrated", "note"}``: the raw PSNR (dB, as :func:`core.metrics.psnr`) the reconstruction is expected
-    to reach, ± ``uncertainty_db``; ``relative_rms`` = 10^(−predicted/20), the RMS error as a
-    fraction of the peak value.  ``calibrated`` is False for geometries other than the tuning
-    one (α = β = 180°, grid-aligned samples): then the prediction is the held-out PSNR itself
-    with a doubled ±, and it can be optimistic (docs/accuracy.md).  Values are None when no pair with θi, θv > 0 has both slices.
+    Returns ``{"method", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
+    "held_out_psnr_db", "relative_rms", "per_class": {|Δθ| degrees: bootstrap dB},
+    "worst_pair": [θi, θv], "calibrated", "note"}``: the raw PSNR (dB, as
+    :func:`core.metrics.psnr`) the reconstruction is expected to reach, ± ``uncertainty_db``
+    (the band held 90 % of the tuning and demo materials); ``relative_rms`` =
+    10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
+    False for geometries other than the calibration one (α = β = 180°, grid-aligned
+    samples): then the ± is doubled.  ``reconstruction`` may pass the method's result if the
+    caller has it.  Values are None when no pair with θi, θv > 0 has both slices.
     """
     from . import DEFAULT_METHOD
+    from .. import metrics
     if not isinstance(measurement, SliceMeasurement):
         raise BRDFSlicesError("the self-check needs a slice measurement")
     method = DEFAULT_METHOD if method is None else method
     if method == "auto":
-        family, params = "hybrid", {"min_delta_theta": params.get("min_delta_theta", hybrid.PARAMETERS[
+        family, held_params = "hybrid", {"min_delta_theta": params.get("min_delta_theta", hybrid.PARAMETERS[
             "min_delta_theta"][0])}
     else:
-        family = method
-    errors = held_out_errors(measurement, family, **params)
-    result = {"method": method, "calibrated": False, "predicted_psnr_db": None, "uncertainty_db": None, "held_out_psnr_db": None,
-              "relative_rms": None, "per_class": {}, "worst_pair": None}
+        family, held_params = method, params
+    errors = held_out_errors(measurement, family, **held_params)
+    result = {"method": method, "calibrated": False, "predicted_psnr_db": None, "uncertainty_db": None,
+              "bootstrap_psnr_db": None, "held_out_psnr_db": None, "relative_rms": None, "per_class": {},
+              "worst_pair": None}
     if not errors:
         result["note"] = "no elevation pair with both slices and θi, θv > 0: nothing to check against"
         return result
     peak = float(np.max(np.abs(measurement.samples())))
     theta = measurement.grid.theta
-    n_total = theta.size ** 2
-    # ordered pairs: (a, b) and (b, a) both count; pairs with θ = 0 are exact (error 0);
-    # unmeasured pairs with θ > 0 take the mean error of the measured ones
+    db = lambda e: float(10 * np.log10(peak ** 2 / e)) if e > 0 else float("inf")
+    # held-out slices, pooled over ordered pairs: θ = 0 pairs are exact, unmeasured pairs with
+    # θ > 0 take the mean error of the measured ones
     inner = [(a, b) for a in theta for b in theta if a > 0 and b > 0]
     mean_err = float(np.mean(list(errors.values())))
-    mse = sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / n_total
-    db = lambda e: float(10 * np.log10(peak ** 2 / e)) if e > 0 else float("inf")
-    held = db(mse)
+    held = db(sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / theta.size ** 2)
+    truth, test = bootstrap(measurement, method, reconstruction=reconstruction, **params)
+    boot = db(float(np.mean((test - truth) ** 2)))
     offset, spread = CALIBRATION.get(method, CALIBRATION[family])
     calibrated = _calibrated_geometry(measurement)
     if not calibrated:  # the offsets were measured on the UTIA plan only
-        offset, spread = 0.0, 2.0 * spread + 2.0
-    predicted = held + offset
-    classes = {}
-    for (a, b), e in errors.items():
-        classes.setdefault(abs(a - b), []).append(e)
-    worst = max(errors, key=errors.get)
+        spread = 2.0 * spread
+    predicted = boot + offset
+    sse = np.sum((test - truth) ** 2, axis=(1, 3, 4))
+    worst = np.unravel_index(np.argmax(sse), sse.shape)
+    classes = metrics.psnr_per_elevation_difference(truth, test, theta) if peak > 0 else {}
     result.update({
         "predicted_psnr_db": round(predicted, 2), "uncertainty_db": round(spread, 2),
-        "held_out_psnr_db": round(held, 2), "relative_rms": float(10 ** (-predicted / 20)),
-        "per_class": {float(k): round(db(np.mean(v)), 2) for k, v in sorted(classes.items())},
-        "worst_pair": [float(worst[0]), float(worst[1])], "calibrated": calibrated,
+        "bootstrap_psnr_db": round(boot, 2), "held_out_psnr_db": round(held, 2),
+        "relative_rms": float(10 ** (-predicted / 20)),
+        "per_class": {float(k): round(float(v) + offset, 2) for k, v in classes.items() if np.isfinite(v)},
+        "worst_pair": [float(theta[worst[0]]), float(theta[worst[1]])], "calibrated": calibrated,
     })
-    result["note"] = (f"expected raw PSNR {predicted:.1f} ± {spread:.1f} dB; held-out slices predicted at {held:.1f} dB (RMS error ≈ "
-                      f"{100 * result['relative_rms']:.2g}% of the peak); least certain near "
-                      f"θi, θv = {worst[0]:g}°, {worst[1]:g}°"
-                      + ("" if calibrated else "; not calibrated for this geometry (held-out figure only)"))
+    result["note"] = (f"expected raw PSNR {predicted:.1f} ± {spread:.1f} dB (RMS error ≈ "
+                      f"{100 * result['relative_rms']:.2g}% of the peak); held-out slices predicted at {held:.1f} dB; "
+                      f"least certain near θi, θv = {result['worst_pair'][0]:g}°, {result['worst_pair'][1]:g}°"
+                      + ("" if calibrated else "; not calibrated for this geometry (± doubled)"))
     return result

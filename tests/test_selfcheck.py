@@ -1,0 +1,96 @@
+"""The self-check (core/reconstruct/selfcheck.py): a bootstrap on the reconstruction itself."""
+
+import json
+
+import numpy as np
+import pytest
+
+from brdf_slices.core import metrics, models
+from brdf_slices.core.brdf import UTIA_GRID
+from brdf_slices.core.reconstruct import reconstruct, selfcheck
+from brdf_slices.core.slices import measurement_plan, simulate
+
+selfcheck_module = __import__("sys").modules["brdf_slices.core.reconstruct.selfcheck"]
+
+
+@pytest.fixture(scope="module")
+def fabric():
+    ref = models.tabulate(models.demo_fabric(), name="demo_fabric")
+    return ref, simulate(ref)
+
+
+def test_prediction_within_its_band(fabric):
+    """The calibrated prediction holds the truth within the ± it states (demo fabric and a metal)."""
+    steel = models.tabulate(models.demo_materials()["metal_brushed_steel"])
+    for ref, m in (fabric, (steel, simulate(steel))):
+        for method in ("halfvector", "linear"):
+            check = selfcheck(m, method)
+            true = metrics.psnr(ref.values, reconstruct(m, method).values)
+            assert check["calibrated"] and check["method"] == method
+            assert abs(check["predicted_psnr_db"] - true) <= check["uncertainty_db"], (ref.name, method, check)
+            offset = selfcheck_module.CALIBRATION[method][0]
+            assert check["predicted_psnr_db"] == pytest.approx(check["bootstrap_psnr_db"] + offset, abs=0.011)
+
+
+def test_result_shape_and_json(fabric):
+    _, m = fabric
+    check = selfcheck(m)
+    assert set(check) == {"method", "calibrated", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
+                          "held_out_psnr_db", "relative_rms", "per_class", "worst_pair", "note"}
+    assert set(check["per_class"]) <= {0.0, 15.0, 30.0, 45.0, 60.0} and check["per_class"]
+    assert all(np.isfinite(v) for v in check["per_class"].values())
+    assert check["worst_pair"][0] in UTIA_GRID.theta and check["worst_pair"][1] in UTIA_GRID.theta
+    assert check["relative_rms"] == pytest.approx(10 ** (-check["predicted_psnr_db"] / 20), rel=1e-3)
+    assert check["held_out_psnr_db"] < check["predicted_psnr_db"]  # held-out slices: the pessimistic figure
+    assert "dB" in check["note"] and json.loads(json.dumps(check))["method"] == "halfvector"
+
+
+def test_reconstruction_passed_in_gives_the_same(fabric):
+    _, m = fabric
+    rec = reconstruct(m)
+    assert selfcheck(m, reconstruction=rec) == selfcheck(m)
+
+
+def test_bootstrap_turns_the_reconstruction(fabric):
+    """The turned table is R rotated by 60° (8 azimuth steps) about the normal, exactly."""
+    _, m = fabric
+    rec = reconstruct(m)
+    turned, again = selfcheck_module.bootstrap(m, "halfvector", reconstruction=rec)
+    assert np.array_equal(turned, np.roll(rec.values, (8, 8), axis=(1, 3)))
+    assert again.shape == turned.shape and not np.array_equal(again, turned)
+
+
+def test_a_lambertian_is_exact():
+    """Constant subspaces are reconstructed exactly from any slices: the bootstrap has no error."""
+    ref = models.tabulate(models.Ward(rho_d=(0.5, 0.4, 0.3), rho_s=0.0))
+    check = selfcheck(simulate(ref))
+    assert check["bootstrap_psnr_db"] > 100 and check["predicted_psnr_db"] > 100
+
+
+def test_prediction_follows_the_truth():
+    """Over a roughness series the predictions rank like the true PSNRs, each within its band."""
+    true, predicted = [], []
+    for alpha_x in (0.3, 0.15, 0.05):
+        ref = models.tabulate(models.Ward(rho_d=0.3, rho_s=0.2, alpha_x=alpha_x, alpha_y=0.4, rotation=20))
+        m = simulate(ref)
+        check = selfcheck(m)
+        true.append(metrics.psnr(ref.values, reconstruct(m).values))
+        predicted.append(check["predicted_psnr_db"])
+        assert abs(predicted[-1] - true[-1]) <= check["uncertainty_db"] + 0.5, (alpha_x, true[-1], check)  # 90 % band
+    assert np.argsort(true).tolist() == np.argsort(predicted).tolist() and true[-1] - true[0] > 3
+
+
+def test_uncalibrated_geometry_doubles_the_band(fabric):
+    ref, m = fabric
+    other = simulate(ref, alpha=90.0, beta=90.0)
+    a, b = selfcheck(m), selfcheck(other)
+    assert not b["calibrated"] and b["uncertainty_db"] == pytest.approx(2 * a["uncertainty_db"])
+    assert "not calibrated" in b["note"]
+
+
+def test_nothing_to_check():
+    ref = models.tabulate(models.demo_fabric())
+    m = simulate(ref, plan=[p for p in measurement_plan(UTIA_GRID) if p.theta_i == 0.0])
+    check = selfcheck(m)
+    assert check["predicted_psnr_db"] is None and check["bootstrap_psnr_db"] is None
+    assert "nothing to check" in check["note"]

@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "reconstruct": (".commands.reconstruct", "slice measurement to a full BRDF (.bin or mosaic .exr)"),
     "evaluate": (".commands.evaluate", "simulate, reconstruct with each method and compare with the reference"),
     "bench": (".commands.bench", "speed benchmark of the reconstruction operators"),
+    "plan": (".commands.plan", "which measurement plan to use: candidate plans simulated at an equal sample count"),
     "demo": (".commands.demo", "the main job on built-in data, into out/demo/"),
     "bake": (".shading.commands", "bake a BRDF into a lookup texture EXR"),
     "render": (".shading.commands", "render the canonical preview sphere in Blender"),

@@ -1,0 +1,64 @@
+"""``brdfslices plan [--budget N] [--json OUT]``: which measurement plan to use (core/plan.py).
+
+Simulates the candidate plans (other α/β, a retro-reflection slice family, more samples where
+the self-check is least certain) at an equal sample count on the analytic model sets and
+prints the expected accuracy of each: whole table, per |θi − θv| class, sphere renders.
+"""
+
+import json
+import sys
+
+from ..core import plan
+from ..core.errors import BRDFSlicesError
+from ..core.exr import atomic_output
+from .common import output_folder
+
+ENV_WIDTH = 256  # the environment map is box-downsampled to this width once (renders are 32² by default)
+
+
+def add_arguments(parser):
+    parser.add_argument("--budget", type=int, default=None,
+                        help="samples per plan (default: the UTIA plan's count, 1681 on the UTIA grid)")
+    parser.add_argument("--sets", default="demo,fibre,retro", help="model sets (demo, fibre, retro)")
+    parser.add_argument("--materials", default=None, help="comma-separated material names to keep (default: all)")
+    parser.add_argument("--method", default=None, help="reconstruction method (default: the project's default)")
+    parser.add_argument("--size", type=int, default=32, help="render size in pixels (default 32)")
+    parser.add_argument("--env", default="forest", metavar="FILE|NAME|none",
+                        help="environment map for the environment render, a bundled studio light name, "
+                             "or 'none' (default forest; skipped with a note when Blender's lights are absent)")
+    parser.add_argument("--json", metavar="OUT.json", help="write the report as JSON")
+
+
+def _environment(name):
+    from ..core.envmap import load_envmap, studio_light_names
+    if name.lower() == "none":
+        return None
+    if name == "forest" and "forest" not in studio_light_names():
+        print("brdfslices: note: Blender's studio lights are not installed; no environment render", file=sys.stderr)
+        return None
+    env = load_envmap(name)
+    small = env.downsample(ENV_WIDTH) if env.pixels.shape[1] > ENV_WIDTH else env
+    small.name = env.name
+    return small
+
+
+def run(args):
+    if args.json:
+        output_folder(args.json)
+    if args.size < 8:
+        raise BRDFSlicesError(f"--size must be at least 8 pixels, got {args.size}")
+    if args.budget is not None and args.budget < 1:
+        raise BRDFSlicesError(f"--budget must be a positive number of samples, got {args.budget}")
+    sets = [s.strip() for s in args.sets.split(",") if s.strip()]
+    materials = [m.strip() for m in args.materials.split(",") if m.strip()] if args.materials else None
+    env = _environment(args.env)
+    progress = lambda c: print(f"  [{c.name}] {c.n_samples} samples", file=sys.stderr)
+    report = plan.advise(args.budget, sets, method=args.method, size=args.size, env=env, materials=materials,
+                         progress=progress)
+    print(plan.format_report(report))
+    if args.json:
+        with atomic_output(args.json) as tmp:
+            with open(tmp, "w", encoding="utf-8") as f:
+                json.dump(report, f, indent=1)
+                f.write("\n")
+    return 0

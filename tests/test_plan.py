@@ -1,0 +1,100 @@
+"""The measurement-plan advisor (core/plan.py, commands/plan.py)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from brdf_slices.cli import main
+from brdf_slices.core import metrics, models, plan
+from brdf_slices.core.brdf import UTIA_GRID, Grid
+from brdf_slices.core.errors import BRDFSlicesError
+from brdf_slices.core.reconstruct import reconstruct
+from brdf_slices.core.slices import measurement_plan, sample_count, simulate
+
+
+def test_candidates_respect_the_budget():
+    plans = plan.candidate_plans(UTIA_GRID, focus_class=0.0)
+    names = [p.name for p in plans]
+    assert names == ["utia", "alpha-beta-90", "alpha-135-beta-45", "alpha-0", "retro-family", "focus-0"]
+    budget = sample_count(measurement_plan(UTIA_GRID))
+    assert plans[0].slices == tuple(measurement_plan(UTIA_GRID)) and plans[0].n_samples == budget == 1681
+    for p in plans:
+        assert 0.97 * budget <= p.n_samples <= budget, p.name
+    assert plans[4].families == ["axial", "diagonal", "retro"]
+    focus = plans[5]
+    sizes = {(s.theta_i, s.theta_v): len(s.phi_v) for s in focus.slices}
+    assert sizes[(30.0, 30.0)] == 72 and sizes[(15.0, 30.0)] < 48 and sizes[(0.0, 30.0)] == 48
+    small = plan.candidate_plans(UTIA_GRID, budget=400)
+    assert all(p.n_samples <= 400 for p in small)
+    with pytest.raises(BRDFSlicesError, match="budget of 10"):
+        plan.candidate_plans(UTIA_GRID, budget=10)
+
+
+def test_measure_model_matches_simulate_on_the_grid():
+    """On grid azimuths the exact evaluation equals the simulation from the table."""
+    model = models.demo_fabric()
+    cand = plan.candidate_plans(UTIA_GRID)[1]  # α = β = 90°
+    exact = plan.measure_model(model, cand, UTIA_GRID)
+    table = simulate(models.tabulate(model), cand.alpha, cand.beta, plan=list(cand.slices))
+    np.testing.assert_allclose(exact.samples(), table.samples(), rtol=1e-12)
+
+
+def test_more_of_the_table_never_scores_worse():
+    """A plan measuring every azimuth scores at least as well as one measuring every other
+    (with ``linear``: ``halfvector`` is 4 dB *better* with 24 samples per slice on this Ward,
+    a defect of the method the advisor reports as it is, docs/plan.md)."""
+    model = models.Ward(rho_d=0.3, rho_s=0.2, alpha_x=0.2, alpha_y=0.35, rotation=10)
+    full = plan.candidate_plans(UTIA_GRID)[0]
+    half = plan.Candidate("half", "every other azimuth", 180.0, 180.0, tuple(measurement_plan(UTIA_GRID, n_samples=24)))
+    report = plan.evaluate_plans([full, half], {"simple": {"ward": model}}, method="linear", size=16)
+    a, b = (r["materials"]["ward"] for r in report)
+    assert a["table"] >= b["table"] and a["front"] >= b["front"] and a["left"] >= b["left"]
+    ref = models.tabulate(model)
+    truth = metrics.psnr(ref.values, reconstruct(simulate(ref), "linear").values)
+    assert a["table"] == pytest.approx(truth, abs=0.01)  # the advisor's figure is the real one
+
+
+def test_retro_slices_help_the_front_view():
+    """With the light at the camera a retro-reflective material needs the φi = φv slice."""
+    model = models.generality_families()["retro"]["retro_sign_red_0"]
+    plans = [p for p in plan.candidate_plans(UTIA_GRID) if p.name in ("utia", "retro-family")]
+    base, retro = plan.evaluate_plans(plans, {"retro": {"sign": model}}, size=16)
+    assert retro["renders_db"]["front"] > base["renders_db"]["front"] + 5
+
+
+def test_cli_json_shape(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    assert main(["plan", "--budget", "900", "--materials", "paint_isotropic", "--sets", "demo", "--size", "12",
+                 "--env", "none", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "utia" in text and "retro-family" in text and "best whole-table mean" in text
+    report = json.loads(out.read_text())
+    assert set(report) == {"budget", "method", "grid", "sets", "materials", "focus_class", "render_size",
+                           "environment", "plans", "best"}
+    assert report["budget"] == 900 and report["materials"] == ["paint_isotropic"] and report["environment"] is None
+    assert len(report["plans"]) == 6 and report["best"] in [p["name"] for p in report["plans"]]
+    for p in report["plans"]:
+        assert p["n_samples"] <= 900 and set(p["renders_db"]) == {"front", "left"}
+        assert set(p["table_psnr_db"]) == {"mean", "min"} and p["per_class_db"]
+        assert set(p["materials"]["paint_isotropic"]) >= {"set", "table", "per_class", "front", "left"}
+        assert p["per_set"]["demo"]["table"] == p["table_psnr_db"]["mean"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["plan", "--budget", "0"], "positive"),
+    (["plan", "--sets", "nosuch"], "unknown model set"),
+    (["plan", "--materials", "nosuch", "--sets", "demo"], "no material nosuch"),
+    (["plan", "--size", "2"], "at least 8"),
+    (["plan", "--json", "/nonexistent/folder/x.json"], "does not exist"),
+])
+def test_cli_errors(argv, message, capsys):
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "brdfslices: error:" in err and message in err and "Traceback" not in err
+
+
+def test_other_grid():
+    grid = Grid.regular(15.0, 15.0, 60.0)
+    plans = plan.candidate_plans(grid, focus_class=15.0)
+    assert plans[0].n_samples == sample_count(measurement_plan(grid)) and plans[-1].name == "focus-15"

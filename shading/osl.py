@@ -193,10 +193,11 @@ def set_scene_lights(node, lights, world, folder=None, n_regions=OSL_WORLD_REGIO
     changed.  The preview's fixed lighting (suns, light list) is left to the caller.
     Returns the files the node reads.
     """
+    _ensure_sockets(node)
     folder = os.path.abspath(folder or os.path.dirname(node.inputs["Lut"].default_value))
     if not os.path.isdir(folder):
         raise BRDFSlicesError(f"the folder for the OSL light tables {folder} does not exist")
-    node.inputs["RowsUp"].default_value = rows_up()
+    _set(node, "RowsUp", rows_up())
     files = []
     table = scene_light_table(lights)
     if table.shape[1]:
@@ -229,8 +230,29 @@ def set_scene_lights(node, lights, world, folder=None, n_regions=OSL_WORLD_REGIO
     return files
 
 
+def _ensure_sockets(node):
+    """Give a script node made by an older version of the shader the current inputs (the text
+    is refreshed and reassigned with Cycles as the context engine, as in :func:`add_script_node`)."""
+    if "SceneLights" in node.inputs and "RowsUp" in node.inputs:
+        return
+    import bpy
+    from .scene import expose_bundled_modules
+    expose_bundled_modules()
+    scene = bpy.context.scene
+    engine = scene.render.engine
+    scene.render.engine = "CYCLES"
+    try:
+        node.script = script_text()
+    finally:
+        scene.render.engine = engine
+    if "SceneLights" not in node.inputs:
+        raise BRDFSlicesError("the OSL script node did not get the scene-lighting inputs (OSL is unavailable)")
+
+
 def clear_scene_lights(node):
     """Switch the scene's lighting off on the script node (the preview's lighting stays)."""
+    if "SceneLights" not in node.inputs:
+        return
     for name, value in (("SceneLights", ""), ("SceneLightCount", 0), ("EnvRegions", ""), ("EnvRegionCount", 0),
                         ("EnvMap", "")):
         _set(node, name, value)

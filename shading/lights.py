@@ -24,12 +24,15 @@ import numpy as np
 from ..core.errors import BRDFSlicesError
 
 __all__ = ["SceneLight", "KINDS", "CAPTURE_WIDTH", "scene_lights", "world_key", "cached_world", "capture_world",
-           "world_map", "world_lights"]
+           "world_map", "world_lights", "capture_width"]
 
 KINDS = ("SUN", "POINT", "SPOT", "AREA")
 AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
 CAPTURE_WIDTH = 256
-"""Width of the captured world map (lat-long, width × width/2 pixels)."""
+"""Least width of the captured world map (lat-long, width × width/2 pixels); a world with an
+Environment Texture is captured at that image's width (up to MAX_CAPTURE_WIDTH), so every
+texel is sampled at its centre and a Closest map is reproduced exactly."""
+MAX_CAPTURE_WIDTH = 2048
 
 
 @dataclass(frozen=True)
@@ -202,6 +205,24 @@ def _tree_values(tree, out, seen, depth=0):
                    f"{link.to_socket.identifier}:{link.is_muted}")
 
 
+def capture_width(world):
+    """The capture width of ``world``: CAPTURE_WIDTH, or the widest Environment Texture image it
+    uses (a power of two at most MAX_CAPTURE_WIDTH)."""
+    width = CAPTURE_WIDTH
+    trees, seen = [world.node_tree] if world is not None and world.node_tree is not None else [], set()
+    while trees:
+        tree = trees.pop()
+        if tree.name in seen:
+            continue
+        seen.add(tree.name)
+        for node in tree.nodes:
+            if node.bl_idname == "ShaderNodeTexEnvironment" and node.image is not None:
+                width = max(width, int(node.image.size[0]))
+            elif getattr(node, "node_tree", None) is not None:
+                trees.append(node.node_tree)
+    return min(1 << (int(width) - 1).bit_length(), MAX_CAPTURE_WIDTH)
+
+
 def world_key(world, width=CAPTURE_WIDTH):
     """A hash of everything the captured map of ``world`` depends on (None: no world)."""
     if world is None:
@@ -214,9 +235,11 @@ def world_key(world, width=CAPTURE_WIDTH):
     return hashlib.sha256("\n".join(out).encode()).hexdigest()[:16]
 
 
-def cached_world(world, width=CAPTURE_WIDTH):
+def cached_world(world, width=None):
     """``(found, map)``: the cached capture of ``world`` in its current state, without rendering."""
-    key = world_key(world, width)
+    if world is None:
+        return True, None
+    key = world_key(world, width or capture_width(world))
     if key is None:
         return True, None
     if key in _CACHE:
@@ -224,7 +247,7 @@ def cached_world(world, width=CAPTURE_WIDTH):
     return False, None
 
 
-def capture_world(scene, width=CAPTURE_WIDTH):
+def capture_world(scene, width=None):
     """The world of ``scene`` rendered alone as a lat-long :class:`core.envmap.EnvironmentMap`
     (width × width/2, Blender's Environment Texture orientation), or None for no or a black world.
 
@@ -236,7 +259,8 @@ def capture_world(scene, width=CAPTURE_WIDTH):
     found, env = cached_world(world, width)
     if found:
         return env
-    env = _render_world(world, int(width))
+    width = int(width or capture_width(world))
+    env = _render_world(world, width)
     if len(_CACHE) >= _CACHE_LIMIT:
         _CACHE.pop(next(iter(_CACHE)))
     _CACHE[world_key(world, width)] = env
@@ -302,7 +326,7 @@ def _render_world(world, width):
     return EnvironmentMap(np.clip(pixels, 0.0, None), name=world.name, source=f"world {world.name}")
 
 
-def world_map(scene, width=CAPTURE_WIDTH, render=True):
+def world_map(scene, width=None, render=True):
     """The captured map of the scene's world (None: missing or black).  ``render=False`` returns
     the cached capture only, raising BRDFSlicesError when the world changed since (render handlers)."""
     if render:
@@ -313,7 +337,7 @@ def world_map(scene, width=CAPTURE_WIDTH, render=True):
     return env
 
 
-def world_lights(scene, n_lights, width=CAPTURE_WIDTH):
+def world_lights(scene, n_lights, width=None):
     """The scene's World as ``n_lights`` median-cut lights: ``(directions (K, 3) toward the light,
     colours (K, 3) = L·ΔΩ)``, or None for a missing or black world (see :func:`capture_world`)."""
     from ..core.envmap import median_cut

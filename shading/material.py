@@ -185,8 +185,8 @@ LIGHTING = _nodes._TAG + "_lighting"
 """Material property: ``"scene"`` (lit by the scene's lights and world, kept in sync by
 :mod:`.sync`) or absent (the preview's fixed suns and environment)."""
 _SCENE = "BRDF Slices Scene"
-WORLD_SLOTS = 4
-"""World directions sampled per shading sample by the node group (stratified over the regions)."""
+WORLD_SLOTS = 8
+"""World directions sampled per shading sample by the node group (stratified over the pool)."""
 OSL_WORLD_LIGHTS = 256
 """Median-cut lights of the world handed to the OSL shader (:func:`.osl.set_scene_lights`)."""
 
@@ -229,11 +229,13 @@ def clear_scene_lighting(material):
             osl.clear_scene_lights(node)
 
 
-def apply_scene_lighting(material, lights, world, lights_folder=None):
+def apply_scene_lighting(material, lights, world, lights_folder=None, engine=None):
     """Light a node-group material by ``lights`` (:class:`.lights.SceneLight` list) and ``world``
     (a captured :class:`core.envmap.EnvironmentMap` or None); OSL materials get the same through
     :func:`.osl.set_scene_lights`.  The node layout is rebuilt only when the kinds of lights or
     the world change; otherwise only input values are written (nothing when nothing changed).
+    ``engine`` (the scene's render engine id): Cycles reads the table with linear filtering (4
+    lookups per light instead of 16, exact there); other engines with the material's filtering.
     Returns whether anything was written."""
     import bpy
     node = brdf_node(material)
@@ -246,7 +248,7 @@ def apply_scene_lighting(material, lights, world, lights_folder=None):
         return True
     tree = material.node_tree
     image = bpy.data.images[material[_nodes._TAG + "_lut"]]
-    filtering = material.get(_nodes._TAG + "_filtering", "closest")
+    filtering = "linear" if engine == "CYCLES" else material.get(_nodes._TAG + "_filtering", "closest")
     world_data = None if world is None else _nodes.world_images(world)
     kinds = tuple(light.kind for light in lights)
     signature = repr((kinds, None if world_data is None else (world_data[0].name, world_data[1].name, world_data[2]),

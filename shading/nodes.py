@@ -456,8 +456,10 @@ SHADOW_OFFSET = 1e-4
 """Ray origins start this far (scene units) off the surface, on the light's side of its true normal."""
 RAY_LENGTH = 1e5
 """Length of shadow rays toward suns and world directions (scene units)."""
-WORLD_REGIONS = 256
-"""Median-cut regions of the captured world that the world slots sample (a multiple of the slots)."""
+WORLD_CELLS_WIDTH = 256
+"""Width of the lat-long grid of cells the world is sampled by (the captured map, box-downsampled)."""
+WORLD_POOL_WIDTH = 512
+"""Pool entries per row of the pool image."""
 
 
 def has_raycast():
@@ -608,40 +610,45 @@ def ensure_area_sample_group():
     return group
 
 
-def ensure_world_sample_group(map_image, regions_image, n_regions):
-    """A world direction: region j = ⌊(Stratum + ξ)·K/Slots⌋ of the median cut (its bounds
-    (u0, u1, z0, z1) read from ``regions_image``, one pixel per region), a direction uniform in
-    solid angle inside it, the radiance L of ``map_image`` there (Closest: the texel quadrature);
-    colour = L·ΔΩj·K/Slots × V.  Unbiased for the captured map (each stratum picks uniformly
-    among its K/Slots regions)."""
-    key = f"sample:world:{map_image.name}:{regions_image.name}:{n_regions}:{has_raycast()}"
+def ensure_world_sample_group(map_image, pool_image, pool_size):
+    """A world direction drawn about in proportion to the captured map's energy: a cell from the
+    pool (:func:`world_images`), stratified over the slots (slot m reads pool entries
+    [m, m+1)·N/Slots), then a direction uniform in solid angle inside the cell.  Colour = L(ω)/(Slots·p(ω)) × V with p the
+    mixture's density (the map's alpha): unbiased for the captured map (one-sample multiple
+    importance over the strata: E Σ_m L/(M p) = ∫ L Σ_m p_m/(M p) = ∫ L)."""
+    key = f"sample:world:{map_image.name}:{pool_image.name}:{pool_size}:{has_raycast()}"
     group = _existing(None, key)
     if group is not None:
         return group
     group, b, gi, go = _new_group(f"BRDF Slices Sample World {map_image.name}",
                                   [("Stratum", _F, 0.0), ("Slots", _F, 1.0), ("Seed", _F, 0.0),
                                    ("Strength", _F, 1.0), ("Shadow", _F, 1.0)], _SAMPLE_OUT, key)
-    k = float(n_regions)
+    n = float(pool_size)
+    pool_w, pool_h = pool_image.size
     r = _random(b, gi["Seed"])
-    per = b.math("DIVIDE", k, gi["Slots"])
-    j = b.math("MINIMUM", b.math("FLOOR", b.math("MULTIPLY", b.math("ADD", gi["Stratum"], r[0]), per)), k - 1.0)
-    bounds = b.node("ShaderNodeTexImage", image=regions_image, interpolation="Closest", extension="EXTEND")
-    b.feed(bounds.inputs["Vector"], b.combine(b.math("MULTIPLY_ADD", j, 1.0 / k, 0.5 / k), 0.5, 0.0))
+    per = b.math("DIVIDE", n, gi["Slots"])
+    j = b.math("MINIMUM", b.math("FLOOR", b.math("MULTIPLY", b.math("ADD", gi["Stratum"], r[0]), per)), n - 1.0)
+    row = b.math("FLOOR", b.math("DIVIDE", j, float(pool_w)))
+    col = b.math("SUBTRACT", j, b.math("MULTIPLY", row, float(pool_w)))
+    entry = b.node("ShaderNodeTexImage", image=pool_image, interpolation="Closest", extension="EXTEND")
+    # entry j is pixel (j mod W, j div W), rows counted bottom-up as the pool was written
+    b.feed(entry.inputs["Vector"], b.combine(b.math("MULTIPLY_ADD", col, 1.0 / pool_w, 0.5 / pool_w),
+                                             b.math("MULTIPLY_ADD", row, 1.0 / pool_h, 0.5 / pool_h), 0.0))
     sep = b.node("ShaderNodeSeparateColor")
-    b.feed(sep.inputs[0], bounds.outputs["Color"])
+    b.feed(sep.inputs[0], entry.outputs["Color"])
     u0, u1, z0 = sep.outputs
-    z1 = bounds.outputs["Alpha"]
+    z1 = entry.outputs["Alpha"]
     u = b.math("MULTIPLY_ADD", r[1], b.math("SUBTRACT", u1, u0), u0)
     z = b.math("MULTIPLY_ADD", r[2], b.math("SUBTRACT", z1, z0), z0)
     phi = b.math("MULTIPLY_ADD", u, -2.0 * math.pi, math.pi)
     st = b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", z, b.math("MULTIPLY", z, -1.0), 1.0), 0.0))
     w = b.combine(b.math("MULTIPLY", st, b.math("COSINE", phi)), b.math("MULTIPLY", st, b.math("SINE", phi)), z)
     v = b.math("MULTIPLY_ADD", b.math("ARCCOSINE", z), -1.0 / math.pi, 1.0)
-    radiance = b.texture(map_image, u, v, "Closest")
-    solid = b.math("MULTIPLY", b.math("MULTIPLY", b.math("SUBTRACT", u1, u0), b.math("SUBTRACT", z1, z0)),
-                   2.0 * math.pi)
-    scale = b.math("MULTIPLY", b.math("MULTIPLY", solid, per), gi["Strength"])
-    _finish_sample(group, b, go, w, b.vec("SCALE", radiance, scale=scale), RAY_LENGTH, gi["Shadow"])
+    texel = b.node("ShaderNodeTexImage", image=map_image, interpolation="Closest", extension="REPEAT")
+    b.feed(texel.inputs["Vector"], b.combine(u, v, u))
+    pdf = b.math("MAXIMUM", texel.outputs["Alpha"], 1e-30)
+    scale = b.math("DIVIDE", gi["Strength"], b.math("MULTIPLY", pdf, gi["Slots"]))
+    _finish_sample(group, b, go, w, b.vec("SCALE", texel.outputs["Color"], scale=scale), RAY_LENGTH, gi["Shadow"])
     return group
 
 
@@ -732,20 +739,25 @@ def build_scene_group(name, image, filtering, kinds, world=None, world_slots=0):
     return group
 
 
-def world_images(env, n_regions=WORLD_REGIONS):
+def world_images(env):
     """Packed Blender images of a captured world (an :class:`core.envmap.EnvironmentMap`):
-    ``(map image, regions image, K)``.  The map is the lat-long radiance (Non-Color, full float,
-    rows bottom-up as Blender stores them); the regions image has one pixel per median-cut region
-    (:func:`core.envmap.median_cut_regions`), RGBA = (u0, u1, z0, z1): its columns as texture u
-    and its rows as z = cos θ (z0 < z1).  Named after their content and reused."""
+    ``(map image, pool image, N)`` for :func:`ensure_world_sample_group`.
+
+    Sampling cells are the texels of the map box-downsampled to at most WORLD_CELLS_WIDTH wide
+    (T cells).  The pool has N = 4T entries: one per cell plus 3T shared in proportion to the
+    cells' energy (luminance × solid angle, largest remainders), so every cell can be drawn and
+    the density p = count/(N·ΔΩ) is exact; entries run in median-cut order (a slot's stratum is a
+    compact part of the sky), RGBA = the cell's (u0, u1, z0, z1), WORLD_POOL_WIDTH entries a row.
+    The map holds the radiance in RGB and p(ω) in alpha (Non-Color, full float, rows bottom-up
+    as Blender stores them).  Named after their content and reused."""
     import hashlib
     import bpy
     import numpy as np
-    from ..core.envmap import median_cut_regions
+    from ..core.envmap import LUMINANCE, equirect_solid_angles, median_cut_regions
     pixels = np.ascontiguousarray(env.pixels, dtype=np.float32)
     digest = hashlib.sha256(pixels.tobytes() + str(pixels.shape).encode()).hexdigest()[:12]
     h, w = pixels.shape[:2]
-    map_name, regions_name = f"BRDF Slices World {digest}", f"BRDF Slices World {digest} regions {n_regions}"
+    map_name, pool_name = f"BRDF Slices World {digest}", f"BRDF Slices World {digest} pool"
 
     def image(name, width, height, rgba):
         img = bpy.data.images.get(name)
@@ -758,9 +770,27 @@ def world_images(env, n_regions=WORLD_REGIONS):
         img.pack()
         return img
 
-    rgba = np.concatenate([pixels[::-1], np.ones((h, w, 1), np.float32)], axis=-1)
-    map_image = image(map_name, w, h, rgba)
-    regions = median_cut_regions(env, n_regions)
-    table = np.array([(c0 / w, c1 / w, math.cos(r1 * math.pi / h), math.cos(r0 * math.pi / h))
-                      for r0, r1, c0, c1 in regions], dtype=np.float32)
-    return map_image, image(regions_name, len(regions), 1, table[None]), len(regions)
+    coarse = env.downsample(WORLD_CELLS_WIDTH) if w > WORLD_CELLS_WIDTH else env
+    ch, cw = coarse.shape
+    omega = equirect_solid_angles(ch, cw)
+    energy = ((coarse.pixels.astype(np.float64) @ LUMINANCE) * omega[:, None]).ravel()
+    order = np.concatenate([(np.arange(r0, r1)[:, None] * cw + np.arange(c0, c1)[None, :]).ravel()
+                            for r0, r1, c0, c1 in median_cut_regions(coarse, 64)])
+    cells = ch * cw
+    quota = energy[order] / energy.sum() * (3 * cells)
+    extra = np.floor(quota).astype(np.int64)
+    extra[np.argsort(-(quota - extra))[:3 * cells - int(extra.sum())]] += 1
+    counts = np.zeros(cells, np.int64)
+    counts[order] = extra + 1
+    n = int(counts.sum())
+    pool = np.repeat(order, counts[order])
+    density = (counts.reshape(ch, cw) / (n * omega[:, None]))
+    density = np.repeat(np.repeat(density, h // ch, axis=0), w // cw, axis=1)
+    rgba = np.concatenate([pixels, density[..., None].astype(np.float32)], axis=-1)[::-1]
+    rows, cols = pool // cw, pool % cw
+    table = np.stack([cols / cw, (cols + 1) / cw, np.cos((rows + 1) * math.pi / ch), np.cos(rows * math.pi / ch)],
+                     axis=-1).astype(np.float32)
+    pool_w = min(WORLD_POOL_WIDTH, n)
+    pool_h = -(-n // pool_w)
+    table = np.concatenate([table, np.repeat(table[-1:], pool_w * pool_h - n, axis=0)])
+    return image(map_name, w, h, rgba), image(pool_name, pool_w, pool_h, table.reshape(pool_h, pool_w, 4)), n

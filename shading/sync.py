@@ -96,7 +96,7 @@ def _sync(scene, mats, capture, lights, material):
     folder = _lights_folder()
     for mat in mats:
         try:
-            material.apply_scene_lighting(mat, found, env, lights_folder=folder)
+            material.apply_scene_lighting(mat, found, env, lights_folder=folder, engine=scene.render.engine)
         except BRDFSlicesError as error:
             _warn(f"material {mat.name!r}: {error}")
 

@@ -187,8 +187,6 @@ LIGHTING = _nodes._TAG + "_lighting"
 _SCENE = "BRDF Slices Scene"
 WORLD_SLOTS = 8
 """World directions sampled per shading sample by the node group (stratified over the pool)."""
-OSL_WORLD_LIGHTS = 256
-"""Median-cut lights of the world handed to the OSL shader (:func:`.osl.set_scene_lights`)."""
 
 
 def uses_scene_lighting(material):
@@ -242,9 +240,7 @@ def apply_scene_lighting(material, lights, world, lights_folder=None, engine=Non
     shader = material.get(_nodes._TAG + "_shader", "nodes")
     if shader == "osl":
         from . import osl
-        from ..core.envmap import median_cut
-        world_lights = None if world is None else median_cut(world, OSL_WORLD_LIGHTS)
-        osl.set_scene_lights(node, lights, world_lights, folder=lights_folder)
+        osl.set_scene_lights(node, lights, world, folder=lights_folder)  # the map: sampled inside its regions
         return True
     tree = material.node_tree
     image = bpy.data.images[material[_nodes._TAG + "_lut"]]

@@ -47,6 +47,7 @@ import numpy as np
 from ..brdf import to_cartesian
 from ..errors import BRDFSlicesError
 from . import linear
+from . import neighbours as neighbours_mod
 from .geometry import TWO_PI, subspace_geometries
 from .operator import AzimuthGrid, Operator, SparseRows, build_subspace, channel_major, exact_samples
 
@@ -61,12 +62,7 @@ PARAMETERS = {
     "isotropic_ratio": (0.1, "isotropic rule where it predicts the left-out axial slice this much better (0: never)"),
 }
 
-EXACT = 1e-9  # D² below this: the grid point is the sample
-
-
-def half_vectors(wi, wv):
-    h = wi + wv
-    return h / np.linalg.norm(h, axis=-1, keepdims=True)
+FEATURE = "angle"  # g(θd) of the difference-angle term (see neighbours.theta_d_feature)
 
 
 def sample_directions(measurement):
@@ -80,124 +76,38 @@ def sample_directions(measurement):
     return np.concatenate(wi), np.concatenate(wv), group
 
 
-def _angle(a, b):
-    return np.arccos(np.clip((a * b).sum(axis=-1), -1.0, 1.0))
-
-
-def _elevations(w):
-    return np.arccos(np.clip(w[..., 2], -1.0, 1.0))
-
-
-def smallest(score, k):
-    """Column numbers (P, k) of the k smallest entries of each row of ``score`` (overwritten).
-
-    k passes of argmin: for the few neighbours used here about ten times faster than
-    ``np.argpartition``."""
-    rows = np.arange(score.shape[0])
-    out = np.empty((score.shape[0], k), dtype=np.intp)
-    for j in range(k):
-        out[:, j] = score.argmin(axis=1)
-        score[rows, out[:, j]] = np.inf
-    return out
-
-
 CHUNK = 1 << 22  # score entries per block of points (16 MiB of float32)
 
 
-def neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius):
+def neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius,
+                   feature=None):
     """(idx, w) of shape (P, K): the Shepard rows of the configurations (``wi_p``, ``wv_p``)
     (P, 3), all of one elevation pair, from the samples (``wi_s``, ``wv_s``) (N, 3) of the
     slices ``group_s`` (N,): the nearest sample of each of the K nearest slices.
 
-    D² = |ωh − ωh'|²/σh² + |e − e'|²/σe² + (θd − θd')²/σd² + (|ωi − ωi'|² + |ωv − ωv'|²)/σw²,
+    D² = |ωh − ωh'|²/σh² + |e − e'|²/σe² + (g(θd) − g(θd'))²/σd² + (|ωi − ωi'|² + |ωv − ωv'|²)/σw²,
     e the elevation pair, taken over the nearer of the sample's two orders (ωi, ωv) and
     (ωv, ωi) (reciprocity; ωh and θd are symmetric).  The last term separates configurations
     with the same half vector, elevations and θd (the rotation about ωh), e.g. the axial slice
-    at θi = θv, α = 180°, where ωh is the normal for every sample.  For unit vectors
-    |a − b|² = 2 − 2 a·b, so the ranking is two float32 matrix products; the chosen D² are
-    recomputed in float64.  Taking at most one neighbour per slice spreads the K neighbours
-    over several slice curves instead of K adjacent samples of one (+0.9 dB on the demo set,
-    +1.3 dB on the tuning set).  Points are processed in blocks of at most ``CHUNK`` scores.
+    at θi = θv, α = 180°, where ωh is the normal for every sample.  Taking at most one
+    neighbour per slice spreads the K neighbours over several slice curves instead of K
+    adjacent samples of one (+0.9 dB on the demo set, +1.3 dB on the tuning set).  The search
+    is :func:`.neighbours.nearest` (closed form along slices where light and view rotate
+    together).
     """
-    step = max(1, CHUNK // max(1, wi_s.shape[0]))
-    if wi_p.shape[0] > step:
-        parts = [_neighbour_rows(wi_p[k:k + step], wv_p[k:k + step], wi_s, wv_s, group_s, sigma_h, sigma_e,
-                                 sigma_w, sigma_d, neighbours, radius) for k in range(0, wi_p.shape[0], step)]
-        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
-    return _neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius)
+    feature = FEATURE if feature is None else feature
+    slices = neighbours_mod.SampleSlices(wi_s, wv_s, group_s, feature)
+    return rows_from(slices, wi_p, wv_p, (sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius), feature)
 
 
-def _per_group(group):
-    """(G, L) positions of each group's members, padded with −1."""
-    labels, inverse, counts = np.unique(group, return_inverse=True, return_counts=True)
-    order = np.argsort(inverse, kind="stable")
-    pad = np.full((labels.size, counts.max()), -1, dtype=np.intp)
-    rank = np.arange(group.size) - np.repeat(np.cumsum(counts) - counts, counts)
-    pad[inverse[order], rank] = order
-    return pad
-
-
-def _neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius):
-    e_p = np.array([_elevations(wi_p[0]), _elevations(wv_p[0])])
-    t_i, t_v = _elevations(wi_s), _elevations(wv_s)
-    de_direct = (t_i - e_p[0]) ** 2 + (t_v - e_p[1]) ** 2
-    de_swap = (t_v - e_p[0]) ** 2 + (t_i - e_p[1]) ** 2
-    de = np.minimum(de_direct, de_swap)
-    cand = np.flatnonzero(de <= radius * radius + 1e-12)
-    if cand.size == 0:
-        cand = np.flatnonzero(de <= de.min() + 1e-12)
-    cand = cand[np.argsort(group_s[cand], kind="stable")]  # each slice's samples contiguous
-    wi_s, wv_s, de_direct, de_swap = wi_s[cand], wv_s[cand], de_direct[cand], de_swap[cand]
-    pad = _per_group(group_s[cand])
-    starts = pad[:, 0]
-    h_p, h_s = half_vectors(wi_p, wv_p), half_vectors(wi_s, wv_s)
-    c_p, c_s = _angle(wi_p, h_p), _angle(wi_s, h_s)  # θd, the same for both orders
-    k = int(min(max(neighbours, 1), pad.shape[0]))
-
-    def scores(near=None):
-        """D² of both orders, as the float32 ranking (near=None) or in float64 at ``near``."""
-        out = []
-        for s_i, s_v, e in ((wi_s, wv_s, de_direct), (wv_s, wi_s, de_swap)):
-            if near is None:
-                left = np.concatenate([h_p, wi_p, wv_p, np.ones((h_p.shape[0], 1)), c_p[:, None]], axis=1)
-                right = np.concatenate([-2.0 / sigma_h ** 2 * h_s.T, -2.0 / sigma_w ** 2 * s_i.T,
-                                        -2.0 / sigma_w ** 2 * s_v.T, (e / sigma_e ** 2 + c_s ** 2 / sigma_d ** 2)[None],
-                                        -2.0 / sigma_d ** 2 * c_s[None]])
-                out.append(left.astype(np.float32) @ right.astype(np.float32))
-            else:
-                dot = lambda a, b: np.einsum("pc,pkc->pk", a, b[near])
-                out.append(np.maximum(2.0 - 2.0 * dot(h_p, h_s), 0.0) / sigma_h ** 2 + e[near] / sigma_e ** 2
-                           + np.maximum(4.0 - 2.0 * (dot(wi_p, s_i) + dot(wv_p, s_v)), 0.0) / sigma_w ** 2
-                           + (c_p[:, None] - c_s[near]) ** 2 / sigma_d ** 2)
-        return out
-
-    direct, swap = scores()
-    score = np.minimum(direct, swap, out=direct)
-    groups = smallest(np.minimum.reduceat(score, starts, axis=1), k)     # the k nearest slices
-    members = pad[groups]                                                  # (P, k, L)
-    points = np.arange(score.shape[0])[:, None, None]
-    best = np.where(members >= 0, score[points, np.maximum(members, 0)], np.inf).argmin(axis=2)
-    near = np.take_along_axis(members, best[..., None], axis=2)[..., 0]    # nearest sample of each
-    direct, swap = scores(near)
-    dk = np.minimum(direct, swap)
-    w = 1.0 / np.maximum(dk, EXACT)
-    w /= w.sum(axis=1, keepdims=True)
-    # a grid point that is a sample reads it alone: the sample measured in this order first,
-    # else the one measured in the mirrored order (reciprocity).  float32 scores cannot
-    # separate such a sample from its mirror twin, so near-zero scores are checked in float64.
-    offset = 2.0 / sigma_h ** 2 + 4.0 / sigma_w ** 2 + c_p ** 2 / sigma_d ** 2  # D² = score + offset
-    rows, cols = np.nonzero(score < (1e-2 - offset)[:, None])
-    if rows.size:
-        pair = lambda a, b: np.einsum("pc,pc->p", a[rows], b[cols])
-        d = [np.maximum(2.0 - 2.0 * pair(h_p, h_s), 0.0) / sigma_h ** 2 + e[cols] / sigma_e ** 2
-             + np.maximum(4.0 - 2.0 * (pair(wi_p, s_i) + pair(wv_p, s_v)), 0.0) / sigma_w ** 2
-             + (c_p[rows] - c_s[cols]) ** 2 / sigma_d ** 2
-             for s_i, s_v, e in ((wi_s, wv_s, de_direct), (wv_s, wi_s, de_swap))]
-        for exact in (d[1] < EXACT, d[0] < EXACT):  # the direct match is written last and wins
-            near[rows[exact], 0] = cols[exact]
-            w[rows[exact]] = 0.0
-            w[rows[exact], 0] = 1.0
-    return cand[near], w
+def rows_from(slices, wi_p, wv_p, shepard, feature, exclude=None):
+    """:func:`.neighbours.nearest` in blocks of points that keep the dense scores small."""
+    step = max(1, CHUNK // max(1, 2 * slices.pad.size))
+    parts = [neighbours_mod.nearest(wi_p[k:k + step], wv_p[k:k + step], slices, *shepard, feature=feature,
+                                    exclude=exclude) for k in range(0, wi_p.shape[0], step)]
+    if len(parts) == 1:
+        return parts[0]
+    return np.concatenate([q[0] for q in parts]), np.concatenate([q[1] for q in parts])
 
 
 def isotropic_rows(geom, phi_i, phi_v):
@@ -228,6 +138,8 @@ class HalfVectorOperator:
             return
         self.fallback = None
         wi_s, wv_s, group_s = sample_directions(measurement)
+        self._slices = neighbours_mod.SampleSlices(wi_s, wv_s, group_s, FEATURE)
+        self._half_turn = half_turn(measurement)
         az = AzimuthGrid.of(grid)
         t = np.radians(grid.theta)
         n_t, n_p = t.size, grid.phi.size
@@ -241,9 +153,7 @@ class HalfVectorOperator:
                     idx, w = build_subspace(linear, geoms[(a, b)], az, {})
                     part = SparseRows(idx, w), geoms[(a, b)].sample_index
                 else:
-                    wi = to_cartesian(t[a], az.phi_i)
-                    wv = to_cartesian(t[b], az.phi_v)
-                    idx, w = neighbour_rows(wi, wv, wi_s, wv_s, group_s, *shepard_parameters(params))
+                    idx, w = self._block_rows(t[a], t[b], az, geoms.get((a, b), True) if a == b else None)
                     part = SparseRows(idx, w), np.arange(self.n_samples)
                 parts.append(part)
                 maps.append(rows)
@@ -251,6 +161,39 @@ class HalfVectorOperator:
                 start += n_p * n_p
         self._rows = SparseRows.concatenate(parts, maps, start)
         self._isotropic_setup(geoms, wi_s, wv_s, group_s, az, t, params)
+
+    def _block_rows(self, theta_i, theta_v, az, equal=None):
+        """Shepard rows of one subspace, searched for one point of each symmetry orbit.
+
+        * Where θi = θv (``equal``: its geometry, or True), (φv, φi) is the mirror of (φi, φv)
+          and has the same row, so the subspace is reciprocal whatever rounding does to ties;
+          measured samples then read themselves again (not their mirror twin, equal only up
+          to the data's own reciprocity).
+        * When every slice has an even number of uniform samples (:func:`half_turn`), turning
+          light and view by π maps the measurement onto itself (axial lines to themselves,
+          diagonal lines φi + φv = const by 2π), so (φi + π, φv + π) reads the turned samples
+          of the row of (φi, φv): D² is invariant under rotations about the normal.
+        """
+        n_p = self.grid.phi.size
+        i, j = np.divmod(np.arange(n_p * n_p), n_p)
+        orbit = [(i, j, False)]
+        if equal is not None:
+            orbit.append((j, i, False))
+        if self._half_turn is not None and n_p % 2 == 0:
+            orbit += [((a + n_p // 2) % n_p, (b + n_p // 2) % n_p, True) for a, b, _ in orbit]
+        codes = np.stack([a * n_p + b for a, b, _ in orbit])
+        pick = codes.argmin(axis=0)
+        source = codes[pick, np.arange(codes.shape[1])]
+        turned = np.array([t for _, _, t in orbit])[pick]
+        own, back = np.unique(source, return_inverse=True)
+        idx, w = rows_from(self._slices, to_cartesian(theta_i, az.phi_i[own]), to_cartesian(theta_v, az.phi_v[own]),
+                           shepard_parameters(self.params), FEATURE)
+        idx, w = idx[back], w[back]
+        if turned.any():
+            idx[turned] = self._half_turn[idx[turned]]
+        if equal is not None and equal is not True:
+            idx, w = exact_samples(equal, az, idx, w, equal.sample_index)
+        return idx, w
 
     def _isotropic_setup(self, geoms, wi_s, wv_s, group_s, az, t, params):
         """Rows of the isotropic rule and the evidence to choose it (subspaces θi ≠ θv, both > 0,
@@ -268,11 +211,10 @@ class HalfVectorOperator:
             phi_v = g.axial.phi_v
             phi_i = g.axial_phi_i(phi_v)
             left = g.sample_index[g.axial.index]
-            rest = np.setdiff1d(np.arange(self.n_samples), left)
-            h_idx, h_w = neighbour_rows(to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v), wi_s[rest], wv_s[rest],
-                                        group_s[rest], *shepard_parameters(params))
+            h_idx, h_w = rows_from(self._slices, to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v),
+                                   shepard_parameters(params), FEATURE, exclude=np.unique(group_s[left]))
             i_idx, i_w = isotropic_rows(g, phi_i, phi_v)
-            self.checks.append(((a, b), left, rest[h_idx], h_w, g.sample_index[i_idx], i_w))
+            self.checks.append(((a, b), left, h_idx, h_w, g.sample_index[i_idx], i_w))
             idx, w = exact_samples(g, az, *(np.array(x) for x in isotropic_rows(g, az.phi_i, az.phi_v)))
             parts.append((SparseRows(idx, w), g.sample_index))
             maps.append(np.arange(start, start + n_p * n_p))
@@ -333,6 +275,23 @@ class HalfVectorOperator:
             if a != b:
                 out[:, b, :, a, :] = block.transpose(0, 2, 1)
         return np.moveaxis(out, 0, -1)
+
+
+def half_turn(measurement):
+    """Sample numbers of the measurement turned by π about the normal (sample k -> the sample
+    at φv + π of the same slice), or None unless every slice has an even number of uniform
+    samples (the single sample at θi = θv = 0 maps to itself)."""
+    out, start = [], 0
+    for s in measurement.slices:
+        n = s.phi_v.size
+        if n == 1 and s.theta_i == 0.0 and s.theta_v == 0.0:
+            out.append(np.array([start]))
+        elif n % 2 or np.max(np.abs(np.diff(np.append(s.phi_v, s.phi_v[0] + 360.0)) - 360.0 / n)) > 1e-9:
+            return None
+        else:
+            out.append(start + (np.arange(n) + n // 2) % n)
+        start += n
+    return np.concatenate(out)
 
 
 def shepard_parameters(params):

@@ -247,16 +247,24 @@ def one_slice_rows(geom, az):
     return idx, w
 
 
-def exact_samples(geom, az, idx, w):
-    """Make rows at measured sample positions one-hot on that sample (measured values are kept)."""
+def sample_hits(geom, az):
+    """[(rows, local sample numbers)] per slice: the grid points that are measured samples."""
+    out = []
     for line in geom.slices:
         rows = np.flatnonzero(line.on_line(az.phi_i, az.phi_v))
         hit = line.samples.is_sample(az.phi_v[rows])
-        rows, hit = rows[hit >= 0], hit[hit >= 0]
+        out.append((rows[hit >= 0], hit[hit >= 0]))
+    return out
+
+
+def exact_samples(geom, az, idx, w, sample_map=None):
+    """Make rows at measured sample positions one-hot on that sample (measured values are kept);
+    ``sample_map`` turns local sample numbers into the numbers ``idx`` uses."""
+    for rows, hit in sample_hits(geom, az):
         if rows.size:
             idx[rows] = 0
             w[rows] = 0.0
-            idx[rows, 0] = hit
+            idx[rows, 0] = hit if sample_map is None else sample_map[hit]
             w[rows, 0] = 1.0
     return idx, w
 

@@ -1,0 +1,258 @@
+"""Nearest slice samples in the half-vector metric, without scoring every sample.
+
+The half-vector method (:mod:`.halfvector`) reads each grid point P from the nearest sample of
+each of its K nearest slices in
+
+    D² = |ωh − ωh'|²/σh² + |e − e'|²/σe² + (g(θd) − g(θd'))²/σd² + (|ωi − ωi'|² + |ωv − ωv'|²)/σw²,
+
+both orders of every sample (reciprocity).  What makes this fast:
+
+* **Rigid slices in closed form.**  Along an axial-type slice (φi − φv constant, and every
+  slice with θi = 0 or θv = 0) light and view rotate together about the normal, so e and θd
+  are constant and ωh, ωi, ωv rotate rigidly by the slice parameter r.  With x_c = x_x + i x_y
+  and p·R_r x = p_z x_z + Re(conj(p_c) x_c e^{ir}), D²(r) = K − Re(Z e^{ir}) with
+
+      Z = 2/σh² conj(h_c) h0_c + 2/σw² (conj(i_c) i0_c + conj(v_c) v0_c),
+
+  (i0, v0, h0 the slice's first sample), a single sinusoid: its minimum is at r* = −arg Z and
+  the nearest *sample* is the one nearest to r* in angle.  That is O(1) per (point, slice)
+  instead of one score per sample.
+* **Other slices** (diagonal-type, where light and view counter-rotate) are scored densely, as
+  one float32 matrix product over their samples padded to a common length, so the per-slice
+  minimum is a contiguous ``min``/``argmin`` along the last axis.
+* The K nearest slices by their minimum D², then D² of the chosen samples in float64.
+
+A grid point that coincides with a sample (D² below ``EXACT``) reads that sample alone: the one
+measured in this order if there is one, else the mirrored one (reciprocity).
+"""
+
+import numpy as np
+
+EXACT = 1e-9  # D² below this: the grid point is the sample
+PAD = np.float32(1e30)  # score of padding columns
+TWIN = 1e-2  # D² below which float32 scores count as an exact match (the direct order is kept)
+
+
+def half_vectors(wi, wv):
+    h = wi + wv
+    return h / np.linalg.norm(h, axis=-1, keepdims=True)
+
+
+def elevations(w):
+    return np.arccos(np.clip(w[..., 2], -1.0, 1.0))
+
+
+def theta_d_feature(wi, h, kind):
+    """g(θd): ``angle`` θd itself, ``cos`` 1 − cos θd (flat near θd = 0, the front view)."""
+    c = np.clip((wi * h).sum(axis=-1), -1.0, 1.0)
+    return np.arccos(c) if kind == "angle" else 1.0 - c
+
+
+class SampleSlices:
+    """The samples of a measurement grouped by slice, each slice either *rigid* (light and
+    view rotate together: closed form) or *general* (scored densely)."""
+
+    def __init__(self, wi, wv, group, feature="angle"):
+        self.wi, self.wv = np.asarray(wi, dtype=np.float64), np.asarray(wv, dtype=np.float64)
+        self.group = np.asarray(group)
+        self.h = half_vectors(self.wi, self.wv)
+        self.g = theta_d_feature(self.wi, self.h, feature)
+        self.ti, self.tv = elevations(self.wi), elevations(self.wv)
+        labels, inverse = np.unique(self.group, return_inverse=True)
+        order = np.argsort(inverse, kind="stable")
+        counts = np.bincount(inverse, minlength=labels.size)
+        starts = np.concatenate([[0], np.cumsum(counts)])
+        self.rigid, self.general, rigid_labels, general_labels = [], [], [], []
+        for j in range(labels.size):
+            members = order[starts[j]:starts[j + 1]]
+            rigid = self._is_rigid(members)
+            (self.rigid if rigid else self.general).append(members)
+            (rigid_labels if rigid else general_labels).append(labels[j])
+        self.labels = np.array(rigid_labels + general_labels)
+        self.slice_ti = np.array([self.ti[m[0]] for m in self.rigid + self.general])
+        self.slice_tv = np.array([self.tv[m[0]] for m in self.rigid + self.general])
+        self._prepare_rigid()
+        self._prepare_general()
+
+    def _is_rigid(self, members):
+        """True when every sample is the first one rotated about the normal."""
+        wi, wv = self.wi[members], self.wv[members]
+        if np.ptp(self.ti[members]) > 1e-9 or np.ptp(self.tv[members]) > 1e-9:
+            return False
+        if members.size == 1 or np.all(wi[:, 2] > 1 - 1e-12) or np.all(wv[:, 2] > 1 - 1e-12):
+            return True
+        u = np.arctan2(wi[:, 1], wi[:, 0]) - np.arctan2(wv[:, 1], wv[:, 0])
+        return bool(np.all(np.abs(np.mod(u - u[0] + np.pi, 2 * np.pi) - np.pi) < 1e-9))
+
+    def _prepare_rigid(self):
+        """Per rigid slice: reference sample, rotation angles r of its samples (sorted)."""
+        self.r_angles, self.r_members, self.r_uniform = [], [], []
+        for m in self.rigid:
+            ref = m[0]
+            # rotation angle of each sample relative to the first: the azimuth of whichever
+            # direction is not the normal
+            w = self.wv if self.tv[ref] > 1e-12 else self.wi
+            r = np.mod(np.arctan2(w[m, 1], w[m, 0]) - np.arctan2(w[ref, 1], w[ref, 0]), 2 * np.pi)
+            order = np.argsort(r, kind="stable")
+            r, m = r[order], m[order]
+            n = r.size
+            step = 2 * np.pi / n
+            uniform = n > 1 and bool(np.all(np.abs(r - (r[0] + step * np.arange(n))) < 1e-9))
+            self.r_angles.append(r)          # r[0] = 0: the reference sample itself
+            self.r_members.append(m)
+            self.r_uniform.append(uniform)
+        if not self.rigid:
+            return
+        ref = np.array([m[0] for m in self.r_members])
+        self.r_count = np.array([m.size for m in self.r_members])
+        self.r_uniform_arr = np.array(self.r_uniform)
+        self.r_pad = np.zeros((len(self.r_members), self.r_count.max()), dtype=np.intp)
+        for j, m in enumerate(self.r_members):
+            self.r_pad[j, :m.size] = m
+        self.ref_i, self.ref_v, self.ref_h, self.ref_g = self.wi[ref], self.wv[ref], self.h[ref], self.g[ref]
+
+    def _prepare_general(self):
+        """General slices padded to one length L: (G, L) sample numbers, −1 for padding."""
+        if not self.general:
+            self.pad = np.zeros((0, 1), dtype=np.intp)
+            return
+        length = max(m.size for m in self.general)
+        self.pad = np.full((len(self.general), length), -1, dtype=np.intp)
+        for j, m in enumerate(self.general):
+            self.pad[j, :m.size] = m
+
+
+def _rigid_scores(p, s, rows, sig):
+    """(D², sample, swapped) of the nearest sample of each rigid slice in ``rows`` (P, R).
+
+    Both orders at once: D²(r) = K − Re(Z e^{ir}) with K and Z = Zr + i Zi linear in the
+    point's features, so one small matrix product gives K, Zr and Zi of every column."""
+    h_p, wi_p, wv_p, g_p, e_p = p
+    sh, se, sd, sw = sig
+    n_r = rows.size
+    h0, g0 = np.tile(s.ref_h[rows], (2, 1)), np.tile(s.ref_g[rows], 2)
+    a0 = np.concatenate([s.ref_i[rows], s.ref_v[rows]])      # direct order, then swapped
+    b0 = np.concatenate([s.ref_v[rows], s.ref_i[rows]])
+    de = (elevations(a0) - e_p[0]) ** 2 + (elevations(b0) - e_p[1]) ** 2
+    ch, cw = 2.0 / sh ** 2, 2.0 / sw ** 2
+    zr = np.stack([ch * h0[:, 0], ch * h0[:, 1], cw * a0[:, 0], cw * a0[:, 1], cw * b0[:, 0], cw * b0[:, 1]])
+    zi = np.stack([ch * h0[:, 1], -ch * h0[:, 0], cw * a0[:, 1], -cw * a0[:, 0], cw * b0[:, 1], -cw * b0[:, 0]])
+    kk = np.stack([-ch * h0[:, 2], -cw * a0[:, 2], -cw * b0[:, 2], -2.0 / sd ** 2 * g0, np.full(g0.size, 1 / sd ** 2)])
+    right = np.concatenate([np.concatenate([zr, zi, np.zeros_like(zr)], axis=1),
+                            np.concatenate([np.zeros((5, 2 * g0.size)), kk], axis=1)])
+    left = np.concatenate([h_p[:, :2], wi_p[:, :2], wv_p[:, :2], h_p[:, 2:], wi_p[:, 2:], wv_p[:, 2:],
+                           g_p[:, None], g_p[:, None] ** 2], axis=1)
+    out = left @ right
+    n_c = g0.size
+    z_re, z_im = out[:, :n_c], out[:, n_c:2 * n_c]
+    k = out[:, 2 * n_c:] + (ch + 2 * cw + de / se ** 2 + g0 ** 2 / sd ** 2)[None, :]
+    r_star = np.mod(np.arctan2(-z_im, z_re), 2 * np.pi)
+    cols = np.tile(rows, 2)
+    # nearest sample in angle: uniform slices all at once (r_k = k · 2π/n), others one by one
+    n = s.r_count[cols]
+    pos = np.rint(r_star * (n / (2 * np.pi))).astype(np.intp) % n
+    r_pos = pos * (2 * np.pi / n)
+    for col in np.flatnonzero(~s.r_uniform_arr[cols]):
+        r = s.r_angles[cols[col]]
+        hi = np.searchsorted(r, r_star[:, col]) % r.size
+        lo = (hi - 1) % r.size
+        dist = lambda q: np.abs(np.mod(r_star[:, col] - r[q] + np.pi, 2 * np.pi) - np.pi)
+        pos[:, col] = np.where(dist(lo) <= dist(hi), lo, hi)
+        r_pos[:, col] = r[pos[:, col]]
+    d2 = k - np.hypot(z_re, z_im) * np.cos(r_pos - r_star)
+    idx = s.r_pad[cols[None, :], pos]
+    better = d2[:, n_r:] < d2[:, :n_r]                      # the swapped order only where nearer
+    return (np.where(better, d2[:, n_r:], d2[:, :n_r]), np.where(better, idx[:, n_r:], idx[:, :n_r]), better)
+
+
+def _general_scores(p, s, rows, sig):
+    """(D², sample, swapped) of the nearest sample of each general slice in ``rows`` (P, G):
+    a float32 matrix product over their padded samples, both orders."""
+    h_p, wi_p, wv_p, g_p, e_p = p
+    sh, se, sd, sw = sig
+    pad = s.pad[rows]                                        # (G, L)
+    flat = np.maximum(pad, 0).ravel()
+    h_s, g_s = s.h[flat], s.g[flat]
+    n_p = h_p.shape[0]
+    left = np.concatenate([h_p, wi_p, wv_p, np.ones((n_p, 1)), g_p[:, None]], axis=1).astype(np.float32)
+    offset = 2.0 / sh ** 2 + 4.0 / sw ** 2 + g_p ** 2 / sd ** 2   # D² = score + offset
+    best = None
+    for a_s, b_s in ((s.wi[flat], s.wv[flat]), (s.wv[flat], s.wi[flat])):
+        de = (elevations(a_s) - e_p[0]) ** 2 + (elevations(b_s) - e_p[1]) ** 2
+        const = de / se ** 2 + g_s ** 2 / sd ** 2
+        const = np.where(pad.ravel() >= 0, const, PAD)
+        right = np.concatenate([-2.0 / sh ** 2 * h_s.T, -2.0 / sw ** 2 * a_s.T, -2.0 / sw ** 2 * b_s.T,
+                                const[None], -2.0 / sd ** 2 * g_s[None]]).astype(np.float32)
+        score = (left @ right).reshape(n_p, pad.shape[0], pad.shape[1])
+        pos = score.argmin(axis=2)
+        flat_pos = pos.ravel() + pad.shape[1] * np.arange(pos.size)
+        d2 = score.ravel()[flat_pos].reshape(pos.shape).astype(np.float64) + offset[:, None]
+        idx = pad[np.arange(pad.shape[0])[None, :], pos]
+        if best is None:
+            best = (d2, idx, np.zeros(d2.shape, dtype=bool))
+        else:  # float32 cannot split a sample from its mirrored twin: where the direct order
+            # is (numerically) exact, it stays
+            better = (d2 < best[0]) & (best[0] > TWIN)
+            best = (np.where(better, d2, best[0]), np.where(better, idx, best[1]), better)
+    return best
+
+
+def exact_d2(p, s, idx, swapped, sig):
+    """D² (float64) of points (P,) against samples ``idx`` (P, K) in the given order."""
+    h_p, wi_p, wv_p, g_p, e_p = p
+    sh, se, sd, sw = sig
+    a_s = np.where(swapped[..., None], s.wv[idx], s.wi[idx])
+    b_s = np.where(swapped[..., None], s.wi[idx], s.wv[idx])
+    dot = lambda x, y: np.einsum("pc,pkc->pk", x, y)
+    de = (elevations(a_s) - e_p[0]) ** 2 + (elevations(b_s) - e_p[1]) ** 2
+    return (np.maximum(2.0 - 2.0 * dot(h_p, s.h[idx]), 0.0) / sh ** 2 + de / se ** 2
+            + (g_p[:, None] - s.g[idx]) ** 2 / sd ** 2
+            + np.maximum(4.0 - 2.0 * (dot(wi_p, a_s) + dot(wv_p, b_s)), 0.0) / sw ** 2)
+
+
+def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius, feature="angle",
+            exclude=None):
+    """(idx, w) (P, K) Shepard rows of points (``wi_p``, ``wv_p``) of one elevation pair from the
+    :class:`SampleSlices` ``s`` (sample numbers of ``s``), leaving out the slices numbered in
+    ``exclude`` (a boolean mask over ``s.rigid + s.general``)."""
+    sig = (sigma_h, sigma_e, sigma_d, sigma_w)
+    h_p = half_vectors(wi_p, wv_p)
+    e_p = (float(elevations(wi_p[0])), float(elevations(wv_p[0])))
+    p = (h_p, wi_p, wv_p, theta_d_feature(wi_p, h_p, feature), e_p)
+    de = np.minimum((s.slice_ti - e_p[0]) ** 2 + (s.slice_tv - e_p[1]) ** 2,
+                    (s.slice_tv - e_p[0]) ** 2 + (s.slice_ti - e_p[1]) ** 2)
+    allowed = np.ones(de.size, dtype=bool) if exclude is None else ~np.isin(s.labels, exclude)
+    if not allowed.any():
+        raise ValueError("no slices left to interpolate from")
+    cand = allowed & (de <= radius * radius + 1e-12)
+    if not cand.any():
+        cand = allowed & (de <= de[allowed].min() + 1e-12)
+    n_rigid = len(s.rigid)
+    parts = []
+    rigid_rows = np.flatnonzero(cand[:n_rigid])
+    if rigid_rows.size:
+        parts.append(_rigid_scores(p, s, rigid_rows, sig))
+    general_rows = np.flatnonzero(cand[n_rigid:])
+    if general_rows.size:
+        parts.append(_general_scores(p, s, general_rows, sig))
+    d2, idx, swapped = (np.concatenate([q[j] for q in parts], axis=1) for j in range(3))
+    k = int(min(max(neighbours, 1), d2.shape[1]))
+    # the k nearest slices; ties (symmetric configurations) go to the lower slice number,
+    # whatever the rounding, so every numpy gives the same rows
+    by_label = np.argsort(s.labels[np.concatenate([rigid_rows, n_rigid + general_rows])], kind="stable")
+    rounded = np.round(d2[:, by_label], 9)
+    chosen = by_label[np.argsort(rounded, axis=1, kind="stable")[:, :k]]
+    near = np.take_along_axis(idx, chosen, axis=1)
+    order = np.take_along_axis(swapped, chosen, axis=1)
+    dk = exact_d2(p, s, near, order, sig)
+    w = 1.0 / np.maximum(dk, EXACT)
+    w /= w.sum(axis=1, keepdims=True)
+    # a grid point that is a sample reads it alone; the order it was measured in wins
+    hit = dk < EXACT
+    rows = np.flatnonzero(hit.any(axis=1))
+    if rows.size:
+        prefer = np.where(hit[rows] & ~order[rows], 2, np.where(hit[rows], 1, 0)).argmax(axis=1)
+        near[rows, 0] = near[rows, prefer]
+        w[rows] = 0.0
+        w[rows, 0] = 1.0
+    return near, w

@@ -26,6 +26,9 @@ def add_arguments(parser):
     parser.add_argument("--env", default="forest", metavar="FILE|NAME|none",
                         help="environment map for the environment render, a bundled studio light name, "
                              "or 'none' (default forest; skipped with a note when Blender's lights are absent)")
+    parser.add_argument("--plans", default=None, help="comma-separated candidate names to keep (default: all)")
+    parser.add_argument("--grid", default="15:7.5:75", metavar="THETA_STEP:PHI_STEP:THETA_MAX",
+                        help="the reconstruction grid in degrees (default 15:7.5:75, the UTIA grid)")
     parser.add_argument("--json", metavar="OUT.json", help="write the report as JSON")
 
 
@@ -42,6 +45,17 @@ def _environment(name):
     return small
 
 
+def _grid(text):
+    from ..core.brdf import Grid
+    try:
+        theta_step, phi_step, theta_max = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise BRDFSlicesError(f"--grid takes THETA_STEP:PHI_STEP:THETA_MAX in degrees, got {text!r}") from None
+    if not (theta_step > 0 and phi_step > 0 and 0 < theta_max < 90):
+        raise BRDFSlicesError(f"--grid needs positive steps and 0 < THETA_MAX < 90, got {text!r}")
+    return Grid.regular(theta_step, phi_step, theta_max)
+
+
 def run(args):
     if args.json:
         output_folder(args.json)
@@ -53,8 +67,9 @@ def run(args):
     materials = [m.strip() for m in args.materials.split(",") if m.strip()] if args.materials else None
     env = _environment(args.env)
     progress = lambda c: print(f"  [{c.name}] {c.n_samples} samples", file=sys.stderr)
-    report = plan.advise(args.budget, sets, method=args.method, size=args.size, env=env, materials=materials,
-                         progress=progress)
+    names = [m.strip() for m in args.plans.split(",") if m.strip()] if args.plans else None
+    report = plan.advise(args.budget, sets, grid=_grid(args.grid), method=args.method, size=args.size, env=env,
+                         materials=materials, plans=names, progress=progress)
     print(plan.format_report(report))
     if args.json:
         with atomic_output(args.json) as tmp:

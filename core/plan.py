@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import metrics, models, render
-from .brdf import UTIA_GRID, to_cartesian
+from .brdf import UTIA_GRID, Grid, to_cartesian
 from .errors import BRDFSlicesError
 from .measurement import RETRO, Slice, SliceMeasurement, slice_phi_i
 from .slices import measurement_plan, sample_count
@@ -32,13 +32,15 @@ CLASSES_EXACT = "exact"
 
 @dataclass(frozen=True)
 class Candidate:
-    """One plan: a name, a one-line description, α, β (degrees) and its planned slices."""
+    """One plan: a name, a one-line description, α, β (degrees), its planned slices and the
+    grid it is reconstructed (and scored) on, None for the advisor's grid."""
 
     name: str
     description: str
     alpha: float
     beta: float
     slices: tuple
+    grid: Grid = None
 
     @property
     def n_samples(self):
@@ -78,7 +80,12 @@ def candidate_plans(grid=UTIA_GRID, budget=None, focus_class=None):
     * ``retro-family``: α = β = 180° plus a third family, φi = φv (:data:`.measurement.RETRO`),
       fewer samples per slice;
     * ``focus-DT``: α = β = 180° with 1.5× the samples per slice in the pairs of the class
-      |θi − θv| = ``focus_class`` (where the self-check is least certain) and fewer elsewhere.
+      |θi − θv| = ``focus_class`` (where the self-check is least certain) and fewer elsewhere;
+    * ``utia-fine`` and ``elevations-DT``, scored on a grid with half the θ step (both
+      reconstructed there, the table compared with the model tabulated there): the UTIA plan
+      (the half-step pairs interpolated), and the UTIA pairs plus the half-step pairs of the class
+      |θi − θv| = ``focus_class``, with fewer samples per slice — denser elevations where the
+      self-check is least certain.
 
     Samples per slice are the largest count the budget allows (the same in every slice of a
     plan, except for ``focus``); subspaces with θ = 0 keep the baseline's count.
@@ -122,12 +129,42 @@ def candidate_plans(grid=UTIA_GRID, budget=None, focus_class=None):
                     f"focus-{float(focus_class):g}", f"α = β = 180°, {n_hi} samples per slice where |θi − θv| = "
                     f"{float(focus_class):g}° (least certain), {n_lo} elsewhere", 180.0, 180.0,
                     tuple(base + high + measurement_plan(grid, pairs=rest, n_samples=n_lo))))
+        plans.extend(_denser_elevations(grid, budget, float(focus_class), n, limit))
     return plans
+
+
+def _denser_elevations(grid, budget, focus_class, n, limit):
+    """``utia-fine`` and ``elevations-DT`` of :func:`candidate_plans` (empty when the θ step
+    cannot be halved within [0°, 90°))."""
+    step = float(grid.theta[1] - grid.theta[0]) if grid.theta.size > 1 else 0.0
+    if step <= 0 or grid.theta[0] != 0.0:
+        return []
+    fine = Grid.regular(step / 2, grid.phi_step, float(grid.theta[-1]))
+    coarse = [float(x) for x in grid.theta]
+    pairs = [(a, b) for a in coarse for b in coarse if a <= b]
+    extra = [(a, b) for a in fine.theta for b in fine.theta
+             if 0.0 < a <= b and abs(b - a - focus_class) < 1e-9 and not (a in coarse and b in coarse)]
+    if not extra:
+        return []
+    label = f"{step / 2:g}°"
+    count = lambda k: sample_count(measurement_plan(fine, pairs=pairs + extra, n_samples=k))
+    k = _largest(count, budget, limit)
+    out = [Candidate("utia-fine", f"the UTIA plan scored on a θ step of {label} (half-step pairs interpolated), "
+                     f"{n} samples per slice", 180.0, 180.0, tuple(measurement_plan(fine, pairs=pairs, n_samples=n)),
+                     fine)]
+    if k is not None:
+        out.append(Candidate(f"elevations-{focus_class:g}", f"the UTIA pairs + {len(extra)} pairs at θ steps of {label} "
+                             f"with |θi − θv| = {focus_class:g}° (least certain), {k} samples per slice, scored on "
+                             f"that grid", 180.0, 180.0,
+                             tuple(measurement_plan(fine, pairs=pairs + extra, n_samples=k)), fine))
+    return out
 
 
 def measure_model(model, candidate, grid=UTIA_GRID, name=None):
     """The slice measurement of an analytic ``model`` along ``candidate``'s slices, each sample
-    evaluated at its exact directions (eq. 1 and 2; no table interpolation)."""
+    evaluated at its exact directions (eq. 1 and 2; no table interpolation), on the
+    candidate's own grid if it has one."""
+    grid = candidate.grid or grid
     slices = []
     for p in candidate.slices:
         phi_v = np.asarray(p.phi_v, dtype=np.float64)
@@ -167,27 +204,34 @@ def evaluate_plans(candidates, sets, grid=UTIA_GRID, method=None, size=32, env=N
     method = DEFAULT_METHOD if method is None else method
     views = _views(env)
     refs = {}
-    for which, mats in sets.items():
-        for name, model in mats.items():
-            table = models.tabulate(model, grid, name=name)
-            refs[name] = (which, model, table, {v: render.render_preview(table, size=size, **kw) for v, kw in views})
+
+    def reference(which, name, model, on):
+        key = (name, on.key())
+        if key not in refs:
+            table = models.tabulate(model, on, name=name)
+            refs[key] = (table, {v: render.render_preview(table, size=size, **kw) for v, kw in views})
+        return refs[key]
+
     out = []
     for cand in candidates:
         per = {}
-        for name, (which, model, table, images) in refs.items():
-            rec = reconstruct(measure_model(model, cand, grid, name), method)
-            classes = metrics.psnr_per_elevation_difference(table.values, rec.values, grid.theta)
-            row = {"set": which, "table": round(metrics.psnr(table.values, rec.values), 2),
-                   "per_class": {float(k): round(float(v), 2) for k, v in classes.items() if np.isfinite(v)}}
-            for view, kw in views:
-                row[view] = round(render.psnr(render.render_preview(rec, size=size, **kw), images[view]), 2)
-            per[name] = row
+        on = cand.grid or grid
+        for which, mats in sets.items():
+            for name, model in mats.items():
+                table, images = reference(which, name, model, on)
+                rec = reconstruct(measure_model(model, cand, on, name), method)
+                classes = metrics.psnr_per_elevation_difference(table.values, rec.values, on.theta)
+                row = {"set": which, "table": round(metrics.psnr(table.values, rec.values), 2),
+                       "per_class": {float(k): round(float(v), 2) for k, v in classes.items() if np.isfinite(v)}}
+                for view, kw in views:
+                    row[view] = round(render.psnr(render.render_preview(rec, size=size, **kw), images[view]), 2)
+                per[name] = row
         if progress:
             progress(cand)
         rows = list(per.values())
         keys = sorted({k for r in rows for k in r["per_class"]})
         summary = {"name": cand.name, "description": cand.description, "alpha": cand.alpha, "beta": cand.beta,
-                   "families": cand.families, "n_samples": cand.n_samples,
+                   "families": cand.families, "n_samples": cand.n_samples, "theta_step": float(on.theta[1] - on.theta[0]),
                    "table_psnr_db": {"mean": _mean([r["table"] for r in rows]), "min": min(r["table"] for r in rows)},
                    "per_class_db": {k: _mean([r["per_class"].get(k) for r in rows]) for k in keys},
                    "renders_db": {v: _mean([r[v] for r in rows]) for v, _ in views},
@@ -215,16 +259,18 @@ def least_certain_class(sets, grid=UTIA_GRID, method=None):
 
 
 def advise(budget=None, sets=("demo", "fibre", "retro"), grid=UTIA_GRID, method=None, size=32, env=None,
-           materials=None, progress=None):
+           materials=None, plans=None, progress=None):
     """Expected accuracy of each candidate plan on the model sets.
 
     Returns ``{"budget", "method", "grid": {"theta", "phi_step"}, "sets", "materials",
     "focus_class", "render_size", "environment", "plans": [{"name", "description", "alpha",
     "beta", "families", "n_samples", "table_psnr_db": {"mean", "min"}, "per_class_db":
     {|Δθ|: mean dB}, "renders_db": {"front", "left"[, "environment"]}, "per_set": {set: {...}},
-    "materials": {name: {"set", "table", "per_class", "front", ...}}}], "best"}``; ``env``
+    "materials": {name: {"set", "table", "per_class", "front", ...}}, "theta_step"}], "best"}``
+    (``best``: the highest whole-table mean among the plans scored on ``grid``); ``env``
     is an :class:`.envmap.EnvironmentMap` or None (then no environment render), ``materials``
-    an optional list of material names to keep.
+    an optional list of material names to keep, ``plans`` of candidate names (the first kept
+    is the baseline of the Δ column).
     """
     from .reconstruct import DEFAULT_METHOD
     method = DEFAULT_METHOD if method is None else method
@@ -240,8 +286,15 @@ def advise(budget=None, sets=("demo", "fibre", "retro"), grid=UTIA_GRID, method=
         raise BRDFSlicesError(f"the budget must be a positive number of samples, got {budget}")
     focus = least_certain_class(chosen, grid, method)
     candidates = candidate_plans(grid, budget, focus)
+    if plans:
+        known = [c.name for c in candidates]
+        if set(plans) - set(known):
+            raise BRDFSlicesError(f"no candidate plan {', '.join(sorted(set(plans) - set(known)))}; "
+                                  f"available: {', '.join(known)}")
+        candidates = [c for c in candidates if c.name in plans]
     plans = evaluate_plans(candidates, chosen, grid, method, size, env, progress)
-    best = max(plans, key=lambda p: p["table_psnr_db"]["mean"])["name"]
+    same = [p for p in plans if p["theta_step"] == plans[0]["theta_step"]]  # finer-grid tables are not comparable
+    best = max(same, key=lambda p: p["table_psnr_db"]["mean"])["name"]
     return {"budget": int(budget) if budget is not None else candidates[0].n_samples, "method": method,
             "grid": {"theta": [float(t) for t in grid.theta], "phi_step": float(grid.phi_step)},
             "sets": list(chosen), "materials": sorted(n for mats in chosen.values() for n in mats),
@@ -253,9 +306,11 @@ def advise(budget=None, sets=("demo", "fibre", "retro"), grid=UTIA_GRID, method=
 def format_report(report):
     """The report as a plain-text table (one row per plan, then one per plan and set)."""
     plans = report["plans"]
-    classes = sorted({k for p in plans for k in p["per_class_db"]})
+    classes = sorted(plans[0]["per_class_db"]) if plans else []  # the advisor's grid; JSON has all
     views = list(plans[0]["renders_db"]) if plans else []
-    base = plans[0]["table_psnr_db"]["mean"] if plans else 0.0
+    base = {}  # θ step -> the table mean of the first plan scored on that grid (Δ is against it)
+    for p in plans:
+        base.setdefault(p["theta_step"], p["table_psnr_db"]["mean"])
     fmt = lambda v: "  -  " if v is None else "  >99" if v >= 99.5 else f"{v:5.1f}"  # > 99 dB: exact
     head = (f"{'plan':20s} {'samples':>7s} {'table':>6s} {'(min)':>6s} {'Δ':>5s} "
             + " ".join(f"{'Δθ' + format(k, 'g'):>5s}" for k in classes) + " " + " ".join(f"{v[:5]:>5s}" for v in views))
@@ -264,7 +319,8 @@ def format_report(report):
              head, "-" * len(head)]
     for p in plans:
         t = p["table_psnr_db"]
-        lines.append(f"{p['name']:20s} {p['n_samples']:7d} {t['mean']:6.1f} {t['min']:6.1f} {t['mean'] - base:+5.1f} "
+        lines.append(f"{p['name']:20s} {p['n_samples']:7d} {t['mean']:6.1f} {t['min']:6.1f} "
+                     f"{t['mean'] - base[p['theta_step']]:+5.1f} "
                      + " ".join(fmt(p["per_class_db"].get(k)) for k in classes) + " "
                      + " ".join(fmt(p["renders_db"][v]) for v in views))
     lines.append("")
@@ -275,5 +331,8 @@ def format_report(report):
     lines.append("")
     for p in plans:
         lines.append(f"  {p['name']}: {p['description']}")
-    lines.append(f"best whole-table mean: {report['best']}")
+    if len(base) > 1:
+        lines.append("Δ: against the first plan scored on the same θ step (tables on a finer grid are not "
+                     "comparable with the others)")
+    lines.append(f"best whole-table mean (on the advisor's grid): {report['best']}")
     return "\n".join(lines)

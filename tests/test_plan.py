@@ -16,7 +16,8 @@ from brdf_slices.core.slices import measurement_plan, sample_count, simulate
 def test_candidates_respect_the_budget():
     plans = plan.candidate_plans(UTIA_GRID, focus_class=0.0)
     names = [p.name for p in plans]
-    assert names == ["utia", "alpha-beta-90", "alpha-135-beta-45", "alpha-0", "retro-family", "focus-0"]
+    assert names == ["utia", "alpha-beta-90", "alpha-135-beta-45", "alpha-0", "retro-family", "focus-0", "utia-fine",
+                     "elevations-0"]
     budget = sample_count(measurement_plan(UTIA_GRID))
     assert plans[0].slices == tuple(measurement_plan(UTIA_GRID)) and plans[0].n_samples == budget == 1681
     for p in plans:
@@ -25,6 +26,12 @@ def test_candidates_respect_the_budget():
     focus = plans[5]
     sizes = {(s.theta_i, s.theta_v): len(s.phi_v) for s in focus.slices}
     assert sizes[(30.0, 30.0)] == 72 and sizes[(15.0, 30.0)] < 48 and sizes[(0.0, 30.0)] == 48
+    fine, dense = plans[6:]
+    assert fine.grid.theta.tolist() == [7.5 * k for k in range(11)] and dense.grid == fine.grid
+    assert fine.slices == tuple(measurement_plan(fine.grid, pairs=[(a, b) for a in UTIA_GRID.theta
+                                                                   for b in UTIA_GRID.theta if a <= b]))
+    extra = {(s.theta_i, s.theta_v) for s in dense.slices} - {(s.theta_i, s.theta_v) for s in fine.slices}
+    assert extra == {(7.5 + 15 * k, 7.5 + 15 * k) for k in range(5)}
     small = plan.candidate_plans(UTIA_GRID, budget=400)
     assert all(p.n_samples <= 400 for p in small)
     with pytest.raises(BRDFSlicesError, match="budget of 10"):
@@ -65,20 +72,22 @@ def test_retro_slices_help_the_front_view():
 
 def test_cli_json_shape(tmp_path, capsys):
     out = tmp_path / "plan.json"
-    assert main(["plan", "--budget", "900", "--materials", "paint_isotropic", "--sets", "demo", "--size", "12",
-                 "--env", "none", "--json", str(out)]) == 0
+    assert main(["plan", "--budget", "300", "--materials", "paint_isotropic", "--sets", "demo", "--size", "12",
+                 "--env", "none", "--grid", "15:15:60", "--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "utia" in text and "retro-family" in text and "best whole-table mean" in text
+    assert "utia" in text and "retro-family" in text and "elevations-0" in text and "best whole-table mean" in text
     report = json.loads(out.read_text())
     assert set(report) == {"budget", "method", "grid", "sets", "materials", "focus_class", "render_size",
                            "environment", "plans", "best"}
-    assert report["budget"] == 900 and report["materials"] == ["paint_isotropic"] and report["environment"] is None
-    assert len(report["plans"]) == 6 and report["best"] in [p["name"] for p in report["plans"]]
+    assert report["budget"] == 300 and report["materials"] == ["paint_isotropic"] and report["environment"] is None
+    assert report["grid"] == {"theta": [0.0, 15.0, 30.0, 45.0, 60.0], "phi_step": 15.0}
+    assert len(report["plans"]) == 8 and report["best"] in [p["name"] for p in report["plans"][:6]]
     for p in report["plans"]:
-        assert p["n_samples"] <= 900 and set(p["renders_db"]) == {"front", "left"}
+        assert p["n_samples"] <= 300 and set(p["renders_db"]) == {"front", "left"}
         assert set(p["table_psnr_db"]) == {"mean", "min"} and p["per_class_db"]
         assert set(p["materials"]["paint_isotropic"]) >= {"set", "table", "per_class", "front", "left"}
         assert p["per_set"]["demo"]["table"] == p["table_psnr_db"]["mean"]
+        assert p["theta_step"] == (7.5 if p["name"] in ("utia-fine", "elevations-0") else 15.0)
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -87,6 +96,9 @@ def test_cli_json_shape(tmp_path, capsys):
     (["plan", "--materials", "nosuch", "--sets", "demo"], "no material nosuch"),
     (["plan", "--size", "2"], "at least 8"),
     (["plan", "--json", "/nonexistent/folder/x.json"], "does not exist"),
+    (["plan", "--grid", "15:7.5"], "THETA_STEP:PHI_STEP:THETA_MAX"),
+    (["plan", "--grid", "15:7.5:95"], "0 < THETA_MAX < 90"),
+    (["plan", "--plans", "nosuch", "--materials", "paint_isotropic", "--grid", "15:15:60"], "no candidate plan nosuch"),
 ])
 def test_cli_errors(argv, message, capsys):
     assert main(argv) == 1
@@ -94,7 +106,16 @@ def test_cli_errors(argv, message, capsys):
     assert "brdfslices: error:" in err and message in err and "Traceback" not in err
 
 
+def test_cli_keeps_the_named_plans(tmp_path):
+    out = tmp_path / "plan.json"
+    assert main(["plan", "--materials", "paint_isotropic", "--size", "8", "--env", "none", "--grid", "15:15:60",
+                 "--plans", "alpha-0,utia", "--json", str(out)]) == 0
+    assert [p["name"] for p in json.loads(out.read_text())["plans"]] == ["utia", "alpha-0"]
+
+
 def test_other_grid():
     grid = Grid.regular(15.0, 15.0, 60.0)
     plans = plan.candidate_plans(grid, focus_class=15.0)
-    assert plans[0].n_samples == sample_count(measurement_plan(grid)) and plans[-1].name == "focus-15"
+    assert plans[0].n_samples == sample_count(measurement_plan(grid)) and plans[-1].name == "elevations-15"
+    extra = {(s.theta_i, s.theta_v) for s in plans[-1].slices} - {(s.theta_i, s.theta_v) for s in plans[-2].slices}
+    assert extra == {(7.5, 22.5), (22.5, 37.5), (37.5, 52.5)}

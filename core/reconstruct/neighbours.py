@@ -107,8 +107,11 @@ class SampleSlices:
         self.r_count = np.array([m.size for m in self.r_members])
         self.r_uniform_arr = np.array(self.r_uniform)
         self.r_pad = np.zeros((len(self.r_members), self.r_count.max()), dtype=np.intp)
-        for j, m in enumerate(self.r_members):
+        self.r_cos = np.zeros(self.r_pad.shape)
+        self.r_sin = np.zeros(self.r_pad.shape)
+        for j, (m, r) in enumerate(zip(self.r_members, self.r_angles)):
             self.r_pad[j, :m.size] = m
+            self.r_cos[j, :m.size], self.r_sin[j, :m.size] = np.cos(r), np.sin(r)
         self.ref_i, self.ref_v, self.ref_h, self.ref_g = self.wi[ref], self.wv[ref], self.h[ref], self.g[ref]
 
     def _prepare_general(self):
@@ -151,50 +154,48 @@ def _rigid_scores(p, s, rows, sig):
     # nearest sample in angle: uniform slices all at once (r_k = k · 2π/n), others one by one
     n = s.r_count[cols]
     pos = np.rint(r_star * (n / (2 * np.pi))).astype(np.intp) % n
-    r_pos = pos * (2 * np.pi / n)
     for col in np.flatnonzero(~s.r_uniform_arr[cols]):
         r = s.r_angles[cols[col]]
         hi = np.searchsorted(r, r_star[:, col]) % r.size
         lo = (hi - 1) % r.size
         dist = lambda q: np.abs(np.mod(r_star[:, col] - r[q] + np.pi, 2 * np.pi) - np.pi)
         pos[:, col] = np.where(dist(lo) <= dist(hi), lo, hi)
-        r_pos[:, col] = r[pos[:, col]]
-    d2 = k - np.hypot(z_re, z_im) * np.cos(r_pos - r_star)
-    idx = s.r_pad[cols[None, :], pos]
+    flat = cols[None, :] * s.r_pad.shape[1] + pos
+    d2 = k - (z_re * s.r_cos.ravel()[flat] - z_im * s.r_sin.ravel()[flat])   # K − Re(Z e^{ir})
+    idx = s.r_pad.ravel()[flat]
     better = d2[:, n_r:] < d2[:, :n_r]                      # the swapped order only where nearer
     return (np.where(better, d2[:, n_r:], d2[:, :n_r]), np.where(better, idx[:, n_r:], idx[:, :n_r]), better)
 
 
 def _general_scores(p, s, rows, sig):
-    """(D², sample, swapped) of the nearest sample of each general slice in ``rows`` (P, G):
-    a float32 matrix product over their padded samples, both orders."""
+    """(D², score table, swapped) of each general slice in ``rows`` (P, G): the minimum over
+    its samples of a float32 matrix product, both orders; the table (2, G, L, P) is kept so
+    that only the chosen slices need an ``argmin`` (:func:`_general_samples`)."""
     h_p, wi_p, wv_p, g_p, e_p = p
     sh, se, sd, sw = sig
     pad = s.pad[rows]                                        # (G, L)
     flat = np.maximum(pad, 0).ravel()
     h_s, g_s = s.h[flat], s.g[flat]
-    n_p = h_p.shape[0]
-    left = np.concatenate([h_p, wi_p, wv_p, np.ones((n_p, 1)), g_p[:, None]], axis=1).astype(np.float32)
+    left = np.concatenate([h_p, wi_p, wv_p, np.ones((h_p.shape[0], 1)), g_p[:, None]], axis=1).T.astype(np.float32)
     offset = 2.0 / sh ** 2 + 4.0 / sw ** 2 + g_p ** 2 / sd ** 2   # D² = score + offset
-    best = None
+    right = []
     for a_s, b_s in ((s.wi[flat], s.wv[flat]), (s.wv[flat], s.wi[flat])):
         de = (elevations(a_s) - e_p[0]) ** 2 + (elevations(b_s) - e_p[1]) ** 2
-        const = de / se ** 2 + g_s ** 2 / sd ** 2
-        const = np.where(pad.ravel() >= 0, const, PAD)
-        right = np.concatenate([-2.0 / sh ** 2 * h_s.T, -2.0 / sw ** 2 * a_s.T, -2.0 / sw ** 2 * b_s.T,
-                                const[None], -2.0 / sd ** 2 * g_s[None]]).astype(np.float32)
-        score = (left @ right).reshape(n_p, pad.shape[0], pad.shape[1])
-        pos = score.argmin(axis=2)
-        flat_pos = pos.ravel() + pad.shape[1] * np.arange(pos.size)
-        d2 = score.ravel()[flat_pos].reshape(pos.shape).astype(np.float64) + offset[:, None]
-        idx = pad[np.arange(pad.shape[0])[None, :], pos]
-        if best is None:
-            best = (d2, idx, np.zeros(d2.shape, dtype=bool))
-        else:  # float32 cannot split a sample from its mirrored twin: where the direct order
-            # is (numerically) exact, it stays
-            better = (d2 < best[0]) & (best[0] > TWIN)
-            best = (np.where(better, d2, best[0]), np.where(better, idx, best[1]), better)
-    return best
+        const = np.where(pad.ravel() >= 0, de / se ** 2 + g_s ** 2 / sd ** 2, PAD)
+        right.append(np.concatenate([-2.0 / sh ** 2 * h_s, -2.0 / sw ** 2 * a_s, -2.0 / sw ** 2 * b_s,
+                                     const[:, None], -2.0 / sd ** 2 * g_s[:, None]], axis=1))
+    table = (np.concatenate(right).astype(np.float32) @ left).reshape(2, pad.shape[0], pad.shape[1], -1)
+    low = table.min(axis=2).astype(np.float64) + offset[None, None, :]     # (2, G, P); min over a middle
+    # axis is a vectorised elementwise minimum.  float32 cannot split a sample from its mirrored
+    # twin: where the direct order is (numerically) exact, it stays
+    swapped = (low[1] < low[0]) & (low[0] > TWIN)
+    return np.where(swapped, low[1], low[0]).T, table, swapped.T
+
+
+def _general_samples(s, rows, table, points, cols, swapped):
+    """Sample numbers of the nearest samples of general slices ``rows[cols]`` for ``points``."""
+    scores = table[swapped.astype(np.intp), cols, :, points]          # (n, L)
+    return s.pad[rows[cols], scores.argmin(axis=1)]
 
 
 def exact_d2(p, s, idx, swapped, sig):
@@ -228,14 +229,17 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     if not cand.any():
         cand = allowed & (de <= de[allowed].min() + 1e-12)
     n_rigid = len(s.rigid)
-    parts = []
+    n_p = wi_p.shape[0]
     rigid_rows = np.flatnonzero(cand[:n_rigid])
-    if rigid_rows.size:
-        parts.append(_rigid_scores(p, s, rigid_rows, sig))
     general_rows = np.flatnonzero(cand[n_rigid:])
+    d2 = np.empty((n_p, rigid_rows.size + general_rows.size))
+    idx = np.full(d2.shape, -1, dtype=np.intp)
+    swapped = np.zeros(d2.shape, dtype=bool)
+    if rigid_rows.size:
+        d2[:, :rigid_rows.size], idx[:, :rigid_rows.size], swapped[:, :rigid_rows.size] = _rigid_scores(
+            p, s, rigid_rows, sig)
     if general_rows.size:
-        parts.append(_general_scores(p, s, general_rows, sig))
-    d2, idx, swapped = (np.concatenate([q[j] for q in parts], axis=1) for j in range(3))
+        d2[:, rigid_rows.size:], table, swapped[:, rigid_rows.size:] = _general_scores(p, s, general_rows, sig)
     k = int(min(max(neighbours, 1), d2.shape[1]))
     # the k nearest slices; ties (symmetric configurations) go to the lower slice number,
     # whatever the rounding, so every numpy gives the same rows
@@ -244,6 +248,11 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     chosen = by_label[np.argsort(rounded, axis=1, kind="stable")[:, :k]]
     near = np.take_along_axis(idx, chosen, axis=1)
     order = np.take_along_axis(swapped, chosen, axis=1)
+    general = chosen >= rigid_rows.size
+    if general.any():
+        pts, slot = np.nonzero(general)
+        near[pts, slot] = _general_samples(s, general_rows, table, pts, chosen[pts, slot] - rigid_rows.size,
+                                           order[pts, slot])
     dk = exact_d2(p, s, near, order, sig)
     w = 1.0 / np.maximum(dk, EXACT)
     w /= w.sum(axis=1, keepdims=True)

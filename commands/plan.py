@@ -19,7 +19,8 @@ ENV_WIDTH = 256  # the environment map is box-downsampled to this width once (re
 def add_arguments(parser):
     parser.add_argument("--budget", type=int, default=None,
                         help="samples per plan (default: the UTIA plan's count, 1681 on the UTIA grid)")
-    parser.add_argument("--sets", default="demo,fibre,retro", help="model sets (demo, fibre, retro)")
+    parser.add_argument("--sets", default=",".join(plan.DEFAULT_SETS), help="model sets (default: all of "
+                        + ", ".join(plan.DEFAULT_SETS) + ")")
     parser.add_argument("--materials", default=None, help="comma-separated material names to keep (default: all)")
     parser.add_argument("--method", default=None, help="reconstruction method (default: the project's default)")
     parser.add_argument("--size", type=int, default=32, help="render size in pixels (default 32)")

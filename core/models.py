@@ -36,7 +36,7 @@ import numpy as np
 from .brdf import UTIA_GRID, TabulatedBRDF, to_cartesian
 from .errors import BRDFSlicesError
 
-__all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "tabulate", "directional_albedo",
+__all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "LayeredPaint", "tabulate", "directional_albedo",
            "demo_materials", "demo_fabric", "model_parameters", "generality_families"]
 
 CHANNELS = ("R", "G", "B")
@@ -258,6 +258,61 @@ class Fabric:
                         (self.rho_weft, weft), (self.rho_sheen, sheen))
 
 
+@dataclass(frozen=True)
+class LayeredPaint:
+    """A layered car paint: a clear coat over a brushed (anisotropic) metallic base and a pigment.
+
+    The coat reflects an isotropic bounded Ward lobe (:class:`Ward`, ``coat_roughness``) of
+    albedo ≤ ρcoat; light passing it is refracted (index ``ior``: ω' = (x/η, y/η, √(1 − (x² + y²)/η²)))
+    and attenuated by 1 − F on the way in and out (Schlick's F of cos θ, F0 = ((η − 1)/(η + 1))²).
+    Beneath it an anisotropic Ward lobe of the refracted directions (ρbase, αx, αy, ``rotation``)
+    and a Lambertian pigment ρd:
+
+        f = ρcoat Wcoat(ωi, ωv) + (1 − F(cos θi))(1 − F(cos θv)) (ρd/π + ρbase Wbase(ωi', ωv')/η²)
+
+    Reciprocal (every factor is symmetric in ωi, ωv).  Bounded: dωv = η² cos θv' dωv' / cos θv
+    turns the base integral into η² times one over part of the refracted hemisphere, so the
+    1/η² keeps its albedo ≤ ρbase, and ρd/π over the hemisphere gives ρd: each channel needs
+    ρd + ρcoat + ρbase ≤ 1.
+    """
+
+    rho_d: tuple = (0.05, 0.05, 0.2)
+    rho_base: tuple = (0.3, 0.3, 0.4)
+    alpha_x: float = 0.08
+    alpha_y: float = 0.3
+    rho_coat: tuple = (0.05, 0.05, 0.05)
+    coat_roughness: float = 0.03
+    ior: float = 1.5
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        for name in ("rho_d", "rho_base", "rho_coat"):
+            _set(self, name, _rgb(getattr(self, name), f"LayeredPaint {name}"))
+        for name in ("alpha_x", "alpha_y", "coat_roughness"):
+            _set(self, name, _positive(getattr(self, name), f"LayeredPaint {name}"))
+        _set(self, "ior", _positive(self.ior, "LayeredPaint ior"))
+        if self.ior < 1.0:
+            raise BRDFSlicesError(f"LayeredPaint ior must be at least 1, got {self.ior!r}")
+        _set(self, "rotation", float(self.rotation))
+        _check_energy("LayeredPaint", self.rho_d, self.rho_base, self.rho_coat)
+
+    def _refract(self, w):
+        x, y = w[..., 0] / self.ior, w[..., 1] / self.ior
+        return np.stack([x, y, np.sqrt(np.clip(1 - x * x - y * y, 0, None))], axis=-1)
+
+    def evaluate(self, wi, wv):
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        wi, wv = np.broadcast_arrays(np.asarray(wi, dtype=np.float64), np.asarray(wv, dtype=np.float64))
+        f0 = ((self.ior - 1) / (self.ior + 1)) ** 2
+        fresnel = lambda c: f0 + (1 - f0) * _pow5(1 - np.clip(c, 0, 1))
+        through = (1 - fresnel(iz)) * (1 - fresnel(vz))
+        coat = Ward(rho_d=0.0, rho_s=1.0, alpha_x=self.coat_roughness, alpha_y=self.coat_roughness).evaluate(wi, wv)
+        base = Ward(rho_d=0.0, rho_s=1.0, alpha_x=self.alpha_x, alpha_y=self.alpha_y, rotation=self.rotation).evaluate(
+            self._refract(wi), self._refract(wv))
+        return _combine(above, (0.0, 0.0, 0.0), (self.rho_coat, coat[..., 0]),
+                        (np.asarray(self.rho_d) / math.pi, through), (self.rho_base, through * base[..., 0] / self.ior ** 2))
+
+
 def _gauss(x, width):
     """The unit-area Gaussian of ``width`` (standard deviation) at ``x``."""
     return np.exp(-0.5 * (x / width) ** 2) / (width * math.sqrt(2 * math.pi))
@@ -477,9 +532,10 @@ def demo_fabric():
 def generality_families():
     """Model families *not* used to choose any default, for checking generality:
     ``{family: {name: model}}``.  ``fibre``: threads with Marschner's R/TT/TRT lobes (hair-like
-    single threads and woven cloths); ``retro``: retro-reflective sheeting, tape and velvet.
+    single threads and woven cloths); ``retro``: retro-reflective sheeting, tape and velvet;
+    ``paint``: layered car paints (clear coat over a brushed metallic base).
     Reported apart from the demo and tuning sets (benchmarks/tuning.py)."""
-    Fi, R = Fibre, RetroReflector
+    Fi, R, P = Fibre, RetroReflector, LayeredPaint
     return {
         "fibre": {
             "fibre_hair_brown_0": Fi(rho_d=(0.02, 0.015, 0.01), rho_r=(0.12, 0.12, 0.12), rho_tt=(0.45, 0.25, 0.12),
@@ -508,5 +564,19 @@ def generality_families():
                                       sheen_exponent=3.0, rotation=60.0),
             "retro_beads_grey_150": R(rho_d=(0.15, 0.15, 0.15), rho_retro=(0.40, 0.40, 0.40), width_u=0.15,
                                       width_v=0.20, rho_coat=(0.10, 0.10, 0.10), coat_roughness=0.2, rotation=150.0),
+        },
+        "paint": {
+            "paint_blue_metallic_0": P(rho_d=(0.02, 0.04, 0.15), rho_base=(0.25, 0.35, 0.60), alpha_x=0.10,
+                                       alpha_y=0.35, rho_coat=(0.05, 0.05, 0.05), coat_roughness=0.03, rotation=0.0),
+            "paint_silver_brushed_30": P(rho_d=(0.03, 0.03, 0.03), rho_base=(0.70, 0.70, 0.72), alpha_x=0.05,
+                                         alpha_y=0.25, rho_coat=(0.04, 0.04, 0.04), coat_roughness=0.05, rotation=30.0),
+            "paint_candy_red_75": P(rho_d=(0.20, 0.01, 0.02), rho_base=(0.55, 0.08, 0.10), alpha_x=0.15,
+                                    alpha_y=0.30, rho_coat=(0.06, 0.06, 0.06), coat_roughness=0.02, ior=1.6,
+                                    rotation=75.0),
+            "paint_green_pearl_120": P(rho_d=(0.05, 0.15, 0.08), rho_base=(0.30, 0.45, 0.35), alpha_x=0.20,
+                                       alpha_y=0.40, rho_coat=(0.05, 0.05, 0.05), coat_roughness=0.08, rotation=120.0),
+            "paint_black_flake_160": P(rho_d=(0.01, 0.01, 0.01), rho_base=(0.15, 0.15, 0.16), alpha_x=0.04,
+                                       alpha_y=0.12, rho_coat=(0.05, 0.05, 0.05), coat_roughness=0.02, ior=1.45,
+                                       rotation=160.0),
         },
     }

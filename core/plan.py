@@ -175,7 +175,10 @@ def measure_model(model, candidate, grid=UTIA_GRID, name=None):
     return SliceMeasurement(candidate.alpha, candidate.beta, slices, grid, name=name or type(model).__name__.lower())
 
 
-def model_sets(names=("demo", "fibre", "retro")):
+DEFAULT_SETS = ("demo",) + tuple(models.generality_families())
+
+
+def model_sets(names=DEFAULT_SETS):
     """{set: {material: model}}: ``demo`` (:func:`.models.demo_materials`) and the generality
     families (:func:`.models.generality_families`)."""
     available = {"demo": models.demo_materials(), **models.generality_families()}
@@ -258,7 +261,7 @@ def least_certain_class(sets, grid=UTIA_GRID, method=None):
     return min(scores, key=lambda k: np.mean(scores[k]))
 
 
-def advise(budget=None, sets=("demo", "fibre", "retro"), grid=UTIA_GRID, method=None, size=32, env=None,
+def advise(budget=None, sets=DEFAULT_SETS, grid=UTIA_GRID, method=None, size=32, env=None,
            materials=None, plans=None, progress=None):
     """Expected accuracy of each candidate plan on the model sets.
 

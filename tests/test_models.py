@@ -9,12 +9,12 @@ import pytest
 from brdf_slices.core import models
 from brdf_slices.core.brdf import UTIA_GRID, Grid, to_cartesian
 from brdf_slices.core.errors import BRDFSlicesError
-from brdf_slices.core.models import AshikhminShirley, Fabric, Fibre, RetroReflector, Ward
+from brdf_slices.core.models import AshikhminShirley, Fabric, Fibre, LayeredPaint, RetroReflector, Ward
 
 DEMO = models.demo_materials()
 FAMILIES = models.generality_families()
 ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_default=AshikhminShirley(),
-           fabric_default=Fabric(), fibre_default=Fibre(), retro_default=RetroReflector(),
+           fabric_default=Fabric(), fibre_default=Fibre(), retro_default=RetroReflector(), paint_default=LayeredPaint(),
            **{name: m for family in FAMILIES.values() for name, m in family.items()})
 
 
@@ -76,6 +76,9 @@ def test_energy_bound(name):
     RetroReflector(rho_d=0, rho_retro=1, rho_coat=0, width_u=0.05, width_v=0.05),
     RetroReflector(rho_d=0, rho_retro=1, rho_coat=0, width_u=1.0, width_v=0.3, rotation=20),
     RetroReflector(rho_d=0, rho_retro=0, rho_coat=1, coat_roughness=0.05),
+    LayeredPaint(rho_d=0, rho_base=1, rho_coat=0, alpha_x=0.5, alpha_y=0.5, ior=1.0),
+    LayeredPaint(rho_d=0, rho_base=1, rho_coat=0, alpha_x=0.02, alpha_y=0.4, ior=2.0, rotation=50),
+    LayeredPaint(rho_d=0.5, rho_base=0, rho_coat=0.5, coat_roughness=0.02),
 ], ids=repr)
 def test_energy_bound_extreme_parameters(model):
     for theta in (0, 45, 75, 89):
@@ -183,13 +186,29 @@ def test_retro_reflector_hand_value_and_shape():
     assert along < 0.75 * across < 0.75 * bare.evaluate(n, n)[0]  # narrower along the axis, peak at ωv = ωi
 
 
+def test_layered_paint_hand_value_at_normal():
+    paint = LayeredPaint(rho_d=(0.1, 0.0, 0.2), rho_base=(0.4, 0.3, 0.2), alpha_x=0.1, alpha_y=0.3,
+                         rho_coat=(0.05, 0.05, 0.05), coat_roughness=0.04, ior=1.5, rotation=20)
+    n = np.array([0.0, 0.0, 1.0])
+    through = (1 - 0.04) ** 2  # (1 − F0)² with F0 = (0.5/2.5)²
+    expected = (0.05 / (4 * np.pi * 0.04 ** 2) + through * (np.array(paint.rho_d) / np.pi
+                + np.array(paint.rho_base) / (4 * np.pi * 0.1 * 0.3 * 1.5 ** 2)))
+    np.testing.assert_allclose(paint.evaluate(n, n), expected, rtol=1e-13)
+    # the base lobe is seen through the refracting coat: narrower in the outer directions
+    off = to_cartesian(math.radians(20), math.radians(20 + 90))  # across the brushing direction
+    bare = LayeredPaint(rho_d=0, rho_base=1, rho_coat=0, alpha_x=0.1, alpha_y=0.3, rotation=20, ior=1.5)
+    flat = LayeredPaint(rho_d=0, rho_base=1, rho_coat=0, alpha_x=0.1, alpha_y=0.3, rotation=20, ior=1.0)
+    assert bare.evaluate(off, off)[0] / bare.evaluate(n, n)[0] > flat.evaluate(off, off)[0] / flat.evaluate(n, n)[0]
+
+
 def test_generality_families():
-    assert set(FAMILIES) == {"fibre", "retro"}
+    assert set(FAMILIES) == {"fibre", "retro", "paint"}
     names = [n for family in FAMILIES.values() for n in family]
     assert len(names) == len(set(names)) >= 10 and not set(names) & set(DEMO)
     assert all(len(family) >= 4 for family in FAMILIES.values())
     assert {type(m) for m in FAMILIES["fibre"].values()} == {Fibre}
     assert {type(m) for m in FAMILIES["retro"].values()} == {RetroReflector}
+    assert {type(m) for m in FAMILIES["paint"].values()} == {LayeredPaint}
     assert models.generality_families() == FAMILIES
 
 
@@ -321,6 +340,9 @@ def test_demo_materials():
     lambda: Fibre(shift=float("inf")),
     lambda: RetroReflector(rho_d=0.5, rho_retro=0.6),
     lambda: RetroReflector(width_u=-0.1),
+    lambda: LayeredPaint(rho_d=0.3, rho_base=0.6, rho_coat=0.2),
+    lambda: LayeredPaint(ior=0.8),
+    lambda: LayeredPaint(alpha_y=0),
 ])
 def test_bad_parameters(make):
     with pytest.raises(BRDFSlicesError):

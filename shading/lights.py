@@ -60,18 +60,19 @@ def _render_visible_objects(scene, view_layer):
     that is neither excluded from the view layer nor hidden for render."""
     seen, out = set(), []
 
-    def walk(layer_collection):
-        if layer_collection.exclude or layer_collection.collection.hide_render:
+    def walk(collection, layer_collection):
+        if collection.hide_render or (layer_collection is not None and layer_collection.exclude):
             return
-        for obj in layer_collection.collection.objects:
+        for obj in collection.objects:
             if obj.name not in seen:
                 seen.add(obj.name)
                 if not obj.hide_render:
                     out.append(obj)
-        for child in layer_collection.children:
-            walk(child)
+        layers = {lc.collection.name: lc for lc in layer_collection.children} if layer_collection else {}
+        for child in collection.children:
+            walk(child, layers.get(child.name))
 
-    walk(view_layer.layer_collection)
+    walk(scene.collection, view_layer.layer_collection if view_layer is not None else None)
     return out
 
 
@@ -94,8 +95,10 @@ def scene_lights(scene, view_layer=None):
     Visible: rendered in ``view_layer`` (default: the scene's first), seen by diffuse or glossy
     rays (Object > Visibility), non-zero power.  A light type or setting the shaders cannot
     follow is named in a warning (portals, light node trees, area spread below 180°)."""
-    if view_layer is None:
+    if view_layer is None and len(scene.view_layers):
         view_layer = scene.view_layers[0]
+    if view_layer is not None:
+        view_layer.update()  # matrix_world after edits made since the last evaluation
     lights, warnings = [], []
     for obj in _render_visible_objects(scene, view_layer):
         if obj.type != "LIGHT" or obj.data is None:
@@ -108,7 +111,7 @@ def scene_lights(scene, view_layer=None):
             continue
         if data.type == "AREA" and getattr(data.cycles, "is_portal", False):
             continue  # a portal guides sampling of the world and emits nothing itself
-        if getattr(data, "use_nodes", False) and data.node_tree is not None and len(data.node_tree.nodes) > 2:
+        if data.node_tree is not None and len(data.node_tree.nodes) > 2:
             warnings.append(f"light {obj.name!r}: its node tree is ignored (colour × power is used)")
         rgb = _light_colour(data)
         if not np.any(rgb > 0):
@@ -227,8 +230,8 @@ def world_key(world, width=CAPTURE_WIDTH):
     """A hash of everything the captured map of ``world`` depends on (None: no world)."""
     if world is None:
         return None
-    out = [f"width={int(width)}", f"color={tuple(world.color)!r}", f"use_nodes={world.use_nodes}"]
-    if world.node_tree is not None and world.use_nodes:
+    out = [f"width={int(width)}", f"color={tuple(world.color)!r}"]
+    if world.node_tree is not None:
         _tree_values(world.node_tree, out, {world.node_tree.name})
     if world.animation_data is not None or (world.node_tree is not None and world.node_tree.animation_data):
         out.append("animated")  # a driven or animated world: the frame's values are in the tree already

@@ -1,0 +1,254 @@
+"""Scene lighting (issue 11): the node group lit by the scene's lights and world, with shadows.
+
+Cycles runs in this process; EEVEE in a subprocess (facts §7).  Exact values: a Lambertian table
+(ρ/π) on a plane seen from straight above, against closed forms and against Blender's own
+Diffuse BSDF under the same light; the test scene of core/scene_render.py (a plane under a
+ball, sun, point light, environment) against its exact direct lighting.
+"""
+
+import math
+import os
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from brdf_slices.core import envmap, lut, models, scene_render as sr
+from brdf_slices.core.exr import read_exr
+
+pytestmark = pytest.mark.blender
+bpy = pytest.importorskip("bpy")
+
+from brdf_slices.shading import lights, material, nodes, sync, test_scene  # noqa: E402  (after bpy)
+
+RHO = 0.5
+BLACK = (0.0, 0.0, 0.0)
+SIZE = 16  # the overhead view: SIZE² pixels over the square [-1, 1]²
+
+
+def read(path):
+    channels, _ = read_exr(path)
+    return np.stack([channels[c] for c in "RGB"], axis=-1)
+
+
+@pytest.fixture(scope="module")
+def lambert_image(tmp_path_factory):
+    path = tmp_path_factory.mktemp("lut") / "lambert.exr"
+    lut.write_lut(path, sr.lambertian((RHO,) * 3))
+    return nodes.load_lut_image(path)
+
+
+def overhead_scene(name, mat):
+    """A plane z = 0 (side 2, UVs along x) under an orthographic camera looking down; no world."""
+    scene = bpy.data.scenes.get(name) or bpy.data.scenes.new(name)
+    for obj in list(scene.collection.objects):
+        scene.collection.objects.unlink(obj)
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
+    mesh.uv_layers.new(name="UVMap").data.foreach_set("uv", [0, 0, 1, 0, 1, 1, 0, 1])
+    mesh.materials.append(mat)
+    plane = bpy.data.objects.new(name + " Plane", mesh)
+    cam_data = bpy.data.cameras.new(name)
+    cam_data.type, cam_data.ortho_scale = "ORTHO", 2.0
+    cam = bpy.data.objects.new(name + " Camera", cam_data)
+    cam.location = (0.0, 0.0, 5.0)
+    for obj in (plane, cam):
+        scene.collection.objects.link(obj)
+    scene.camera = cam
+    world = bpy.data.worlds.new(name)
+    world.color = (0.0, 0.0, 0.0)
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    scene.world = world
+    from brdf_slices.shading.scene import set_engine
+    set_engine(scene, "cycles", 1)
+    r = scene.render
+    r.resolution_x = r.resolution_y = SIZE
+    r.image_settings.file_format = "OPEN_EXR"
+    r.image_settings.color_depth = "32"
+    r.use_file_extension = False
+    return scene
+
+
+def add_light(scene, kind, location=(0.0, 0.0, 3.0), rotation=(0.0, 0.0, 0.0), **settings):
+    data = bpy.data.lights.new(f"{scene.name} {kind}", kind)
+    for key, value in settings.items():
+        setattr(data, key, value)
+    obj = bpy.data.objects.new(f"{scene.name} {kind}", data)
+    obj.location, obj.rotation_euler = location, rotation
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def render(scene, path, samples=1):
+    scene.cycles.samples = samples
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    return read(path)
+
+
+def plane_points():
+    c = (np.arange(SIZE) + 0.5) * (2.0 / SIZE) - 1.0
+    x, y = np.meshgrid(c, -c)  # rows top-down: +y at the top of the picture
+    return np.stack([x, y, np.zeros_like(x)], axis=-1)
+
+
+def diffuse(name):
+    return test_scene.diffuse_material(name, (RHO,) * 3)
+
+
+def test_scene_lights_units_and_visibility():
+    scene = bpy.data.scenes.new("Units")
+    sun = add_light(scene, "SUN", energy=2.0, color=(1.0, 0.5, 0.25), angle=math.radians(10.0))
+    point = add_light(scene, "POINT", energy=100.0, shadow_soft_size=0.2)
+    area = add_light(scene, "AREA", energy=30.0, shape="RECTANGLE", size=2.0, size_y=0.5)
+    area.scale = (1.5, 1.0, 1.0)
+    hidden = add_light(scene, "SPOT", energy=10.0)
+    hidden.hide_render = True
+    unseen = add_light(scene, "POINT", energy=10.0)
+    unseen.visible_diffuse = unseen.visible_glossy = False
+    found, warnings = lights.scene_lights(scene)
+    assert [light.name for light in found] == [sun.name, point.name, area.name] and not warnings
+    s, p, a = found
+    assert s.color == pytest.approx((2.0, 1.0, 0.5)) and s.radius == pytest.approx(math.radians(5.0))
+    assert s.direction == pytest.approx((0.0, 0.0, -1.0))
+    assert p.color == pytest.approx((100.0 / (4 * math.pi),) * 3) and p.radius == pytest.approx(0.2)
+    assert (a.size_x, a.size_y) == pytest.approx((3.0, 0.5))
+    assert a.color == pytest.approx((30.0 / (math.pi * 1.5),) * 3)
+    area.data.spread = math.radians(90.0)
+    assert "spread" in lights.scene_lights(scene)[1][0]
+
+
+def test_each_light_type_against_exact_values(lambert_image, tmp_path):
+    """Sun and point light against closed forms (deterministic: 1 sample); spot (cone and blend)
+    against the closed form of Cycles' smoothstep cone; area against Blender's Diffuse BSDF."""
+    mat = material.build_material("Scene lambert", lambert_image)
+    scene = overhead_scene("Exact", mat)
+    sync.sync_material(mat, scene)
+    assert material.uses_scene_lighting(mat) and mat.cycles.emission_sampling == "NONE"
+    p = plane_points()
+    sun = add_light(scene, "SUN", energy=3.0, angle=0.0, rotation=(math.radians(30.0), 0.0, 0.0))
+    sync.sync_scene(scene)
+    np.testing.assert_allclose(render(scene, tmp_path / "sun.exr"), 3.0 * math.cos(math.radians(30)) * RHO / math.pi,
+                               rtol=1e-4)
+    bpy.data.objects.remove(sun)
+    point = add_light(scene, "POINT", location=(0.3, -0.2, 1.5), energy=200.0, shadow_soft_size=0.0)
+    sync.sync_scene(scene)
+    d = np.asarray(point.location) - p
+    r2 = np.sum(d * d, axis=-1)
+    exact = 200.0 / (4 * math.pi) * d[..., 2] / r2 ** 1.5 * RHO / math.pi
+    np.testing.assert_allclose(render(scene, tmp_path / "point.exr")[..., 0], exact, rtol=1e-4)
+    point.data.type = "SPOT"
+    point.data.spot_size, point.data.spot_blend = math.radians(60.0), 0.5
+    sync.sync_scene(scene)
+    cos_half = math.cos(math.radians(30.0))
+    x = np.clip((d[..., 2] / np.sqrt(r2) - cos_half) / ((1 - cos_half) * 0.5), 0.0, 1.0)
+    got = render(scene, tmp_path / "spot.exr")[..., 0]
+    np.testing.assert_allclose(got, exact * x * x * (3 - 2 * x), rtol=1e-3, atol=1e-6)
+    assert got.min() == 0.0 < got.max()  # the cone's edge crosses the picture
+    # the node group against Cycles' Diffuse BSDF with the same spot: Blender's conventions
+    scene.objects[f"{scene.name} Plane"].data.materials[0] = diffuse("Exact diffuse")
+    np.testing.assert_allclose(render(scene, tmp_path / "spot_d.exr", 16)[..., 0], got, rtol=0.02, atol=2e-3)
+    bpy.data.objects.remove(point)
+    add_light(scene, "AREA", location=(0.2, 0.0, 1.2), rotation=(math.radians(20.0), 0.0, 0.0), energy=60.0,
+              shape="RECTANGLE", size=0.8, size_y=0.4)
+    want = render(scene, tmp_path / "area_d.exr", 256)
+    scene.objects[f"{scene.name} Plane"].data.materials[0] = mat
+    sync.sync_scene(scene)
+    got = render(scene, tmp_path / "area.exr", 64)
+    assert got.mean() == pytest.approx(want.mean(), rel=0.01)
+    assert np.abs(got - want).max() < 0.05 * want.max()
+
+
+def test_world_capture_of_a_rotated_environment_texture():
+    """An Environment Texture behind a Mapping rotated 90° about Z, captured, equals core.envmap's
+    lookup of the rotated directions; black world -> None."""
+    rng = np.random.default_rng(3)
+    pixels = rng.random((32, 64, 3)).astype(np.float32) * 2.0
+    path = os.path.join(os.environ["TMPDIR"], "capture-test.exr")
+    from brdf_slices.core.exr import write_exr
+    write_exr(path, {c: pixels[..., i] for i, c in enumerate("RGB")})
+    scene = bpy.data.scenes.new("Capture")
+    world = bpy.data.worlds.new("Capture")
+    scene.world = world
+    tree = world.node_tree
+    tex = tree.nodes.new("ShaderNodeTexEnvironment")
+    tex.image = bpy.data.images.load(path)
+    tex.image.colorspace_settings.name = "Non-Color"
+    tex.interpolation = "Closest"
+    mapping, coords = tree.nodes.new("ShaderNodeMapping"), tree.nodes.new("ShaderNodeTexCoord")
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(90.0))
+    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    tree.links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
+    tree.links.new(tex.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    tree.nodes["Background"].inputs["Strength"].default_value = 1.5
+    env = lights.capture_world(scene)
+    assert env.shape == (128, 256)
+    d = envmap.equirect_directions(128, 256)
+    rotated = np.stack([-d[..., 1], d[..., 0], d[..., 2]], axis=-1)  # Rz(90°) d
+    want = 1.5 * envmap.EnvironmentMap(pixels).lookup(rotated)
+    close = np.isclose(env.pixels, want, rtol=1e-5, atol=1e-6).all(axis=-1)
+    assert close.mean() > 0.995  # texel edges may round either way
+    assert lights.cached_world(world)[1] is env  # cached by content
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.radians(45.0))
+    assert not lights.cached_world(world)[0]  # an edit invalidates it
+    k = len(lights.world_lights(scene, 16)[0])
+    assert k == 16
+    tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    assert lights.capture_world(scene) is None and lights.world_lights(scene, 16) is None
+    assert "Capture" not in [s.name for s in bpy.data.scenes if s.name.startswith("BRDF Slices World")]
+
+
+def test_dark_scene_renders_black_with_a_warning(lambert_image, tmp_path, capsys):
+    mat = material.build_material("Scene dark", lambert_image)
+    scene = overhead_scene("Dark", mat)
+    sync.sync_material(mat, scene)
+    assert any("no lights" in w for w in sync.last_warnings())
+    assert "no lights and no (or a black) world" in capsys.readouterr().err
+    assert not render(scene, tmp_path / "dark.exr").any()
+
+
+def test_shadows_and_following_a_moved_light_before_render(lambert_image, tmp_path):
+    """The ball's shadow (exact, the sun is hard), and a moved sun followed by the render_pre
+    handler alone (no explicit sync)."""
+    ts = sr.TestScene(size=24, point_intensity=BLACK)
+    brdf = sr.lambertian((RHO,) * 3)
+    mat = material.build_material("Scene shadow", lambert_image)
+    scene = test_scene.build_test_scene(ts, mat, str(tmp_path), name="Shadow Scene", samples=1)
+    sync.sync_material(mat, scene)
+    ref, masks = sr.render_scene(brdf, ts)
+    got = test_scene.render_test_scene(scene, tmp_path / "a.exr", samples=1)
+    plane = masks["plane"]
+    assert np.abs(got[plane] - ref[plane]).max() < 1e-3
+    assert (ref[plane][..., 0] == 0).sum() > 5  # the shadow is in the picture
+    sync.register()
+    try:
+        moved = replace(ts, sun_direction=(0.5, -0.3, 0.8))
+        from mathutils import Vector
+        sun = scene.objects["Shadow Scene Sun"]
+        sun.rotation_mode = "QUATERNION"
+        sun.rotation_quaternion = Vector((0.0, 0.0, 1.0)).rotation_difference(Vector(moved.sun()))
+        again = test_scene.render_test_scene(scene, tmp_path / "b.exr", samples=1)
+    finally:
+        sync.unregister()
+    ref2, _ = sr.render_scene(brdf, moved)
+    assert np.abs(again[plane] - ref2[plane]).max() < 1e-3
+    assert np.abs(again[plane] - got[plane]).max() > 0.05
+
+
+@pytest.mark.parametrize("name", ["metal_brushed_steel", "fabric_twill_red"])
+def test_cycles_against_the_scene_reference(name, tmp_path):
+    """Cycles, node group, 64 samples, the test scene with sun, point light and environment."""
+    env = envmap.load_envmap("forest").downsample(128)
+    ts = sr.TestScene(size=24).with_env(env, 0.5)
+    brdf = models.tabulate(models.demo_materials()[name], name=name)
+    lut.write_lut(tmp_path / "lut.exr", brdf)
+    mat = material.build_material(f"Scene {name}", nodes.load_lut_image(tmp_path / "lut.exr"))
+    scene = test_scene.build_test_scene(ts, mat, str(tmp_path), name="Reference Scene", samples=64)
+    sync.sync_material(mat, scene)
+    got = test_scene.render_test_scene(scene, tmp_path / "c.exr", samples=64)
+    ref, masks = sr.render_scene(brdf, ts)
+    plane = masks["plane"]
+    value = 10 * np.log10(ref[plane].max() ** 2 / np.mean((got[plane] - ref[plane]) ** 2))
+    assert value >= 35.0, f"{name}: {value:.1f} dB"

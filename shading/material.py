@@ -186,7 +186,9 @@ LIGHTING = _nodes._TAG + "_lighting"
 :mod:`.sync`) or absent (the preview's fixed suns and environment)."""
 _SCENE = "BRDF Slices Scene"
 WORLD_SLOTS = 8
-"""World directions sampled per shading sample by the node group (stratified over the pool)."""
+"""World directions sampled per shading sample by the node group in Cycles (stratified over the pool)."""
+EEVEE_WORLD_SLOTS = 4
+"""The same in EEVEE: its shader compiles every slot inline (llvmpipe: ~13 s for 4 slots)."""
 
 
 def uses_scene_lighting(material):
@@ -247,14 +249,15 @@ def apply_scene_lighting(material, lights, world, lights_folder=None, engine=Non
     filtering = "linear" if engine == "CYCLES" else material.get(_nodes._TAG + "_filtering", "closest")
     world_data = None if world is None else _nodes.world_images(world)
     kinds = tuple(light.kind for light in lights)
+    slots = WORLD_SLOTS if engine == "CYCLES" else EEVEE_WORLD_SLOTS
     signature = repr((kinds, None if world_data is None else (world_data[0].name, world_data[1].name, world_data[2]),
-                      WORLD_SLOTS, _nodes.has_raycast(), image.name, filtering, _nodes.GROUP_VERSION))
+                      slots, _nodes.has_raycast(), image.name, filtering, _nodes.GROUP_VERSION))
     scene_node = tree.nodes.get(_SCENE)
     group = scene_node.node_tree if scene_node is not None else None
     changed = False
     if group is None or group.get(_nodes._TAG + "_signature") != signature:
         group = _nodes.build_scene_group(f"{_SCENE} {material.name}", image, filtering, kinds, world_data,
-                                         WORLD_SLOTS if world_data is not None else 0)
+                                         slots if world_data is not None else 0)
         group[_nodes._TAG + "_signature"] = signature
         changed = True
     if scene_node is None:

@@ -176,7 +176,7 @@ def _on_depsgraph_update(scene, depsgraph):
     if not (world_changed or lights_changed) or not scene_materials(scene):
         return
     from . import lights
-    if world_changed and not lights.cached_world(scene.world)[0]:
+    if not lights.cached_world(scene.world)[0]:  # edited, or never captured in this session
         if bpy.app.background:
             sync_scene(scene, capture=True)
             return

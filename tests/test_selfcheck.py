@@ -88,6 +88,15 @@ def test_uncalibrated_geometry_doubles_the_band(fabric):
     assert "not calibrated" in b["note"]
 
 
+def test_large_measurements_skip_the_held_out_slices(fabric, monkeypatch):
+    _, m = fabric
+    full = selfcheck(m)
+    monkeypatch.setattr(selfcheck_module, "HELD_OUT_LIMIT", m.n_samples - 1)
+    quick = selfcheck(m)
+    assert quick["held_out_psnr_db"] is None and "held-out" not in quick["note"]
+    assert quick["predicted_psnr_db"] == full["predicted_psnr_db"] and full["held_out_psnr_db"] is not None
+
+
 def test_nothing_to_check():
     ref = models.tabulate(models.demo_fabric())
     m = simulate(ref, plan=[p for p in measurement_plan(UTIA_GRID) if p.theta_i == 0.0])

@@ -43,11 +43,12 @@ from .operator import project_onto_slice
 __all__ = ["selfcheck", "bootstrap", "held_out_errors", "CALIBRATION", "ROTATION"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
+HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238 s at 91 801 samples)
 
 # method -> (offset dB, ± dB): predicted PSNR = bootstrap PSNR + offset, the mean of
 # (true − bootstrap) over the tuning and demo sets; ± = the 90th percentile of |true − predicted|
 # there (benchmarks/tune_selfcheck.py, which prints this line).
-CALIBRATION = {"linear": (-3.8, 1.0), "stencil": (-4.2, 0.8), "hybrid": (-3.8, 1.0), "auto": (-3.8, 1.0), "halfvector": (-4.1, 3.2)}
+CALIBRATION = {"linear": (-3.8, 1.0), "stencil": (-4.2, 0.8), "hybrid": (-3.8, 1.0), "auto": (-3.8, 1.0), "halfvector": (-4.9, 3.7)}
 
 _rows_cache = {}
 
@@ -159,7 +160,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
     False for geometries other than the calibration one (α = β = 180°, grid-aligned
     samples): then the ± is doubled.  ``reconstruction`` may pass the method's result if the
-    caller has it.  Values are None when no pair with θi, θv > 0 has both slices.
+    caller has it.  Values are None when no pair with θi, θv > 0 has both slices;
+    ``held_out_psnr_db`` is None above ``HELD_OUT_LIMIT`` samples (fine grids).
     """
     from . import DEFAULT_METHOD
     from .. import metrics
@@ -171,21 +173,27 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
             "min_delta_theta"][0])}
     else:
         family, held_params = method, params
-    errors = held_out_errors(measurement, family, **held_params)
     result = {"method": method, "calibrated": False, "predicted_psnr_db": None, "uncertainty_db": None,
               "bootstrap_psnr_db": None, "held_out_psnr_db": None, "relative_rms": None, "per_class": {},
               "worst_pair": None}
-    if not errors:
+    kinds = {}
+    for s in measurement.slices:
+        if s.theta_i > 0 and s.theta_v > 0:
+            kinds.setdefault(s.pair, set()).add(s.kind)
+    if not any({"axial", "diagonal"} <= k for k in kinds.values()):
         result["note"] = "no elevation pair with both slices and θi, θv > 0: nothing to check against"
         return result
     peak = float(np.max(np.abs(measurement.samples())))
     theta = measurement.grid.theta
     db = lambda e: float(10 * np.log10(peak ** 2 / e)) if e > 0 else float("inf")
-    # held-out slices, pooled over ordered pairs: θ = 0 pairs are exact, unmeasured pairs with
-    # θ > 0 take the mean error of the measured ones
-    inner = [(a, b) for a in theta for b in theta if a > 0 and b > 0]
-    mean_err = float(np.mean(list(errors.values())))
-    held = db(sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / theta.size ** 2)
+    held = None
+    if measurement.n_samples <= HELD_OUT_LIMIT:
+        # held-out slices, pooled over ordered pairs: θ = 0 pairs are exact, unmeasured pairs
+        # with θ > 0 take the mean error of the measured ones
+        errors = held_out_errors(measurement, family, **held_params)
+        inner = [(a, b) for a in theta for b in theta if a > 0 and b > 0]
+        mean_err = float(np.mean(list(errors.values())))
+        held = db(sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / theta.size ** 2)
     truth, test = bootstrap(measurement, method, reconstruction=reconstruction, **params)
     boot = db(float(np.mean((test - truth) ** 2)))
     offset, spread = CALIBRATION.get(method, CALIBRATION[family])
@@ -198,13 +206,14 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     classes = metrics.psnr_per_elevation_difference(truth, test, theta) if peak > 0 else {}
     result.update({
         "predicted_psnr_db": round(predicted, 2), "uncertainty_db": round(spread, 2),
-        "bootstrap_psnr_db": round(boot, 2), "held_out_psnr_db": round(held, 2),
+        "bootstrap_psnr_db": round(boot, 2), "held_out_psnr_db": None if held is None else round(held, 2),
         "relative_rms": float(10 ** (-predicted / 20)),
         "per_class": {float(k): round(float(v) + offset, 2) for k, v in classes.items() if np.isfinite(v)},
         "worst_pair": [float(theta[worst[0]]), float(theta[worst[1]])], "calibrated": calibrated,
     })
     result["note"] = (f"expected raw PSNR {predicted:.1f} ± {spread:.1f} dB (RMS error ≈ "
-                      f"{100 * result['relative_rms']:.2g}% of the peak); held-out slices predicted at {held:.1f} dB; "
-                      f"least certain near θi, θv = {result['worst_pair'][0]:g}°, {result['worst_pair'][1]:g}°"
+                      f"{100 * result['relative_rms']:.2g}% of the peak); "
+                      + (f"held-out slices predicted at {held:.1f} dB; " if held is not None else "")
+                      + f"least certain near θi, θv = {result['worst_pair'][0]:g}°, {result['worst_pair'][1]:g}°"
                       + ("" if calibrated else "; not calibrated for this geometry (± doubled)"))
     return result

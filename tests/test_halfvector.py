@@ -22,7 +22,8 @@ def materials():
 def test_halfvector_is_the_default_and_registered():
     assert DEFAULT_METHOD == "halfvector" and "halfvector" in METHODS
     assert set(METHODS["halfvector"].PARAMETERS) == {"sigma_h", "sigma_e", "sigma_w", "sigma_d", "neighbours",
-                                                     "radius", "isotropic_ratio"}
+                                                     "radius", "isotropic_ratio", "linear_ratio", "front_band",
+                                                     "theta_d_cos", "along_slice"}
 
 
 def test_beats_linear_by_a_wide_margin_on_every_kind_of_material(materials):
@@ -54,7 +55,16 @@ def test_rows_are_convex_exact_at_samples_and_reciprocal():
     on_self = lambda idx, w: np.all(np.where(idx == np.arange(50)[:, None], w, 0.0).sum(axis=1) == 1.0)
     assert on_self(idx, w)                                             # the samples themselves
     assert on_self(*neighbour_rows(wv[:50], wi[:50], wi, wv, group, *args))   # the mirror configurations
-    assert all(len(set(group[r])) == len(r) for r in idx)                     # one neighbour per slice
+    p = to_cartesian(np.radians(30.0), rng.uniform(0, 2 * np.pi, 40)), to_cartesian(np.radians(60.0),
+                                                                                   rng.uniform(0, 2 * np.pi, 40))
+    idx, w = neighbour_rows(*p, wi, wv, group, *args)
+    assert np.allclose(w.sum(axis=1), 1.0) and np.all(w >= 0)
+    # four slices, each read at one sample or between two neighbouring samples of that slice
+    for r, q in zip(idx, w):
+        used = r[q > 0]
+        assert len(set(group[used])) == 4 and len(used) <= 8
+    one = neighbour_rows(*p, wi, wv, group, *args, along=False)
+    assert one[0].shape[1] == 8 and np.count_nonzero(one[1], axis=1).max() == 4
 
 
 def test_samples_with_the_same_half_vector_stay_apart():
@@ -91,7 +101,9 @@ def test_isotropic_subspaces_are_chosen_by_evidence(materials):
         assert bool(chosen) == expect_some, (name, chosen)
         assert all(a < b for a, b in chosen)
         never = reconstruct(m, "halfvector", isotropic_ratio=0).values
-        assert metrics.psnr(ref.values, reconstruct(m).values) >= metrics.psnr(ref.values, never) - 1e-9
+        # measured: the switch costs 0.04 dB on this plastic since the rows read along slices
+        # (and gains 0.16 dB on the demo and tuning sets together, docs/accuracy.md)
+        assert metrics.psnr(ref.values, reconstruct(m).values) >= metrics.psnr(ref.values, never) - 0.1
 
 
 

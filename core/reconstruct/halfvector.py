@@ -48,8 +48,9 @@ from ..brdf import to_cartesian
 from ..errors import BRDFSlicesError
 from . import linear
 from . import neighbours as neighbours_mod
-from .geometry import TWO_PI, subspace_geometries
-from .operator import AzimuthGrid, Operator, SparseRows, build_subspace, channel_major, exact_samples
+from .geometry import TWO_PI, subspace_geometries, wrap
+from .operator import (AzimuthGrid, Operator, SparseRows, blend_many, build_subspace, channel_major, exact_samples,
+                       project)
 
 NAME = "halfvector"
 PARAMETERS = {
@@ -60,9 +61,14 @@ PARAMETERS = {
     "sigma_d": (0.07, "difference-angle θd scale (radians)"),
     "sigma_w": (2.0, "light/view direction distance scale (chord; separates equal half vectors)"),
     "isotropic_ratio": (0.1, "isotropic rule where it predicts the left-out axial slice this much better (0: never)"),
+    "front_band": (30.0, "θi = θv: read |φi − φv| ≤ this (degrees) by the isotropic rule where the neighbours chose it"),
+    "linear_ratio": (0.0, "linear rule where it predicts the subspace's left-out slices this much better (0: never)"),
+    "theta_d_cos": (0.0, "difference-angle term in 1 − cos θd instead of θd (1: flat near the front view)"),
+    "along_slice": (1.0, "read each neighbouring slice between its two samples nearest the point (0: nearest sample)"),
 }
 
-FEATURE = "angle"  # g(θd) of the difference-angle term (see neighbours.theta_d_feature)
+
+RULES = ("isotropic", "linear")  # the alternatives a subspace may switch to, by evidence
 
 
 def sample_directions(measurement):
@@ -80,7 +86,7 @@ CHUNK = 1 << 22  # score entries per block of points (16 MiB of float32)
 
 
 def neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius,
-                   feature=None):
+                   **options):
     """(idx, w) of shape (P, K): the Shepard rows of the configurations (``wi_p``, ``wv_p``)
     (P, 3), all of one elevation pair, from the samples (``wi_s``, ``wv_s``) (N, 3) of the
     slices ``group_s`` (N,): the nearest sample of each of the K nearest slices.
@@ -95,16 +101,25 @@ def neighbour_rows(wi_p, wv_p, wi_s, wv_s, group_s, sigma_h, sigma_e, sigma_w, s
     is :func:`.neighbours.nearest` (closed form along slices where light and view rotate
     together).
     """
-    feature = FEATURE if feature is None else feature
-    slices = neighbours_mod.SampleSlices(wi_s, wv_s, group_s, feature)
-    return rows_from(slices, wi_p, wv_p, (sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius), feature)
+    options = dict(search_options({name: default for name, (default, _) in PARAMETERS.items()}), **options)
+    slices = neighbours_mod.SampleSlices(wi_s, wv_s, group_s, options["feature"])
+    return rows_from(slices, wi_p, wv_p, (sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius), **options)
 
 
-def rows_from(slices, wi_p, wv_p, shepard, feature, exclude=None):
+def search_options(params):
+    """Keyword options of :func:`.neighbours.nearest` from the method's parameters."""
+    return {"feature": FEATURES[int(params["theta_d_cos"])], "along": bool(params["along_slice"])}
+
+
+FEATURES = ("angle", "cos", "soft")
+
+
+def rows_from(slices, wi_p, wv_p, shepard, exclude=None, **options):
     """:func:`.neighbours.nearest` in blocks of points that keep the dense scores small."""
-    step = max(1, CHUNK // max(1, 2 * slices.pad.size))
-    parts = [neighbours_mod.nearest(wi_p[k:k + step], wv_p[k:k + step], slices, *shepard, feature=feature,
-                                    exclude=exclude) for k in range(0, wi_p.shape[0], step)]
+    width = 2 * min(slices.coarse.shape[0], neighbours_mod.MAX_SLICES) * slices.coarse.shape[1]
+    step = max(1, CHUNK // max(1, width))
+    parts = [neighbours_mod.nearest(wi_p[k:k + step], wv_p[k:k + step], slices, *shepard, exclude=exclude,
+                                    **options) for k in range(0, wi_p.shape[0], step)]
     if len(parts) == 1:
         return parts[0]
     return np.concatenate([q[0] for q in parts]), np.concatenate([q[1] for q in parts])
@@ -138,7 +153,8 @@ class HalfVectorOperator:
             return
         self.fallback = None
         wi_s, wv_s, group_s = sample_directions(measurement)
-        self._slices = neighbours_mod.SampleSlices(wi_s, wv_s, group_s, FEATURE)
+        self._options = search_options(params)
+        self._slices = neighbours_mod.SampleSlices(wi_s, wv_s, group_s, self._options["feature"])
         self._half_turn = half_turn(measurement)
         az = AzimuthGrid.of(grid)
         t = np.radians(grid.theta)
@@ -160,7 +176,7 @@ class HalfVectorOperator:
                 self.blocks.append((a, b, start))
                 start += n_p * n_p
         self._rows = SparseRows.concatenate(parts, maps, start)
-        self._isotropic_setup(geoms, wi_s, wv_s, group_s, az, t, params)
+        self._evidence_setup(geoms, group_s, az, t, params)
 
     def _block_rows(self, theta_i, theta_v, az, equal=None):
         """Shepard rows of one subspace, searched for one point of each symmetry orbit.
@@ -187,7 +203,7 @@ class HalfVectorOperator:
         turned = np.array([t for _, _, t in orbit])[pick]
         own, back = np.unique(source, return_inverse=True)
         idx, w = rows_from(self._slices, to_cartesian(theta_i, az.phi_i[own]), to_cartesian(theta_v, az.phi_v[own]),
-                           shepard_parameters(self.params), FEATURE)
+                           shepard_parameters(self.params), **self._options)
         idx, w = idx[back], w[back]
         if turned.any():
             idx[turned] = self._half_turn[idx[turned]]
@@ -195,62 +211,118 @@ class HalfVectorOperator:
             idx, w = exact_samples(equal, az, idx, w, equal.sample_index)
         return idx, w
 
-    def _isotropic_setup(self, geoms, wi_s, wv_s, group_s, az, t, params):
-        """Rows of the isotropic rule and the evidence to choose it (subspaces θi ≠ θv, both > 0,
-        with both slices): the axial slice predicted without itself by each rule."""
-        self.ratio = float(params["isotropic_ratio"])
-        self.checks, parts, maps = [], [], []
-        self._stacked = None
+    def _evidence_setup(self, geoms, group_s, az, t, params):
+        """The alternatives and the evidence to choose them, per subspace with θi, θv > 0 and
+        two or more slices: every slice predicted without itself by the half-vector rows, by
+        the linear rule from the subspace's other slices (facts §5) and, for the axial slice
+        where θi ≠ θv, by the isotropic rule from the diagonal slice."""
+        self.ratios = {rule: float(params[f"{rule}_ratio"]) for rule in RULES}
+        self._alternatives, self._combined, self._stacked = {}, {}, None
+        self._segments = []      # (key, rule or None for the half-vector rows, left, idx, w)
         n_p = self.grid.phi.size
-        if self.ratio <= 0:
+        parts = {rule: ([], []) for rule in RULES + ("front",)}
+        self._alt_rows = {}
+        self.front_band = np.radians(float(params["front_band"]))
+        if not any(self.ratios.values()):
             return
         for a, b, start in self.blocks:
             g = geoms.get((a, b))
-            if a == b or t[a] == 0.0 or g is None or g.axial is None or g.diagonal is None:
+            if t[a] == 0.0 or g is None or len(g.slices) < 2:
                 continue
-            phi_v = g.axial.phi_v
-            phi_i = g.axial_phi_i(phi_v)
-            left = g.sample_index[g.axial.index]
-            h_idx, h_w = rows_from(self._slices, to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v),
-                                   shepard_parameters(params), FEATURE, exclude=np.unique(group_s[left]))
-            i_idx, i_w = isotropic_rows(g, phi_i, phi_v)
-            self.checks.append(((a, b), left, h_idx, h_w, g.sample_index[i_idx], i_w))
-            idx, w = exact_samples(g, az, *(np.array(x) for x in isotropic_rows(g, az.phi_i, az.phi_v)))
-            parts.append((SparseRows(idx, w), g.sample_index))
-            maps.append(np.arange(start, start + n_p * n_p))
-        self._isotropic = SparseRows.concatenate(parts, maps, self._rows.n_rows) if parts else None
-        self._combined = {}
+            block = np.arange(start, start + n_p * n_p)
+            lines = g.slices
+            for k, line in enumerate(lines):
+                phi_v = line.samples.phi_v
+                phi_i = line.phi_i(phi_v)
+                left = g.sample_index[line.samples.index]
+                h_idx, h_w = rows_from(self._slices, to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v),
+                                       shepard_parameters(params), exclude=np.unique(group_s[left]), **self._options)
+                self._segments.append(((a, b), None, left, h_idx, h_w))
+                if self.ratios["linear"] > 0:
+                    idx, w = blend_many([project(o, phi_i, phi_v) for o in lines if o is not line])
+                    self._segments.append(((a, b), "linear", left, g.sample_index[idx], w))
+                if (self.ratios["isotropic"] > 0 and k == 0 and a != b and g.axial is not None
+                        and g.diagonal is not None):
+                    idx, w = isotropic_rows(g, phi_i, phi_v)
+                    self._segments.append(((a, b), "isotropic", left, g.sample_index[idx], w))
+            iso = lambda: exact_samples(g, az, *(np.array(x) for x in isotropic_rows(g, az.phi_i, az.phi_v)))
+            alternatives = {"linear": (lambda: build_subspace(linear, g, az, {}), np.ones(block.size, bool))}
+            if g.axial is not None and g.diagonal is not None:
+                if a != b:
+                    alternatives["isotropic"] = (iso, np.ones(block.size, bool))
+                elif self.front_band > 0:
+                    alternatives["front"] = (iso, np.abs(wrap(az.phi_i - az.phi_v)) <= self.front_band + 1e-9)
+            for rule, (make, where) in alternatives.items():
+                if self.ratios.get(rule, 1.0) > 0:
+                    idx, w = make()
+                    parts[rule][0].append((SparseRows(idx[where], w[where]), g.sample_index))
+                    parts[rule][1].append(block[where])
+                    self._alt_rows.setdefault(rule, {})[(a, b)] = block[where]
+        for rule, (rows, maps) in parts.items():
+            if rows:
+                self._alternatives[rule] = SparseRows.concatenate(rows, maps, self._rows.n_rows)
+
+    def choices(self, samples):
+        """{(a, b): rule} for the subspaces where an alternative rule predicts the subspace's
+        own left-out slices better than the half-vector rows by its ratio (mean squared error):
+
+        * ``isotropic`` (a < b): the left-out axial slice at least 1/isotropic_ratio times
+          better — the subspace behaves isotropically and its diagonal slice is read along
+          φi − φv = const;
+        * ``linear``: all left-out slices, by linear_ratio — the subspace is better read from its
+          own slices than from its neighbours (so the default does not lose to the original
+          method where the plan or the material makes that so).
+        """
+        if not self._segments:
+            return frozenset()
+        if self._stacked is None:  # every prediction as one gather
+            self._checked = {seg[0] for seg in self._segments if seg[1] == "isotropic"}
+            width = max(seg[3].shape[1] for seg in self._segments)
+            pad = lambda x: np.pad(x, ((0, 0), (0, width - x.shape[1])))
+            starts = np.cumsum([0] + [seg[2].size for seg in self._segments])[:-1]
+            cat = lambda j: np.concatenate([pad(seg[j]) for seg in self._segments])
+            self._stacked = (starts, np.concatenate([seg[2] for seg in self._segments]), cat(3), cat(4))
+        starts, left, idx, w = self._stacked
+        err = np.add.reduceat((np.einsum("pk,pkc->pc", w, samples[idx]) - samples[left]) ** 2, starts).sum(axis=1)
+        own, alt = {}, {}
+        for (key, rule, _, _, _), e in zip(self._segments, err):
+            if rule is None:
+                own.setdefault(key, []).append(e)
+            else:
+                alt.setdefault((key, rule), []).append((len(own[key]) - 1, e))
+        chosen = {}
+        for (key, rule), entries in alt.items():
+            mine = sum(own[key][k] for k, _ in entries)
+            if sum(e for _, e in entries) < self.ratios[rule] * mine and chosen.get(key) != "isotropic":
+                chosen[key] = rule
+        # the front view of θi = θv (|φi − φv| ≤ front_band) by the isotropic rule where the
+        # neighbouring subspaces (a−1, a) and (a, a+1) that were checked all chose it
+        for key in self._alt_rows.get("front", {}):
+            a = key[0]
+            votes = [chosen.get(k) == "isotropic" for k in ((a - 1, a), (a, a + 1)) if k in self._checked]
+            if votes and all(votes):
+                chosen[key] = "front"
+        return frozenset(chosen.items())
 
     def isotropic_subspaces(self, samples):
-        """Grid index pairs (a, b), a < b, where the isotropic rule predicts the left-out axial
-        slice at least 1/isotropic_ratio times better (mean squared error) than the half-vector
-        rows: there the subspace behaves isotropically and its diagonal slice is read along
-        φi − φv = const."""
-        if not self.checks:
-            return frozenset()
-        if self._stacked is None:  # all checks as one gather: (keys, segment starts, left, rows)
-            cat = lambda j: np.concatenate([c[j] for c in self.checks])
-            starts = np.cumsum([0] + [c[1].size for c in self.checks])[:-1]
-            self._stacked = ([c[0] for c in self.checks], starts, cat(1), cat(2), cat(3), cat(4), cat(5))
-        keys, starts, left, h_idx, h_w, i_idx, i_w = self._stacked
-        truth = samples[left]
-        err = lambda idx, w: np.add.reduceat((np.einsum("pk,pkc->pc", w, samples[idx]) - truth) ** 2, starts).sum(1)
-        e_h, e_i = err(h_idx, h_w), err(i_idx, i_w)
-        chosen = [k for k, a, b in zip(keys, e_h, e_i) if b < self.ratio * a]
-        return frozenset(chosen)
+        """Grid index pairs (a, b), a < b, read by the isotropic rule (:meth:`choices`)."""
+        return frozenset(key for key, rule in self.choices(samples) if rule == "isotropic")
 
     def rows_for(self, chosen):
-        """The rows with the isotropic rule in the ``chosen`` subspaces (cached per choice)."""
+        """The rows with the chosen alternative rules in their subspaces (cached per choice)."""
         if not chosen:
             return self._rows
         rows = self._combined.get(chosen)
         if rows is None:
-            mask = np.zeros(self._rows.n_rows, dtype=bool)
+            rows = self._rows
             size = self.grid.phi.size ** 2
-            for a, b, start in self.blocks:
-                if (a, b) in chosen:
-                    mask[start:start + size] = True
-            rows = self._rows.select(mask, self._isotropic)
+            for rule in RULES + ("front",):
+                mask = np.zeros(self._rows.n_rows, dtype=bool)
+                for key, covered in self._alt_rows.get(rule, {}).items():
+                    if (key, rule) in chosen:
+                        mask[covered] = True
+                if mask.any():
+                    rows = rows.select(mask, self._alternatives[rule])
             self._combined[chosen] = rows
             while len(self._combined) > 16:
                 self._combined.pop(next(iter(self._combined)))
@@ -266,7 +338,7 @@ class HalfVectorOperator:
             return self.fallback.apply(samples)
         samples_t = channel_major(samples, self.n_samples)
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
-        flat = self.rows_for(self.isotropic_subspaces(samples_t.T)).apply(samples_t)
+        flat = self.rows_for(self.choices(samples_t.T)).apply(samples_t)
         out = np.empty((n_c,) + self.grid.shape)
         size = n_p * n_p
         for a, b, start in self.blocks:
@@ -300,8 +372,8 @@ def shepard_parameters(params):
 
 
 def build(measurement, values, keep):
-    if values["isotropic_ratio"] < 0:
-        raise BRDFSlicesError("halfvector needs isotropic_ratio ≥ 0")
+    if values["isotropic_ratio"] < 0 or values["linear_ratio"] < 0:
+        raise BRDFSlicesError("halfvector needs isotropic_ratio ≥ 0 and linear_ratio ≥ 0")
     if int(values["neighbours"]) < 1 or values["sigma_h"] <= 0 or values["sigma_e"] <= 0 or values["radius"] < 0 \
             or values["sigma_w"] <= 0 or values["sigma_d"] <= 0:
         raise BRDFSlicesError("halfvector needs neighbours ≥ 1 and positive sigma_h, sigma_e, sigma_w, sigma_d, radius")

@@ -30,6 +30,10 @@ import numpy as np
 
 EXACT = 1e-9  # D² below this: the grid point is the sample
 PAD = np.float32(1e30)  # score of padding columns
+FALL = 0.0
+COARSE = 48  # samples per general slice scored densely; longer slices are scored at a stride
+MAX_SLICES = 36  # candidate slices per point at most (every slice of the UTIA plan)
+SNAP = 1e-9  # shares along a slice below this read the sample itself
 TWIN = 1e-2  # D² below which float32 scores count as an exact match (the direct order is kept)
 
 
@@ -45,7 +49,14 @@ def elevations(w):
 def theta_d_feature(wi, h, kind):
     """g(θd): ``angle`` θd itself, ``cos`` 1 − cos θd (flat near θd = 0, the front view)."""
     c = np.clip((wi * h).sum(axis=-1), -1.0, 1.0)
-    return np.arccos(c) if kind == "angle" else 1.0 - c
+    if kind == "angle":
+        return np.arccos(c)
+    if kind == "cos":
+        return 1.0 - c
+    return np.sqrt(np.arccos(c) ** 2 + SOFT ** 2) - SOFT
+
+
+SOFT = 0.45
 
 
 class SampleSlices:
@@ -107,6 +118,9 @@ class SampleSlices:
         self.r_count = np.array([m.size for m in self.r_members])
         self.r_uniform_arr = np.array(self.r_uniform)
         self.r_pad = np.zeros((len(self.r_members), self.r_count.max()), dtype=np.intp)
+        self.r_angles_pad = np.zeros(self.r_pad.shape)
+        for j, r in enumerate(self.r_angles):
+            self.r_angles_pad[j, :r.size] = r
         self.r_cos = np.zeros(self.r_pad.shape)
         self.r_sin = np.zeros(self.r_pad.shape)
         for j, (m, r) in enumerate(zip(self.r_members, self.r_angles)):
@@ -117,12 +131,16 @@ class SampleSlices:
     def _prepare_general(self):
         """General slices padded to one length L: (G, L) sample numbers, −1 for padding."""
         if not self.general:
-            self.pad = np.zeros((0, 1), dtype=np.intp)
+            self.pad = self.coarse = np.zeros((0, 1), dtype=np.intp)
+            self.stride = 1
             return
         length = max(m.size for m in self.general)
         self.pad = np.full((len(self.general), length), -1, dtype=np.intp)
         for j, m in enumerate(self.general):
             self.pad[j, :m.size] = m
+        self.pad_count = np.array([m.size for m in self.general])
+        self.stride = max(1, int(np.ceil(length / COARSE)))
+        self.coarse = self.pad[:, ::self.stride]
 
 
 def _rigid_scores(p, s, rows, sig):
@@ -164,7 +182,10 @@ def _rigid_scores(p, s, rows, sig):
     d2 = k - (z_re * s.r_cos.ravel()[flat] - z_im * s.r_sin.ravel()[flat])   # K − Re(Z e^{ir})
     idx = s.r_pad.ravel()[flat]
     better = d2[:, n_r:] < d2[:, :n_r]                      # the swapped order only where nearer
-    return (np.where(better, d2[:, n_r:], d2[:, :n_r]), np.where(better, idx[:, n_r:], idx[:, :n_r]), better)
+    pick = lambda a: np.where(better, a[:, n_r:], a[:, :n_r])
+    # where along the slice the minimum lies: r* − r(sample) and the sinusoid's amplitude
+    offset = np.mod(r_star - np.arctan2(s.r_sin.ravel()[flat], s.r_cos.ravel()[flat]) + np.pi, 2 * np.pi) - np.pi
+    return pick(d2), pick(idx), better, pick(offset), pick(np.hypot(z_re, z_im)), pick(pos)
 
 
 def _general_scores(p, s, rows, sig):
@@ -173,7 +194,7 @@ def _general_scores(p, s, rows, sig):
     that only the chosen slices need an ``argmin`` (:func:`_general_samples`)."""
     h_p, wi_p, wv_p, g_p, e_p = p
     sh, se, sd, sw = sig
-    pad = s.pad[rows]                                        # (G, L)
+    pad = s.coarse[rows]                                     # (G, L / stride)
     flat = np.maximum(pad, 0).ravel()
     h_s, g_s = s.h[flat], s.g[flat]
     left = np.concatenate([h_p, wi_p, wv_p, np.ones((h_p.shape[0], 1)), g_p[:, None]], axis=1).T.astype(np.float32)
@@ -192,10 +213,32 @@ def _general_scores(p, s, rows, sig):
     return np.where(swapped, low[1], low[0]).T, table, swapped.T
 
 
-def _general_samples(s, rows, table, points, cols, swapped):
-    """Sample numbers of the nearest samples of general slices ``rows[cols]`` for ``points``."""
-    scores = table[swapped.astype(np.intp), cols, :, points]          # (n, L)
-    return s.pad[rows[cols], scores.argmin(axis=1)]
+def _general_samples(p, s, rows, table, points, cols, swapped, sig):
+    """For general slices ``rows[cols]`` and ``points``: the nearest sample, its neighbour on
+    the side of the minimum of a parabola through the three scores around it, the share of that
+    neighbour (the parabola's vertex, 0..½) and the fall of D² to the vertex."""
+    count = s.pad_count[rows[cols]]
+    best = table[swapped.astype(np.intp), cols, :, points].argmin(axis=1) * s.stride     # (n,)
+    if s.stride > 1:  # the table holds every stride-th sample: search the window around it
+        window = (best[:, None] + np.arange(-s.stride - 1, s.stride + 2)[None, :]) % count[:, None]
+        scores = exact_d2(tuple(x[points] for x in p[:4]) + (p[4],), s, s.pad[rows[cols][:, None], window],
+                          np.broadcast_to(swapped[:, None], window.shape), sig)
+        inner = scores[:, 1:-1].argmin(axis=1) + 1
+        best = window[np.arange(best.size), inner]
+        scores = np.stack([scores[np.arange(best.size), inner + d] for d in (-1, 0, 1)], axis=1)
+        lo, mid, hi = scores[:, 0], scores[:, 1], scores[:, 2]
+    else:
+        scores = table[swapped.astype(np.intp), cols, :, points].astype(np.float64)      # (n, L)
+        at = lambda q: scores[np.arange(best.size), q]
+        lo, mid, hi = at((best - 1) % count), at(best), at((best + 1) % count)
+    curve = lo - 2 * mid + hi
+    vertex = np.where(curve > 0, 0.5 * (lo - hi) / np.where(curve > 0, curve, 1.0), 0.0)
+    vertex = np.where(count > 2, np.clip(vertex, -0.5, 0.5), 0.0)
+    step_to = (best + np.where(vertex >= 0, 1, -1)) % count
+    fall = np.maximum(0.25 * (lo - hi) * vertex, 0.0)
+    pad = s.pad[rows[cols]]
+    n = np.arange(best.size)
+    return pad[n, best], pad[n, step_to], np.abs(vertex), fall
 
 
 def exact_d2(p, s, idx, swapped, sig):
@@ -211,8 +254,10 @@ def exact_d2(p, s, idx, swapped, sig):
             + np.maximum(4.0 - 2.0 * (dot(wi_p, a_s) + dot(wv_p, b_s)), 0.0) / sw ** 2)
 
 
+
+
 def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius, feature="angle",
-            exclude=None):
+            exclude=None, along=True):
     """(idx, w) (P, K) Shepard rows of points (``wi_p``, ``wv_p``) of one elevation pair from the
     :class:`SampleSlices` ``s`` (sample numbers of ``s``), leaving out the slices numbered in
     ``exclude`` (a boolean mask over ``s.rigid + s.general``)."""
@@ -228,6 +273,10 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     cand = allowed & (de <= radius * radius + 1e-12)
     if not cand.any():
         cand = allowed & (de <= de[allowed].min() + 1e-12)
+    if cand.sum() > MAX_SLICES:  # dense plans: the nearest slices in elevation only
+        ranked = np.flatnonzero(cand)[np.lexsort((s.labels[cand], de[cand]))]
+        cand = np.zeros(de.size, dtype=bool)
+        cand[ranked[:MAX_SLICES]] = True
     n_rigid = len(s.rigid)
     n_p = wi_p.shape[0]
     rigid_rows = np.flatnonzero(cand[:n_rigid])
@@ -236,8 +285,8 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     idx = np.full(d2.shape, -1, dtype=np.intp)
     swapped = np.zeros(d2.shape, dtype=bool)
     if rigid_rows.size:
-        d2[:, :rigid_rows.size], idx[:, :rigid_rows.size], swapped[:, :rigid_rows.size] = _rigid_scores(
-            p, s, rigid_rows, sig)
+        d2[:, :rigid_rows.size], idx[:, :rigid_rows.size], swapped[:, :rigid_rows.size], r_off, r_amp, r_pos = \
+            _rigid_scores(p, s, rigid_rows, sig)
     if general_rows.size:
         d2[:, rigid_rows.size:], table, swapped[:, rigid_rows.size:] = _general_scores(p, s, general_rows, sig)
     k = int(min(max(neighbours, 1), d2.shape[1]))
@@ -249,19 +298,45 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     near = np.take_along_axis(idx, chosen, axis=1)
     order = np.take_along_axis(swapped, chosen, axis=1)
     general = chosen >= rigid_rows.size
+    # along the slice: the second sample on the side of the continuous minimum, its share f
+    # and the fall of D² from the sample to that minimum
+    other = near.copy()
+    share = np.zeros(near.shape)
+    fall = np.zeros(near.shape)
     if general.any():
         pts, slot = np.nonzero(general)
-        near[pts, slot] = _general_samples(s, general_rows, table, pts, chosen[pts, slot] - rigid_rows.size,
-                                           order[pts, slot])
+        near[pts, slot], other[pts, slot], share[pts, slot], fall[pts, slot] = _general_samples(
+            p, s, general_rows, table, pts, chosen[pts, slot] - rigid_rows.size, order[pts, slot], sig)
+    if rigid_rows.size and not general.all():
+        pts, slot = np.nonzero(~general)
+        col = chosen[pts, slot]
+        j = rigid_rows[col]
+        off, amp, pos = r_off[pts, col], r_amp[pts, col], r_pos[pts, col]
+        n = s.r_count[j]
+        step_to = (pos + np.where(off >= 0, 1, -1)) % n
+        gap = np.abs(np.mod(s.r_angles_pad[j, step_to] - s.r_angles_pad[j, pos] + np.pi,
+                            2 * np.pi) - np.pi)
+        f = np.where(gap > 0, np.abs(off) / np.where(gap > 0, gap, 1.0), 0.0)
+        other[pts, slot] = s.r_pad[j, step_to]
+        share[pts, slot] = np.where(n > 1, np.clip(f, 0.0, 1.0), 0.0)
+        fall[pts, slot] = amp * (1.0 - np.cos(off))
     dk = exact_d2(p, s, near, order, sig)
+    if along:
+        share = np.where((share < SNAP) | (dk < EXACT), 0.0, share)   # a sample itself reads only itself
+        dk = np.where(share > 0, np.maximum(dk - FALL * fall, 0.0), dk)
+    else:
+        share[:] = 0.0
     w = 1.0 / np.maximum(dk, EXACT)
     w /= w.sum(axis=1, keepdims=True)
     # a grid point that is a sample reads it alone; the order it was measured in wins
     hit = dk < EXACT
     rows = np.flatnonzero(hit.any(axis=1))
     if rows.size:
-        prefer = np.where(hit[rows] & ~order[rows], 2, np.where(hit[rows], 1, 0)).argmax(axis=1)
-        near[rows, 0] = near[rows, prefer]
+        prefer = np.where(hit[rows] & ~order[rows] & (share[rows] == 0), 3,
+                          np.where(hit[rows] & (share[rows] == 0), 2, np.where(hit[rows], 1, 0))).argmax(axis=1)
+        first = lambda a: a[rows, prefer]
+        near[rows, 0], other[rows, 0], share[rows, 0] = first(near), first(other), first(share)
         w[rows] = 0.0
         w[rows, 0] = 1.0
-    return near, w
+    return (np.concatenate([near, other], axis=1),
+            np.concatenate([w * (1.0 - share), w * share], axis=1))

@@ -252,3 +252,99 @@ def test_cycles_against_the_scene_reference(name, tmp_path):
     plane = masks["plane"]
     value = 10 * np.log10(ref[plane].max() ** 2 / np.mean((got[plane] - ref[plane]) ** 2))
     assert value >= 35.0, f"{name}: {value:.1f} dB"
+
+
+def test_operators_give_scene_lighting_and_handlers_follow(tmp_path):
+    """The fixed interfaces: import with an active object puts a scene-lit material in its active
+    slot; bpy.ops.render.render() renders it with the scene's lights (the render_pre handler
+    follows a changed light with no explicit sync); create_material(shader='osl') turns OSL on."""
+    from brdf_slices import operators
+    from brdf_slices.core import io, slices
+    meas = tmp_path / "fabric.exr"
+    io.write_measurement(str(meas), slices.simulate(models.tabulate(models.demo_fabric(), name="fabric")))
+    scene = bpy.context.scene
+    scene_objects = set(scene.collection.objects)
+    hidden = [obj for obj in scene.objects if not obj.hide_render]
+    for obj in hidden:  # the startup file's cube and light
+        obj.hide_render = True
+    mesh = bpy.data.meshes.new("Op plane")
+    mesh.from_pydata([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [], [(0, 1, 2, 3)])
+    mesh.uv_layers.new(name="UVMap").data.foreach_set("uv", [0, 0, 1, 0, 1, 1, 0, 1])
+    plane = bpy.data.objects.new("Op plane", mesh)
+    cam = bpy.data.objects.new("Op camera", bpy.data.cameras.new("Op camera"))
+    cam.data.type, cam.data.ortho_scale, cam.location = "ORTHO", 2.0, (0.0, 0.0, 5.0)
+    sun = bpy.data.objects.new("Op sun", bpy.data.lights.new("Op sun", "SUN"))
+    sun.data.energy, sun.data.angle = 2.0, 0.0
+    for obj in (plane, cam, sun):
+        scene.collection.objects.link(obj)
+    old_camera, old_world = scene.camera, scene.world
+    scene.camera = cam
+    scene.world = None
+    bpy.context.view_layer.objects.active = plane
+    from brdf_slices.shading.scene import set_engine
+    set_engine(scene, "cycles", 1)
+    scene.render.resolution_x = scene.render.resolution_y = 8
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.use_file_extension = False
+    operators.register()
+    try:
+        assert bpy.ops.import_scene.brdf_slices(filepath=str(meas)) == {"FINISHED"}
+        mat = plane.active_material
+        assert mat is not None and material.uses_scene_lighting(mat)
+
+        def shot(name):
+            scene.render.filepath = str(tmp_path / name)
+            bpy.ops.render.render(write_still=True)
+            return read(tmp_path / name)
+
+        first = shot("a.exr")
+        sun.data.energy = 4.0  # no sync call: the render_pre handler follows it
+        second = shot("b.exr")
+        assert first.mean() > 0 and np.allclose(second, 2.0 * first, rtol=1e-4, atol=1e-7)
+        scene.cycles.shading_system = False
+        assert bpy.ops.brdf_slices.create_material(material=mat.name, shader="osl") == {"FINISHED"}
+        assert scene.cycles.shading_system and material.uses_scene_lighting(mat)
+        osl = shot("c.exr")
+        assert osl.mean() == pytest.approx(second.mean(), rel=0.05)
+    finally:
+        operators.unregister()
+        for obj in set(scene.collection.objects) - scene_objects:
+            bpy.data.objects.remove(obj)
+        scene.camera, scene.world = old_camera, old_world
+        for obj in hidden:
+            obj.hide_render = False
+
+
+EEVEE_SCRIPT = r"""
+import sys
+import numpy as np
+import bpy
+from brdf_slices.core import envmap, lut, models, scene_render as sr
+from brdf_slices.shading import material, nodes, sync, test_scene
+folder, out = sys.argv[1:3]
+ts = sr.TestScene(size=24).with_env(envmap.load_envmap("forest").downsample(64), 0.3)
+brdf = models.tabulate(models.demo_materials()["metal_brushed_steel"], name="steel")
+lut.write_lut(folder + "/lut.exr", brdf)
+mat = material.build_material("EEVEE steel", nodes.load_lut_image(folder + "/lut.exr"))
+scene = test_scene.build_test_scene(ts, mat, folder, engine="eevee", samples=16)
+sync.sync_material(mat, scene)
+test_scene.render_test_scene(scene, out, engine="eevee", samples=16)
+"""
+
+
+def test_eevee_against_the_scene_reference_in_subprocess(tmp_path):
+    """EEVEE (screen-space Raycast shadows), 16 samples: the test scene with every light."""
+    out = tmp_path / "eevee.exr"
+    proc = subprocess.run([sys.executable, "-c", EEVEE_SCRIPT, str(tmp_path), str(out)], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    ts = sr.TestScene(size=24).with_env(envmap.load_envmap("forest").downsample(64), 0.3)
+    ref, masks = sr.render_scene(models.tabulate(models.demo_materials()["metal_brushed_steel"]), ts)
+    got, plane = read(out), masks["plane"]
+    value = 10 * np.log10(ref[plane].max() ** 2 / np.mean((got[plane] - ref[plane]) ** 2))
+    assert value >= 25.0, f"EEVEE: {value:.1f} dB"
+    sun_only, _ = sr.render_scene(sr.lambertian((RHO,) * 3), replace(ts, point_intensity=BLACK, env=None))
+    shadow = plane & (sun_only[..., 0] == 0)  # where the ball hides the sun
+    assert shadow.sum() >= 5
+    for image in (ref, got):
+        assert image[shadow].mean() < 0.7 * image[plane & ~shadow].mean()

@@ -31,6 +31,9 @@ def add_arguments(parser):
     parser.add_argument("--grid", default="15:7.5:75", metavar="THETA_STEP:PHI_STEP:THETA_MAX",
                         help="the reconstruction grid in degrees (default 15:7.5:75, the UTIA grid)")
     parser.add_argument("--json", metavar="OUT.json", help="write the report as JSON")
+    parser.add_argument("--sheet", metavar="OUT.png",
+                        help="write a contact sheet: the first material of each set, front/left/environment, "
+                             "reference and every plan (64² each)")
 
 
 def _environment(name):
@@ -58,8 +61,9 @@ def _grid(text):
 
 
 def run(args):
-    if args.json:
-        output_folder(args.json)
+    for path in (args.json, args.sheet):
+        if path:
+            output_folder(path)
     if args.size < 8:
         raise BRDFSlicesError(f"--size must be at least 8 pixels, got {args.size}")
     if args.budget is not None and args.budget < 1:
@@ -69,9 +73,17 @@ def run(args):
     env = _environment(args.env)
     progress = lambda c: print(f"  [{c.name}] {c.n_samples} samples", file=sys.stderr)
     names = [m.strip() for m in args.plans.split(",") if m.strip()] if args.plans else None
-    report = plan.advise(args.budget, sets, grid=_grid(args.grid), method=args.method, size=args.size, env=env,
-                         materials=materials, plans=names, progress=progress)
+    grid = _grid(args.grid)
+    chosen, focus, candidates = plan.choose(args.budget, sets, grid, args.method, materials, names)
+    report = plan.report(chosen, focus, candidates, args.budget, grid, args.method, args.size, env, progress)
     print(plan.format_report(report))
+    if args.sheet:
+        from ..core.render import write_png
+        first = {name: mats[name] for mats in chosen.values() for name in list(mats)[:1]}
+        write_png(args.sheet, plan.contact_sheet(candidates, first, grid, args.method, 64, env))
+        print(f"contact sheet: {args.sheet} (rows: {', '.join(first)} × front, left"
+              f"{', environment' if env is not None else ''}; columns: reference, "
+              f"{', '.join(c.name for c in candidates)})")
     if args.json:
         with atomic_output(args.json) as tmp:
             with open(tmp, "w", encoding="utf-8") as f:

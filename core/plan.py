@@ -24,8 +24,8 @@ from .errors import BRDFSlicesError
 from .measurement import RETRO, Slice, SliceMeasurement, slice_phi_i
 from .slices import measurement_plan, sample_count
 
-__all__ = ["Candidate", "candidate_plans", "measure_model", "model_sets", "evaluate_plans", "advise",
-           "format_report"]
+__all__ = ["Candidate", "candidate_plans", "measure_model", "model_sets", "evaluate_plans", "choose", "report",
+           "advise", "format_report", "contact_sheet"]
 
 CLASSES_EXACT = "exact"
 
@@ -245,6 +245,23 @@ def evaluate_plans(candidates, sets, grid=UTIA_GRID, method=None, size=32, env=N
     return out
 
 
+def contact_sheet(candidates, chosen, grid=UTIA_GRID, method=None, size=64, env=None):
+    """An 8-bit sRGB picture (H, W, 3) to look at: one row per material of ``chosen``
+    ({name: model}) and view (front, left[, environment]); columns the reference (tabulated on
+    ``grid``) and each candidate's reconstruction; each row exposed so that the reference's
+    99.5th percentile is white."""
+    from .reconstruct import reconstruct
+    rows = []
+    for name, model in chosen.items():
+        tables = [models.tabulate(model, grid, name=name)]
+        tables += [reconstruct(measure_model(model, c, grid, name), method) for c in candidates]
+        for _, kw in _views(env):
+            images = [render.render_preview(t, size=size, **kw) for t in tables]
+            scale = 1.0 / max(1e-12, float(np.percentile(images[0], 99.5)))
+            rows.append(np.concatenate([render.to_srgb8(i * scale) for i in images], axis=1))
+    return np.concatenate(rows, axis=0)
+
+
 def least_certain_class(sets, grid=UTIA_GRID, method=None):
     """The class |θi − θv| whose self-check prediction (mean over the materials, baseline plan)
     is lowest: where more samples should help most."""
@@ -261,22 +278,10 @@ def least_certain_class(sets, grid=UTIA_GRID, method=None):
     return min(scores, key=lambda k: np.mean(scores[k]))
 
 
-def advise(budget=None, sets=DEFAULT_SETS, grid=UTIA_GRID, method=None, size=32, env=None,
-           materials=None, plans=None, progress=None):
-    """Expected accuracy of each candidate plan on the model sets.
-
-    Returns ``{"budget", "method", "grid": {"theta", "phi_step"}, "sets", "materials",
-    "focus_class", "render_size", "environment", "plans": [{"name", "description", "alpha",
-    "beta", "families", "n_samples", "table_psnr_db": {"mean", "min"}, "per_class_db":
-    {|Δθ|: mean dB}, "renders_db": {"front", "left"[, "environment"]}, "per_set": {set: {...}},
-    "materials": {name: {"set", "table", "per_class", "front", ...}}, "theta_step"}], "best"}``
-    (``best``: the highest whole-table mean among the plans scored on ``grid``); ``env``
-    is an :class:`.envmap.EnvironmentMap` or None (then no environment render), ``materials``
-    an optional list of material names to keep, ``plans`` of candidate names (the first kept
-    is the baseline of the Δ column).
-    """
-    from .reconstruct import DEFAULT_METHOD
-    method = DEFAULT_METHOD if method is None else method
+def choose(budget=None, sets=DEFAULT_SETS, grid=UTIA_GRID, method=None, materials=None, plans=None):
+    """``(chosen sets {set: {name: model}}, focus class, candidates)`` of one advisor run: the
+    model sets (only ``materials`` if given), the least certain class and the candidate plans
+    (only those named in ``plans``, in the order of :func:`candidate_plans`)."""
     chosen = model_sets(tuple(sets))
     if materials:
         wanted = set(materials)
@@ -295,15 +300,40 @@ def advise(budget=None, sets=DEFAULT_SETS, grid=UTIA_GRID, method=None, size=32,
             raise BRDFSlicesError(f"no candidate plan {', '.join(sorted(set(plans) - set(known)))}; "
                                   f"available: {', '.join(known)}")
         candidates = [c for c in candidates if c.name in plans]
+    return chosen, focus, candidates
+
+
+def report(chosen, focus, candidates, budget=None, grid=UTIA_GRID, method=None, size=32, env=None, progress=None):
+    """The report of :func:`advise` for the output of :func:`choose`."""
+    from .reconstruct import DEFAULT_METHOD
+    method = DEFAULT_METHOD if method is None else method
     plans = evaluate_plans(candidates, chosen, grid, method, size, env, progress)
     same = [p for p in plans if p["theta_step"] == plans[0]["theta_step"]]  # finer-grid tables are not comparable
     best = max(same, key=lambda p: p["table_psnr_db"]["mean"])["name"]
-    return {"budget": int(budget) if budget is not None else candidates[0].n_samples, "method": method,
+    return {"budget": int(budget) if budget is not None else candidate_plans(grid)[0].n_samples, "method": method,
             "grid": {"theta": [float(t) for t in grid.theta], "phi_step": float(grid.phi_step)},
             "sets": list(chosen), "materials": sorted(n for mats in chosen.values() for n in mats),
             "focus_class": focus, "render_size": int(size),
             "environment": None if env is None else getattr(env, "name", "environment"), "plans": plans,
             "best": best}
+
+
+def advise(budget=None, sets=DEFAULT_SETS, grid=UTIA_GRID, method=None, size=32, env=None,
+           materials=None, plans=None, progress=None):
+    """Expected accuracy of each candidate plan on the model sets.
+
+    Returns ``{"budget", "method", "grid": {"theta", "phi_step"}, "sets", "materials",
+    "focus_class", "render_size", "environment", "plans": [{"name", "description", "alpha",
+    "beta", "families", "n_samples", "table_psnr_db": {"mean", "min"}, "per_class_db":
+    {|Δθ|: mean dB}, "renders_db": {"front", "left"[, "environment"]}, "per_set": {set: {...}},
+    "materials": {name: {"set", "table", "per_class", "front", ...}}, "theta_step"}], "best"}``
+    (``best``: the highest whole-table mean among the plans scored on ``grid``); ``env``
+    is an :class:`.envmap.EnvironmentMap` or None (then no environment render), ``materials``
+    an optional list of material names to keep, ``plans`` of candidate names (the first kept
+    is the baseline of the Δ column).
+    """
+    chosen, focus, candidates = choose(budget, sets, grid, method, materials, plans)
+    return report(chosen, focus, candidates, budget, grid, method, size, env, progress)
 
 
 def format_report(report):

@@ -106,11 +106,15 @@ def test_cli_errors(argv, message, capsys):
     assert "brdfslices: error:" in err and message in err and "Traceback" not in err
 
 
-def test_cli_keeps_the_named_plans(tmp_path):
-    out = tmp_path / "plan.json"
-    assert main(["plan", "--materials", "paint_isotropic", "--size", "8", "--env", "none", "--grid", "15:15:60",
-                 "--plans", "alpha-0,utia", "--json", str(out)]) == 0
+def test_cli_keeps_the_named_plans_and_draws_a_sheet(tmp_path):
+    out, sheet = tmp_path / "plan.json", tmp_path / "sheet.png"
+    assert main(["plan", "--materials", "paint_isotropic,fibre_blond_35", "--size", "8", "--env", "none",
+                 "--grid", "15:15:60", "--plans", "alpha-0,utia", "--json", str(out), "--sheet", str(sheet)]) == 0
     assert [p["name"] for p in json.loads(out.read_text())["plans"]] == ["utia", "alpha-0"]
+    data = sheet.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    assert (width, height) == (3 * 64, 2 * 2 * 64)  # reference + 2 plans; 2 materials × front, left
 
 
 def test_other_grid():

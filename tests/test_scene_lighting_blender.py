@@ -348,3 +348,45 @@ def test_eevee_against_the_scene_reference_in_subprocess(tmp_path):
     assert shadow.sum() >= 5
     for image in (ref, got):
         assert image[shadow].mean() < 0.7 * image[plane & ~shadow].mean()
+
+
+def test_without_raycast_no_shadows_and_the_panel_says_so(lambert_image, monkeypatch):
+    """Blender 4.5 has no Raycast node: the scene group is built without visibility and the
+    panel points to the OSL shader (simulated here by hiding the node type)."""
+    from brdf_slices.operators import panel
+    mat = material.build_material("Scene no raycast", lambert_image)
+    scene = overhead_scene("No raycast", mat)
+    add_light(scene, "SUN", energy=1.0)
+    monkeypatch.setattr(nodes, "has_raycast", lambda: False)
+    sync.sync_material(mat, scene)
+    group = mat.node_tree.nodes["BRDF Slices Scene"].node_tree
+
+    def all_nodes(tree):
+        for node in tree.nodes:
+            yield node
+            if getattr(node, "node_tree", None) is not None:
+                yield from all_nodes(node.node_tree)
+
+    assert not [n for n in all_nodes(group) if n.bl_idname == "ShaderNodeRaycast"]
+
+    class Layout:
+        def __init__(self):
+            self.lines = []
+
+        def label(self, text="", icon="NONE"):
+            self.lines.append(text)
+
+        def box(self):
+            return self
+
+    layout = Layout()
+    panel.draw_lighting(layout, mat)
+    assert any("No shadows" in line for line in layout.lines)
+    assert any("OSL" in line for line in layout.lines)
+    monkeypatch.undo()
+    sync.sync_material(mat, scene)  # with Raycast again: shadows back
+    group = mat.node_tree.nodes["BRDF Slices Scene"].node_tree
+    assert [n for n in all_nodes(group) if n.bl_idname == "ShaderNodeRaycast"]
+    layout = Layout()
+    panel.draw_lighting(layout, mat)
+    assert not any("No shadows" in line for line in layout.lines)

@@ -181,9 +181,8 @@ def render_in_scene(brdf, out_path, blend_path, object_name, shader="nodes", sam
     material black with a one-line warning (:mod:`.sync`)."""
     import bpy
     from ..core import lut
-    from ..core.exr import read_exr
     from . import material, nodes, sync
-    from .scene import engine_id
+    from .scene import engine_id, render_to_exr
     blend_path = os.path.abspath(blend_path)
     if not os.path.isfile(blend_path) or not blend_path.lower().endswith(".blend"):
         raise BRDFSlicesError("not a .blend scene file", blend_path)
@@ -219,24 +218,7 @@ def render_in_scene(brdf, out_path, blend_path, object_name, shader="nodes", sam
         sync.sync_material(mat, scene)
         for text in sync.last_warnings():
             _say(f"warning: {text}")
-        out_path = os.path.abspath(out_path)
-        tmp = os.path.join(os.path.dirname(out_path), f".{os.path.basename(out_path)}.{os.getpid()}.render.exr")
-        r = scene.render
-        r.image_settings.file_format = "OPEN_EXR"
-        r.image_settings.color_depth = "32"
-        r.image_settings.color_mode = "RGB"
-        r.filepath, r.use_file_extension = tmp, False
-        try:
-            bpy.ops.render.render(write_still=True, scene=scene.name)
-            if not os.path.isfile(tmp):
-                raise BRDFSlicesError("Blender did not write the render", out_path)
-            channels, _ = read_exr(tmp)
-            pixels = np.stack([channels[c] for c in "RGB"], axis=-1)
-            os.replace(tmp, out_path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-        return pixels
+        return render_to_exr(scene, out_path)
     finally:
         if work_dir is None:
             shutil.rmtree(work, ignore_errors=True)

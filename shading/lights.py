@@ -273,7 +273,7 @@ def capture_world(scene, width=None):
 def _render_world(world, width):
     import bpy
     from ..core.envmap import EnvironmentMap
-    from ..core.exr import read_exr
+    from .scene import render_to_exr
     height = max(width // 2, 1)
     work = tempfile.mkdtemp(prefix="brdfslices-world-")
     tmp_scene = bpy.data.scenes.new("BRDF Slices World Capture")
@@ -296,9 +296,6 @@ def _render_world(world, width):
         r.resolution_x, r.resolution_y, r.resolution_percentage = width, height, 100
         r.use_compositing = r.use_sequencer = False
         r.film_transparent = False
-        r.image_settings.file_format = "OPEN_EXR"
-        r.image_settings.color_depth = "32"
-        r.image_settings.color_mode = "RGB"
         tmp_scene.view_settings.view_transform = "Standard"
         tmp_scene.view_settings.look = "None"
         tmp_scene.view_settings.exposure = 0.0
@@ -309,14 +306,7 @@ def _render_world(world, width):
         c.pixel_filter_type = "BLACKMAN_HARRIS"
         c.filter_width = 0.01
         c.shading_system = False
-        path = os.path.join(work, "world.exr")
-        r.filepath = path
-        r.use_file_extension = False
-        bpy.ops.render.render(write_still=True, scene=tmp_scene.name)
-        if not os.path.isfile(path):
-            raise BRDFSlicesError(f"Blender did not render the world {world.name!r}")
-        channels, _ = read_exr(path)
-        pixels = np.stack([channels[ch] for ch in "RGB"], axis=-1).astype(np.float32)
+        pixels = render_to_exr(tmp_scene, os.path.join(work, "world.exr")).astype(np.float32)
     finally:
         bpy.data.scenes.remove(tmp_scene)
         if cam is not None:

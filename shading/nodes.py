@@ -138,6 +138,20 @@ class _Builder:
         self.feed(n.inputs["Vector"], self.combine(u, v, u))  # z is ignored
         return n.outputs["Color"]
 
+    def add_emission(self, total, colour, strength=1.0):
+        """``total`` (a shader socket or None) + Emission(``colour``, ``strength``), by Add Shader:
+        Cycles compiles each closure branch on its own (a colour sum of many lights runs out of
+        SVM stack)."""
+        emit = self.node("ShaderNodeEmission")
+        self.feed(emit.inputs["Color"], colour)
+        self.feed(emit.inputs["Strength"], strength)
+        if total is None:
+            return emit.outputs["Emission"]
+        add = self.node("ShaderNodeAddShader")
+        self.feed(add.inputs[0], total)
+        self.feed(add.inputs[1], emit.outputs["Emission"])
+        return add.outputs["Shader"]
+
     def group(self, tree, **inputs):
         n = self.node("ShaderNodeGroup", node_tree=tree)
         for name, value in inputs.items():
@@ -389,16 +403,7 @@ def ensure_env_group(image, key, directions, colours, filtering="closest"):
         out = b.group(light, Normal=gi["Normal"], Tangent=gi["Tangent"], Bitangent=gi["Bitangent"],
                       Direction=tuple(float(x) for x in d),
                       Color=tuple(float(x) for x in col) + (1.0,), **view).outputs["Color"]
-        emit = b.node("ShaderNodeEmission")
-        b.feed(emit.inputs["Color"], out)
-        b.feed(emit.inputs["Strength"], gi["Strength"])
-        if total is None:
-            total = emit.outputs["Emission"]
-        else:
-            add = b.node("ShaderNodeAddShader")
-            b.feed(add.inputs[0], total)
-            b.feed(add.inputs[1], emit.outputs["Emission"])
-            total = add.outputs["Shader"]
+        total = b.add_emission(total, out, gi["Strength"])
     if total is not None:
         group.links.new(total, go["Emission"])
     return group
@@ -724,16 +729,7 @@ def build_scene_group(name, image, filtering, kinds, world=None, world_slots=0):
         set_inputs(node, values)
         col = b.group(light, Normal=gi["Normal"], Tangent=gi["Tangent"], Bitangent=gi["Bitangent"],
                       Direction=node.outputs["Direction"], Color=node.outputs["Color"], **view).outputs["Color"]
-        emit = b.node("ShaderNodeEmission")
-        b.feed(emit.inputs["Color"], col)
-        emit.inputs["Strength"].default_value = 1.0
-        if total is None:
-            total = emit.outputs["Emission"]
-        else:
-            add = b.node("ShaderNodeAddShader")
-            b.feed(add.inputs[0], total)
-            b.feed(add.inputs[1], emit.outputs["Emission"])
-            total = add.outputs["Shader"]
+        total = b.add_emission(total, col)
     if total is not None:
         group.links.new(total, go["Emission"])
     return group

@@ -18,7 +18,7 @@ from ..core.errors import BRDFSlicesError
 from ..core.render import LIGHTS
 
 __all__ = ["PREVIEW_SCENE", "ENGINES", "engine_id", "setup_preview_scene", "render_preview", "build_sphere_mesh",
-           "expose_bundled_modules"]
+           "expose_bundled_modules", "render_to_exr"]
 
 PREVIEW_SCENE = "BRDF Slices Preview"
 ENGINES = {"cycles": "CYCLES", "eevee": "BLENDER_EEVEE"}
@@ -194,8 +194,6 @@ def render_preview(material, out_path, light="front", env=None, engine="cycles",
     back from the file (facts §7); returns float32 (size, size, 3), rows top-down.  One sample is
     enough for the BRDF Slices shaders (they are deterministic at the pixel centre).
     """
-    import bpy
-    from ..core.exr import read_exr
     from . import material as _material
     lights = [] if light is None else ([light] if isinstance(light, str) else list(light))
     for name in lights:
@@ -221,14 +219,26 @@ def render_preview(material, out_path, light="front", env=None, engine="cycles",
     _material.drive_suns(material, [scene.objects[f"{scene.name} Sun {name}"] for name in lights])
     _material.set_material_environment(material, env, env_lights, env_strength,
                                        lights_folder=lights_folder or os.path.dirname(os.path.abspath(out_path)))
+    scene.frame_set(1)
+    return render_to_exr(scene, out_path)
+
+
+def render_to_exr(scene, out_path):
+    """Render ``scene`` with its camera into the float EXR ``out_path``, written atomically (a
+    temporary file beside it, renamed) and read back from the file (facts §7: the Render Result
+    has no pixels headless); returns float32 (H, W, 3), rows top-down."""
+    import bpy
+    from ..core.exr import read_exr
     out_path = os.path.abspath(os.fspath(out_path))
     folder = os.path.dirname(out_path)
     if not os.path.isdir(folder):
         raise BRDFSlicesError(f"the output folder {folder} does not exist", out_path)
+    r = scene.render
+    r.image_settings.file_format = "OPEN_EXR"
+    r.image_settings.color_depth = "32"
+    r.image_settings.color_mode = "RGB"
     tmp = os.path.join(folder, f".{os.path.basename(out_path)}.{os.getpid()}.render.exr")
-    scene.render.filepath = tmp
-    scene.render.use_file_extension = False
-    scene.frame_set(1)
+    r.filepath, r.use_file_extension = tmp, False
     try:
         bpy.ops.render.render(write_still=True, scene=scene.name)
         if not os.path.isfile(tmp):

@@ -249,8 +249,9 @@ def apply_scene_lighting(material, lights, world, lights_folder=None, engine=Non
     filtering = "linear" if engine == "CYCLES" else material.get(_nodes._TAG + "_filtering", "closest")
     world_data = None if world is None else _nodes.world_images(world)
     kinds = tuple(light.kind for light in lights)
+    names = tuple(light.name for light in lights)
     slots = WORLD_SLOTS if engine == "CYCLES" else EEVEE_WORLD_SLOTS
-    signature = repr((kinds, None if world_data is None else (world_data[0].name, world_data[1].name, world_data[2]),
+    signature = repr((kinds, names, None if world_data is None else (world_data[0].name, world_data[1].name, world_data[2]),
                       slots, _nodes.has_raycast(), image.name, filtering, _nodes.GROUP_VERSION))
     scene_node = tree.nodes.get(_SCENE)
     group = scene_node.node_tree if scene_node is not None else None
@@ -259,6 +260,10 @@ def apply_scene_lighting(material, lights, world, lights_folder=None, engine=Non
         group = _nodes.build_scene_group(f"{_SCENE} {material.name}", image, filtering, kinds, world_data,
                                          slots if world_data is not None else 0)
         group[_nodes._TAG + "_signature"] = signature
+        for i, light in enumerate(lights):
+            obj = bpy.data.objects.get(light.name)
+            if obj is not None:
+                _nodes.drive_light(group.nodes[f"Light {i}"], obj)
         changed = True
     if scene_node is None:
         scene_node = tree.nodes.new("ShaderNodeGroup")
@@ -278,5 +283,7 @@ def apply_scene_lighting(material, lights, world, lights_folder=None, engine=Non
         tree.links.new(scene_node.outputs["Emission"], surface)
         changed = True
     for i, light in enumerate(lights):
-        changed |= _nodes.set_inputs(group.nodes[f"Light {i}"], _nodes.light_sample_inputs(light))
+        driven = _nodes.DRIVEN.get(light.kind, {})
+        values = {k: v for k, v in _nodes.light_sample_inputs(light).items() if k not in driven}
+        changed |= _nodes.set_inputs(group.nodes[f"Light {i}"], values)
     return changed

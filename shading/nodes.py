@@ -574,7 +574,7 @@ def ensure_point_sample_group():
     to = b.vec("SUBTRACT", target, pos)
     dist = b.vec("LENGTH", to)
     w = b.vec("NORMALIZE", to)
-    c = b.math("MULTIPLY", b.vec("DOT_PRODUCT", w0, gi["Spot Axis"]), -1.0)
+    c = b.math("MULTIPLY", b.vec("DOT_PRODUCT", w0, b.vec("NORMALIZE", gi["Spot Axis"])), -1.0)
     x = b.math("MINIMUM", b.math("MAXIMUM", b.math("MULTIPLY", b.math("SUBTRACT", c, gi["Spot Cos"]),
                                                     gi["Spot Smooth"]), 0.0), 1.0)
     spot = b.math("MULTIPLY", b.math("MULTIPLY", x, x), b.math("MULTIPLY_ADD", x, -2.0, 3.0))
@@ -682,6 +682,32 @@ def light_sample_inputs(light):
                            "Area": light.size_x * light.size_y * (math.pi / 4.0 if disk else 1.0)})
 
 
+DRIVEN = {"SUN": {"To Light": (2, "d")}, "POINT": {"Location": (3, "d")},
+          "SPOT": {"Location": (3, "d"), "Spot Axis": (2, "-d")}}
+"""Inputs of a light's sample node that follow its object through drivers: input -> (column of
+``matrix_world``, expression); the sample groups normalise the directions (object scale)."""
+
+
+def drive_light(node, light_object):
+    """Drive the location/direction inputs of a sample ``node`` from ``light_object``'s world
+    matrix (simple expressions: no Python drivers), so moving the light in the viewport is
+    followed by the depsgraph itself; colours and sizes are written by :mod:`.sync`."""
+    for name, (column, expression) in DRIVEN.get(light_object.data.type, {}).items():
+        sock = node.inputs[name]
+        for i in range(3):
+            sock.driver_remove("default_value", i)
+            fc = sock.driver_add("default_value", i)
+            fc.driver.type = "AVERAGE" if expression == "d" else "SCRIPTED"
+            if expression != "d":
+                fc.driver.expression = expression
+            var = fc.driver.variables.new()
+            var.name = "d"
+            var.type = "SINGLE_PROP"
+            var.targets[0].id_type = "OBJECT"
+            var.targets[0].id = light_object
+            var.targets[0].data_path = f"matrix_world[{column}][{i}]"  # RNA matrices are column-major
+
+
 def set_inputs(node, values):
     """Set ``node``'s input defaults from ``values`` (name -> value), writing only what differs."""
     changed = False
@@ -713,6 +739,8 @@ def build_scene_group(name, image, filtering, kinds, world=None, world_slots=0):
             group.interface.new_socket(sock_name, in_out="INPUT", socket_type=_V)
         group.interface.new_socket("Emission", in_out="OUTPUT", socket_type="NodeSocketShader")
     group.nodes.clear()
+    if group.animation_data is not None:
+        group.animation_data_clear()  # drivers of the previous layout's light nodes
     b = _Builder(group)
     gi, go = b.node("NodeGroupInput").outputs, b.node("NodeGroupOutput").inputs
     light = ensure_light_group(image, filtering)

@@ -390,3 +390,19 @@ def test_without_raycast_no_shadows_and_the_panel_says_so(lambert_image, monkeyp
     layout = Layout()
     panel.draw_lighting(layout, mat)
     assert not any("No shadows" in line for line in layout.lines)
+
+
+def test_drivers_follow_a_moved_light_without_a_sync(lambert_image):
+    mat = material.build_material("Scene drivers", lambert_image)
+    scene = overhead_scene("Drivers", mat)
+    sun = add_light(scene, "SUN", energy=1.0)
+    spot = add_light(scene, "SPOT", location=(0.0, 0.0, 2.0), energy=10.0)
+    sync.sync_material(mat, scene)
+    group = mat.node_tree.nodes["BRDF Slices Scene"].node_tree
+    sun.rotation_euler = (math.radians(90.0), 0.0, 0.0)
+    spot.location = (1.0, 2.0, 3.0)
+    scene.view_layers[0].update()  # the depsgraph evaluates the drivers
+    assert tuple(group.nodes["Light 0"].inputs["To Light"].default_value) == pytest.approx((0.0, -1.0, 0.0),
+                                                                                           abs=1e-6)
+    assert tuple(group.nodes["Light 1"].inputs["Location"].default_value) == pytest.approx((1.0, 2.0, 3.0))
+    assert tuple(group.nodes["Light 1"].inputs["Spot Axis"].default_value) == pytest.approx((0.0, 0.0, -1.0))

@@ -331,7 +331,7 @@ def drape_mesh(name, n=96, size=2.0):
     return mesh
 
 
-def build_demo_scene(path, hdri="sunrise", size=(320, 240), samples=32):
+def build_demo_scene(path, hdri="sunrise", size=(320, 240), samples=64):
     """Save the demo scene file: the draped cloth (``Cloth``), a ball beside it (the occluder),
     a ground plane, a world of Blender's bundled ``hdri`` and a sun, a camera; Cycles."""
     import bpy
@@ -386,7 +386,7 @@ def build_demo_scene(path, hdri="sunrise", size=(320, 240), samples=32):
     return path
 
 
-def demo_scene_stage(out_dir, reference_path, measurement_path=None, samples=32):  # noqa: ARG001
+def demo_scene_stage(out_dir, reference_path, measurement_path=None, samples=64):  # noqa: ARG001
     """``demo``: the demo fabric on a draped cloth beside a ball, lit by a bundled HDRI world and a
     sun with shadows (the node group, Cycles): ``scene.png`` (and ``scene.blend``) in ``out_dir``."""
     from ..core import io

@@ -406,3 +406,41 @@ def test_drivers_follow_a_moved_light_without_a_sync(lambert_image):
                                                                                            abs=1e-6)
     assert tuple(group.nodes["Light 1"].inputs["Location"].default_value) == pytest.approx((1.0, 2.0, 3.0))
     assert tuple(group.nodes["Light 1"].inputs["Spot Axis"].default_value) == pytest.approx((0.0, 0.0, -1.0))
+
+
+HEADLESS_SCRIPT = r"""
+import sys
+import bpy
+from brdf_slices import operators
+blend, out = sys.argv[1:3]
+operators.register()  # as Blender does at start-up for an enabled extension
+bpy.ops.wm.open_mainfile(filepath=blend)  # load_post: the world is captured, materials synced
+bpy.data.objects["Headless POINT"].data.energy *= 2.0  # a script's edit before the render
+scene = bpy.data.scenes["Headless"]
+scene.render.filepath = out
+bpy.ops.render.render(write_still=True, scene=scene.name)  # render_pre follows the light
+"""
+
+
+def test_saved_file_renders_headless_with_handlers(lambert_image, tmp_path):
+    """A saved scene-lit file opened in a fresh process with the handlers registered (what
+    ``blender -b file.blend -f 1`` does with the extension enabled) renders with its world and
+    lights, an edit made before the render included."""
+    mat = material.build_material("Scene headless", lambert_image)
+    scene = overhead_scene("Headless", mat)
+    point = add_light(scene, "POINT", location=(0.0, 0.0, 1.5), energy=100.0)
+    scene.world = bpy.data.worlds.new("Headless grey")
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.2, 0.2, 0.2, 1.0)
+    sync.sync_material(mat, scene)
+    blend = tmp_path / "headless.blend"
+    bpy.data.libraries.write(str(blend), {scene}, fake_user=True)
+    point.data.energy = 200.0
+    sync.sync_scene(scene)
+    want = render(scene, tmp_path / "here.exr", samples=16)
+    out = tmp_path / "there.exr"
+    proc = subprocess.run([sys.executable, "-c", HEADLESS_SCRIPT, str(blend), str(out)], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    got = read(out)
+    assert got.mean() == pytest.approx(want.mean(), rel=0.03)
+    assert np.abs(got - want).max() < 0.1 * want.max()

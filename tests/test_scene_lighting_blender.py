@@ -444,3 +444,34 @@ def test_saved_file_renders_headless_with_handlers(lambert_image, tmp_path):
     got = read(out)
     assert got.mean() == pytest.approx(want.mean(), rel=0.03)
     assert np.abs(got - want).max() < 0.1 * want.max()
+
+
+def test_cli_render_in_a_scene_file(lambert_image, tmp_path):
+    """``render INPUT --scene FILE.blend --object NAME``: the file's camera and lights; a missing
+    object is a one-line error; a file without lights or world renders black with a warning."""
+    from brdf_slices.core import io
+    src = tmp_path / "lambert.bin"
+    io.write_brdf(src, sr.lambertian((RHO,) * 3))
+    placeholder = test_scene.diffuse_material("CLI placeholder", (1.0, 1.0, 1.0))
+    scene = overhead_scene("CLI", placeholder)
+    blend_dark = tmp_path / "dark.blend"
+    bpy.data.libraries.write(str(blend_dark), {scene}, fake_user=True)
+    add_light(scene, "SUN", energy=3.0, angle=0.0)
+    blend = tmp_path / "lit.blend"
+    bpy.data.libraries.write(str(blend), {scene}, fake_user=True)
+    code = ("import sys; from brdf_slices import cli; sys.exit(cli.main(sys.argv[1:]))")
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-c", code, "render", str(src), *map(str, args)], capture_output=True,
+                              text=True, timeout=300)
+
+    proc = run("-o", tmp_path / "lit.exr", "--scene", blend, "--object", "CLI Plane", "--samples", "2")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    np.testing.assert_allclose(read(tmp_path / "lit.exr"), 3.0 * RHO / math.pi, rtol=1e-4)
+    proc = run("-o", tmp_path / "dark.exr", "--scene", blend_dark, "--object", "CLI Plane")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert not read(tmp_path / "dark.exr").any()
+    assert "no lights and no (or a black) world" in proc.stderr
+    proc = run("-o", tmp_path / "x.exr", "--scene", blend, "--object", "Nothing")
+    assert proc.returncode == 1 and "no mesh object 'Nothing'" in proc.stderr and "CLI Plane" in proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "x.exr").exists()

@@ -1,13 +1,15 @@
 """Calibrate the self-check: true raw PSNR − bootstrap PSNR per method (core/reconstruct/selfcheck.py).
 
 Run: ``nice .venv/bin/python benchmarks/tune_selfcheck.py [--methods a,b] [--write] [--geometries]``
-(about two minutes on two cores for every method).  The offset of each method is the mean of
-(true − bootstrap) over the tuning and demo sets, its ± the 90th percentile of the prediction
-error there; the generality families (``fibre``, ``retro``) are only reported, never fitted.
+(about six minutes on two cores for every method, three with ``--methods halfvector``).  The
+offset of each method is the mean of (true − bootstrap) over the tuning and demo sets, its ±
+the largest prediction error there (the 90th percentile left too many of the generality
+families outside); the generality families (``fibre``, ``retro``, ``paint``) are only
+reported, never fitted.
 Prints per set the prediction error's mean (bias), standard deviation (spread) and how many
 materials fall inside the ±, a per-material table of the default method, and the
 ``CALIBRATION`` line; ``--write`` puts that line into selfcheck.py.  ``--geometries`` adds the
-demo set at α = β = 90°, at α = 135°, β = 45° and off-grid (not calibrated there).
+demo set and the families at α = β = 90°, at α = 135°, β = 45° and off-grid (not calibrated there).
 """
 
 import argparse
@@ -64,7 +66,7 @@ def main():
     for method in methods:
         fit = [r for which in TUNING_SETS for r in data[which][method]]
         offset = float(np.mean([t - b for _, t, b in fit]))
-        band = math.ceil(10 * float(np.quantile([abs(t - b - offset) for _, t, b in fit], 0.9))) / 10
+        band = math.ceil(10 * max(abs(t - b - offset) for _, t, b in fit) - 1e-9) / 10
         calib[method] = (round(offset, 1), band)
         print(f"\n{method}: offset {offset:+.2f} dB, ± {band:.1f} dB (fitted on {' + '.join(TUNING_SETS)})")
         for which in sets:

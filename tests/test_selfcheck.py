@@ -52,12 +52,37 @@ def test_reconstruction_passed_in_gives_the_same(fabric):
 
 
 def test_bootstrap_turns_the_reconstruction(fabric):
-    """The turned table is R rotated by 60° (8 azimuth steps) about the normal, exactly."""
+    """The turned table is R rotated by 60° (8 azimuth steps) about the normal, exactly; the
+    pooled errors are those of the variants."""
     _, m = fabric
     rec = reconstruct(m)
     turned, again = selfcheck_module.bootstrap(m, "halfvector", reconstruction=rec)
     assert np.array_equal(turned, np.roll(rec.values, (8, 8), axis=(1, 3)))
     assert again.shape == turned.shape and not np.array_equal(again, turned)
+    sse, count = selfcheck_module.bootstrap_errors(m, "halfvector", reconstruction=rec, variants=[(60.0, 1)])
+    assert sse.shape == (6, 6) and count == turned.size
+    assert np.sum(sse) == pytest.approx(np.sum((again - turned) ** 2), rel=1e-12)
+    check = selfcheck(m, reconstruction=rec)
+    total = sum(np.sum(selfcheck_module.bootstrap_errors(m, "halfvector", reconstruction=rec, variants=[v])[0])
+                for v in selfcheck_module.VARIANTS)
+    peak = np.max(np.abs(m.samples()))
+    expected = 10 * np.log10(peak ** 2 / (total / (count * len(selfcheck_module.VARIANTS))))
+    assert check["bootstrap_psnr_db"] == pytest.approx(expected, abs=0.006)
+
+
+def test_bootstrap_keeps_the_rules_chosen_on_the_data():
+    """A material where halfvector switches rules in some subspaces: the bootstrap applies the
+    choices made on the real measurement, whatever the turned table would suggest."""
+    from brdf_slices.core.reconstruct import prepare
+    from brdf_slices.core.reconstruct.operator import channel_major
+    ref = models.tabulate(models.demo_materials()["paint_isotropic"])
+    m = simulate(ref)
+    op = prepare(m)
+    chosen = op.choices(channel_major(m.samples(), m.n_samples).T)
+    assert chosen  # the isotropic paint switches rules
+    frozen = selfcheck_module._frozen(op, chosen)
+    assert frozen.choices(None) is chosen and op.choices is not frozen.choices  # the cached operator is untouched
+    np.testing.assert_array_equal(frozen.apply(m.samples()), op.apply(m.samples()))
 
 
 def test_a_lambertian_is_exact():

@@ -7,17 +7,21 @@ the figure hardly follows the truth (docs/accuracy.md, "Self-check").  So the se
 asks the reconstruction ``R`` itself (B. Efron, "Bootstrap methods", Ann. Statist. 7, 1979:
 the fitted model stands in for the unknown truth):
 
-1. turn ``R`` about the normal by ``ROTATION`` (60°, whole grid steps: exact on the grid), so
-   the material's features move off the places the slices crossed;
+1. turn ``R`` about the normal (whole grid steps: exact on the grid), so the material's
+   features move off the places the slices crossed;
 2. measure the turned table along the measurement's own slices, with the diagonal family
-   shifted by one azimuth step (β + Δφ: the slices fall between the diagonal samples the
+   shifted by whole azimuth steps (β ± Δφ: the slices fall between the diagonal samples the
    data had, which an isotropic material, unchanged by any turn, needs to be tested at all);
-3. reconstruct that measurement with the same method and compare with the turned ``R``.
+3. reconstruct that measurement with the same method — with the rules it chose per subspace
+   on the real data, if it chooses any — and compare with the turned ``R``.
+
+The squared errors of three such bootstraps (``VARIANTS``: 60° and β + Δφ, 30° and β − Δφ,
+120° and β + Δφ) are pooled over the whole table.
 
 The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
 is smoother than the truth; a per-method offset measured on the tuning and demo sets
-(``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the 90th percentile
-of the prediction error there is the stated ±.
+(``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the largest
+prediction error there is the stated ±.
 
 The older leave-one-slice-out figure is still reported as ``held_out_psnr_db`` (a near lower
 bound, slices predicted from the rest with the method's own rule):
@@ -29,6 +33,7 @@ bound, slices predicted from the rest with the method's own rule):
   same half-vector azimuth (eq. 4–5).
 """
 
+import copy
 import warnings
 
 import numpy as np
@@ -40,15 +45,18 @@ from .geometry import subspace_geometries
 from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
 
-__all__ = ["selfcheck", "bootstrap", "held_out_errors", "CALIBRATION", "ROTATION"]
+__all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "held_out_errors", "CALIBRATION", "ROTATION", "VARIANTS"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
+# the bootstraps pooled by the self-check: (rotation degrees, diagonal shift in azimuth steps);
+# chosen on the tuning and demo sets (the smallest spread of a few tried, docs/accuracy.md)
+VARIANTS = ((60.0, 1), (30.0, -1), (120.0, 1))
 HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238 s at 91 801 samples)
 
 # method -> (offset dB, ± dB): predicted PSNR = bootstrap PSNR + offset, the mean of
-# (true − bootstrap) over the tuning and demo sets; ± = the 90th percentile of |true − predicted|
-# there (benchmarks/tune_selfcheck.py, which prints this line).
-CALIBRATION = {"linear": (-3.8, 1.0), "stencil": (-4.2, 0.8), "hybrid": (-3.8, 1.0), "auto": (-3.8, 1.0), "halfvector": (-4.9, 3.7)}
+# (true − bootstrap) over the tuning and demo sets; ± = the largest |true − predicted| there
+# (benchmarks/tune_selfcheck.py, which prints this line).
+CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.6, 1.2), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-5.6, 4.0)}
 
 _rows_cache = {}
 
@@ -121,14 +129,27 @@ def held_out_errors(measurement, method="halfvector", **params):
     return {k: a / n for k, (a, n) in sse.items()}
 
 
-def bootstrap(measurement, method="halfvector", rotation=ROTATION, reconstruction=None, **params):
-    """The bootstrap of the module docstring: ``(turned R, its reconstruction)`` as value arrays.
+def _frozen(op, chosen):
+    """A copy of a reconstruction operator that applies the rule choices ``chosen`` (those it
+    made on the real measurement) instead of choosing again from the samples it is given."""
+    frozen = copy.copy(op)
+    frozen.choices = lambda samples: chosen
+    return frozen
 
-    ``reconstruction`` is ``R`` if already at hand (a TabulatedBRDF of ``measurement``).
+
+def bootstrap(measurement, method="halfvector", rotation=ROTATION, shift=1, reconstruction=None, **params):
+    """One bootstrap of the module docstring: ``(turned R, its reconstruction)`` as value arrays.
+
+    R is turned by ``rotation`` degrees and measured with the diagonal family shifted by
+    ``shift`` azimuth steps.  ``reconstruction`` is R if already at hand (a TabulatedBRDF of
+    ``measurement``).  A method that chooses rules per subspace from the data (``halfvector``:
+    :meth:`.halfvector.HalfVectorOperator.choices`) keeps the choices it made on the real
+    measurement: the bootstrap measures the reconstruction that was made, not a new choice.
     """
-    from . import reconstruct
+    from . import prepare, reconstruct
     from ..brdf import TabulatedBRDF
     from ..slices import plan_of, simulate
+    from .operator import channel_major
     with warnings.catch_warnings():  # a fine grid's fallback was reported by the reconstruction itself
         warnings.simplefilter("ignore")
         rec = reconstruction if reconstruction is not None else reconstruct(measurement, method, **params)
@@ -136,8 +157,24 @@ def bootstrap(measurement, method="halfvector", rotation=ROTATION, reconstructio
         k = int(round(float(rotation) / grid.phi_step))
         turned = np.roll(np.asarray(rec.values, dtype=np.float64), (k, k), axis=(1, 3))
         table = TabulatedBRDF(grid, turned, channels=measurement.channels)
-        again = simulate(table, measurement.alpha, measurement.beta + grid.phi_step, plan=plan_of(measurement))
-        return turned, reconstruct(again, method, **params).values
+        again = simulate(table, measurement.alpha, measurement.beta + shift * grid.phi_step, plan=plan_of(measurement))
+        op = prepare(again, method, **params)
+        if not callable(getattr(op, "choices", None)) or method == "auto":
+            return turned, reconstruct(again, method, **params).values
+        chosen = prepare(measurement, method, **params).choices(channel_major(measurement.samples(),
+                                                                             measurement.n_samples).T)
+        return turned, _frozen(op, chosen).apply(again.samples())
+
+
+def bootstrap_errors(measurement, method="halfvector", reconstruction=None, variants=None, **params):
+    """Squared bootstrap error summed over ``variants`` ((rotation, shift) pairs, default
+    :data:`VARIANTS`) per subspace, (nθ, nθ), and the number of values it sums."""
+    sse, count = 0.0, 0
+    for rotation, shift in VARIANTS if variants is None else variants:
+        truth, test = bootstrap(measurement, method, rotation, shift, reconstruction, **params)
+        sse = sse + np.sum((test - truth) ** 2, axis=(1, 3, 4))
+        count += truth.size
+    return sse, count
 
 
 def _calibrated_geometry(measurement):
@@ -156,7 +193,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     "held_out_psnr_db", "relative_rms", "per_class": {|Δθ| degrees: bootstrap dB},
     "worst_pair": [θi, θv], "calibrated", "note"}``: the raw PSNR (dB, as
     :func:`core.metrics.psnr`) the reconstruction is expected to reach, ± ``uncertainty_db``
-    (the band held 90 % of the tuning and demo materials); ``relative_rms`` =
+    (the band held every tuning and demo material); ``relative_rms`` =
     10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
     False for geometries other than the calibration one (α = β = 180°, grid-aligned
     samples): then the ± is doubled.  ``reconstruction`` may pass the method's result if the
@@ -194,16 +231,18 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         inner = [(a, b) for a in theta for b in theta if a > 0 and b > 0]
         mean_err = float(np.mean(list(errors.values())))
         held = db(sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / theta.size ** 2)
-    truth, test = bootstrap(measurement, method, reconstruction=reconstruction, **params)
-    boot = db(float(np.mean((test - truth) ** 2)))
+    sse, count = bootstrap_errors(measurement, method, reconstruction=reconstruction, **params)
+    boot = db(float(np.sum(sse)) / count)
     offset, spread = CALIBRATION.get(method, CALIBRATION[family])
     calibrated = _calibrated_geometry(measurement)
     if not calibrated:  # the offsets were measured on the UTIA plan only
         spread = 2.0 * spread
     predicted = boot + offset
-    sse = np.sum((test - truth) ** 2, axis=(1, 3, 4))
     worst = np.unravel_index(np.argmax(sse), sse.shape)
-    classes = metrics.psnr_per_elevation_difference(truth, test, theta) if peak > 0 else {}
+    per_value = count / sse.size  # values per subspace (all variants)
+    delta = np.round(np.abs(theta[:, None] - theta[None, :]), 6)
+    classes = {float(d): db(float(np.sum(sse[delta == d])) / (per_value * np.sum(delta == d)))
+               for d in np.unique(delta)}
     result.update({
         "predicted_psnr_db": round(predicted, 2), "uncertainty_db": round(spread, 2),
         "bootstrap_psnr_db": round(boot, 2), "held_out_psnr_db": None if held is None else round(held, 2),

@@ -191,6 +191,11 @@ EEVEE_WORLD_SLOTS = 4
 """The same in EEVEE: its shader compiles every slot inline (llvmpipe: ~13 s for 4 slots)."""
 
 
+KEEP_WORLD = object()
+"""``apply_scene_lighting(world=KEEP_WORLD)``: keep the world capture the material holds."""
+_WORLD_IMAGES = _nodes._TAG + "_world_images"
+
+
 def uses_scene_lighting(material):
     return material.get(LIGHTING) == "scene"
 
@@ -242,12 +247,24 @@ def apply_scene_lighting(material, lights, world, lights_folder=None, engine=Non
     shader = material.get(_nodes._TAG + "_shader", "nodes")
     if shader == "osl":
         from . import osl
-        osl.set_scene_lights(node, lights, world, folder=lights_folder)  # the map: sampled inside its regions
+        if world is not KEEP_WORLD:
+            osl.set_scene_lights(node, lights, world, folder=lights_folder)  # the map: sampled inside its regions
+            return True
+        kept = {k: node.inputs[k].default_value for k in ("EnvRegions", "EnvMap", "EnvRegionCount") if k in node.inputs}
+        osl.set_scene_lights(node, lights, None, folder=lights_folder)
+        for key, value in kept.items():  # the world tables the node held
+            if node.inputs[key].default_value != value:
+                node.inputs[key].default_value = value
         return True
     tree = material.node_tree
     image = bpy.data.images[material[_nodes._TAG + "_lut"]]
     filtering = "linear" if engine == "CYCLES" else material.get(_nodes._TAG + "_filtering", "closest")
-    world_data = None if world is None else _nodes.world_images(world)
+    if world is KEEP_WORLD:
+        held = [bpy.data.images.get(name) for name in material.get(_WORLD_IMAGES, "").split("\n") if name]
+        world_data = (held[0], held[1], held[1].get(_WORLD_IMAGES)) if len(held) == 2 and all(held) else None
+    else:
+        world_data = None if world is None else _nodes.world_images(world)
+    material[_WORLD_IMAGES] = "" if world_data is None else f"{world_data[0].name}\n{world_data[1].name}"
     kinds = tuple(light.kind for light in lights)
     names = tuple(light.name for light in lights)
     slots = WORLD_SLOTS if engine == "CYCLES" else EEVEE_WORLD_SLOTS

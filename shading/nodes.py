@@ -817,4 +817,6 @@ def world_images(env):
     pool_w = min(WORLD_POOL_WIDTH, n)
     pool_h = -(-n // pool_w)
     table = np.concatenate([table, np.repeat(table[-1:], pool_w * pool_h - n, axis=0)])
-    return image(map_name, w, h, rgba), image(pool_name, pool_w, pool_h, table.reshape(pool_h, pool_w, 4)), n
+    pool_image = image(pool_name, pool_w, pool_h, table.reshape(pool_h, pool_w, 4))
+    pool_image[_TAG + "_world_images"] = n  # the entry count, for a material that keeps its world
+    return image(map_name, w, h, rgba), pool_image, n

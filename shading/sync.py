@@ -53,16 +53,17 @@ def scene_materials(scene):
 
 
 def _world(scene, capture):
-    """The scene's captured world, or the last one applied when it may not be captured now."""
-    from . import lights
+    """The scene's captured world, or the last one applied when it may not be captured now
+    (``material.KEEP_WORLD``: the one the materials hold, e.g. from the saved file)."""
+    from . import lights, material
     if capture:
         env = lights.capture_world(scene)
     else:
         found, env = lights.cached_world(scene.world)
         if not found:
-            env = _STATE["last_world"].get(scene.name)
             _warn(f"scene {scene.name!r}: the world changed since it was last captured; rendering with the "
                   "previous capture (it is captured again after the next change in the viewport or on load)")
+            return _STATE["last_world"].get(scene.name, material.KEEP_WORLD)
     _STATE["last_world"][scene.name] = env
     return env
 
@@ -91,7 +92,7 @@ def _sync(scene, mats, capture, lights, material):
     for text in warnings:
         _warn(text)
     env = _world(scene, capture)
-    if not found and env is None:
+    if not found and env is None:  # (KEEP_WORLD: the materials still hold a world)
         _warn(f"scene {scene.name!r} has no lights and no (or a black) world: BRDF Slices materials render black")
     folder = _lights_folder()
     for mat in mats:

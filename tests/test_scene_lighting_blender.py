@@ -475,3 +475,20 @@ def test_cli_render_in_a_scene_file(lambert_image, tmp_path):
     proc = run("-o", tmp_path / "x.exr", "--scene", blend, "--object", "Nothing")
     assert proc.returncode == 1 and "no mesh object 'Nothing'" in proc.stderr and "CLI Plane" in proc.stderr
     assert "Traceback" not in proc.stderr and not (tmp_path / "x.exr").exists()
+
+
+def test_an_uncaptured_world_keeps_the_capture_the_material_holds(lambert_image, tmp_path):
+    """In a render handler nothing may render: a world never captured in this session (a file
+    from elsewhere) keeps the capture stored in the material, with a warning."""
+    mat = material.build_material("Scene keep", lambert_image)
+    scene = overhead_scene("Keep", mat)
+    scene.world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.3, 0.3, 0.3, 1.0)
+    sync.sync_material(mat, scene)
+    want = render(scene, tmp_path / "a.exr", samples=4)
+    lights._CACHE.clear()
+    sync._STATE["last_world"].clear()
+    sync.sync_scene(scene, capture=False)
+    assert any("changed since it was last captured" in w for w in sync.last_warnings())
+    got = render(scene, tmp_path / "b.exr", samples=4)
+    assert got.mean() > 0.05 and np.array_equal(got, want)

@@ -47,10 +47,15 @@ def figures(items, methods, **simulate_options):
     return out
 
 
-def summary(rows, offset, band):
+def stats(rows, offset, band):
+    """(bias, spread, max |error|, inside the band, count) of the prediction error true − predicted."""
     err = np.array([t - (b + offset) for _, t, b in rows])
-    inside = int(np.sum(np.abs(err) <= band))
-    return f"bias {err.mean():+.2f} dB, spread {err.std():.2f} dB, max |error| {np.abs(err).max():.2f} dB, inside ± {band:.1f}: {inside}/{len(err)}"
+    return err.mean(), err.std(), np.abs(err).max(), int(np.sum(np.abs(err) <= band + 1e-9)), err.size
+
+
+def summary(rows, offset, band):
+    bias, spread, worst, inside, n = stats(rows, offset, band)
+    return f"bias {bias:+.2f} dB, spread {spread:.2f} dB, max |error| {worst:.2f} dB, inside ± {band:.1f}: {inside}/{n}"
 
 
 def main():
@@ -72,9 +77,17 @@ def main():
         for which in sets:
             tag = "fitted" if which in TUNING_SETS else "not fitted"
             print(f"  {which:7s} ({tag:10s}): {summary(data[which][method], calib[method][0], band)}")
+    print("\n| method | offset | ± | set | bias | spread | max error | inside ± |\n|---|---|---|---|---|---|---|---|")
+    for method in methods:
+        offset, band = calib[method]
+        for k, which in enumerate(sets):
+            bias, spread, worst, inside, n = stats(data[which][method], offset, band)
+            head = f"| `{method}` | {offset:+.1f} dB | {band:.1f} dB" if k == 0 else "| | |"
+            tag = "fitted" if which in TUNING_SETS else "not fitted"
+            print(f"{head} | {which} ({tag}) | {bias:+.2f} | {spread:.2f} | {worst:.2f} | {inside}/{n} |")
     if DEFAULT_METHOD in methods:
         offset, band = calib[DEFAULT_METHOD]
-        print(f"\n{DEFAULT_METHOD} per material | set | true | predicted ± | bootstrap | error")
+        print(f"\n| material | set | true | predicted | bootstrap | error |\n|---|---|---|---|---|---|")
         for which in sets:
             for name, t, b in data[which][DEFAULT_METHOD]:
                 print(f"| {name} | {which} | {t:.1f} | {b + offset:.1f} ± {band:.1f} | {b:.1f} | {t - b - offset:+.1f} |")

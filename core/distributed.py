@@ -16,7 +16,7 @@ import logging
 import os
 import time
 
-from .batch import FAILED, Result, _result, call, record_skipped
+from .batch import FAILED, Collector, Result, _result, call
 from .errors import BRDFSlicesError
 
 __all__ = ["run_tasks_dask", "client_for"]
@@ -40,30 +40,40 @@ def client_for(scheduler="local", n_workers=2):
         raise BRDFSlicesError(f"cannot reach the Dask scheduler at {scheduler} ({error})") from None
 
 
-def run_tasks_dask(tasks, worker, scheduler="local", n_workers=2, skipped=(), progress=None, retries=1):
-    """:func:`core.batch.run_tasks` on Dask: the same tasks, worker, results and progress."""
-    from dask.distributed import as_completed
-    tasks = list(tasks)
-    done = record_skipped(skipped, progress)
+def run_tasks_dask(tasks, worker, scheduler="local", n_workers=2, skipped=(), progress=None, retries=1,
+                   on_result=None, stop=None):
+    """:func:`core.batch.run_tasks` on Dask: the same tasks, worker, results, progress,
+    ``on_result``, ``stop`` and :class:`core.batch.FatalError`.  Tasks not finished when the run
+    ends are cancelled; a LocalCluster's worker processes end with it, a task already running on
+    a cluster elsewhere may still finish (its files go to staging and the commit of
+    ``operators.library`` tolerates it)."""
+    from dask.distributed import wait
+    collect = Collector(tasks, skipped, progress, on_result, stop)
+    tasks = collect.tasks
     if tasks:
         client, cluster = client_for(scheduler, n_workers)
         try:
             stamp = f"{os.getpid()}-{time.time_ns()}"
             futures = {client.submit(call, worker, t.payload, key=f"brdfslices-{stamp}-{i}", pure=False,
                                      retries=retries): t for i, t in enumerate(tasks)}
-            for future in as_completed(futures):
-                task = futures[future]
+            while futures and not collect.ended:
                 try:
-                    result = _result(task, *future.result())
-                except Exception as error:  # KilledWorker, lost connection: this task only
-                    result = Result(task.key, task.label, FAILED, reason=f"Dask: {type(error).__name__}: {error}")
-                done[task.key] = result
-                if progress:
-                    progress.update(result)
+                    ready = wait(list(futures), timeout=0.25, return_when="FIRST_COMPLETED").done
+                except TimeoutError:
+                    continue  # (a stop request is looked at every 0.25 s)
+                for future in ready:
+                    task = futures.pop(future)
+                    try:
+                        result = _result(task, *future.result())
+                    except Exception as error:  # KilledWorker, lost connection: this task only
+                        result = Result(task.key, task.label, FAILED, reason=f"Dask: {type(error).__name__}: {error}")
+                    collect.add(task, result)
+                    if collect.ended:
+                        break
+            if futures:
+                client.cancel(list(futures), force=True)
         finally:
             client.close()
             if cluster is not None:
                 cluster.close()
-    if progress:
-        progress.close()
-    return [done[k] for k in [r.key for r in skipped] + [t.key for t in tasks]]
+    return collect.results()

@@ -21,6 +21,7 @@ manifest.  Files and folders the manifest does not list are never touched.
 The worker (:func:`export_task`) needs bpy; everything else here is plain Python.
 """
 
+import errno
 import json
 import os
 import re
@@ -32,7 +33,9 @@ import uuid
 import numpy as np
 
 from ..core import batch
+from ..core.cancel import Cancelled, Interrupts
 from ..core.errors import BRDFSlicesError
+from ..core.filelock import FileLock, LockHeld
 from ..core.measurement import AXIAL
 from ..core.names import safe_filename
 
@@ -42,6 +45,9 @@ CATALOGS = "blender_assets.cats.txt"
 DEFAULT_CATALOG = "BRDF Slices"
 INPUT_EXTENSIONS = (".bin", ".exr", ".csv")
 STAGING = ".brdf_slices-staging"
+ENTRY = ".brdf_slices-entry.json"
+"""In every material folder: its manifest entry and input key, written with the folder (adoption)."""
+LOCK = ".brdf_slices-lock"
 _UUID_NAMESPACE = uuid.UUID("6c1d2f2e-5b0c-4a57-9a53-0b9b7d7c1f61")
 PREVIEW_LIGHTS = ("front", "left")
 ANISOTROPIC = 0.05
@@ -113,17 +119,47 @@ def update_catalogs(folder, catalog_path):
     return cid
 
 
+FAULT = None
+"""Fault injection for the tests (tests/test_library_faults.py): called as ``FAULT(point)`` at the
+points where a crash or a failing write matters; None in normal use."""
+
+
+def _fault(point):
+    if FAULT is not None:
+        FAULT(point)
+
+
 def _write_text(path, text):
+    """Write ``path`` atomically: a temporary file beside it, flushed to disk, then renamed over
+    it, so a crash leaves either the old or the new content (the temporary file, if any, is
+    removed by the next run: :func:`_clean_leftovers`)."""
     tmp = os.path.join(os.path.dirname(path), f".{os.path.basename(path)}.{os.getpid()}.tmp")
     try:
         with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
+            half = len(text) // 2
+            f.write(text[:half])
+            _fault(f"write {os.path.basename(path)}")  # a crash or a full disk in the middle of the file
+            f.write(text[half:])
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(tmp, path)
+        _fsync_folder(os.path.dirname(path))
     except OSError as error:
         raise BRDFSlicesError(f"cannot write the file ({error.strerror or error})", path) from None
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+def _fsync_folder(folder):
+    """Make a rename in ``folder`` durable (POSIX; Windows has no directory handles for this)."""
+    if os.name == "nt":
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 # --- manifest -----------------------------------------------------------------------------------
@@ -162,22 +198,35 @@ def _outputs_intact(folder, files):
                                batch.file_sha256(os.path.join(folder, rel)) == sha for rel, sha in files.items())
 
 
-def _owned(manifest):
-    owned = set()
-    for entry in manifest["entries"].values():
-        owned.add(entry["folder"])
-    return owned
+def read_entry(material_folder):
+    """``(input key, manifest entry)`` from a material folder's entry file, or None (no file,
+    unreadable, or not ours)."""
+    try:
+        with open(os.path.join(material_folder, ENTRY), encoding="utf-8") as f:
+            data = json.load(f)
+        if data.get("format") == "brdf_slices_entry" and isinstance(data.get("entry"), dict):
+            return data["key"], data["entry"]
+    except (OSError, ValueError, AttributeError, KeyError):
+        pass
+    return None
 
 
-def _unique_folder(stem, used, folder):
-    """A folder name for a new entry: not used by another entry, not an existing file or folder
-    we do not own."""
+def _folder_for(path, stem, used, folder):
+    """The folder of an input without a manifest entry: the first of ``<name>``, ``<name>-2``,
+    ... that is not another entry's and either does not exist or holds this input's entry file
+    (exported by a run that crashed before recording it: reused, never duplicated)."""
     base = safe_filename(stem, "material")
     name, k = base, 1
-    while name in used or os.path.exists(os.path.join(folder, name)):
+    while True:
+        if name not in used:
+            here = os.path.join(folder, name)
+            if not os.path.lexists(here):
+                return name
+            found = read_entry(here)
+            if found is not None and found[0] == path:
+                return name
         k += 1
         name = f"{base}-{k}"
-    return name
 
 
 # --- planning ---------------------------------------------------------------------------------
@@ -192,15 +241,23 @@ def export_settings(method=None, params=None, shader="nodes", rotation=0.0, cata
             "preview_size": int(preview_size), "preview_samples": int(preview_samples)}
 
 
+def _complete(folder, entry, input_sha, settings_sha):
+    return (entry is not None and input_sha is not None and entry.get("input_sha256") == input_sha
+            and entry.get("settings_sha256") == settings_sha and _outputs_intact(folder, entry.get("files", {})))
+
+
 def plan(paths, folder, settings, force=False):
     """Split the inputs into tasks to run and skipped results; returns ``(tasks, skipped, manifest)``.
 
     Input hashes are computed here (the main process); an unreadable input becomes a task too,
-    so it fails with its reason like any bad input."""
+    so it fails with its reason like any bad input.  A material folder that is complete on disk
+    but not (or not yet) in the manifest - a crash came between its commit and its record - is
+    adopted: its entry file names this input, its input and settings hashes match and every file
+    it lists has its recorded hash; the manifest entry is then taken from it (save the manifest)."""
     manifest = load_manifest(folder)
     entries = manifest["entries"]
     settings_sha = batch.settings_sha256(settings)
-    used = _owned(manifest)
+    used = {entry["folder"] for entry in entries.values()}
     catalog_id = catalog_uuid(settings["catalog"])
     tasks, skipped = [], []
     for path in paths:
@@ -211,40 +268,37 @@ def plan(paths, folder, settings, force=False):
             input_sha = None
         entry = entries.get(path)
         if entry is None:
-            sub = _unique_folder(stem, used, folder)
+            sub = _folder_for(path, stem, used, folder)
             used.add(sub)
             name = sub if sub != safe_filename(stem, "material") else stem
         else:
             sub, name = entry["folder"], entry["name"]
-        if (not force and entry is not None and input_sha is not None and entry.get("input_sha256") == input_sha
-                and entry.get("settings_sha256") == settings_sha and _outputs_intact(folder, entry.get("files", {}))):
+        if not force and _complete(folder, entry, input_sha, settings_sha):
             skipped.append(batch.Result(path, name, batch.SKIPPED, reason="unchanged (same content hash)"))
+            continue
+        on_disk = read_entry(os.path.join(folder, sub))
+        if (not force and on_disk is not None and on_disk[0] == path and on_disk[1].get("folder") == sub
+                and _complete(folder, on_disk[1], input_sha, settings_sha)):
+            entries[path] = on_disk[1]
+            skipped.append(batch.Result(path, on_disk[1]["name"], batch.SKIPPED,
+                                        reason="complete on disk, now recorded (a run ended before recording it)"))
             continue
         tasks.append(batch.Task(path, name, {
             "input": path, "input_sha256": input_sha, "library": folder, "folder": sub, "name": name,
             "settings": settings, "settings_sha256": settings_sha, "catalog_id": catalog_id,
+            "owned": sorted((entry or {}).get("files", {})),
         }))
     return tasks, skipped, manifest
 
 
 def apply_results(folder, manifest, results):
-    """Record the finished tasks in the manifest and remove the files they no longer use
-    (owned files only: those the previous entry listed)."""
+    """Record the finished tasks in the manifest (the files an entry no longer uses went with
+    its previous folder, :func:`_commit`)."""
     entries = manifest["entries"]
     for r in results:
-        if r.status != batch.DONE:
-            continue
-        value = r.value
-        old = entries.get(r.key)
-        if old is not None:
-            for rel in old.get("files", {}):
-                if rel not in value["files"]:
-                    try:
-                        os.remove(os.path.join(folder, rel))
-                    except OSError:
-                        pass
-        entries[r.key] = {k: value[k] for k in ("name", "folder", "input_sha256", "settings_sha256", "files",
-                                                "metadata")}
+        if r.status == batch.DONE:
+            entries[r.key] = {k: r.value[k] for k in ("name", "folder", "input_sha256", "settings_sha256", "files",
+                                                      "metadata")}
     return manifest
 
 
@@ -370,7 +424,64 @@ def export_material(payload):
     thumbnail, catalog, tags and metadata, writes the .blend with ``bpy.data.libraries.write``
     (only the material and what it uses) and the BRDF as UTIA .bin and mosaic EXR.  All files
     go to a staging folder first and are moved in at the end; every ID block it made is
-    removed again, whatever happens.  Returns the manifest entry."""
+    removed again, whatever happens.  The material's folder is then replaced in one rename
+    (:func:`_commit`), its entry file inside.  Returns the manifest entry.  A failure to write
+    into the library (full disk, read-only or vanished folder) raises ``core.batch.FatalError``:
+    it would fail every other material too, so it ends the run."""
+    try:
+        return _export_material(payload)
+    except (batch.FatalError, Cancelled):
+        raise
+    except Exception as error:
+        reason = _write_failure(error, payload["library"])
+        if reason is None:
+            raise
+        raise batch.FatalError(f"cannot write into the library folder ({reason})", payload["library"]) from None
+
+
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EROFS, getattr(errno, "EDQUOT", errno.ENOSPC)}
+
+
+def _write_failure(error, library):
+    """Why ``error``, raised while exporting a material, means that nothing can be written into
+    ``library`` (None when it does not): a full disk or quota, a read-only file system (from the
+    errno of the error or of the error it replaced), or a folder that is gone or refuses a new
+    file (the writers of Blender give no errno, so the folder is tried)."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        seen.add(id(error))
+        if isinstance(error, OSError) and error.errno in _WRITE_ERRNOS:
+            return os.strerror(error.errno)
+        error = error.__cause__ or error.__context__
+    if not os.path.isdir(library):
+        return "the folder is gone"
+    probe = os.path.join(library, f".brdf_slices-probe-{os.getpid()}")
+    try:
+        with open(probe, "wb") as f:
+            f.write(b"0" * 4096)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as failure:
+        return failure.strerror or str(failure)
+    finally:
+        if os.path.exists(probe):
+            os.remove(probe)
+    if shutil.disk_usage(library).free < (1 << 20):
+        return os.strerror(errno.ENOSPC)
+    return None
+
+
+_STOP = [None]
+"""The stop request of an export running in this process (``core.cancel.Interrupts``), looked at
+between the steps of a material; worker processes are ended from outside instead."""
+
+
+def _checkpoint():
+    if _STOP[0] is not None:
+        _STOP[0].check()
+
+
+def _export_material(payload):
     import bpy
     from ..core import io
     from ..core.brdf import UTIA_GRID, TabulatedBRDF
@@ -384,7 +495,7 @@ def export_material(payload):
     opts = payload["settings"]
     target = os.path.join(library, sub)
     staging = os.path.join(library, STAGING, f"{sub}-{os.getpid()}-{time.time_ns()}")
-    os.makedirs(staging)
+    os.makedirs(staging)  # (an OSError here: the caller decides whether the library is writable)
     start = time.perf_counter()
     scene = _worker_scene(opts) if _WORKER["ready"] else None
     tx = pipeline.Transaction().__enter__()
@@ -396,6 +507,7 @@ def export_material(payload):
             scene.render.threads_mode = 'FIXED'
             scene.render.threads = int(payload["threads"])
         data, warnings = pipeline.read_input(path)
+        _checkpoint()
         # In the user's session a material may have the name already: it steps aside meanwhile.
         clash = bpy.data.materials.get(name)
         if clash is not None:
@@ -406,6 +518,7 @@ def export_material(payload):
             m = opts["method"] or s.method
             s.set_parameters(m, methods.coerce_parameters(m, dict(opts["params"])))
         brdf, report = pipeline.reconstruct_material(mat, opts["method"])
+        _checkpoint()
         image = pipeline.bake_material(mat, folder=staging)
         lut_name = os.path.basename(bpy.path.abspath(image.filepath))
         pipeline.build_material(mat, rotation=np.radians(opts["rotation"]), shader=opts["shader"], suns=[])
@@ -413,6 +526,7 @@ def export_material(payload):
         pixels = shading_scene.render_preview(mat, preview_path, light=list(PREVIEW_LIGHTS),
                                               size=opts["preview_size"], samples=opts["preview_samples"],
                                               scene=scene)
+        _checkpoint()
         suns = [scene.objects[f"{scene.name} Sun {light}"] for light in PREVIEW_LIGHTS]
         _freeze_suns(mat, suns)
         scene.objects[f"{scene.name} Sphere"].data.materials.clear()
@@ -467,23 +581,93 @@ def export_material(payload):
         blend = f"{sub}.blend"
         bpy.data.libraries.write(os.path.join(staging, blend), {mat}, fake_user=True, path_remap='NONE',
                                  compress=True)
+        if not os.path.isfile(os.path.join(staging, blend)):
+            raise BRDFSlicesError("Blender did not write the file", os.path.join(staging, blend))
         written.append(blend)
-        os.makedirs(target, exist_ok=True)
-        for f in written:  # the .blend last: it is what the asset browser reads
-            os.replace(os.path.join(staging, f), os.path.join(target, f))
-        files = {f"{sub}/{f}": batch.file_sha256(os.path.join(target, f)) for f in written}
+        _fault("staged")
+        files = {f"{sub}/{f}": batch.file_sha256(os.path.join(staging, f)) for f in written}
         metadata["seconds"] = round(time.perf_counter() - start, 3)
-        return {"name": mat.name, "folder": sub, "input_sha256": payload["input_sha256"],
-                "settings_sha256": payload["settings_sha256"], "files": files, "metadata": metadata}
+        entry = {"name": mat.name, "folder": sub, "input_sha256": payload["input_sha256"],
+                 "settings_sha256": payload["settings_sha256"], "files": files, "metadata": metadata}
+        _write_text(os.path.join(staging, ENTRY), json.dumps(
+            {"format": "brdf_slices_entry", "version": LIBRARY_VERSION, "key": path, "entry": entry},
+            indent=1, sort_keys=True) + "\n")
+        _checkpoint()  # the last point where a cancel leaves the library as it was
+        _commit(staging, library, sub, payload.get("owned", ()))
+        _fault("committed")
+        return entry
     finally:
         tx.remove_created()
         if clash is not None:
             clash.name = name
         shutil.rmtree(staging, ignore_errors=True)
+
+
+PREVIOUS = ".previous-"
+"""``DIR/.brdf_slices-staging/<name>.previous-<pid>-<ns>``: a material's previous folder, renamed
+aside while the new one takes its place."""
+
+
+def _commit(built, library, sub, owned=()):
+    """Make the finished folder ``built`` (in staging) the material folder ``DIR/<sub>``.
+
+    A new material is one rename.  A previous folder is first renamed aside into staging, then
+    ``built`` takes its place, then the aside folder is removed; the files in it that this tool
+    did not write (neither in ``owned``, the previous entry's files, nor in its entry file) are
+    moved into the new folder first.  A crash between the two renames leaves the previous folder
+    aside, and the next run puts it back (:func:`_clean_leftovers`), so the library holds either
+    the previous material or the new one, never a mixture."""
+    target = os.path.join(library, sub)
+    aside = os.path.join(library, STAGING, f"{sub}{PREVIOUS}{os.getpid()}-{time.time_ns()}")
+    for _ in range(5):  # (another writer of the same folder - a task of a cluster's killed run - may race)
         try:
-            os.rmdir(os.path.join(library, STAGING))
+            os.rename(built, target)
+            break
         except OSError:
-            pass
+            if not os.path.isdir(target):
+                raise
+        try:
+            os.rename(target, aside)
+        except FileNotFoundError:
+            continue
+        _fault("aside")
+    else:
+        raise BRDFSlicesError("cannot replace the material folder", target)
+    _fsync_folder(library)
+    if os.path.isdir(aside):
+        _keep_foreign(aside, target, sub, owned)
+        shutil.rmtree(aside, ignore_errors=True)
+
+
+def _keep_foreign(previous, target, sub, owned):
+    """Move what someone else put into a material's previous folder into its new one."""
+    ours = set(owned) | set((read_entry(previous) or ("", {}))[1].get("files", {}))
+    for name in os.listdir(previous):
+        if name != ENTRY and f"{sub}/{name}" not in ours and not os.path.lexists(os.path.join(target, name)):
+            os.rename(os.path.join(previous, name), os.path.join(target, name))
+
+
+def _clean_leftovers(library, manifest):
+    """What a run that ended abruptly (a crash, SIGKILL, a full disk) left, removed by the next
+    one, which holds the lock: a previous material folder still aside goes back in place (or
+    gives up the foreign files it holds), then the staging folder (half-written materials) and
+    the temporary files of the manifest and catalog are removed."""
+    staging = os.path.join(library, STAGING)
+    if os.path.isdir(staging):
+        owned = {e["folder"]: list(e.get("files", {})) for e in manifest["entries"].values()}
+        for name in sorted(os.listdir(staging)):
+            if PREVIOUS not in name or not os.path.isdir(os.path.join(staging, name)):
+                continue
+            sub = name.rsplit(PREVIOUS, 1)[0]
+            aside, target = os.path.join(staging, name), os.path.join(library, sub)
+            if not os.path.lexists(target):
+                os.rename(aside, target)
+            else:
+                _keep_foreign(aside, target, sub, owned.get(sub, ()))
+        shutil.rmtree(staging, ignore_errors=True)
+    for name in os.listdir(library):
+        if name.endswith(".tmp") and name.startswith((f".{MANIFEST}.", f".{CATALOGS}.")):
+            os.remove(os.path.join(library, name))
 
 
 def _description(m):
@@ -516,84 +700,61 @@ def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress
     ``jobs``: worker processes (``core.batch``); ``scheduler``: ``"local"`` or a Dask scheduler
     address (``core.distributed``; ``jobs`` local workers).  ``progress``: True (a bar on
     stderr), False, or an object with ``update(result)`` and ``close()``.  ``options``: see
-    :func:`export_settings`.  Returns ``(results, seconds)``; the manifest and catalog file are
-    updated for the materials that were exported."""
+    :func:`export_settings`.  Returns ``(results, seconds)``.  Each finished material is recorded
+    in the manifest at once; SIGINT (Ctrl-C) or SIGTERM ends the workers and returns with the
+    inputs not finished CANCELLED (run again to resume).  A library that cannot be written raises
+    BRDFSlicesError naming it."""
     start = time.perf_counter()
     output = os.path.abspath(output)
     if os.path.exists(output) and not os.path.isdir(output):
         raise BRDFSlicesError("the library output must be a folder", output)
-    os.makedirs(output, exist_ok=True)
+    try:
+        os.makedirs(output, exist_ok=True)
+    except OSError as error:
+        raise BRDFSlicesError(f"cannot create the library folder ({error.strerror or error})", output) from None
     paths = collect_inputs(inputs, exclude=output)
     if not paths:
         raise BRDFSlicesError("no input files (.bin, .exr, .csv) found in " + ", ".join(map(str, inputs)))
     settings = export_settings(**options)
-    with _library_lock(output):
-        return _export(paths, output, settings, jobs, scheduler, force, progress, in_process, start)
-
-
-LOCK = ".brdf_slices-lock"
+    with _library_lock(output), Interrupts() as stop:
+        return _export(paths, output, settings, jobs, scheduler, force, progress, in_process, start, stop)
 
 
 class _library_lock:
-    """``DIR/.brdf_slices-lock`` (holding the pid) while an export runs: a second export of the
-    same library refuses to start instead of overwriting the first one's manifest.  A lock left
-    by a process that no longer runs is taken over."""
+    """``DIR/.brdf_slices-lock`` locked by the operating system (``core.filelock``) while an export
+    runs: a second export of the same library refuses to start instead of interleaving with the
+    first.  The kernel releases it when the process ends, however it ends."""
 
     def __init__(self, folder):
-        self.path = os.path.join(folder, LOCK)
+        self.folder = folder
+        self.lock = FileLock(os.path.join(folder, LOCK))
 
     def __enter__(self):
-        for _ in range(2):
-            try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-            except FileExistsError:
-                try:
-                    with open(self.path, encoding="utf-8") as f:
-                        pid = int(f.read().strip() or 0)
-                except (OSError, ValueError):
-                    pid = 0
-                if pid and pid != os.getpid() and _alive(pid, self.path):
-                    raise BRDFSlicesError(f"another export (process {pid}) is writing this library; "
-                                          f"wait for it, or remove {LOCK} if it is gone",
-                                          os.path.dirname(self.path)) from None
-                try:
-                    os.remove(self.path)  # stale
-                except OSError:
-                    pass
-                continue
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(str(os.getpid()))
-            return self
-        raise BRDFSlicesError("cannot take the library lock", self.path)
+        try:
+            self.lock.acquire()
+        except LockHeld:
+            raise BRDFSlicesError("another export is writing this library right now; run this one again "
+                                  "when it has finished", self.folder) from None
+        except OSError as error:
+            raise BRDFSlicesError(f"cannot write into the library folder ({error.strerror or error})",
+                                  self.folder) from None
+        return self
 
     def __exit__(self, *exc):
-        try:
-            os.remove(self.path)
-        except OSError:
-            pass
+        self.lock.release()
         return False
 
 
-def _alive(pid, path):
-    if os.name == "nt":  # there os.kill would end the process: a lock younger than 6 h counts
-        try:
-            return time.time() - os.path.getmtime(path) < 6 * 3600
-        except OSError:
-            return False
+def _export(paths, output, settings, jobs, scheduler, force, progress, in_process, start, stop):
+    manifest = load_manifest(output)
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OSError):
-        return True
-    return True
-
-
-def _export(paths, output, settings, jobs, scheduler, force, progress, in_process, start):
+        _clean_leftovers(output, manifest)
+    except OSError as error:
+        raise BRDFSlicesError(f"cannot write into the library folder ({error.strerror or error})", output) from None
     tasks, skipped, manifest = plan(paths, output, settings, force=force)
+    save_manifest(output, manifest)  # (materials adopted from the disk; written only when it changed)
     if tasks:
         update_catalogs(output, settings["catalog"])  # (only written when the catalog is missing)
-        shutil.rmtree(os.path.join(output, STAGING), ignore_errors=True)  # left by a killed run
     if scheduler == "local" and not can_spawn_bpy_workers():
         raise BRDFSlicesError("--scheduler local needs the bpy module (./brdfslices): Blender's own Python "
                               "cannot start bpy worker processes")
@@ -609,14 +770,38 @@ def _export(paths, output, settings, jobs, scheduler, force, progress, in_proces
         for t in tasks:
             t.payload["threads"] = max(1, (os.cpu_count() or 1) // workers)
     bar = progress if hasattr(progress, "update") else batch.Progress(len(paths), title="library") if progress else None
-    if scheduler:
-        from ..core.distributed import run_tasks_dask
-        results = run_tasks_dask(tasks, export_task, scheduler=scheduler, n_workers=workers, skipped=skipped,
-                                 progress=bar)
-    else:
-        results = batch.run_tasks(tasks, export_material if in_process else export_task, jobs=workers,
-                                  skipped=skipped, progress=bar, in_process=in_process)
-    save_manifest(output, apply_results(output, manifest, results))
+    recorded = []
+
+    def record(result):
+        """The manifest gets each finished material at once (atomically): a crash later loses nothing."""
+        if result.status == batch.DONE:
+            try:
+                save_manifest(output, apply_results(output, manifest, [result]))
+            except BRDFSlicesError as error:  # the material is on disk; the next run adopts it
+                raise batch.FatalError(error.problem, error.path) from None
+            recorded.append(result.key)
+            _fault("recorded")
+
+    _STOP[0] = stop if in_process else None
+    try:
+        if scheduler:
+            from ..core.distributed import run_tasks_dask
+            results = run_tasks_dask(tasks, export_task, scheduler=scheduler, n_workers=workers, skipped=skipped,
+                                     progress=bar, on_result=record, stop=stop)
+        else:
+            results = batch.run_tasks(tasks, export_material if in_process else export_task, jobs=workers,
+                                      skipped=skipped, progress=bar, in_process=in_process, on_result=record,
+                                      stop=stop)
+    except batch.FatalError as error:  # the library cannot be written (by a worker, or the manifest)
+        raise BRDFSlicesError(f"{error.problem}; the run stopped. What the library held before is unchanged"
+                              f"{f' and the {len(recorded)} materials finished in this run are recorded' if recorded else ''}"
+                              "; run the same command again to resume", error.path) from None
+    finally:
+        _STOP[0] = None
+        try:
+            os.rmdir(os.path.join(output, STAGING))
+        except OSError:
+            pass
     return results, time.perf_counter() - start
 
 
@@ -769,4 +954,10 @@ def run(args):
         rotation=args.rotation, catalog=args.catalog, preview_size=args.preview_size,
         preview_samples=args.preview_samples)
     print(batch.summary(results, title=f"library {os.path.abspath(args.output)}", seconds=seconds))
-    return 1 if any(r.status == batch.FAILED for r in results) else 0
+    c = batch.counts(results)
+    if c[batch.CANCELLED]:
+        print(f"interrupted: the {c[batch.DONE]} materials finished in this run are kept and recorded in "
+              f"{os.path.join(os.path.abspath(args.output), MANIFEST)}; {c[batch.CANCELLED]} inputs were not "
+              "exported. Run the same command again to resume: finished materials are skipped.")
+        return 130
+    return 1 if c[batch.FAILED] else 0

@@ -1,8 +1,11 @@
 """The tables of docs/accuracy.md: per material, per |Δθ| class, device mode, off-grid samples.
 
-Run: ``.venv/bin/python benchmarks/accuracy_tables.py [--renders] [--json OUT.json]``.
+Run: ``.venv/bin/python benchmarks/accuracy_tables.py [--renders] [--plans] [--json OUT.json]``.
 Raw PSNR (dB) of the full table, as ``./brdfslices evaluate``; ``--renders`` adds reference
-renders (front and left sun, the grace environment map when ../shared/envmaps has it).
+renders (front and left sun, the grace environment map when ../shared/envmaps has it), also
+with a retro-reflection slice family measured besides the classic two; ``--plans`` the other
+α, β of issue 12 (90°/90°, 135°/45°) on every set, the generality families reported apart
+(nothing is tuned on them).
 """
 
 import argparse
@@ -13,9 +16,10 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from tuning import tables  # noqa: E402
+from tuning import REPORT_SETS, materials, tables  # noqa: E402
 
-from brdf_slices.core import metrics, render  # noqa: E402
+from brdf_slices.core import metrics, models, render  # noqa: E402
+from brdf_slices.core.measurement import RETRO  # noqa: E402
 from brdf_slices.core.brdf import UTIA_GRID  # noqa: E402
 from brdf_slices.core.reconstruct import DEFAULT_METHOD, reconstruct, selfcheck  # noqa: E402
 from brdf_slices.core.slices import measurement_plan, simulate  # noqa: E402
@@ -63,14 +67,41 @@ def per_class(items):
     return out
 
 
-def renders(items, size=64):
+PLANS = ((90.0, 90.0), (135.0, 45.0))
+
+
+def other_plans(sets):
+    """Mean PSNR of linear and the default at the other α, β, and where the default loses."""
+    print(f"\nother plans: linear / {DEFAULT_METHOD} mean, materials where {DEFAULT_METHOD} ≤ linear")
+    print("| α / β | set | linear | " + DEFAULT_METHOD + " | losses (worst margin) |\n|---|---|---|---|---|")
+    out = {}
+    for alpha, beta in PLANS:
+        for which in sets:
+            rows = []
+            for name, model in materials(which).items():
+                ref = models.tabulate(model, name=name)
+                m = simulate(ref, alpha=alpha, beta=beta)
+                rows.append((name, metrics.psnr(ref.values, reconstruct(m, "linear").values),
+                             metrics.psnr(ref.values, reconstruct(m, DEFAULT_METHOD).values)))
+            out[f"{alpha:g}/{beta:g}/{which}"] = rows
+            lost = [r[0] for r in rows if r[2] <= r[1]]
+            print(f"| {alpha:g}° / {beta:g}° | {which} | {np.mean([r[1] for r in rows]):.2f} | "
+                  f"{np.mean([r[2] for r in rows]):.2f} | {len(lost)} of {len(rows)} "
+                  f"({min(r[2] - r[1] for r in rows):+.2f}) {' '.join(lost)} |")
+    return out
+
+
+def renders(items, size=64, families=()):
     from brdf_slices.core.envmap import load_envmap
     env = load_envmap(GRACE) if os.path.exists(GRACE) else None
-    print(f"\nreference renders ({size}², render PSNR dB): linear / {DEFAULT_METHOD}")
+    extra = f", with slice families {[f.name for f in families]}" if families else ""
+    print(f"\nreference renders ({size}², render PSNR dB{extra}): linear / {DEFAULT_METHOD}")
     print("| material | front | left |" + (" grace |" if env is not None else ""))
     print("|---|---|---|" + ("---|" if env is not None else ""))
     out = {}
     for name, ref, m in items:
+        if families:
+            m = simulate(ref, families=families)
         recs = {k: reconstruct(m, k) for k in ("linear", DEFAULT_METHOD)}
         cells = {}
         setups = [("front", {"light": "front"}), ("left", {"light": "left"})]
@@ -81,12 +112,16 @@ def renders(items, size=64):
             cells[label] = {k: render.psnr(render.render_preview(r, size=size, **kw), img_ref) for k, r in recs.items()}
         out[name] = cells
         print(f"| {name} | " + " | ".join(f"{c['linear']:.1f} / {c[DEFAULT_METHOD]:.1f}" for c in cells.values()) + " |")
+    means = {label: np.mean([out[n][label][DEFAULT_METHOD] for n in out]) for label in next(iter(out.values()))}
+    mins = {label: np.min([out[n][label][DEFAULT_METHOD] for n in out]) for label in means}
+    print(f"| **{DEFAULT_METHOD} mean (min)** | " + " | ".join(f"{means[k]:.1f} ({mins[k]:.1f})" for k in means) + " |")
     return out
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--renders", action="store_true")
+    parser.add_argument("--plans", action="store_true")
     parser.add_argument("--json")
     args = parser.parse_args()
     report = {}
@@ -108,8 +143,15 @@ def main():
             plan = measurement_plan(UTIA_GRID, pairs=DEVICE_PAIRS)
             report["device"] = rows = per_material(items, plan=plan)
             print_rows(f"demo set, device mode: pairs {DEVICE_PAIRS}", rows)
-            if args.renders:
-                report["renders"] = renders(items)
+        if args.renders:
+            report[which + "_renders"] = renders(items)
+            report[which + "_renders_retro"] = renders(items, families=(RETRO,))
+    if args.renders:
+        for which in REPORT_SETS:
+            print(f"\n{which} family (reported, never tuned on):")
+            report[which + "_renders"] = renders(tables(which))
+    if args.plans:
+        report["plans"] = other_plans(("demo", "tuning") + REPORT_SETS)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(report, f, indent=1, default=str)

@@ -4,22 +4,20 @@
   operator of each method for a new geometry (cache cleared), ``apply_ms`` applying it to one
   material's samples (median of repeated runs; targets ≤ 100 ms and ≤ 2 ms).
 * A fine grid (θ 0..75° step 5°, φ step 1°): one full reconstruction with the default method
-  from scratch (``seconds``, target ≤ 5 s) and its peak traced memory (``peak_mb``, target
-  ≤ 3× the output array).  ``method`` says which rows were used: on grids too fine to keep the
-  half-vector rows the default falls back to the streamed linear rows (``halfvector -> linear``).
+  from scratch (``seconds``, target ≤ 10 s) and its peak traced memory (``peak_mb``, target
+  ≤ 3× the output array).  ``method`` is the method that ran (rows too large to keep are
+  searched subspace by subspace: ``streamed``).
 """
 
 import json
 import sys
 import time
 import tracemalloc
-import warnings
 
 import numpy as np
 
 from ..core import models
 from ..core.brdf import Grid, UTIA_GRID
-from ..core.errors import BRDFSlicesWarning
 from ..core.measurement import Slice, SliceMeasurement
 from ..core.reconstruct import DEFAULT_METHOD, METHODS, clear_cache, prepare, reconstruct
 from ..core.slices import measurement_plan, simulate
@@ -83,14 +81,12 @@ def fine_figures():
     output_mb = np.prod(FINE_GRID.shape) * 3 * 8 / 1e6
     tracemalloc.start()
     t0 = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", BRDFSlicesWarning)  # the fallback is reported in the figures
-        brdf = reconstruct(m, DEFAULT_METHOD)
+    brdf = reconstruct(m, DEFAULT_METHOD)
     seconds = time.perf_counter() - t0
     peak = tracemalloc.get_traced_memory()[1] / 1e6
     tracemalloc.stop()
     assert np.all(np.isfinite(brdf.values[::7, ::11, ::5, ::13]))
-    method = DEFAULT_METHOD if brdf.metadata.get("rows") is None else f"{DEFAULT_METHOD} -> {brdf.metadata['rows']}"
+    method = brdf.metadata["method"] + (" (streamed)" if brdf.metadata.get("rows") == "streamed" else "")
     return {"seconds": seconds, "peak_mb": peak, "output_mb": float(output_mb), "method": method,
             "grid": repr(FINE_GRID), "samples": m.n_samples}
 

@@ -198,14 +198,17 @@ def test_bad_method_and_parameters(fabric):
         reconstruct(m, "linear")
 
 
-def test_halfvector_without_kept_rows_says_it_fell_back(fabric):
-    from brdf_slices.core.errors import BRDFSlicesWarning
+def test_halfvector_without_kept_rows_streams_the_same_rows(fabric):
+    """Very fine grids do not keep the rows: halfvector searches them subspace by subspace at
+    apply time (no fallback to another method)."""
+    import warnings
     m = simulate(fabric)
-    with pytest.warns(BRDFSlicesWarning, match="streamed linear"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
         rec = reconstruct(m, "halfvector", keep=False)
-    assert rec.metadata["rows"] == "linear"
-    assert np.array_equal(rec.values, reconstruct(m, "linear").values)
+    assert rec.metadata["rows"] == "streamed" and prepare(m, "halfvector", keep=False).nbytes == 0
     assert "rows" not in reconstruct(m, "halfvector").metadata
+    assert np.allclose(rec.values, reconstruct(m, "halfvector").values, rtol=1e-12, atol=1e-12)
 
 
 def _retro_band_error(rec, ref):

@@ -8,13 +8,12 @@ Every method is prepared once per geometry (grid, α, β, sample positions) into
 that is cached and then applied to any number of materials (:func:`prepare`).
 """
 
-import warnings
 from collections import OrderedDict
 
 import numpy as np
 
 from ..brdf import TabulatedBRDF
-from ..errors import BRDFSlicesError, BRDFSlicesWarning
+from ..errors import BRDFSlicesError
 from ..measurement import SliceMeasurement
 from . import auto, halfvector, hybrid, linear, stencil
 from .anisotropy import anisotropy
@@ -71,7 +70,8 @@ def prepare(measurement, method=DEFAULT_METHOD, keep=None, **params):
     """The operator of ``method`` for the geometry of ``measurement`` (cached).
 
     ``keep=None`` keeps the rows in memory unless they would exceed 512 MiB (very fine grids),
-    in which case they are rebuilt subspace by subspace at every apply.
+    in which case every method (``halfvector`` too) rebuilds them subspace by subspace at every
+    apply.
     """
     if not isinstance(measurement, SliceMeasurement):
         raise BRDFSlicesError("reconstruction needs a slice measurement")
@@ -118,9 +118,7 @@ def reconstruct(measurement, method=None, keep=None, **params):
         values = op.apply(samples)
     metadata = {"method": method, "params": dict(op.params), "source": measurement.name,
                 "alpha": measurement.alpha, "beta": measurement.beta}
-    if getattr(op, "fallback", None) is not None:
-        metadata["rows"] = "linear"
-        warnings.warn(f"{measurement.name}: the grid is too fine to keep {method} rows in memory; "
-                      "reconstructed with the streamed linear method instead", BRDFSlicesWarning)
+    if not op.nbytes:
+        metadata["rows"] = "streamed"  # rebuilt subspace by subspace (very fine grids)
     return TabulatedBRDF(measurement.grid, values, channels=measurement.channels, name=measurement.name,
                          units=measurement.units, metadata=metadata)

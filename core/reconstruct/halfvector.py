@@ -36,7 +36,7 @@ slices, among the samples whose elevation pair lies within ``radius``.
   the metric makes exact reciprocity.
 * Device mode (only some pairs measured) and off-grid or non-uniform samples need nothing
   special: unmeasured pairs are interpolated from the samples of the nearest measured ones.
-* Grids too fine to keep the rows (``keep=False``) fall back to the streamed linear operator.
+* Grids too fine to keep the rows (``keep=False``) search them subspace by subspace at apply time.
 
 Defaults: measured by ``benchmarks/tune_halfvector.py`` on tuning materials that are not the
 demo set (see docs/accuracy.md).
@@ -49,7 +49,7 @@ from ..errors import BRDFSlicesError
 from . import linear
 from . import neighbours as neighbours_mod
 from .geometry import TWO_PI, subspace_geometries, wrap
-from .operator import (AzimuthGrid, Operator, SparseRows, blend_many, build_subspace, channel_major, exact_samples,
+from .operator import (AzimuthGrid, SparseRows, blend_many, build_subspace, channel_major, exact_samples,
                        project)
 
 NAME = "halfvector"
@@ -114,12 +114,14 @@ def search_options(params):
 FEATURES = ("angle", "cos", "soft")
 
 
-def rows_from(slices, wi_p, wv_p, shepard, exclude=None, **options):
+def rows_from(slices, wi_p, wv_p, shepard, exclude=None, exclude_points=None, **options):
     """:func:`.neighbours.nearest` in blocks of points that keep the dense scores small."""
-    width = 2 * min(slices.coarse.shape[0], neighbours_mod.MAX_SLICES) * slices.coarse.shape[1]
+    width = 2 * min(slices.coarse.shape[0], slices.max_slices) * slices.coarse.shape[1]
     step = max(1, CHUNK // max(1, width))
+    cut = lambda x, k: None if x is None else x[k:k + step]
     parts = [neighbours_mod.nearest(wi_p[k:k + step], wv_p[k:k + step], slices, *shepard, exclude=exclude,
-                                    **options) for k in range(0, wi_p.shape[0], step)]
+                                    exclude_points=cut(exclude_points, k), **options)
+             for k in range(0, wi_p.shape[0], step)]
     if len(parts) == 1:
         return parts[0]
     return np.concatenate([q[0] for q in parts]), np.concatenate([q[1] for q in parts])
@@ -144,41 +146,65 @@ class HalfVectorOperator:
         self.grid = grid = measurement.grid
         self.params = dict(params)
         self.n_samples = measurement.n_samples
+        self.keep = bool(keep)
         theta = [float(t) for t in grid.theta]
-        geoms = {(theta.index(a), theta.index(b)): g for (a, b), g in subspace_geometries(measurement).items()}
+        self._geoms = geoms = {(theta.index(a), theta.index(b)): g
+                               for (a, b), g in subspace_geometries(measurement).items()}
         self.covered = set(geoms)
-        if not keep:
-            # very fine grids: the rows would not fit; fall back to the linear operator
-            self.fallback = Operator(grid, subspace_geometries(measurement), linear, {}, self.n_samples, keep=False)
-            return
-        self.fallback = None
         wi_s, wv_s, group_s = sample_directions(measurement)
         self._options = search_options(params)
         self._slices = neighbours_mod.SampleSlices(wi_s, wv_s, group_s, self._options["feature"])
         self._half_turn = half_turn(measurement)
-        az = AzimuthGrid.of(grid)
-        t = np.radians(grid.theta)
+        self._az = az = AzimuthGrid.of(grid)
+        self._t = t = np.radians(grid.theta)
         n_t, n_p = t.size, grid.phi.size
-        self.blocks = []
-        parts, maps = [], []
-        start = 0
-        for a in range(n_t):
-            for b in range(a, n_t):
-                rows = np.arange(start, start + n_p * n_p)
-                if (t[a] == 0.0 or t[b] == 0.0) and (a, b) in geoms:
-                    idx, w = build_subspace(linear, geoms[(a, b)], az, {})
-                    part = SparseRows(idx, w), geoms[(a, b)].sample_index
-                else:
-                    idx, w = self._block_rows(t[a], t[b], az, geoms.get((a, b), True) if a == b else None)
-                    part = SparseRows(idx, w), np.arange(self.n_samples)
-                parts.append(part)
-                maps.append(rows)
-                self.blocks.append((a, b, start))
-                start += n_p * n_p
-        self._rows = SparseRows.concatenate(parts, maps, start)
+        self.blocks = [(a, b, (a * n_t - a * (a - 1) // 2 + b - a) * n_p * n_p) for a in range(n_t)
+                       for b in range(a, n_t)]
+        self._rows = None
+        self._group, self._loo = group_s, {}
+        if keep:
+            parts = [self._block(a, b) for a, b, _ in self.blocks]
+            maps = [np.arange(start, start + n_p * n_p) for _, _, start in self.blocks]
+            self._rows = SparseRows.concatenate(parts, maps, len(self.blocks) * n_p * n_p)
         self._evidence_setup(geoms, group_s, az, t, params)
 
-    def _block_rows(self, theta_i, theta_v, az, equal=None):
+    def _block(self, a, b):
+        """(rows, sample map) of the subspace (a, b), a ≤ b, rows in (φi, φv) order."""
+        g, t = self._geoms.get((a, b)), self._t
+        if (t[a] == 0.0 or t[b] == 0.0) and g is not None:
+            return SparseRows(*build_subspace(linear, g, self._az, {})), g.sample_index
+        loo = self._loo_points(a, b) if self.keep else None
+        idx, w = self._block_rows(t[a], t[b], self._az, (g if g is not None else True) if a == b else None, loo)
+        return SparseRows(idx, w, compact=self.keep), np.arange(self.n_samples)
+
+    def _loo_points(self, a, b):
+        """Leave-one-slice-out points of the subspace (a, b): every sample of each of its slices
+        (θi, θv > 0, two or more slices), the slice's group label, and per slice its samples."""
+        g = self._geoms.get((a, b))
+        if self._t[a] == 0.0 or g is None or len(g.slices) < 2:
+            return None
+        phi_v = [line.samples.phi_v for line in g.slices]
+        phi_i = [line.phi_i(p) for line, p in zip(g.slices, phi_v)]
+        lefts = [g.sample_index[line.samples.index] for line in g.slices]
+        labels = np.concatenate([np.full(left.size, self._group[left[0]]) for left in lefts])
+        return np.concatenate(phi_i), np.concatenate(phi_v), labels, lefts
+
+    def _loo_rows(self, a, b):
+        """[(slice, left-out samples, idx, w)] of the half-vector rows predicting each slice of
+        (a, b) without it (computed with the block's own rows when they are kept)."""
+        if (a, b) in self._loo:
+            return self._loo.pop((a, b))
+        phi_i, phi_v, labels, lefts = self._loo_points(a, b)
+        idx, w = rows_from(self._slices, to_cartesian(self._t[a], phi_i), to_cartesian(self._t[b], phi_v),
+                           shepard_parameters(self.params), exclude_points=labels, **self._options)
+        return self._split_loo(a, b, lefts, idx, w)
+
+    def _split_loo(self, a, b, lefts, idx, w):
+        cuts = np.cumsum([0] + [left.size for left in lefts])
+        return [(line, left, idx[c0:c1], w[c0:c1])
+                for line, left, c0, c1 in zip(self._geoms[(a, b)].slices, lefts, cuts[:-1], cuts[1:])]
+
+    def _block_rows(self, theta_i, theta_v, az, equal=None, loo=None):
         """Shepard rows of one subspace, searched for one point of each symmetry orbit.
 
         * Where θi = θv (``equal``: its geometry, or True), (φv, φi) is the mirror of (φi, φv)
@@ -202,8 +228,15 @@ class HalfVectorOperator:
         source = codes[pick, np.arange(codes.shape[1])]
         turned = np.array([t for _, _, t in orbit])[pick]
         own, back = np.unique(source, return_inverse=True)
-        idx, w = rows_from(self._slices, to_cartesian(theta_i, az.phi_i[own]), to_cartesian(theta_v, az.phi_v[own]),
-                           shepard_parameters(self.params), **self._options)
+        phi_i, phi_v, skip = az.phi_i[own], az.phi_v[own], np.full(own.size, -1)
+        if loo is not None:  # the leave-one-slice-out points ride along (same elevations)
+            phi_i, phi_v, skip = (np.concatenate([x, y]) for x, y in zip((phi_i, phi_v, skip), loo[:3]))
+        idx, w = rows_from(self._slices, to_cartesian(theta_i, phi_i), to_cartesian(theta_v, phi_v),
+                           shepard_parameters(self.params), exclude_points=skip if loo is not None else None,
+                           **self._options)
+        if loo is not None:
+            key = (int(np.argmin(np.abs(self._t - theta_i))), int(np.argmin(np.abs(self._t - theta_v))))
+            self._loo[key] = self._split_loo(*key, loo[3], idx[own.size:], w[own.size:])
         idx, w = idx[back], w[back]
         if turned.any():
             idx[turned] = self._half_turn[idx[turned]]
@@ -223,6 +256,7 @@ class HalfVectorOperator:
         parts = {rule: ([], []) for rule in RULES + ("front",)}
         self._alt_rows = {}
         self.front_band = np.radians(float(params["front_band"]))
+        self._checked = set()
         if not any(self.ratios.values()):
             return
         for a, b, start in self.blocks:
@@ -231,12 +265,9 @@ class HalfVectorOperator:
                 continue
             block = np.arange(start, start + n_p * n_p)
             lines = g.slices
-            for k, line in enumerate(lines):
+            for k, (line, left, h_idx, h_w) in enumerate(self._loo_rows(a, b)):
                 phi_v = line.samples.phi_v
                 phi_i = line.phi_i(phi_v)
-                left = g.sample_index[line.samples.index]
-                h_idx, h_w = rows_from(self._slices, to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v),
-                                       shepard_parameters(params), exclude=np.unique(group_s[left]), **self._options)
                 self._segments.append(((a, b), None, left, h_idx, h_w))
                 if self.ratios["linear"] > 0:
                     idx, w = blend_many([project(o, phi_i, phi_v) for o in lines if o is not line])
@@ -245,22 +276,34 @@ class HalfVectorOperator:
                         and g.diagonal is not None):
                     idx, w = isotropic_rows(g, phi_i, phi_v)
                     self._segments.append(((a, b), "isotropic", left, g.sample_index[idx], w))
-            iso = lambda: exact_samples(g, az, *(np.array(x) for x in isotropic_rows(g, az.phi_i, az.phi_v)))
-            alternatives = {"linear": (lambda: build_subspace(linear, g, az, {}), np.ones(block.size, bool))}
-            if g.axial is not None and g.diagonal is not None:
-                if a != b:
-                    alternatives["isotropic"] = (iso, np.ones(block.size, bool))
-                elif self.front_band > 0:
-                    alternatives["front"] = (iso, np.abs(wrap(az.phi_i - az.phi_v)) <= self.front_band + 1e-9)
-            for rule, (make, where) in alternatives.items():
-                if self.ratios.get(rule, 1.0) > 0:
-                    idx, w = make()
+            for rule, where in self._alternative_rules(a, b).items():
+                self._alt_rows.setdefault(rule, {})[(a, b)] = block[where]
+                if self.keep:
+                    idx, w = self._alternative(rule, a, b)
                     parts[rule][0].append((SparseRows(idx[where], w[where]), g.sample_index))
                     parts[rule][1].append(block[where])
-                    self._alt_rows.setdefault(rule, {})[(a, b)] = block[where]
         for rule, (rows, maps) in parts.items():
             if rows:
-                self._alternatives[rule] = SparseRows.concatenate(rows, maps, self._rows.n_rows)
+                self._alternatives[rule] = SparseRows.concatenate(rows, maps, len(self.blocks) * n_p * n_p)
+
+    def _alternative_rules(self, a, b):
+        """{rule: rows of the block it may replace} for the subspace (a, b)."""
+        g, n_p = self._geoms[(a, b)], self.grid.phi.size
+        everywhere = np.ones(n_p * n_p, dtype=bool)
+        rules = {"linear": everywhere} if self.ratios["linear"] > 0 else {}
+        if g.axial is not None and g.diagonal is not None and self.ratios["isotropic"] > 0:
+            if a != b:
+                rules["isotropic"] = everywhere
+            elif self.front_band > 0:
+                rules["front"] = np.abs(wrap(self._az.phi_i - self._az.phi_v)) <= self.front_band + 1e-9
+        return rules
+
+    def _alternative(self, rule, a, b):
+        """(idx, w) of every row of the block (a, b) by ``rule``, in local sample numbers."""
+        g, az = self._geoms[(a, b)], self._az
+        if rule == "linear":
+            return build_subspace(linear, g, az, {})
+        return exact_samples(g, az, *(np.array(x) for x in isotropic_rows(g, az.phi_i, az.phi_v)))
 
     def choices(self, samples):
         """{(a, b): rule} for the subspaces where an alternative rule predicts the subspace's
@@ -330,19 +373,33 @@ class HalfVectorOperator:
 
     @property
     def nbytes(self):
-        return 0 if self.fallback is not None else self._rows.nbytes
+        return 0 if self._rows is None else self._rows.nbytes
 
     def apply(self, samples, measurement=None):
-        """Reconstruct the full table (θi, φi, θv, φv, C) from (N, C) samples."""
-        if self.fallback is not None:
-            return self.fallback.apply(samples)
+        """Reconstruct the full table (θi, φi, θv, φv, C) from (N, C) samples.
+
+        Without kept rows (very fine grids) each subspace's rows are searched, applied and
+        dropped in turn, so memory stays near the size of the output."""
         samples_t = channel_major(samples, self.n_samples)
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
-        flat = self.rows_for(self.choices(samples_t.T)).apply(samples_t)
+        chosen = self.choices(samples_t.T)
+        flat = self.rows_for(chosen).apply(samples_t) if self.keep else None
         out = np.empty((n_c,) + self.grid.shape)
         size = n_p * n_p
+        rules = dict(chosen)
         for a, b, start in self.blocks:
-            block = flat[:, start:start + size].reshape(n_c, n_p, n_p)
+            if flat is not None:
+                block = flat[:, start:start + size]
+            else:
+                rows, sample_map = self._block(a, b)
+                block = rows.apply(samples_t[:, sample_map])
+                rule = rules.get((a, b))
+                if rule is not None:
+                    where = self._alt_rows[rule][(a, b)] - start
+                    idx, w = self._alternative(rule, a, b)
+                    block[:, where] = SparseRows(idx[where], w[where]).apply(
+                        samples_t[:, self._geoms[(a, b)].sample_index])
+            block = block.reshape(n_c, n_p, n_p)
             out[:, a, :, b, :] = block
             if a != b:
                 out[:, b, :, a, :] = block.transpose(0, 2, 1)

@@ -33,6 +33,7 @@ PAD = np.float32(1e30)  # score of padding columns
 FALL = 0.0
 COARSE = 48  # samples per general slice scored densely; longer slices are scored at a stride
 MAX_SLICES = 36  # candidate slices per point at most (every slice of the UTIA plan)
+MIN_SLICES = 10  # ... and at least, on plans with longer slices
 SNAP = 1e-9  # shares along a slice below this read the sample itself
 TWIN = 1e-2  # D² below which float32 scores count as an exact match (the direct order is kept)
 
@@ -132,7 +133,7 @@ class SampleSlices:
         """General slices padded to one length L: (G, L) sample numbers, −1 for padding."""
         if not self.general:
             self.pad = self.coarse = np.zeros((0, 1), dtype=np.intp)
-            self.stride = 1
+            self.stride, self.max_slices = 1, MAX_SLICES
             return
         length = max(m.size for m in self.general)
         self.pad = np.full((len(self.general), length), -1, dtype=np.intp)
@@ -141,6 +142,8 @@ class SampleSlices:
         self.pad_count = np.array([m.size for m in self.general])
         self.stride = max(1, int(np.ceil(length / COARSE)))
         self.coarse = self.pad[:, ::self.stride]
+        # the work per point stays that of the UTIA plan (36 slices of 48 samples)
+        self.max_slices = int(np.clip(MAX_SLICES * COARSE // length, MIN_SLICES, MAX_SLICES))
 
 
 def _rigid_scores(p, s, rows, sig):
@@ -219,8 +222,17 @@ def _general_samples(p, s, rows, table, points, cols, swapped, sig):
     neighbour (the parabola's vertex, 0..½) and the fall of D² to the vertex."""
     count = s.pad_count[rows[cols]]
     best = table[swapped.astype(np.intp), cols, :, points].argmin(axis=1) * s.stride     # (n,)
-    if s.stride > 1:  # the table holds every stride-th sample: search the window around it
-        window = (best[:, None] + np.arange(-s.stride - 1, s.stride + 2)[None, :]) % count[:, None]
+    if s.stride > 1:  # the table holds every stride-th sample: a parabola through the coarse
+        # scores says where the minimum lies; search a few samples around it
+        coarse = table[swapped.astype(np.intp), cols, :, points].astype(np.float64)
+        n_c = np.maximum(1, (count + s.stride - 1) // s.stride)
+        cb = best // s.stride
+        at = lambda q: coarse[np.arange(cb.size), q % n_c]
+        lo, mid, hi = at(cb - 1), at(cb), at(cb + 1)
+        curve = lo - 2 * mid + hi
+        shift = np.where(curve > 0, np.clip(0.5 * (lo - hi) / np.where(curve > 0, curve, 1.0), -1, 1), 0.0)
+        best = np.rint((cb + shift) * s.stride).astype(np.intp)
+        window = (best[:, None] + np.arange(-2, 3)[None, :]) % count[:, None]
         scores = exact_d2(tuple(x[points] for x in p[:4]) + (p[4],), s, s.pad[rows[cols][:, None], window],
                           np.broadcast_to(swapped[:, None], window.shape), sig)
         inner = scores[:, 1:-1].argmin(axis=1) + 1
@@ -245,10 +257,11 @@ def exact_d2(p, s, idx, swapped, sig):
     """D² (float64) of points (P,) against samples ``idx`` (P, K) in the given order."""
     h_p, wi_p, wv_p, g_p, e_p = p
     sh, se, sd, sw = sig
-    a_s = np.where(swapped[..., None], s.wv[idx], s.wi[idx])
-    b_s = np.where(swapped[..., None], s.wi[idx], s.wv[idx])
+    wi, wv, ti, tv = s.wi[idx], s.wv[idx], s.ti[idx], s.tv[idx]
+    a_s = np.where(swapped[..., None], wv, wi)
+    b_s = np.where(swapped[..., None], wi, wv)
     dot = lambda x, y: np.einsum("pc,pkc->pk", x, y)
-    de = (elevations(a_s) - e_p[0]) ** 2 + (elevations(b_s) - e_p[1]) ** 2
+    de = (np.where(swapped, tv, ti) - e_p[0]) ** 2 + (np.where(swapped, ti, tv) - e_p[1]) ** 2
     return (np.maximum(2.0 - 2.0 * dot(h_p, s.h[idx]), 0.0) / sh ** 2 + de / se ** 2
             + (g_p[:, None] - s.g[idx]) ** 2 / sd ** 2
             + np.maximum(4.0 - 2.0 * (dot(wi_p, a_s) + dot(wv_p, b_s)), 0.0) / sw ** 2)
@@ -257,10 +270,11 @@ def exact_d2(p, s, idx, swapped, sig):
 
 
 def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius, feature="angle",
-            exclude=None, along=True):
+            exclude=None, along=True, exclude_points=None):
     """(idx, w) (P, K) Shepard rows of points (``wi_p``, ``wv_p``) of one elevation pair from the
     :class:`SampleSlices` ``s`` (sample numbers of ``s``), leaving out the slices numbered in
-    ``exclude`` (a boolean mask over ``s.rigid + s.general``)."""
+    ``exclude`` (group labels) for every point and the slice ``exclude_points[p]`` (a label, or
+    −1) for point p (leave-one-slice-out predictions batched with the grid's points)."""
     sig = (sigma_h, sigma_e, sigma_d, sigma_w)
     h_p = half_vectors(wi_p, wv_p)
     e_p = (float(elevations(wi_p[0])), float(elevations(wv_p[0])))
@@ -273,10 +287,10 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     cand = allowed & (de <= radius * radius + 1e-12)
     if not cand.any():
         cand = allowed & (de <= de[allowed].min() + 1e-12)
-    if cand.sum() > MAX_SLICES:  # dense plans: the nearest slices in elevation only
+    if cand.sum() > s.max_slices:  # dense plans: the nearest slices in elevation only
         ranked = np.flatnonzero(cand)[np.lexsort((s.labels[cand], de[cand]))]
         cand = np.zeros(de.size, dtype=bool)
-        cand[ranked[:MAX_SLICES]] = True
+        cand[ranked[:s.max_slices]] = True
     n_rigid = len(s.rigid)
     n_p = wi_p.shape[0]
     rigid_rows = np.flatnonzero(cand[:n_rigid])
@@ -289,6 +303,9 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
             _rigid_scores(p, s, rigid_rows, sig)
     if general_rows.size:
         d2[:, rigid_rows.size:], table, swapped[:, rigid_rows.size:] = _general_scores(p, s, general_rows, sig)
+    if exclude_points is not None:
+        labels = s.labels[np.concatenate([rigid_rows, n_rigid + general_rows])]
+        d2[exclude_points[:, None] == labels[None, :]] = np.inf
     k = int(min(max(neighbours, 1), d2.shape[1]))
     # the k nearest slices; ties (symmetric configurations) go to the lower slice number,
     # whatever the rounding, so every numpy gives the same rows

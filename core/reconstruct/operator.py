@@ -26,7 +26,7 @@ from ..errors import BRDFSlicesError
 from ..measurement import AXIAL, DIAGONAL
 from .geometry import TWO_PI, FamilySlice, wrap
 
-MAIN_WIDTH = 4
+MAIN_WIDTH = 8
 FILL_NEIGHBOURS = 4
 
 

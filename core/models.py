@@ -139,13 +139,18 @@ class Ward:
 
     def evaluate(self, wi, wv):
         ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
-        hx, hy, hz = ix + vx, iy + vy, iz + vz
-        hu, hv = _rotate(hx, hy, self.rotation)
-        hz = np.where(above, hz, 1.0)
-        hh = hx * hx + hy * hy + hz * hz
-        exponent = ((hu / self.alpha_x) ** 2 + (hv / self.alpha_y) ** 2) / (hz * hz)
-        spec = hh / (math.pi * self.alpha_x * self.alpha_y * hz ** 4) * np.exp(-exponent)
+        spec = _ward_lobe(ix + vx, iy + vy, iz + vz, above, self.alpha_x, self.alpha_y, self.rotation)
         return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_s, spec))
+
+
+def _ward_lobe(hx, hy, hz, above, alpha_x, alpha_y, rotation):
+    """The bounded Ward lobe (h·h) / (π αx αy hz⁴) · exp(−((hu/αx)² + (hv/αy)²) / hz²) of the
+    unnormalised half vector h = ωi + ωv (:class:`Ward`; albedo ≤ 1)."""
+    hu, hv = _rotate(hx, hy, rotation)
+    hz = np.where(above, hz, 1.0)
+    hh = hx * hx + hy * hy + hz * hz
+    exponent = ((hu / alpha_x) ** 2 + (hv / alpha_y) ** 2) / (hz * hz)
+    return hh / (math.pi * alpha_x * alpha_y * hz ** 4) * np.exp(-exponent)
 
 
 @dataclass(frozen=True)
@@ -296,21 +301,19 @@ class LayeredPaint:
         _set(self, "rotation", float(self.rotation))
         _check_energy("LayeredPaint", self.rho_d, self.rho_base, self.rho_coat)
 
-    def _refract(self, w):
-        x, y = w[..., 0] / self.ior, w[..., 1] / self.ior
-        return np.stack([x, y, np.sqrt(np.clip(1 - x * x - y * y, 0, None))], axis=-1)
-
     def evaluate(self, wi, wv):
         ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
-        wi, wv = np.broadcast_arrays(np.asarray(wi, dtype=np.float64), np.asarray(wv, dtype=np.float64))
         f0 = ((self.ior - 1) / (self.ior + 1)) ** 2
         fresnel = lambda c: f0 + (1 - f0) * _pow5(1 - np.clip(c, 0, 1))
         through = (1 - fresnel(iz)) * (1 - fresnel(vz))
-        coat = Ward(rho_d=0.0, rho_s=1.0, alpha_x=self.coat_roughness, alpha_y=self.coat_roughness).evaluate(wi, wv)
-        base = Ward(rho_d=0.0, rho_s=1.0, alpha_x=self.alpha_x, alpha_y=self.alpha_y, rotation=self.rotation).evaluate(
-            self._refract(wi), self._refract(wv))
-        return _combine(above, (0.0, 0.0, 0.0), (self.rho_coat, coat[..., 0]),
-                        (np.asarray(self.rho_d) / math.pi, through), (self.rho_base, through * base[..., 0] / self.ior ** 2))
+        coat = _ward_lobe(ix + vx, iy + vy, iz + vz, above, self.coat_roughness, self.coat_roughness, 0.0)
+        # refracted directions (x/η, y/η, √(1 − (x² + y²)/η²)) and their half vector
+        n = self.ior
+        down = lambda x, y: np.sqrt(np.clip(1 - (x * x + y * y) / (n * n), 0, None))
+        base = _ward_lobe((ix + vx) / n, (iy + vy) / n, down(ix, iy) + down(vx, vy), above,
+                          self.alpha_x, self.alpha_y, self.rotation)
+        return _combine(above, (0.0, 0.0, 0.0), (self.rho_coat, coat),
+                        (np.asarray(self.rho_d) / math.pi, through), (self.rho_base, through * base / n ** 2))
 
 
 def _gauss(x, width):
@@ -432,11 +435,11 @@ class RetroReflector:
         sigma = max(self.width_u, self.width_v)
         retro = (np.exp(-0.5 * ((du / self.width_u) ** 2 + (dv ** 2 + dz ** 2) / self.width_v ** 2))
                  / (2 * math.pi * sigma ** 2 * np.where(above, np.maximum(iz, vz), 1.0)))
-        coat = Ward(rho_d=0.0, rho_s=1.0, alpha_x=self.coat_roughness, alpha_y=self.coat_roughness).evaluate(wi, wv)
+        coat = _ward_lobe(ix + vx, iy + vy, iz + vz, above, self.coat_roughness, self.coat_roughness, 0.0)
         with np.errstate(divide="ignore"):
             sheen = np.exp(self.sheen_exponent * np.log(np.clip(1 - iz * vz, 0, None))) / math.pi
         return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_retro, retro),
-                        (self.rho_coat, coat[..., 0]), (self.rho_sheen, sheen))
+                        (self.rho_coat, coat), (self.rho_sheen, sheen))
 
 
 def model_parameters(model):

@@ -216,41 +216,37 @@ def _general_scores(p, s, rows, sig):
     return np.where(swapped, low[1], low[0]).T, table, swapped.T
 
 
-def _general_samples(p, s, rows, table, points, cols, swapped, sig):
+def _general_samples(s, rows, table, points, cols, swapped):
     """For general slices ``rows[cols]`` and ``points``: the nearest sample, its neighbour on
     the side of the minimum of a parabola through the three scores around it, the share of that
-    neighbour (the parabola's vertex, 0..½) and the fall of D² to the vertex."""
+    neighbour (the parabola's vertex, 0..½) and the fall of D² to the vertex.  Slices scored at a
+    stride (long slices) are read where the parabola through the coarse scores puts the minimum."""
     count = s.pad_count[rows[cols]]
-    best = table[swapped.astype(np.intp), cols, :, points].argmin(axis=1) * s.stride     # (n,)
+    scores = table[swapped.astype(np.intp), cols, :, points].astype(np.float64)      # (n, L / stride)
+    best = scores.argmin(axis=1) * s.stride
+    which = rows[cols]
+    pad = lambda q: s.pad[which, q]
     if s.stride > 1:  # the table holds every stride-th sample: a parabola through the coarse
-        # scores says where the minimum lies; search a few samples around it
-        coarse = table[swapped.astype(np.intp), cols, :, points].astype(np.float64)
+        # scores says where along the slice the minimum lies; read the slice there
+        coarse = scores
         n_c = np.maximum(1, (count + s.stride - 1) // s.stride)
         cb = best // s.stride
         at = lambda q: coarse[np.arange(cb.size), q % n_c]
         lo, mid, hi = at(cb - 1), at(cb), at(cb + 1)
         curve = lo - 2 * mid + hi
         shift = np.where(curve > 0, np.clip(0.5 * (lo - hi) / np.where(curve > 0, curve, 1.0), -1, 1), 0.0)
-        best = np.rint((cb + shift) * s.stride).astype(np.intp)
-        window = (best[:, None] + np.arange(-2, 3)[None, :]) % count[:, None]
-        scores = exact_d2(tuple(x[points] for x in p[:4]) + (p[4],), s, s.pad[rows[cols][:, None], window],
-                          np.broadcast_to(swapped[:, None], window.shape), sig)
-        inner = scores[:, 1:-1].argmin(axis=1) + 1
-        best = window[np.arange(best.size), inner]
-        scores = np.stack([scores[np.arange(best.size), inner + d] for d in (-1, 0, 1)], axis=1)
-        lo, mid, hi = scores[:, 0], scores[:, 1], scores[:, 2]
-    else:
-        scores = table[swapped.astype(np.intp), cols, :, points].astype(np.float64)      # (n, L)
-        at = lambda q: scores[np.arange(best.size), q]
-        lo, mid, hi = at((best - 1) % count), at(best), at((best + 1) % count)
+        where = (cb + shift) * s.stride
+        near = np.rint(where)
+        step_to = ((near + np.where(where >= near, 1, -1)) % count).astype(np.intp)
+        return pad(near.astype(np.intp) % count), pad(step_to), np.abs(where - near), np.zeros(best.size)
+    at = lambda q: scores[np.arange(best.size), q]
+    lo, mid, hi = at((best - 1) % count), at(best), at((best + 1) % count)
     curve = lo - 2 * mid + hi
     vertex = np.where(curve > 0, 0.5 * (lo - hi) / np.where(curve > 0, curve, 1.0), 0.0)
     vertex = np.where(count > 2, np.clip(vertex, -0.5, 0.5), 0.0)
     step_to = (best + np.where(vertex >= 0, 1, -1)) % count
     fall = np.maximum(0.25 * (lo - hi) * vertex, 0.0)
-    pad = s.pad[rows[cols]]
-    n = np.arange(best.size)
-    return pad[n, best], pad[n, step_to], np.abs(vertex), fall
+    return pad(best), pad(step_to), np.abs(vertex), fall
 
 
 def exact_d2(p, s, idx, swapped, sig):
@@ -323,7 +319,7 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     if general.any():
         pts, slot = np.nonzero(general)
         near[pts, slot], other[pts, slot], share[pts, slot], fall[pts, slot] = _general_samples(
-            p, s, general_rows, table, pts, chosen[pts, slot] - rigid_rows.size, order[pts, slot], sig)
+            s, general_rows, table, pts, chosen[pts, slot] - rigid_rows.size, order[pts, slot])
     if rigid_rows.size and not general.all():
         pts, slot = np.nonzero(~general)
         col = chosen[pts, slot]

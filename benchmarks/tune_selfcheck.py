@@ -8,8 +8,9 @@ families outside); the generality families (``fibre``, ``retro``, ``paint``) are
 reported, never fitted.
 Prints per set the prediction error's mean (bias), standard deviation (spread) and how many
 materials fall inside the ±, a per-material table of the default method, and the
-``CALIBRATION`` line; ``--write`` puts that line into selfcheck.py.  ``--geometries`` adds the
-demo set and the families at α = β = 90°, at α = 135°, β = 45° and off-grid (not calibrated there).
+``CALIBRATION`` line; ``--write`` puts that line into selfcheck.py.  ``--geometries`` fits the
+default method's ``CALIBRATION_OTHER`` on the tuning and demo sets at α = β = 90°, at
+α = 135°, β = 45° and off-grid (pooled) and reports every set there.
 """
 
 import argparse
@@ -93,18 +94,31 @@ def main():
                 print(f"| {name} | {which} | {t:.1f} | {b + offset:.1f} ± {band:.1f} | {b:.1f} | {t - b - offset:+.1f} |")
     line = "CALIBRATION = {" + ", ".join(f'"{m}": ({o}, {u})' for m, (o, u) in calib.items()) + "}"
     print("\n" + line)
+    lines = {"CALIBRATION": line}
+    if args.geometries and DEFAULT_METHOD in methods:
+        # other plans: fitted on the tuning and demo sets at every geometry of GEOMETRIES pooled
+        other = {label: {which: figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD] for which in sets}
+                 for label, options in GEOMETRIES.items()}
+        fit = [r for by_set in other.values() for which in TUNING_SETS for r in by_set[which]]
+        offset = float(np.mean([t - b for _, t, b in fit]))
+        band = math.ceil(10 * max(abs(t - b - offset) for _, t, b in fit) - 1e-9) / 10
+        print(f"\nother plans, {DEFAULT_METHOD}: offset {offset:+.2f} dB, ± {band:.1f} dB "
+              f"(fitted on {' + '.join(TUNING_SETS)} at {len(GEOMETRIES)} geometries)")
+        print("\n| plan | set | bias | spread | max error | inside ± |\n|---|---|---|---|---|---|")
+        for label, by_set in other.items():
+            for which, rows in by_set.items():
+                bias, spread, worst, inside, n = stats(rows, round(offset, 1), band)
+                tag = "fitted" if which in TUNING_SETS else "not fitted"
+                print(f"| {label} | {which} ({tag}) | {bias:+.2f} | {spread:.2f} | {worst:.2f} | {inside}/{n} |")
+        lines["CALIBRATION_OTHER"] = f'CALIBRATION_OTHER = {{"{DEFAULT_METHOD}": ({round(offset, 1)}, {band})}}'
+        print(lines["CALIBRATION_OTHER"])
     if args.write:
         text = open(SELFCHECK, encoding="utf-8").read()
-        text = re.sub(r"CALIBRATION = \{.*?\}\n", line.replace("\\", "\\\\") + "\n", text, count=1, flags=re.S)
+        for name, new in lines.items():
+            text = re.sub(name + r" = \{.*?\}\n", new.replace("\\", "\\\\") + "\n", text, count=1, flags=re.S)
         with open(SELFCHECK, "w", encoding="utf-8") as f:
             f.write(text)
         print(f"written to {SELFCHECK}")
-    if args.geometries and DEFAULT_METHOD in methods:
-        offset, band = calib[DEFAULT_METHOD]
-        for label, options in GEOMETRIES.items():
-            for which in ("demo",) + REPORT_SETS:
-                rows = figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD]
-                print(f"{label}, {which}: {summary(rows, offset, 2 * band)} (± doubled: not calibrated)")
 
 
 if __name__ == "__main__":

@@ -105,12 +105,17 @@ def test_prediction_follows_the_truth():
     assert np.argsort(true).tolist() == np.argsort(predicted).tolist() and true[-1] - true[0] > 3
 
 
-def test_uncalibrated_geometry_doubles_the_band(fabric):
+def test_other_geometries_use_their_own_calibration(fabric, monkeypatch):
     ref, m = fabric
     other = simulate(ref, alpha=90.0, beta=90.0)
-    a, b = selfcheck(m), selfcheck(other)
-    assert not b["calibrated"] and b["uncertainty_db"] == pytest.approx(2 * a["uncertainty_db"])
-    assert "not calibrated" in b["note"]
+    check = selfcheck(other)
+    offset, band = selfcheck_module.CALIBRATION_OTHER["halfvector"]
+    assert not check["calibrated"] and check["uncertainty_db"] == pytest.approx(band)
+    assert check["predicted_psnr_db"] == pytest.approx(check["bootstrap_psnr_db"] + offset, abs=0.011)
+    assert "other plans" in check["note"]
+    # a method without its own: the UTIA offset, the ± doubled
+    lin = selfcheck(other, "linear")
+    assert lin["uncertainty_db"] == pytest.approx(2 * selfcheck_module.CALIBRATION["linear"][1])
 
 
 def test_large_measurements_skip_the_held_out_slices(fabric, monkeypatch):

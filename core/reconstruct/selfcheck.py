@@ -45,7 +45,8 @@ from .geometry import subspace_geometries
 from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
 
-__all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "held_out_errors", "CALIBRATION", "ROTATION", "VARIANTS"]
+__all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "held_out_errors", "CALIBRATION", "CALIBRATION_OTHER",
+           "ROTATION", "VARIANTS"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
 # the bootstraps pooled by the self-check: (rotation degrees, diagonal shift in azimuth steps);
@@ -56,6 +57,8 @@ HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238
 # method -> (offset dB, ± dB): predicted PSNR = bootstrap PSNR + offset, the mean of
 # (true − bootstrap) over the tuning and demo sets; ± = the largest |true − predicted| there
 # (benchmarks/tune_selfcheck.py, which prints this line).
+# the same for other geometries (benchmarks/tune_selfcheck.py --geometries): the default method only
+CALIBRATION_OTHER = {"halfvector": (0.0, 8.0)}
 CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.6, 1.2), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-5.6, 4.0)}
 
 _rows_cache = {}
@@ -195,8 +198,9 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     :func:`core.metrics.psnr`) the reconstruction is expected to reach, ± ``uncertainty_db``
     (the band held every tuning and demo material); ``relative_rms`` =
     10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
-    False for geometries other than the calibration one (α = β = 180°, grid-aligned
-    samples): then the ± is doubled.  ``reconstruction`` may pass the method's result if the
+    False for geometries other than the UTIA one (α = β = 180°, grid-aligned samples): then
+    the offset and ± of ``CALIBRATION_OTHER`` apply (fitted on α = β = 90°, α = 135°/β = 45°
+    and off-grid samples), or for a method without one the UTIA offset with a doubled ±.  ``reconstruction`` may pass the method's result if the
     caller has it.  Values are None when no pair with θi, θv > 0 has both slices;
     ``held_out_psnr_db`` is None above ``HELD_OUT_LIMIT`` samples (fine grids).
     """
@@ -235,8 +239,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     boot = db(float(np.sum(sse)) / count)
     offset, spread = CALIBRATION.get(method, CALIBRATION[family])
     calibrated = _calibrated_geometry(measurement)
-    if not calibrated:  # the offsets were measured on the UTIA plan only
-        spread = 2.0 * spread
+    if not calibrated:
+        offset, spread = CALIBRATION_OTHER.get(method, CALIBRATION_OTHER.get(family, (offset, 2.0 * spread)))
     predicted = boot + offset
     worst = np.unravel_index(np.argmax(sse), sse.shape)
     per_value = count / sse.size  # values per subspace (all variants)
@@ -254,5 +258,5 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
                       f"{100 * result['relative_rms']:.2g}% of the peak); "
                       + (f"held-out slices predicted at {held:.1f} dB; " if held is not None else "")
                       + f"least certain near θi, θv = {result['worst_pair'][0]:g}°, {result['worst_pair'][1]:g}°"
-                      + ("" if calibrated else "; not calibrated for this geometry (± doubled)"))
+                      + ("" if calibrated else "; calibrated on other plans than this one (wider ±)"))
     return result

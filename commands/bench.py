@@ -10,6 +10,7 @@
 """
 
 import json
+import os
 import sys
 import time
 import tracemalloc
@@ -32,32 +33,34 @@ def add_arguments(parser):
     parser.add_argument("--no-fine", action="store_true", help="skip the fine-grid reconstruction")
 
 
+def timed(fn):
+    """(wall, CPU) seconds of one call.  The machine is shared: the CPU time of this process is
+    the work, the wall time adds whatever else runs."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
 def median_ms(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1e3)
+    """Median wall and CPU milliseconds of ``repeat`` calls."""
+    times = np.array([timed(fn) for _ in range(repeat)])
+    return float(np.median(times[:, 0]) * 1e3), float(np.median(times[:, 1]) * 1e3)
 
 
 def utia_figures(repeat):
     m = simulate(models.tabulate(models.demo_fabric()))
     samples = m.samples()
-    prepare_ms, apply_ms = {}, {}
+    out = {"prepare_ms": {}, "apply_ms": {}, "prepare_cpu_ms": {}, "apply_cpu_ms": {}}
     for method in METHODS:
-        cold = []
-        for _ in range(5):
+        def cold():
             clear_cache()
-            t0 = time.perf_counter()
             prepare(m, method)
-            cold.append(time.perf_counter() - t0)
-        prepare_ms[method] = float(np.median(cold) * 1e3)
+        out["prepare_ms"][method], out["prepare_cpu_ms"][method] = median_ms(cold, 5)
         op = prepare(m, method)
         apply = (lambda: op.apply(samples, m)) if method == "auto" else (lambda: op.apply(samples))
         apply()
-        apply_ms[method] = median_ms(apply, repeat)
-    return {"prepare_ms": prepare_ms, "apply_ms": apply_ms}
+        out["apply_ms"][method], out["apply_cpu_ms"][method] = median_ms(apply, repeat)
+    return out
 
 
 def fine_measurement(model):
@@ -80,26 +83,28 @@ def fine_figures():
     clear_cache()
     output_mb = np.prod(FINE_GRID.shape) * 3 * 8 / 1e6
     tracemalloc.start()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     brdf = reconstruct(m, DEFAULT_METHOD)
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     peak = tracemalloc.get_traced_memory()[1] / 1e6
     tracemalloc.stop()
     assert np.all(np.isfinite(brdf.values[::7, ::11, ::5, ::13]))
     method = brdf.metadata["method"] + (" (streamed)" if brdf.metadata.get("rows") == "streamed" else "")
-    return {"seconds": seconds, "peak_mb": peak, "output_mb": float(output_mb), "method": method,
+    return {"seconds": seconds, "cpu_seconds": cpu, "peak_mb": peak, "output_mb": float(output_mb), "method": method,
             "grid": repr(FINE_GRID), "samples": m.n_samples}
 
 
 def run(args):
-    figures = {"utia": utia_figures(args.repeat)}
-    print("UTIA grid (6 × 48 × 6 × 48 × 3), α = β = 180°")
-    print(f"{'method':<10} {'prepare ms':>11} {'apply ms':>9}")
+    figures = {"utia": utia_figures(args.repeat), "load_average": os.getloadavg()[0]}
+    u = figures["utia"]
+    print(f"UTIA grid (6 × 48 × 6 × 48 × 3), α = β = 180°; wall (CPU of this process), load {os.getloadavg()[0]:.1f}")
+    print(f"{'method':<10} {'prepare ms':>18} {'apply ms':>16}")
     for method in METHODS:
-        print(f"{method:<10} {figures['utia']['prepare_ms'][method]:11.1f} {figures['utia']['apply_ms'][method]:9.2f}")
+        print(f"{method:<10} {u['prepare_ms'][method]:9.1f} ({u['prepare_cpu_ms'][method]:6.1f}) "
+              f"{u['apply_ms'][method]:8.2f} ({u['apply_cpu_ms'][method]:5.2f})")
     if not args.no_fine:
         fine = figures["fine"] = fine_figures()
-        print(f"fine grid {fine['grid']}: {fine['method']} in {fine['seconds']:.2f} s, "
+        print(f"fine grid {fine['grid']}: {fine['method']} in {fine['seconds']:.2f} s (CPU {fine['cpu_seconds']:.1f} s), "
               f"peak {fine['peak_mb']:.0f} MB = {fine['peak_mb'] / fine['output_mb']:.2f} × the "
               f"{fine['output_mb']:.0f} MB output")
     if args.json:

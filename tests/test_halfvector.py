@@ -130,3 +130,26 @@ def test_selfcheck_without_pairs_to_check():
     m = simulate(ref, plan=[p for p in measurement_plan(UTIA_GRID) if p.theta_i == 0.0])
     check = selfcheck(m)
     assert check["predicted_psnr_db"] is None and "nothing to check" in check["note"]
+
+
+def test_front_view_of_an_isotropic_material_is_read_from_the_crossing():
+    """θi = θv, φi ≈ φv (light beside the camera): where the neighbouring subspaces chose the
+    isotropic rule, the band |φi − φv| ≤ front_band reads the diagonal slice at the same φi − φv
+    (its crossing with φi = φv on the line itself), exact for an isotropic BRDF."""
+    t, p = np.radians(UTIA_GRID.theta), np.radians(UTIA_GRID.phi)
+    ti, pi, tv, pv = np.meshgrid(t, p, t, p, indexing="ij")
+    wi, wv = to_cartesian(ti, pi), to_cartesian(tv, pv)
+    d = wi - wv
+    values = (0.1 + 2.0 * np.exp(-(d ** 2).sum(-1) / 0.05))[..., None]     # an isotropic retro lobe
+    ref = TabulatedBRDF(UTIA_GRID, values, channels=("Y",))
+    m = simulate(ref)
+    op = prepare(m, "halfvector")
+    chosen = dict(op.choices(m.samples()))
+    assert {k for k, r in chosen.items() if r == "front"} == {(k, k) for k in range(1, 6)}
+    u = np.degrees(np.abs(((p[:, None] - p[None, :]) + np.pi) % (2 * np.pi) - np.pi))
+    band = u <= 30.01
+    on_samples = band & (np.abs(u / 15.0 - np.round(u / 15.0)) < 1e-6)  # the diagonal samples u every 15°
+    err = lambda rec, where: max(np.max(np.abs(rec[k, :, k][where] - values[k, :, k][where])) for k in range(1, 6))
+    with_rule, without = reconstruct(m).values, reconstruct(m, front_band=0).values
+    assert err(with_rule, on_samples) < 1e-9 < 0.3 < err(without, on_samples)
+    assert err(with_rule, band) < 0.5 * err(without, band)

@@ -439,19 +439,22 @@ def export_material(payload):
         raise batch.FatalError(f"cannot write into the library folder ({reason})", payload["library"]) from None
 
 
-_WRITE_ERRNOS = {errno.ENOSPC, errno.EROFS, getattr(errno, "EDQUOT", errno.ENOSPC)}
+_FULL = {errno.ENOSPC, errno.EROFS, getattr(errno, "EDQUOT", errno.ENOSPC)}
+_REFUSED = {errno.EACCES, errno.EPERM, errno.ENOENT}
 
 
 def _write_failure(error, library):
     """Why ``error``, raised while exporting a material, means that nothing can be written into
-    ``library`` (None when it does not): a full disk or quota, a read-only file system (from the
-    errno of the error or of the error it replaced), or a folder that is gone or refuses a new
-    file (the writers of Blender give no errno, so the folder is tried)."""
-    seen = set()
+    ``library`` (None when it does not): a full disk or quota, a read-only file system, or a file
+    in the library refused (permission, a folder that vanished) - from the error or the error it
+    replaced - or, for writers that give no errno (Blender's), a folder that is gone or refuses
+    a new file."""
+    seen, inside = set(), os.path.join(library, "")
     while error is not None and id(error) not in seen:
         seen.add(id(error))
-        if isinstance(error, OSError) and error.errno in _WRITE_ERRNOS:
-            return os.strerror(error.errno)
+        if isinstance(error, OSError) and (error.errno in _FULL or (
+                error.errno in _REFUSED and os.path.abspath(str(error.filename or "")).startswith(inside))):
+            return error.strerror or os.strerror(error.errno)
         error = error.__cause__ or error.__context__
     if not os.path.isdir(library):
         return "the folder is gone"
@@ -495,7 +498,11 @@ def _export_material(payload):
     opts = payload["settings"]
     target = os.path.join(library, sub)
     staging = os.path.join(library, STAGING, f"{sub}-{os.getpid()}-{time.time_ns()}")
-    os.makedirs(staging)  # (an OSError here: the caller decides whether the library is writable)
+    try:  # never makedirs: a library folder that vanished must not be made again here
+        os.mkdir(os.path.dirname(staging))
+    except FileExistsError:
+        pass
+    os.mkdir(staging)  # (an OSError here: the caller decides whether the library is writable)
     start = time.perf_counter()
     scene = _worker_scene(opts) if _WORKER["ready"] else None
     tx = pipeline.Transaction().__enter__()

@@ -29,6 +29,8 @@ def main():
     lut.write_lut(os.path.join(work, "steel.exr"), models.tabulate(models.demo_materials()["metal_brushed_steel"]))
     brdf_mat = material.build_material("Time steel", nodes.load_lut_image(os.path.join(work, "steel.exr")))
     principled = bpy.data.materials.new("Time principled")
+    if principled.node_tree is None:
+        principled.use_nodes = True
     bsdf = principled.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Roughness"].default_value = 0.35
     bsdf.inputs["Anisotropic"].default_value = 0.8

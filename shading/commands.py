@@ -340,6 +340,8 @@ def build_demo_scene(path, hdri="sunrise", size=(320, 240), samples=64):
 
     def diffuse_material(name, albedo):
         mat = bpy.data.materials.new(name)
+        if mat.node_tree is None:
+            mat.use_nodes = True  # Blender 4.5 makes new materials without nodes
         bsdf = mat.node_tree.nodes.get("Principled BSDF")
         bsdf.inputs["Base Color"].default_value = tuple(albedo) + (1.0,)
         bsdf.inputs["Roughness"].default_value = 1.0
@@ -365,6 +367,8 @@ def build_demo_scene(path, hdri="sunrise", size=(320, 240), samples=64):
         scene.collection.objects.link(obj)
     scene.camera = cam
     world = bpy.data.worlds.new("Demo World")
+    if world.node_tree is None:
+        world.use_nodes = True
     scene.world = world
     tree = world.node_tree
     tex = tree.nodes.new("ShaderNodeTexEnvironment")

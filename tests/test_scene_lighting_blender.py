@@ -24,6 +24,7 @@ bpy = pytest.importorskip("bpy")
 from brdf_slices.shading import lights, material, nodes, sync, test_scene  # noqa: E402  (after bpy)
 
 RHO = 0.5
+needs_raycast = pytest.mark.skipif(not nodes.has_raycast(), reason="no Raycast shader node (Blender < 5.1): no shadows")
 BLACK = (0.0, 0.0, 0.0)
 SIZE = 16  # the overhead view: SIZE² pixels over the square [-1, 1]²
 
@@ -38,6 +39,14 @@ def lambert_image(tmp_path_factory):
     path = tmp_path_factory.mktemp("lut") / "lambert.exr"
     lut.write_lut(path, sr.lambertian((RHO,) * 3))
     return nodes.load_lut_image(path)
+
+
+def new_world(name):
+    """A world with a node tree (Blender 4.5 makes new worlds without one)."""
+    world = bpy.data.worlds.new(name)
+    if world.node_tree is None:
+        world.use_nodes = True
+    return world
 
 
 def overhead_scene(name, mat):
@@ -57,7 +66,7 @@ def overhead_scene(name, mat):
     for obj in (plane, cam):
         scene.collection.objects.link(obj)
     scene.camera = cam
-    world = bpy.data.worlds.new(name)
+    world = new_world(name)
     world.color = (0.0, 0.0, 0.0)
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
     scene.world = world
@@ -170,7 +179,7 @@ def test_world_capture_of_a_rotated_environment_texture():
     from brdf_slices.core.exr import write_exr
     write_exr(path, {c: pixels[..., i] for i, c in enumerate("RGB")})
     scene = bpy.data.scenes.new("Capture")
-    world = bpy.data.worlds.new("Capture")
+    world = new_world("Capture")
     scene.world = world
     tree = world.node_tree
     tex = tree.nodes.new("ShaderNodeTexEnvironment")
@@ -209,6 +218,7 @@ def test_dark_scene_renders_black_with_a_warning(lambert_image, tmp_path, capsys
     assert not render(scene, tmp_path / "dark.exr").any()
 
 
+@needs_raycast
 def test_shadows_and_following_a_moved_light_before_render(lambert_image, tmp_path):
     """The ball's shadow (exact, the sun is hard), and a moved sun followed by the render_pre
     handler alone (no explicit sync)."""
@@ -237,6 +247,7 @@ def test_shadows_and_following_a_moved_light_before_render(lambert_image, tmp_pa
     assert np.abs(again[plane] - got[plane]).max() > 0.05
 
 
+@needs_raycast
 @pytest.mark.parametrize("name", ["metal_brushed_steel", "fabric_twill_red"])
 def test_cycles_against_the_scene_reference(name, tmp_path):
     """Cycles, node group, 64 samples, the test scene with sun, point light and environment."""
@@ -332,6 +343,7 @@ test_scene.render_test_scene(scene, out, engine="eevee", samples=16)
 """
 
 
+@needs_raycast
 def test_eevee_against_the_scene_reference_in_subprocess(tmp_path):
     """EEVEE (screen-space Raycast shadows), 16 samples: the test scene with every light."""
     out = tmp_path / "eevee.exr"
@@ -384,6 +396,8 @@ def test_without_raycast_no_shadows_and_the_panel_says_so(lambert_image, monkeyp
     assert any("No shadows" in line for line in layout.lines)
     assert any("OSL" in line for line in layout.lines)
     monkeypatch.undo()
+    if not nodes.has_raycast():
+        return  # Blender 4.5: the real fallback, checked above
     sync.sync_material(mat, scene)  # with Raycast again: shadows back
     group = mat.node_tree.nodes["BRDF Slices Scene"].node_tree
     assert [n for n in all_nodes(group) if n.bl_idname == "ShaderNodeRaycast"]
@@ -429,7 +443,7 @@ def test_saved_file_renders_headless_with_handlers(lambert_image, tmp_path):
     mat = material.build_material("Scene headless", lambert_image)
     scene = overhead_scene("Headless", mat)
     point = add_light(scene, "POINT", location=(0.0, 0.0, 1.5), energy=100.0)
-    scene.world = bpy.data.worlds.new("Headless grey")
+    scene.world = new_world("Headless grey")
     scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.2, 0.2, 0.2, 1.0)
     sync.sync_material(mat, scene)
     blend = tmp_path / "headless.blend"

@@ -10,7 +10,8 @@ distributed samples", becomes scattered-data interpolation in the space
 
     D² = |ωh − ωh'|²/σh² + |e − e'|²/σe² + (θd − θd')²/σd² + (|ωi − ωi'|² + |ωv − ωv'|²)/σw²
 
-with ωh the unit half vector, e = (θi, θv) the elevation pair, θd the difference angle
+(``theta_d_cos`` replaces θd by 1 − cos θd or a softened θd; measured, not the default) with
+ωh the unit half vector, e = (θi, θv) the elevation pair, θd the difference angle
 (between ωi and ωh) and the last term separating configurations that share ωh, e and θd (the
 rotation about ωh; e.g. the whole axial slice at θi = θv, α = 180°, has ωh = normal).  Each
 sample enters in both orders (ωi, ωv) and (ωv, ωi), D taking the nearer (reciprocity; ωh and
@@ -22,12 +23,18 @@ slices, among the samples whose elevation pair lies within ``radius``.
   crossed the same half vector, e.g. the axial slice of a neighbouring elevation pair, which
   the paper's two-slice stencil cannot use; the other terms keep the slowly varying factors
   local.
-* Isotropic subspaces, by evidence: where a subspace (θi ≠ θv) predicts its own left-out
-  axial slice ``1/isotropic_ratio`` times better by isotropy (B a function of φi − φv, read
-  from the diagonal slice) than by the half-vector rows, that subspace uses the isotropic
-  rule (:func:`isotropic_rows`); the paper's "detect anisotropy and switch", per subspace.
+* Each chosen slice is read between its two samples nearest the point of least D² on it
+  (``along_slice``; :mod:`.neighbours` finds it in closed form where light and view turn
+  together).
+* Alternatives by evidence (:meth:`HalfVectorOperator.choices`): every slice of a subspace is
+  predicted without itself by the half-vector rows and by each alternative; a subspace
+  (θi ≠ θv) whose left-out axial slice the isotropic rule (B a function of φi − φv, read from
+  the diagonal slice) predicts ``1/isotropic_ratio`` times better uses it — the paper's
+  "detect anisotropy and switch", per subspace; an equal-elevation subspace reads its front
+  view |φi − φv| ≤ ``front_band`` by the isotropic rule where its tested neighbours chose it
+  (the retro configurations are measured only where its diagonal slice crosses φi = φv).
 * Rows are data-independent, so the method is a sparse operator (prepared once per
-  geometry) like the others, plus the isotropic rows it may switch to.  Its rows reference
+  geometry) like the others, plus the alternative rows it may switch to.  Its rows reference
   samples of any subspace, so it has its own operator class (:class:`HalfVectorOperator`)
   built on :class:`.operator.SparseRows`.
 * Exactness and symmetry: subspaces with θi = 0 or θv = 0 that were measured come exactly

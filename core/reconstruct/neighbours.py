@@ -18,9 +18,15 @@ both orders of every sample (reciprocity).  What makes this fast:
   the nearest *sample* is the one nearest to r* in angle.  That is O(1) per (point, slice)
   instead of one score per sample.
 * **Other slices** (diagonal-type, where light and view counter-rotate) are scored densely, as
-  one float32 matrix product over their samples padded to a common length, so the per-slice
-  minimum is a contiguous ``min``/``argmin`` along the last axis.
-* The K nearest slices by their minimum D², then D² of the chosen samples in float64.
+  one float32 matrix product over their samples padded to a common length, laid out (slice,
+  sample, point) so that the per-slice minimum is a vectorised elementwise minimum; the
+  ``argmin`` is taken for the chosen slices only.  Slices longer than ``COARSE`` samples are
+  scored at a stride and read where a parabola through the coarse scores puts the minimum, and
+  a point then considers fewer slices (``SampleSlices.max_slices``), so the work per point stays
+  that of the UTIA plan.
+* The K nearest slices by their minimum D² (ties to the lower slice number), then D² of the
+  chosen samples in float64.  With ``along`` each chosen slice is read between its two samples
+  nearest its minimum (r* for rigid slices, a parabola's vertex otherwise).
 
 A grid point that coincides with a sample (D² below ``EXACT``) reads that sample alone: the one
 measured in this order if there is one, else the mirrored one (reciprocity).
@@ -30,7 +36,6 @@ import numpy as np
 
 EXACT = 1e-9  # D² below this: the grid point is the sample
 PAD = np.float32(1e30)  # score of padding columns
-FALL = 0.0
 COARSE = 48  # samples per general slice scored densely; longer slices are scored at a stride
 MAX_SLICES = 36  # candidate slices per point at most (every slice of the UTIA plan)
 MIN_SLICES = 10  # ... and at least, on plans with longer slices
@@ -186,9 +191,9 @@ def _rigid_scores(p, s, rows, sig):
     idx = s.r_pad.ravel()[flat]
     better = d2[:, n_r:] < d2[:, :n_r]                      # the swapped order only where nearer
     pick = lambda a: np.where(better, a[:, n_r:], a[:, :n_r])
-    # where along the slice the minimum lies: r* − r(sample) and the sinusoid's amplitude
+    # where along the slice the minimum lies: r* − r(sample)
     offset = np.mod(r_star - np.arctan2(s.r_sin.ravel()[flat], s.r_cos.ravel()[flat]) + np.pi, 2 * np.pi) - np.pi
-    return pick(d2), pick(idx), better, pick(offset), pick(np.hypot(z_re, z_im)), pick(pos)
+    return pick(d2), pick(idx), better, pick(offset), pick(pos)
 
 
 def _general_scores(p, s, rows, sig):
@@ -219,7 +224,7 @@ def _general_scores(p, s, rows, sig):
 def _general_samples(s, rows, table, points, cols, swapped):
     """For general slices ``rows[cols]`` and ``points``: the nearest sample, its neighbour on
     the side of the minimum of a parabola through the three scores around it, the share of that
-    neighbour (the parabola's vertex, 0..½) and the fall of D² to the vertex.  Slices scored at a
+    neighbour (the parabola's vertex, 0..½).  Slices scored at a
     stride (long slices) are read where the parabola through the coarse scores puts the minimum."""
     count = s.pad_count[rows[cols]]
     scores = table[swapped.astype(np.intp), cols, :, points].astype(np.float64)      # (n, L / stride)
@@ -238,15 +243,14 @@ def _general_samples(s, rows, table, points, cols, swapped):
         where = (cb + shift) * s.stride
         near = np.rint(where)
         step_to = ((near + np.where(where >= near, 1, -1)) % count).astype(np.intp)
-        return pad(near.astype(np.intp) % count), pad(step_to), np.abs(where - near), np.zeros(best.size)
+        return pad(near.astype(np.intp) % count), pad(step_to), np.abs(where - near)
     at = lambda q: scores[np.arange(best.size), q]
     lo, mid, hi = at((best - 1) % count), at(best), at((best + 1) % count)
     curve = lo - 2 * mid + hi
     vertex = np.where(curve > 0, 0.5 * (lo - hi) / np.where(curve > 0, curve, 1.0), 0.0)
     vertex = np.where(count > 2, np.clip(vertex, -0.5, 0.5), 0.0)
     step_to = (best + np.where(vertex >= 0, 1, -1)) % count
-    fall = np.maximum(0.25 * (lo - hi) * vertex, 0.0)
-    return pad(best), pad(step_to), np.abs(vertex), fall
+    return pad(best), pad(step_to), np.abs(vertex)
 
 
 def exact_d2(p, s, idx, swapped, sig):
@@ -267,7 +271,7 @@ def exact_d2(p, s, idx, swapped, sig):
 
 def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius, feature="angle",
             exclude=None, along=True, exclude_points=None):
-    """(idx, w) (P, K) Shepard rows of points (``wi_p``, ``wv_p``) of one elevation pair from the
+    """(idx, w) (P, 2K) Shepard rows of points (``wi_p``, ``wv_p``) of one elevation pair from the
     :class:`SampleSlices` ``s`` (sample numbers of ``s``), leaving out the slices numbered in
     ``exclude`` (group labels) for every point and the slice ``exclude_points[p]`` (a label, or
     −1) for point p (leave-one-slice-out predictions batched with the grid's points)."""
@@ -295,7 +299,7 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     idx = np.full(d2.shape, -1, dtype=np.intp)
     swapped = np.zeros(d2.shape, dtype=bool)
     if rigid_rows.size:
-        d2[:, :rigid_rows.size], idx[:, :rigid_rows.size], swapped[:, :rigid_rows.size], r_off, r_amp, r_pos = \
+        d2[:, :rigid_rows.size], idx[:, :rigid_rows.size], swapped[:, :rigid_rows.size], r_off, r_pos = \
             _rigid_scores(p, s, rigid_rows, sig)
     if general_rows.size:
         d2[:, rigid_rows.size:], table, swapped[:, rigid_rows.size:] = _general_scores(p, s, general_rows, sig)
@@ -311,20 +315,18 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     near = np.take_along_axis(idx, chosen, axis=1)
     order = np.take_along_axis(swapped, chosen, axis=1)
     general = chosen >= rigid_rows.size
-    # along the slice: the second sample on the side of the continuous minimum, its share f
-    # and the fall of D² from the sample to that minimum
+    # along the slice: the second sample on the side of the continuous minimum and its share
     other = near.copy()
     share = np.zeros(near.shape)
-    fall = np.zeros(near.shape)
     if general.any():
         pts, slot = np.nonzero(general)
-        near[pts, slot], other[pts, slot], share[pts, slot], fall[pts, slot] = _general_samples(
+        near[pts, slot], other[pts, slot], share[pts, slot] = _general_samples(
             s, general_rows, table, pts, chosen[pts, slot] - rigid_rows.size, order[pts, slot])
     if rigid_rows.size and not general.all():
         pts, slot = np.nonzero(~general)
         col = chosen[pts, slot]
         j = rigid_rows[col]
-        off, amp, pos = r_off[pts, col], r_amp[pts, col], r_pos[pts, col]
+        off, pos = r_off[pts, col], r_pos[pts, col]
         n = s.r_count[j]
         step_to = (pos + np.where(off >= 0, 1, -1)) % n
         gap = np.abs(np.mod(s.r_angles_pad[j, step_to] - s.r_angles_pad[j, pos] + np.pi,
@@ -332,11 +334,9 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
         f = np.where(gap > 0, np.abs(off) / np.where(gap > 0, gap, 1.0), 0.0)
         other[pts, slot] = s.r_pad[j, step_to]
         share[pts, slot] = np.where(n > 1, np.clip(f, 0.0, 1.0), 0.0)
-        fall[pts, slot] = amp * (1.0 - np.cos(off))
     dk = exact_d2(p, s, near, order, sig)
     if along:
         share = np.where((share < SNAP) | (dk < EXACT), 0.0, share)   # a sample itself reads only itself
-        dk = np.where(share > 0, np.maximum(dk - FALL * fall, 0.0), dk)
     else:
         share[:] = 0.0
     w = 1.0 / np.maximum(dk, EXACT)

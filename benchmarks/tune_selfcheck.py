@@ -9,8 +9,8 @@ reported, never fitted.
 Prints per set the prediction error's mean (bias), standard deviation (spread) and how many
 materials fall inside the ±, a per-material table of the default method, and the
 ``CALIBRATION`` line; ``--write`` puts that line into selfcheck.py.  ``--geometries`` fits the
-default method's ``CALIBRATION_OTHER`` on the tuning and demo sets at α = β = 90°, at
-α = 135°, β = 45° and off-grid (pooled) and reports every set there.
+default method's ``CALIBRATION_OTHER`` per geometry class on the tuning and demo sets (``on-grid``:
+α = β = 90° and α = 135°, β = 45°; ``off-grid``: 37 samples per slice) and reports every set there.
 """
 
 import argparse
@@ -30,9 +30,10 @@ from brdf_slices.core.slices import simulate  # noqa: E402
 
 selfcheck_module = sys.modules["brdf_slices.core.reconstruct.selfcheck"]  # the package exports the function
 SELFCHECK = selfcheck_module.__file__
-GEOMETRIES = {"α = β = 90°": {"alpha": 90.0, "beta": 90.0}, "α = 135°, β = 45°": {"alpha": 135.0, "beta": 45.0},
-              "off-grid (37 samples from 3.3°, α = 150°, β = 200°)": {"alpha": 150.0, "beta": 200.0, "n_samples": 37,
-                                                                      "phi_offset": 3.3}}
+GEOMETRIES = {"α = β = 90°": ("on-grid", {"alpha": 90.0, "beta": 90.0}),
+              "α = 135°, β = 45°": ("on-grid", {"alpha": 135.0, "beta": 45.0}),
+              "off-grid (37 samples from 3.3°, α = 150°, β = 200°)": (
+                  "off-grid", {"alpha": 150.0, "beta": 200.0, "n_samples": 37, "phi_offset": 3.3})}
 
 
 def figures(items, methods, **simulate_options):
@@ -96,21 +97,28 @@ def main():
     print("\n" + line)
     lines = {"CALIBRATION": line}
     if args.geometries and DEFAULT_METHOD in methods:
-        # other plans: fitted on the tuning and demo sets at every geometry of GEOMETRIES pooled
-        other = {label: {which: figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD] for which in sets}
-                 for label, options in GEOMETRIES.items()}
-        fit = [r for by_set in other.values() for which in TUNING_SETS for r in by_set[which]]
-        offset = float(np.mean([t - b for _, t, b in fit]))
-        band = math.ceil(10 * max(abs(t - b - offset) for _, t, b in fit) - 1e-9) / 10
-        print(f"\nother plans, {DEFAULT_METHOD}: offset {offset:+.2f} dB, ± {band:.1f} dB "
-              f"(fitted on {' + '.join(TUNING_SETS)} at {len(GEOMETRIES)} geometries)")
-        print("\n| plan | set | bias | spread | max error | inside ± |\n|---|---|---|---|---|---|")
-        for label, by_set in other.items():
+        # other plans: per geometry class, fitted on the tuning and demo sets at its geometries
+        other = {label: (kind, {which: figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD]
+                                for which in sets}) for label, (kind, options) in GEOMETRIES.items()}
+        fitted = {}
+        for kind in dict.fromkeys(k for k, _ in other.values()):
+            fit = [r for k, by_set in other.values() if k == kind for which in TUNING_SETS for r in by_set[which]]
+            offset = float(np.mean([t - b for _, t, b in fit]))
+            band = math.ceil(10 * max(abs(t - b - offset) for _, t, b in fit) - 1e-9) / 10
+            fitted[kind] = (round(offset, 1), band)
+            print(f"\n{kind} plans, {DEFAULT_METHOD}: offset {offset:+.2f} dB, ± {band:.1f} dB "
+                  f"(fitted on {' + '.join(TUNING_SETS)})")
+        print("\n| plan | class | offset | ± | set | bias | spread | max error | inside ± |\n"
+              "|---|---|---|---|---|---|---|---|---|")
+        for label, (kind, by_set) in other.items():
+            offset, band = fitted[kind]
             for which, rows in by_set.items():
-                bias, spread, worst, inside, n = stats(rows, round(offset, 1), band)
+                bias, spread, worst, inside, n = stats(rows, offset, band)
                 tag = "fitted" if which in TUNING_SETS else "not fitted"
-                print(f"| {label} | {which} ({tag}) | {bias:+.2f} | {spread:.2f} | {worst:.2f} | {inside}/{n} |")
-        lines["CALIBRATION_OTHER"] = f'CALIBRATION_OTHER = {{"{DEFAULT_METHOD}": ({round(offset, 1)}, {band})}}'
+                print(f"| {label} | {kind} | {offset:+.1f} | {band:.1f} | {which} ({tag}) | {bias:+.2f} | {spread:.2f} | "
+                      f"{worst:.2f} | {inside}/{n} |")
+        lines["CALIBRATION_OTHER"] = "CALIBRATION_OTHER = {" + ", ".join(
+            f'"{kind}": {{"{DEFAULT_METHOD}": ({o}, {u})}}' for kind, (o, u) in fitted.items()) + "}"
         print(lines["CALIBRATION_OTHER"])
     if args.write:
         text = open(SELFCHECK, encoding="utf-8").read()

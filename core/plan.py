@@ -208,7 +208,7 @@ def evaluate_plans(candidates, sets, grid=UTIA_GRID, method=None, size=32, env=N
     views = _views(env)
     refs = {}
 
-    def reference(which, name, model, on):
+    def reference(name, model, on):
         key = (name, on.key())
         if key not in refs:
             table = models.tabulate(model, on, name=name)
@@ -221,7 +221,7 @@ def evaluate_plans(candidates, sets, grid=UTIA_GRID, method=None, size=32, env=N
         on = cand.grid or grid
         for which, mats in sets.items():
             for name, model in mats.items():
-                table, images = reference(which, name, model, on)
+                table, images = reference(name, model, on)
                 rec = reconstruct(measure_model(model, cand, on, name), method)
                 classes = metrics.psnr_per_elevation_difference(table.values, rec.values, on.theta)
                 row = {"set": which, "table": round(metrics.psnr(table.values, rec.values), 2),

@@ -109,10 +109,12 @@ def test_other_geometries_use_their_own_calibration(fabric, monkeypatch):
     ref, m = fabric
     other = simulate(ref, alpha=90.0, beta=90.0)
     check = selfcheck(other)
-    offset, band = selfcheck_module.CALIBRATION_OTHER["halfvector"]
+    assert selfcheck_module.geometry_class(other) == "on-grid" and selfcheck_module.geometry_class(m) == "utia"
+    assert selfcheck_module.geometry_class(simulate(ref, n_samples=37, phi_offset=3.3)) == "off-grid"
+    offset, band = selfcheck_module.CALIBRATION_OTHER["on-grid"]["halfvector"]
     assert not check["calibrated"] and check["uncertainty_db"] == pytest.approx(band)
     assert check["predicted_psnr_db"] == pytest.approx(check["bootstrap_psnr_db"] + offset, abs=0.011)
-    assert "other plans" in check["note"]
+    assert "on-grid plan" in check["note"]
     # a method without its own: the UTIA offset, the ± doubled
     lin = selfcheck(other, "linear")
     assert lin["uncertainty_db"] == pytest.approx(2 * selfcheck_module.CALIBRATION["linear"][1])

@@ -46,6 +46,7 @@ from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
 
 __all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "held_out_errors", "CALIBRATION", "CALIBRATION_OTHER",
+           "geometry_class",
            "ROTATION", "VARIANTS"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
@@ -57,8 +58,9 @@ HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238
 # method -> (offset dB, ± dB): predicted PSNR = bootstrap PSNR + offset, the mean of
 # (true − bootstrap) over the tuning and demo sets; ± = the largest |true − predicted| there
 # (benchmarks/tune_selfcheck.py, which prints this line).
-# the same for other geometries (benchmarks/tune_selfcheck.py --geometries): the default method only
-CALIBRATION_OTHER = {"halfvector": (0.0, 8.0)}
+# the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
+# the default method only
+CALIBRATION_OTHER = {"on-grid": {"halfvector": (6.9, 12.5)}, "off-grid": {"halfvector": (-2.9, 3.0)}}
 CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.6, 1.2), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-5.6, 4.0)}
 
 _rows_cache = {}
@@ -180,13 +182,15 @@ def bootstrap_errors(measurement, method="halfvector", reconstruction=None, vari
     return sse, count
 
 
-def _calibrated_geometry(measurement):
-    """True for the geometry the offsets were measured on: α = β = 180°, samples on the grid."""
-    if measurement.alpha % 360.0 != 180.0 or measurement.beta % 360.0 != 180.0:
-        return False
+def geometry_class(measurement):
+    """``utia`` (α = β = 180°, samples on the grid azimuths, the calibration geometry),
+    ``on-grid`` (other α or β, samples on the grid) or ``off-grid``."""
     step = measurement.grid.phi_step
-    return all(s.phi_v.size in (1, measurement.grid.phi.size) and np.allclose(s.phi_v / step, np.round(s.phi_v / step))
-               for s in measurement.slices)
+    aligned = all(s.phi_v.size in (1, measurement.grid.phi.size) and np.allclose(s.phi_v / step, np.round(s.phi_v / step))
+                  for s in measurement.slices)
+    if not aligned:
+        return "off-grid"
+    return "utia" if measurement.alpha % 360.0 == 180.0 and measurement.beta % 360.0 == 180.0 else "on-grid"
 
 
 def selfcheck(measurement, method=None, reconstruction=None, **params):
@@ -199,8 +203,9 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     (the band held every tuning and demo material); ``relative_rms`` =
     10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
     False for geometries other than the UTIA one (α = β = 180°, grid-aligned samples): then
-    the offset and ± of ``CALIBRATION_OTHER`` apply (fitted on α = β = 90°, α = 135°/β = 45°
-    and off-grid samples), or for a method without one the UTIA offset with a doubled ±.  ``reconstruction`` may pass the method's result if the
+    the offset and ± of ``CALIBRATION_OTHER`` for its class (:func:`geometry_class`: ``on-grid``
+    fitted at α = β = 90° and α = 135°/β = 45°, ``off-grid`` at 37 samples per slice), or for a
+    method without one the UTIA offset with a doubled ±.  ``reconstruction`` may pass the method's result if the
     caller has it.  Values are None when no pair with θi, θv > 0 has both slices;
     ``held_out_psnr_db`` is None above ``HELD_OUT_LIMIT`` samples (fine grids).
     """
@@ -238,9 +243,11 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     sse, count = bootstrap_errors(measurement, method, reconstruction=reconstruction, **params)
     boot = db(float(np.sum(sse)) / count)
     offset, spread = CALIBRATION.get(method, CALIBRATION[family])
-    calibrated = _calibrated_geometry(measurement)
+    kind = geometry_class(measurement)
+    calibrated = kind == "utia"
     if not calibrated:
-        offset, spread = CALIBRATION_OTHER.get(method, CALIBRATION_OTHER.get(family, (offset, 2.0 * spread)))
+        other = CALIBRATION_OTHER.get(kind, {})
+        offset, spread = other.get(method, other.get(family, (offset, 2.0 * spread)))
     predicted = boot + offset
     worst = np.unravel_index(np.argmax(sse), sse.shape)
     per_value = count / sse.size  # values per subspace (all variants)
@@ -258,5 +265,5 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
                       f"{100 * result['relative_rms']:.2g}% of the peak); "
                       + (f"held-out slices predicted at {held:.1f} dB; " if held is not None else "")
                       + f"least certain near θi, θv = {result['worst_pair'][0]:g}°, {result['worst_pair'][1]:g}°"
-                      + ("" if calibrated else "; calibrated on other plans than this one (wider ±)"))
+                      + ("" if calibrated else f"; {kind} plan: calibrated on other plans than this one (wider ±)"))
     return result

@@ -153,3 +153,15 @@ def test_front_view_of_an_isotropic_material_is_read_from_the_crossing():
     with_rule, without = reconstruct(m).values, reconstruct(m, front_band=0).values
     assert err(with_rule, on_samples) < 1e-9 < 0.3 < err(without, on_samples)
     assert err(with_rule, band) < 0.5 * err(without, band)
+
+
+def test_linear_switch_needs_evidence(materials):
+    """linear_ratio: a subspace switches to the linear rows only where its own slices, left out
+    one at a time, are predicted better by the subspace's other slices (never by themselves)."""
+    ref = materials["fabric_twill_red"]
+    m = simulate(ref)
+    op = prepare(m, "halfvector", linear_ratio=1.0)
+    linear_ones = [k for k, rule in op.choices(m.samples()) if rule == "linear"]
+    assert len(linear_ones) < 5   # of the 15 subspaces with θi, θv > 0
+    psnr = metrics.psnr(ref.values, reconstruct(m, "halfvector", linear_ratio=1.0).values)
+    assert psnr > metrics.psnr(ref.values, reconstruct(m, "linear").values) + 15

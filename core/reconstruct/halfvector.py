@@ -277,7 +277,7 @@ class HalfVectorOperator:
                 phi_i = line.phi_i(phi_v)
                 self._segments.append(((a, b), None, left, h_idx, h_w))
                 if self.ratios["linear"] > 0:
-                    idx, w = blend_many([project(o, phi_i, phi_v) for o in lines if o is not line])
+                    idx, w = blend_many([project(o, phi_i, phi_v) for j, o in enumerate(lines) if j != k])
                     self._segments.append(((a, b), "linear", left, g.sample_index[idx], w))
                 if (self.ratios["isotropic"] > 0 and k == 0 and a != b and g.axial is not None
                         and g.diagonal is not None):

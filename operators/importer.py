@@ -5,6 +5,11 @@ Each file becomes one material: the measurement (or full BRDF) is stored in it, 
 with the default method, baked into a lookup texture and given the BRDF Slices node setup
 (options let a script stop earlier).  A file that fails leaves nothing behind (its material,
 images and written files are removed) and the others are still imported.
+
+The import can be cancelled (issue 13): Esc in the UI (it then runs as a modal operator, the
+reconstruction in a background thread as in ``brdf_slices.reconstruct``), SIGINT or SIGTERM
+headless (``core.cancel``).  The file being imported is then removed again, whatever step it was
+in; the files imported before it are kept, and the report says which.
 """
 
 import os
@@ -14,22 +19,76 @@ from bpy.props import BoolProperty, CollectionProperty, StringProperty
 from bpy.types import FileHandler, Operator, OperatorFileListElement
 from bpy_extras.io_utils import ImportHelper
 
+from ..core.cancel import Cancelled, Interrupts
 from ..core.errors import BRDFSlicesError
 from . import pipeline
 
 FILTER_GLOB = ";".join("*" + e for e in pipeline.EXTENSIONS)
 
 
-def import_file(path, context=None, build=True, rotation=0.0):
-    """Import one file into a new material (all-or-nothing); returns ``(material, warnings)``."""
-    with pipeline.Transaction() as tx:
-        data, messages = pipeline.read_input(path)
-        mat = pipeline.new_material(data, os.path.abspath(bpy.path.abspath(path)), context=context)
-        if build:
-            pipeline.reconstruct_material(mat)
-            pipeline.bake_material(mat, transaction=tx, context=context)
-            pipeline.build_material(mat, rotation=rotation)
-    return mat, messages
+def _interactive(context):
+    """A window that takes events (not the bpy module or ``blender -b``, which have a window too)."""
+    return not bpy.app.background and context.window is not None
+
+
+class ImportRun:
+    """The files of one import, one file at a time, each in a :class:`pipeline.Transaction`:
+    :meth:`begin` reads the next file, makes its material and starts its reconstruction (a
+    ``pipeline.ReconstructionJob``); once the job is done :meth:`end` bakes and builds it;
+    :meth:`abandon` removes the file in progress (cancel)."""
+
+    def __init__(self, paths, context, build=True):
+        self.paths, self.context, self.build = list(paths), context, build
+        self.k, self.imported, self.failed, self.messages = 0, [], [], []
+        self.tx = self.mat = self.job = None
+
+    @property
+    def current(self):
+        return self.paths[self.k] if self.k < len(self.paths) else None
+
+    @property
+    def busy(self):
+        """A file is in progress and its reconstruction has not finished."""
+        return self.job is not None and not self.job.done
+
+    def _fail(self, error):
+        self.tx.__exit__(type(error), error, None)  # removes what the file made so far
+        self.failed.append(str(error))
+        self.tx = self.mat = self.job = None
+        self.k += 1
+
+    def begin(self):
+        path = self.current
+        self.tx = pipeline.Transaction().__enter__()
+        try:
+            data, messages = pipeline.read_input(path)
+            self.messages += messages
+            self.mat = pipeline.new_material(data, os.path.abspath(bpy.path.abspath(path)), context=self.context)
+            if self.build:
+                self.job = pipeline.ReconstructionJob(self.mat).start()
+        except BRDFSlicesError as error:
+            self._fail(error)
+
+    def end(self):
+        try:
+            if self.job is not None:
+                self.mat = self.job.finish()[0]
+                pipeline.bake_material(self.mat, transaction=self.tx, context=self.context)
+                pipeline.build_material(self.mat)
+        except BRDFSlicesError as error:
+            self._fail(error)
+            return
+        self.tx.__exit__(None, None, None)
+        self.imported.append(self.mat)
+        self.tx = self.mat = self.job = None
+        self.k += 1
+
+    def abandon(self):
+        if self.job is not None:
+            self.job.cancel()  # (a running numpy call finishes unused)
+        if self.tx is not None:
+            self.tx.__exit__(Cancelled, Cancelled(), None)
+        self.tx = self.mat = self.job = None
 
 
 class IMPORT_SCENE_OT_brdf_slices(Operator, ImportHelper):
@@ -62,42 +121,90 @@ class IMPORT_SCENE_OT_brdf_slices(Operator, ImportHelper):
             return [os.path.join(self.directory, f.name) for f in self.files if f.name]
         return [self.filepath] if self.filepath else []
 
+    def _status(self, context, text):
+        if context.workspace is not None:
+            context.workspace.status_text_set(text)
+
+    def _progress(self, context):
+        run = self._run
+        context.window_manager.progress_update(run.k)
+        if run.current is not None:
+            self._status(context, f"BRDF Slices: importing {os.path.basename(run.current)} ({run.k + 1}/"
+                         f"{len(run.paths)}){' (Esc to cancel)' if _interactive(context) else ''}")
+
     def execute(self, context):
         paths = self._paths()
         if not paths:
             self.report({'ERROR'}, "No file given")
             return {'CANCELLED'}
-        wm = context.window_manager
-        wm.progress_begin(0, len(paths))
-        imported, failed = [], []
-        try:
-            for k, path in enumerate(paths):
-                if context.workspace is not None:
-                    context.workspace.status_text_set(f"BRDF Slices: importing {os.path.basename(path)} "
-                                                      f"({k + 1}/{len(paths)})")
-                try:
-                    mat, messages = import_file(path, context, build=self.build_material)
-                except BRDFSlicesError as error:
-                    failed.append(str(error))
-                    continue
-                for message in messages:
-                    self.report({'WARNING'}, message)
-                imported.append(mat)
-                wm.progress_update(k + 1)
-        finally:
-            wm.progress_end()
-            if context.workspace is not None:
-                context.workspace.status_text_set(None)
+        self._run = ImportRun(paths, context, build=self.build_material)
+        context.window_manager.progress_begin(0, len(paths))
+        if _interactive(context):  # the UI: step by step on a timer, Esc cancels
+            self._timer = context.window_manager.event_timer_add(0.05, window=context.window)
+            context.window_manager.modal_handler_add(self)
+            self._progress(context)
+            return {'RUNNING_MODAL'}
+        cancelled = None
+        with Interrupts() as stop:  # headless: SIGINT / SIGTERM cancel
+            try:
+                while self._run.current is not None:
+                    self._progress(context)
+                    self._run.begin()
+                    while self._run.busy and not stop.requested:
+                        self._run.job.wait(0.1)
+                    if stop.requested:
+                        break
+                    if self._run.tx is not None:
+                        self._run.end()
+                    stop.check()
+            except Cancelled:
+                pass
+            cancelled = stop.requested
+            if cancelled:
+                self._run.abandon()
+        return self._done(context, cancelled)
+
+    def modal(self, context, event):
+        run = self._run
+        if event.type == 'ESC':
+            run.abandon()
+            return self._done(context, "Esc")
+        if event.type != 'TIMER':
+            return {'RUNNING_MODAL'}  # the import owns the window until it ends (Esc)
+        if run.tx is None:
+            if run.current is None:
+                return self._done(context, None)
+            self._progress(context)
+            run.begin()
+        elif not run.busy:
+            run.end()
+        return {'RUNNING_MODAL'}
+
+    def _done(self, context, cancelled):
+        run, wm = self._run, context.window_manager
+        if getattr(self, "_timer", None) is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        self._status(context, None)
+        for message in run.messages:
+            self.report({'WARNING'}, message)
         # one failure among several files is a warning (the others are imported), else an error
-        for message in failed:
-            self.report({'WARNING'} if imported else {'ERROR'}, message)
-        if not imported:
+        for message in run.failed:
+            self.report({'WARNING'} if run.imported or cancelled else {'ERROR'}, message)
+        names = ", ".join(m.name for m in run.imported)
+        if cancelled:
+            rest = len(run.paths) - len(run.imported) - len(run.failed)
+            self.report({'WARNING'}, f"Import cancelled ({cancelled}): kept {len(run.imported)} material(s)"
+                        f"{': ' + names if names else ''}; {rest} file(s) not imported, nothing of them is left")
+            return {'FINISHED'} if run.imported else {'CANCELLED'}  # (FINISHED: the kept ones can be undone)
+        if not run.imported:
             return {'CANCELLED'}
-        if self.assign and len(imported) == 1:
-            pipeline.assign_to_object(context.active_object, imported[0])
-        names = ", ".join(m.name for m in imported)
-        self.report({'INFO'} if not failed else {'WARNING'},
-                    f"Imported {len(imported)} material(s): {names}" + (f"; {len(failed)} failed" if failed else ""))
+        if self.assign and len(run.imported) == 1:
+            pipeline.assign_to_object(context.active_object, run.imported[0])
+        self.report({'INFO'} if not run.failed else {'WARNING'},
+                    f"Imported {len(run.imported)} material(s): {names}" +
+                    (f"; {len(run.failed)} failed" if run.failed else ""))
         return {'FINISHED'}
 
 

@@ -398,13 +398,14 @@ def refresh_material(mat):
     return True
 
 
-def render_preview(mat, light="front", env=None, size=128, samples=4, engine="cycles", context=None):
+def render_preview(mat, light="front", env=None, size=128, samples=4, engine="cycles", context=None, check=None):
     """Render the canonical preview of ``mat`` (``shading.scene``) and load it as its preview image.
 
     The render uses a temporary copy of the material in a temporary preview scene, both
     removed afterwards, so the user's material (its sun drivers, environment) and file are
     unchanged; only the EXR under the user folder and its image datablock remain.
-    ``env``: file path or bundled studio-light name."""
+    ``env``: file path or bundled studio-light name.  ``check()``, called after the render, may
+    raise (a cancel): the previous preview file and image then stay as they were."""
     from ..shading import scene as shading_scene
     if settings(mat).lut_image is None or mat.node_tree is None or "BRDF Slices" not in mat.node_tree.nodes:
         raise BRDFSlicesError(f"material '{mat.name}' has no BRDF Slices shader yet (create the material first)")
@@ -413,13 +414,19 @@ def render_preview(mat, light="front", env=None, size=128, samples=4, engine="cy
         from ..core.envmap import load_envmap
         envmap = load_envmap(env)
     path = os.path.join(paths.preview_dir(), f"{_safe(mat.name)}-preview.exr")
+    rendered = os.path.join(os.path.dirname(path), f".{os.path.basename(path)}.{os.getpid()}.new.exr")
     with Transaction() as tx:
         copy = mat.copy()
         try:
-            shading_scene.render_preview(copy, path, light=light, env=envmap, engine=engine, size=size,
+            shading_scene.render_preview(copy, rendered, light=light, env=envmap, engine=engine, size=size,
                                          samples=samples)
+            if check is not None:
+                check()
+            os.replace(rendered, path)
         finally:
             tx.remove_created(keep=())
+            if os.path.exists(rendered):
+                os.remove(rendered)
     image = bpy.data.images.get(f"{mat.name} Preview")
     if image is None or bpy.path.abspath(image.filepath) != path:
         image = bpy.data.images.load(path, check_existing=True)

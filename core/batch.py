@@ -11,10 +11,14 @@ its own) and returns one :class:`Result` per task, in task order:
   messages as they are, other exceptions with their type), or its process died (the tasks of a
   broken pool are then run again, each alone in a process of its own, so only the task that
   kills its process fails);
-* ``skipped``: decided by the caller before the run (unchanged input) and passed in.
+* ``skipped``: decided by the caller before the run (unchanged input) and passed in;
+* ``cancelled``: not run, because the run was stopped (Ctrl-C, SIGTERM: ``stop``) or ended by a
+  :class:`FatalError` (the output cannot be written), which is then raised to the caller.
 
-One bad input fails only itself.  Worker processes inherit the environment (``TMPDIR``,
-``BLENDER_USER_RESOURCES``, ...).  :mod:`core.distributed` runs the same tasks on Dask.
+Each result is handed to ``on_result`` in the calling process as soon as it arrives (the library
+records it at once).  A stopped run kills its workers, which also die with their parent
+(issue 13: no worker of a crashed run goes on writing).  One bad input fails only itself.
+Worker processes inherit the environment (``TMPDIR``, ``BLENDER_USER_RESOURCES``, ...).  :mod:`core.distributed` runs the same tasks on Dask.
 """
 
 import concurrent.futures as cf

@@ -13,10 +13,12 @@ written independently (in parallel, by any worker) and updating one never rewrit
     DIR/<name>/<name>-preview.exr       the canonical preview render (linear, front + left suns)
 
 ``<name>`` is the input's file name without extension, sanitised by ``core.names.safe_filename``.
-A task writes into a staging folder and moves its files in at the end (.blend last); the
-manifest and the catalog file are written by the main process only, atomically.  An input is
-skipped when its content hash, the export settings and the hashes of its files match the
-manifest.  Files and folders the manifest does not list are never touched.
+A task builds its material folder in staging, with its entry file (``.brdf_slices-entry.json``),
+and puts it in place in one rename; the main process records each finished material in the
+manifest at once, atomically (issue 13: a crash loses at most the materials in flight).  An
+input is skipped when its content hash, the export settings and the hashes of its files match
+the manifest, or adopted when its folder is complete on disk but unrecorded.  Files and folders
+that are not ours are never touched.  One export at a time: an OS file lock (``core.filelock``).
 
 The worker (:func:`export_task`) needs bpy; everything else here is plain Python.
 """
@@ -423,8 +425,7 @@ def export_material(payload):
     canonical preview (``shading.scene.render_preview``, front and left suns), sets the asset
     thumbnail, catalog, tags and metadata, writes the .blend with ``bpy.data.libraries.write``
     (only the material and what it uses) and the BRDF as UTIA .bin and mosaic EXR.  All files
-    go to a staging folder first and are moved in at the end; every ID block it made is
-    removed again, whatever happens.  The material's folder is then replaced in one rename
+    go to a folder in staging first; every ID block it made is removed again, whatever happens.  The material's folder is then replaced in one rename
     (:func:`_commit`), its entry file inside.  Returns the manifest entry.  A failure to write
     into the library (full disk, read-only or vanished folder) raises ``core.batch.FatalError``:
     it would fail every other material too, so it ends the run."""

@@ -2,7 +2,8 @@
 
 * UTIA grid (θ 0..75° step 15°, φ step 7.5°), α = β = 180°: ``prepare_ms`` is building the
   operator of each method for a new geometry (cache cleared), ``apply_ms`` applying it to one
-  material's samples (median of repeated runs; targets ≤ 100 ms and ≤ 2 ms).
+  material's samples (the fastest of repeated runs, wall and CPU time; targets ≤ 100 ms and
+  ≤ 1 ms).
 * A fine grid (θ 0..75° step 5°, φ step 1°): one full reconstruction with the default method
   from scratch (``seconds``, target ≤ 10 s) and its peak traced memory (``peak_mb``, target
   ≤ 3× the output array).  ``method`` is the method that ran (rows too large to keep are
@@ -41,10 +42,11 @@ def timed(fn):
     return time.perf_counter() - t0, time.process_time() - c0
 
 
-def median_ms(fn, repeat):
-    """Median wall and CPU milliseconds of ``repeat`` calls."""
+def best_ms(fn, repeat):
+    """Wall and CPU milliseconds of the fastest of ``repeat`` calls (on a shared machine the
+    fastest run is the one the other jobs disturbed least)."""
     times = np.array([timed(fn) for _ in range(repeat)])
-    return float(np.median(times[:, 0]) * 1e3), float(np.median(times[:, 1]) * 1e3)
+    return float(times[:, 0].min() * 1e3), float(times[:, 1].min() * 1e3)
 
 
 def utia_figures(repeat):
@@ -55,11 +57,11 @@ def utia_figures(repeat):
         def cold():
             clear_cache()
             prepare(m, method)
-        out["prepare_ms"][method], out["prepare_cpu_ms"][method] = median_ms(cold, 5)
+        out["prepare_ms"][method], out["prepare_cpu_ms"][method] = best_ms(cold, 5)
         op = prepare(m, method)
         apply = (lambda: op.apply(samples, m)) if method == "auto" else (lambda: op.apply(samples))
         apply()
-        out["apply_ms"][method], out["apply_cpu_ms"][method] = median_ms(apply, repeat)
+        out["apply_ms"][method], out["apply_cpu_ms"][method] = best_ms(apply, repeat)
     return out
 
 

@@ -251,7 +251,7 @@ def test_shadows_and_following_a_moved_light_before_render(lambert_image, tmp_pa
 @pytest.mark.parametrize("name", ["metal_brushed_steel", "fabric_twill_red"])
 def test_cycles_against_the_scene_reference(name, tmp_path):
     """Cycles, node group, 64 samples, the test scene with sun, point light and environment."""
-    env = envmap.load_envmap("forest").downsample(128)
+    env = envmap.load_envmap("forest").downsample(64)
     ts = sr.TestScene(size=24).with_env(env, 0.5)
     brdf = models.tabulate(models.demo_materials()[name], name=name)
     lut.write_lut(tmp_path / "lut.exr", brdf)

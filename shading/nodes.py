@@ -417,16 +417,7 @@ def drive_sun(node, slot, sun):
     """
     names = _sun_socket_names(node, slot)
     direction, colour = node.inputs[names[0]], node.inputs[names[1]]
-    for i in range(3):
-        direction.driver_remove("default_value", i)
-        fc = direction.driver_add("default_value", i)
-        fc.driver.type = "AVERAGE"
-        var = fc.driver.variables.new()
-        var.name = "d"
-        var.type = "SINGLE_PROP"
-        var.targets[0].id_type = "OBJECT"
-        var.targets[0].id = sun
-        var.targets[0].data_path = f"matrix_world[2][{i}]"  # RNA matrices are column-major
+    _drive_matrix_column(direction, sun, 2)
     for i in range(3):
         colour.driver_remove("default_value", i)
         fc = colour.driver_add("default_value", i)
@@ -693,19 +684,24 @@ def drive_light(node, light_object):
     matrix (simple expressions: no Python drivers), so moving the light in the viewport is
     followed by the depsgraph itself; colours and sizes are written by :mod:`.sync`."""
     for name, (column, expression) in DRIVEN.get(light_object.data.type, {}).items():
-        sock = node.inputs[name]
-        for i in range(3):
-            sock.driver_remove("default_value", i)
-            fc = sock.driver_add("default_value", i)
-            fc.driver.type = "AVERAGE" if expression == "d" else "SCRIPTED"
-            if expression != "d":
-                fc.driver.expression = expression
-            var = fc.driver.variables.new()
-            var.name = "d"
-            var.type = "SINGLE_PROP"
-            var.targets[0].id_type = "OBJECT"
-            var.targets[0].id = light_object
-            var.targets[0].data_path = f"matrix_world[{column}][{i}]"  # RNA matrices are column-major
+        _drive_matrix_column(node.inputs[name], light_object, column, expression)
+
+
+def _drive_matrix_column(sock, obj, column, expression="d"):
+    """Drive vector socket ``sock`` by column ``column`` of ``obj.matrix_world`` (``d``: as is,
+    an AVERAGE driver; else a simple expression of ``d``, no Python driver)."""
+    for i in range(3):
+        sock.driver_remove("default_value", i)
+        fc = sock.driver_add("default_value", i)
+        fc.driver.type = "AVERAGE" if expression == "d" else "SCRIPTED"
+        if expression != "d":
+            fc.driver.expression = expression
+        var = fc.driver.variables.new()
+        var.name = "d"
+        var.type = "SINGLE_PROP"
+        var.targets[0].id_type = "OBJECT"
+        var.targets[0].id = obj
+        var.targets[0].data_path = f"matrix_world[{column}][{i}]"  # RNA matrices are column-major
 
 
 def set_inputs(node, values):

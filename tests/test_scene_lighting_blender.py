@@ -506,3 +506,34 @@ def test_an_uncaptured_world_keeps_the_capture_the_material_holds(lambert_image,
     assert any("changed since it was last captured" in w for w in sync.last_warnings())
     got = render(scene, tmp_path / "b.exr", samples=4)
     assert got.mean() > 0.05 and np.array_equal(got, want)
+
+
+def test_viewport_changes_are_followed_by_the_depsgraph_handler(lambert_image):
+    """With the handlers registered, adding a light, removing it and editing the world are
+    followed after the next depsgraph update, with no sync call (background mode: the world is
+    captured at once)."""
+    mat = material.build_material("Scene viewport", lambert_image)
+    scene = overhead_scene("Viewport", mat)
+    add_light(scene, "SUN", energy=1.0)
+    sync.sync_material(mat, scene)
+
+    def slots():
+        group = mat.node_tree.nodes["BRDF Slices Scene"].node_tree
+        return sorted(n.name for n in group.nodes if n.name.startswith(("Light ", "World ")))
+
+    assert slots() == ["Light 0"]
+    sync.register()
+    try:
+        point = add_light(scene, "POINT", energy=5.0)
+        scene.view_layers[0].update()
+        assert slots() == ["Light 0", "Light 1"]
+        bpy.data.objects.remove(point)
+        scene.view_layers[0].update()
+        assert slots() == ["Light 0"]
+        background = scene.world.node_tree.nodes["Background"]
+        background.inputs["Strength"].default_value = 1.0
+        background.inputs["Color"].default_value = (0.1, 0.2, 0.3, 1.0)
+        scene.view_layers[0].update()
+        assert len(slots()) == 1 + material.WORLD_SLOTS
+    finally:
+        sync.unregister()

@@ -60,7 +60,7 @@ HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238
 # (benchmarks/tune_selfcheck.py, which prints this line).
 # the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
 # the default method only
-CALIBRATION_OTHER = {"on-grid": {"halfvector": (6.9, 12.5)}, "off-grid": {"halfvector": (-2.9, 3.0)}}
+CALIBRATION_OTHER = {"on-grid": {"halfvector": (6.6, 12.6)}, "off-grid": {"halfvector": (-3.1, 2.7)}}
 CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.6, 1.2), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-5.6, 4.0)}
 
 _rows_cache = {}

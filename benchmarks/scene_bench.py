@@ -87,6 +87,50 @@ def worker(engine, shader, name, size, samples, work, out_json):
         json.dump(result, fh)
 
 
+def timing_worker(size, samples, work, out_json, repeats=3):
+    """Cycles render times of OSL, node group (brushed steel) and Principled BSDF on the plane,
+    interleaved in one process and the fastest of ``repeats`` kept (the load of a shared machine
+    drifts; interleaving exposes all three to the same)."""
+    from brdf_slices.core import lut, models
+    from brdf_slices.shading import material, nodes, sync, test_scene as tsm
+    from brdf_slices.shading.scene import expose_bundled_modules
+    expose_bundled_modules()
+    name = MATERIALS[0]
+    lut_path = os.path.join(work, f"{name}_lut.exr")
+    lut.write_lut(lut_path, models.tabulate(models.demo_materials()[name], name=name))
+    image = nodes.load_lut_image(lut_path)
+    mats = {"principled": principled("Timing principled")}
+    scene = tsm.build_test_scene(test_scene(size), mats["principled"], work)
+    for shader in ("osl", "nodes"):
+        mats[shader] = material.build_material(f"Timing {shader}", image, shader=shader)
+        sync.sync_material(mats[shader], scene)
+    plane = tsm.plane_object(scene)
+
+    def render(shader, n):
+        plane.data.materials.clear()
+        plane.data.materials.append(mats[shader])
+        start = time.perf_counter()
+        tsm.render_test_scene(scene, os.path.join(work, f"timing-{shader}.exr"), samples=n)
+        return time.perf_counter() - start
+
+    for shader in mats:
+        render(shader, 1)
+    times = {shader: {} for shader in mats}
+    for n in samples:
+        for _ in range(repeats):
+            for shader in mats:
+                t = render(shader, n)
+                times[shader][str(n)] = min(t, times[shader].get(str(n), t))
+    with open(out_json, "w") as fh:
+        json.dump(times, fh)
+
+
+def _big(image, factor=2):
+    """Nearest-neighbour enlargement for the contact sheet (labels need the width)."""
+    import numpy as np
+    return np.repeat(np.repeat(image, factor, axis=0), factor, axis=1)
+
+
 def psnr(image, reference, mask):
     import numpy as np
     a, r = image[mask].astype(np.float64), reference[mask].astype(np.float64)
@@ -99,6 +143,7 @@ def main():
     parser.add_argument("--samples", default="16,64,256")
     parser.add_argument("--out", default=None, help="write the markdown report here too")
     parser.add_argument("--sheet", default=None, help="write the contact sheet PNG here")
+    parser.add_argument("--only-timing", action="store_true", help="only the interleaved Cycles timing table")
     parser.add_argument("--timeout", type=float, default=2400.0, help="seconds per configuration (default 2400)")
     parser.add_argument("--worker", nargs=7, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -106,18 +151,35 @@ def main():
     samples = [int(s) for s in args.samples.split(",")]
     if args.worker:
         engine, shader, name, size, counts, work, out_json = args.worker
-        worker(engine, shader, name, int(size), [int(s) for s in counts.split(",")], work, out_json)
+        counts = [int(s) for s in counts.split(",")]
+        if shader == "timing":
+            timing_worker(int(size), counts, work, out_json)
+        else:
+            worker(engine, shader, name, int(size), counts, work, out_json)
         return 0
     import numpy as np
     import bpy  # noqa: F401  (the version for the report)
     from brdf_slices.core import models, scene_render
     ts = test_scene(args.size)
-    refs = {name: scene_render.render_scene(models.tabulate(models.demo_materials()[name]), ts)
-            for name in MATERIALS}
-    refs["diffuse"] = scene_render.render_scene(scene_render.lambertian(ALBEDO), ts)
+    refs = {}
+    if not args.only_timing:
+        refs = {name: scene_render.render_scene(models.tabulate(models.demo_materials()[name]), ts)
+                for name in MATERIALS}
+        refs["diffuse"] = scene_render.render_scene(scene_render.lambertian(ALBEDO), ts)
     results, images = {}, {}
     with tempfile.TemporaryDirectory(prefix="scene-bench-") as work:
-        for engine, shader in RUNS:
+        timing_json = os.path.join(work, "timing.json")
+        proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", "cycles", "timing", "-",
+                               str(args.size), args.samples, work, timing_json], capture_output=True, text=True,
+                              timeout=args.timeout)
+        timing = None
+        if proc.returncode == 0 and os.path.isfile(timing_json):
+            with open(timing_json) as fh:
+                timing = json.load(fh)
+        else:
+            print(proc.stderr[-3000:], file=sys.stderr)
+        print("timing", timing, file=sys.stderr)
+        for engine, shader in ([] if args.only_timing else RUNS):
             names = MATERIALS if shader in ("osl", "nodes") else (shader,)
             for name in names:
                 out_json = os.path.join(work, f"{engine}-{shader}-{name}.json")
@@ -146,7 +208,8 @@ def main():
     lines = [f"# Scene benchmark: the test scene at {args.size}², against its exact direct lighting",
              "",
              f"Command: `nice .venv/bin/python benchmarks/scene_bench.py --size {args.size} --samples {args.samples}"
-             + (f" --out {args.out}" if args.out else "") + (f" --sheet {args.sheet}" if args.sheet else "") + "`  ",
+             + (" --only-timing" if args.only_timing else "") + (f" --out {args.out}" if args.out else "")
+             + (f" --sheet {args.sheet}" if args.sheet else "") + "`  ",
              f"Blender {bpy.app.version_string}, {os.cpu_count()} CPUs (shared).  Scene: core.scene_render.TestScene "
              "(plane under a ball, hard sun, point light, `forest` 64 × 32 at strength 0.3); PSNR over the plane's "
              "pixels (peak = the reference's maximum there); times in seconds after a 1-sample warm-up, 0 bounces.",
@@ -154,7 +217,7 @@ def main():
              "| engine | shader | material | " + " | ".join(f"PSNR {n}" for n in samples) + " | "
              + " | ".join(f"time {n}" for n in samples) + " | × Principled (" + ", ".join(map(str, samples)) + ") |",
              "|---|---|---|" + "---|" * (3 * len(samples) - len(samples) + 1)]
-    for engine, shader in RUNS:
+    for engine, shader in ([] if args.only_timing else RUNS):
         for name in (MATERIALS if shader in ("osl", "nodes") else (shader,)):
             r = results.get((engine, shader, name))
             if not isinstance(r, dict):
@@ -169,21 +232,32 @@ def main():
             label = "Lambertian (calibration)" if shader == "diffuse" else name
             lines.append(f"| {engine} | {shader} | {label} | " + " | ".join(cells) + " | " + " | ".join(times)
                          + " | " + ", ".join(x for x in ratios if x) + " |")
+    lines += ["", f"Cycles render time, brushed steel, interleaved in one process (fastest of 3):", "",
+              "| shader | " + " | ".join(f"{n} samples" for n in samples) + " | × Principled |",
+              "|---|" + "---|" * (len(samples) + 1)]
+    if timing is None:
+        lines.append("| failed |")
+    else:
+        for shader in ("osl", "nodes", "principled"):
+            ratio = ", ".join(f"{timing[shader][str(n)] / timing['principled'][str(n)]:.2f}" for n in samples)
+            lines.append(f"| {shader} | " + " | ".join(f"{timing[shader][str(n)]:.2f} s" for n in samples)
+                         + f" | {ratio if shader != 'principled' else ''} |")
     report = "\n".join(lines) + "\n"
-    if args.sheet:
+    if args.sheet and not args.only_timing:
         from brdf_slices.shading.contact import contact_sheet
         n = 64 if 64 in samples else samples[-1]
         columns = [("cycles", "osl"), ("cycles", "nodes"), ("eevee", "nodes")]
         rows = []
         for name in MATERIALS:
             ref, masks = refs[name]
-            row = [(ref, "reference")]
+            row = [(_big(ref), "exact")]
             for engine, shader in columns:
                 img = images.get((engine, shader, name, n))
-                row.append((img, f"{psnr(img, ref, masks['plane']):.1f} dB") if img is not None
-                           else (np.zeros_like(ref), "failed"))
+                row.append((_big(img), f"{psnr(img, ref, masks['plane']):.1f} dB") if img is not None
+                           else (_big(np.zeros_like(ref)), "failed"))
             rows.append(row)
-        contact_sheet(args.sheet, rows, column_titles=["numpy exact"] + [f"{e} {s} {n}" for e, s in columns],
+        contact_sheet(args.sheet, rows, column_titles=["numpy reference", f"cycles osl {n}", f"cycles nodes {n}",
+                                                       f"eevee nodes {n}"],
                       row_titles=["steel", "twill"], exposure=-1.0)
     print(report)
     if args.out:

@@ -46,6 +46,19 @@ def blender_scene(ts, folder):
     return test_scene.build_test_scene(ts, test_scene.diffuse_material("Test Scene Diffuse", (0.8, 0.6, 0.4)), folder)
 
 
+@pytest.fixture(scope="module")
+def reference(ts):
+    """name -> (table, reference image, masks), computed once per module."""
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            brdf = models.tabulate(models.demo_materials()[name])
+            cache[name] = (brdf,) + sr.render_scene(brdf, ts)
+        return cache[name]
+    return get
+
+
 def osl_material(brdf, name, folder):
     path = os.path.join(folder, f"{name}_lut.exr")
     lut.write_lut(path, brdf)
@@ -74,15 +87,13 @@ def test_cycles_diffuse_bsdf_calibrates_the_scene(ts, blender_scene, folder):
 
 
 @pytest.mark.parametrize("name,diffuse", [("metal_brushed_steel", False), ("fabric_twill_red", True)])
-def test_osl_converges_to_the_exact_direct_lighting(ts, blender_scene, folder, name, diffuse):
-    model = models.demo_materials()[name]
-    brdf = models.tabulate(model)
+def test_osl_converges_to_the_exact_direct_lighting(ts, blender_scene, folder, reference, name, diffuse):
+    brdf, ref, masks = reference(name)
     mat = osl_material(brdf, f"Test Scene {name}", folder)
     put_on_plane(blender_scene, mat)
     found, warnings = lights.scene_lights(blender_scene)
     assert sorted(light.kind for light in found) == ["POINT", "SUN"] and not warnings
     osl.set_scene_lights(material.brdf_node(mat), found, scaled_world(ts), folder=folder)
-    ref, masks = sr.render_scene(brdf, ts)
     plane = masks["plane"]
     pixels = test_scene.render_test_scene(blender_scene, os.path.join(folder, f"{name}.exr"), samples=64)
     value = psnr(pixels, ref, plane)
@@ -97,14 +108,13 @@ def test_osl_converges_to_the_exact_direct_lighting(ts, blender_scene, folder, n
         assert ref[block].mean() < 0.6 * float(np.median(ref[plane][:, 1]))
 
 
-def test_median_cut_points_as_the_world(ts, blender_scene, folder):
+def test_median_cut_points_as_the_world(ts, blender_scene, folder, reference):
     """The world given as fixed median-cut directions (what a caller without the map has)."""
-    brdf = models.tabulate(models.demo_fabric())
+    brdf, ref, masks = reference("fabric_twill_red")
     mat = osl_material(brdf, "Test Scene points", folder)
     put_on_plane(blender_scene, mat)
     found, _ = lights.scene_lights(blender_scene)
     osl.set_scene_lights(material.brdf_node(mat), found, envmap.median_cut(scaled_world(ts), 256), folder=folder)
-    ref, masks = sr.render_scene(brdf, ts)
     pixels = test_scene.render_test_scene(blender_scene, os.path.join(folder, "points.exr"), samples=64)
     assert psnr(pixels, ref, masks["plane"]) >= 33.0
 

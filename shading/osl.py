@@ -28,6 +28,8 @@ OSL_WORLD_SAMPLES = 4
 """World directions the OSL shader traces per shading sample (stratified over the regions)."""
 _TEXT = "brdf_lut.osl"
 _KINDS = {"SUN": 0.0, "POINT": 1.0, "SPOT": 2.0, "AREA": 3.0}
+_REGIONS = {}
+"""(map digest, region count) -> region table: the last few worlds' median cuts."""
 
 
 def script_text():
@@ -160,6 +162,9 @@ def env_region_table(world, n_regions=OSL_WORLD_REGIONS):
     """
     from ..core.envmap import EnvironmentMap, LUMINANCE, median_cut_regions
     if isinstance(world, EnvironmentMap):
+        key = (light_set_digest(world.pixels, np.zeros(0)), int(n_regions))
+        if key in _REGIONS:  # the sync calls this on every change in the viewport
+            return _REGIONS[key], world
         h, w = world.shape
         energy = world.pixels @ LUMINANCE
         rows = []
@@ -168,7 +173,10 @@ def env_region_table(world, n_regions=OSL_WORLD_REGIONS):
                 continue
             cos0, cos1 = np.cos(r0 * np.pi / h), np.cos(r1 * np.pi / h)
             rows.append([(c0 / w, c1 / w, 0.0), (cos0, cos1, 2.0 * np.pi * (c1 - c0) / w * (cos0 - cos1))])
-        return np.asarray(rows, dtype=np.float64).reshape(-1, 2, 3).transpose(1, 0, 2), world
+        if len(_REGIONS) >= 8:
+            _REGIONS.pop(next(iter(_REGIONS)))
+        _REGIONS[key] = np.asarray(rows, dtype=np.float64).reshape(-1, 2, 3).transpose(1, 0, 2)
+        return _REGIONS[key], world
     try:
         directions, colours = (np.asarray(a, dtype=np.float64).reshape(-1, 3) for a in world)
     except (TypeError, ValueError):

@@ -129,6 +129,14 @@ def test_large_measurements_skip_the_held_out_slices(fabric, monkeypatch):
     assert quick["predicted_psnr_db"] == full["predicted_psnr_db"] and full["held_out_psnr_db"] is not None
 
 
+def test_no_selfcheck_on_very_fine_grids(fabric, monkeypatch):
+    _, m = fabric
+    monkeypatch.setattr(selfcheck_module, "SIZE_LIMIT", m.grid.theta.size ** 2 * m.grid.phi.size ** 2 * 3 - 1)
+    check = selfcheck(m)
+    assert check["predicted_psnr_db"] is None and check["bootstrap_psnr_db"] is None
+    assert "coarser grid" in check["note"]
+
+
 def test_nothing_to_check():
     ref = models.tabulate(models.demo_fabric())
     m = simulate(ref, plan=[p for p in measurement_plan(UTIA_GRID) if p.theta_i == 0.0])

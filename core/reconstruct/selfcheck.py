@@ -46,7 +46,7 @@ from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
 
 __all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "held_out_errors", "CALIBRATION", "CALIBRATION_OTHER",
-           "geometry_class",
+           "geometry_class", "SIZE_LIMIT",
            "ROTATION", "VARIANTS"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
@@ -54,6 +54,9 @@ ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azi
 # chosen on the tuning and demo sets (the smallest spread of a few tried, docs/accuracy.md)
 VARIANTS = ((60.0, 1), (30.0, -1), (120.0, 1))
 HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238 s at 91 801 samples)
+# table values (grid × channels); above it there is no self-check: its three reconstructions took
+# 434 s on the bench's fine grid (θ 5°, φ 1°: 91 M values; the UTIA grid has 0.25 M)
+SIZE_LIMIT = 4_000_000
 
 # method -> (offset dB, ± dB): predicted PSNR = bootstrap PSNR + offset, the mean of
 # (true − bootstrap) over the tuning and demo sets; ± = the largest |true − predicted| there
@@ -207,7 +210,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     fitted at α = β = 90° and α = 135°/β = 45°, ``off-grid`` at 37 samples per slice), or for a
     method without one the UTIA offset with a doubled ±.  ``reconstruction`` may pass the method's result if the
     caller has it.  Values are None when no pair with θi, θv > 0 has both slices;
-    ``held_out_psnr_db`` is None above ``HELD_OUT_LIMIT`` samples (fine grids).
+    ``held_out_psnr_db`` is None above ``HELD_OUT_LIMIT`` samples, everything above
+    ``SIZE_LIMIT`` table values (very fine grids, with a note).
     """
     from . import DEFAULT_METHOD
     from .. import metrics
@@ -228,6 +232,11 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
             kinds.setdefault(s.pair, set()).add(s.kind)
     if not any({"axial", "diagonal"} <= k for k in kinds.values()):
         result["note"] = "no elevation pair with both slices and θi, θv > 0: nothing to check against"
+        return result
+    size = int(np.prod(measurement.grid.shape)) * len(measurement.channels)
+    if size > SIZE_LIMIT:
+        result["note"] = (f"no self-check on a grid this fine ({size / 1e6:.0f} M values; it reconstructs three "
+                          f"more times): check a measurement of the same plan on a coarser grid")
         return result
     peak = float(np.max(np.abs(measurement.samples())))
     theta = measurement.grid.theta

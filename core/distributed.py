@@ -21,6 +21,9 @@ from .errors import BRDFSlicesError
 
 __all__ = ["run_tasks_dask", "client_for"]
 
+GATHER_TIMEOUT = 120
+"""Seconds to fetch a finished task's result; past that the task fails instead of hanging."""
+
 
 def client_for(scheduler="local", n_workers=2):
     """A ``dask.distributed.Client``: a new LocalCluster (``"local"``) or a scheduler address.
@@ -63,8 +66,8 @@ def run_tasks_dask(tasks, worker, scheduler="local", n_workers=2, skipped=(), pr
                     continue  # (a stop request is looked at every 0.25 s)
                 for future in ready:
                     task = futures.pop(future)
-                    try:
-                        result = _result(task, *future.result())
+                    try:  # (done: gathering is quick, unless the worker holding it died meanwhile)
+                        result = _result(task, *future.result(timeout=GATHER_TIMEOUT))
                     except Exception as error:  # KilledWorker, lost connection: this task only
                         result = Result(task.key, task.label, FAILED, reason=f"Dask: {type(error).__name__}: {error}")
                     collect.add(task, result)

@@ -164,8 +164,9 @@ def quality_report(measurement, brdf, method, params, seconds):
     * ``stencil_subspaces``: pairs reconstructed with stencils (method auto, hybrid, stencil).
     * ``negative_fraction``, ``value_min``, ``value_max``: the reconstructed values.
     * ``selfcheck_*``: how much to trust the result from the measurement alone
-      (``core.reconstruct.selfcheck``: whole slices left out and predicted, calibrated on the
-      tuning materials): expected raw PSNR, its ± and the held-out figure (a near lower bound).
+      (``core.reconstruct.selfcheck``: a bootstrap on the reconstruction, re-measured along the
+      measurement's slices and reconstructed again, calibrated on the tuning and demo sets):
+      expected raw PSNR, its ± and the held-out-slices figure where it is computed.
     """
     from ..core.reconstruct import anisotropy, prepare, selfcheck
     from ..core.slices import plan_of, simulate
@@ -186,7 +187,7 @@ def quality_report(measurement, brdf, method, params, seconds):
         "value_min": float(values.min()),
         "value_max": float(values.max()),
     }
-    check = selfcheck(measurement, method, **params)
+    check = selfcheck(measurement, method, reconstruction=brdf, **params)
     for key in ("predicted_psnr_db", "uncertainty_db", "held_out_psnr_db"):
         if check.get(key) is not None:
             report["selfcheck_" + key.replace("predicted_", "")] = float(check[key])

@@ -123,7 +123,7 @@ FEATURES = ("angle", "cos", "soft")
 
 def rows_from(slices, wi_p, wv_p, shepard, exclude=None, exclude_points=None, **options):
     """:func:`.neighbours.nearest` in blocks of points that keep the dense scores small."""
-    width = 2 * min(slices.coarse.shape[0], slices.max_slices) * slices.coarse.shape[1]
+    width = 2 * min(slices.coarse.shape[0], neighbours_mod.MAX_SLICES) * slices.coarse.shape[1]
     step = max(1, CHUNK // max(1, width))
     cut = lambda x, k: None if x is None else x[k:k + step]
     parts = [neighbours_mod.nearest(wi_p[k:k + step], wv_p[k:k + step], slices, *shepard, exclude=exclude,

@@ -21,9 +21,9 @@ both orders of every sample (reciprocity).  What makes this fast:
   one float32 matrix product over their samples padded to a common length, laid out (slice,
   sample, point) so that the per-slice minimum is a vectorised elementwise minimum; the
   ``argmin`` is taken for the chosen slices only.  Slices longer than ``COARSE`` samples are
-  scored at a stride and read where a parabola through the coarse scores puts the minimum, and
-  a point then considers fewer slices (``SampleSlices.max_slices``), so the work per point stays
-  that of the UTIA plan.
+  scored at a stride and read where a parabola through the coarse scores puts the minimum; a
+  point considers its ``MAX_SLICES`` nearest slices in elevation (every slice of the UTIA plan),
+  so on dense plans the work per point is that of the UTIA plan.
 * The K nearest slices by their minimum D² (ties to the lower slice number), then D² of the
   chosen samples in float64.  With ``along`` each chosen slice is read between its two samples
   nearest its minimum (r* for rigid slices, a parabola's vertex otherwise).
@@ -38,7 +38,6 @@ EXACT = 1e-9  # D² below this: the grid point is the sample
 PAD = np.float32(1e30)  # score of padding columns
 COARSE = 48  # samples per general slice scored densely; longer slices are scored at a stride
 MAX_SLICES = 36  # candidate slices per point at most (every slice of the UTIA plan)
-MIN_SLICES = 10  # ... and at least, on plans with longer slices
 SNAP = 1e-9  # shares along a slice below this read the sample itself
 TWIN = 1e-2  # D² below which float32 scores count as an exact match (the direct order is kept)
 
@@ -138,7 +137,7 @@ class SampleSlices:
         """General slices padded to one length L: (G, L) sample numbers, −1 for padding."""
         if not self.general:
             self.pad = self.coarse = np.zeros((0, 1), dtype=np.intp)
-            self.stride, self.max_slices = 1, MAX_SLICES
+            self.stride = 1
             return
         length = max(m.size for m in self.general)
         self.pad = np.full((len(self.general), length), -1, dtype=np.intp)
@@ -147,8 +146,6 @@ class SampleSlices:
         self.pad_count = np.array([m.size for m in self.general])
         self.stride = max(1, int(np.ceil(length / COARSE)))
         self.coarse = self.pad[:, ::self.stride]
-        # the work per point stays that of the UTIA plan (36 slices of 48 samples)
-        self.max_slices = int(np.clip(MAX_SLICES * COARSE // length, MIN_SLICES, MAX_SLICES))
 
 
 def _rigid_scores(p, s, rows, sig):
@@ -287,10 +284,10 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     cand = allowed & (de <= radius * radius + 1e-12)
     if not cand.any():
         cand = allowed & (de <= de[allowed].min() + 1e-12)
-    if cand.sum() > s.max_slices:  # dense plans: the nearest slices in elevation only
+    if cand.sum() > MAX_SLICES:  # dense plans: the nearest slices in elevation only
         ranked = np.flatnonzero(cand)[np.lexsort((s.labels[cand], de[cand]))]
         cand = np.zeros(de.size, dtype=bool)
-        cand[ranked[:s.max_slices]] = True
+        cand[ranked[:MAX_SLICES]] = True
     n_rigid = len(s.rigid)
     n_p = wi_p.shape[0]
     rigid_rows = np.flatnonzero(cand[:n_rigid])

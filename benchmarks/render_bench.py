@@ -109,6 +109,7 @@ def main():
         worker(engine, shader, lighting, env_source, int(size), int(samples), work, out_json)
         return 0
     import numpy as np
+    import bpy  # the version for the report (every render runs in its own process)
     from brdf_slices.core import models, render
     from brdf_slices.core.envmap import load_envmap
     from brdf_slices.shading.commands import find_grace
@@ -142,8 +143,8 @@ def main():
              "",
              f"Command: `.venv/bin/python benchmarks/render_bench.py --size {args.size} --samples {args.samples}"
              + (f" --env {args.env}" if args.env else "") + "`  ",
-             f"Material: demo fabric (core.models.demo_fabric).  Environment: {env.name}.  "
-             f"Machine: {os.cpu_count()} CPUs.  Times in seconds (first render includes shader compilation).",
+             f"Blender {bpy.app.version_string}.  Material: demo fabric (core.models.demo_fabric).  "
+             f"Environment: {env.name}.  Machine: {os.cpu_count()} CPUs.  Times in seconds (first render includes shader compilation).",
              "",
              "| engine | shader | samples | lighting | first render | second render | × Principled "
              f"({args.samples} samples) | PSNR vs reference |",

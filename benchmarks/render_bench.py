@@ -36,7 +36,7 @@ def worker(engine, shader, lighting, env_source, size, samples, work, out_json):
     import bpy
     from brdf_slices.core import lut, models
     from brdf_slices.core.envmap import load_envmap
-    from brdf_slices.core.exr import read_exr
+    from brdf_slices.core.formats.exr import read_exr
     from brdf_slices.shading import material, nodes, scene
     import numpy as np
     brdf = models.tabulate(models.demo_fabric(), name="demo_fabric")

@@ -13,7 +13,7 @@ import sys
 
 from ..core import io, models
 from ..core.evaluate import evaluate, format_table, plot_report
-from ..core.exr import atomic_output
+from ..core.formats.exr import atomic_output
 from ..core.reconstruct import METHODS, reconstruct
 from ..core.slices import simulate
 from .evaluate import write_json

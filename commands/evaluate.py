@@ -10,7 +10,7 @@ import sys
 from ..core import io, models
 from ..core.errors import BRDFSlicesError
 from ..core.evaluate import evaluate, format_table, plot_report
-from ..core.exr import atomic_output
+from ..core.formats.exr import atomic_output
 from ..core.reconstruct import METHODS
 from .common import add_slice_options, output_folder
 

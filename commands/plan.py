@@ -10,7 +10,7 @@ import sys
 
 from ..core import plan
 from ..core.errors import BRDFSlicesError
-from ..core.exr import atomic_output
+from ..core.formats.exr import atomic_output
 from .common import output_folder
 
 ENV_WIDTH = 256  # the environment map is box-downsampled to this width once (renders are 32² by default)

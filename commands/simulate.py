@@ -2,7 +2,8 @@
 
 import sys
 
-from ..core import io, measurement_io
+from ..core import io
+from ..core.formats import measurement_io
 from ..core.errors import BRDFSlicesError
 from ..core.measurement import RETRO, SliceFamily
 from ..core.slices import measurement_plan, simulate

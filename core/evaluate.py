@@ -125,7 +125,7 @@ def plot_report(report, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .exr import atomic_output
+    from .formats.exr import atomic_output
 
     methods = list(report["summary"])
     names = [r["name"] for r in report["materials"]]

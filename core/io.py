@@ -15,9 +15,11 @@ import os
 
 from .brdf import TabulatedBRDF
 from .errors import BRDFSlicesError, existing_file
-from .exr import is_exr_file, read_exr_header
+from .formats.exr import is_exr_file, read_exr_header
 from .measurement import SliceMeasurement
-from . import measurement_io, sanity, utia
+from . import sanity
+from .formats import measurement_io, utia
+from .formats.header import A_LAYOUT
 
 __all__ = ["read_any", "read_brdf", "read_measurement", "write_brdf", "write_measurement", "file_kind",
            "BRDF_EXTENSIONS", "MEASUREMENT_EXTENSIONS"]
@@ -38,8 +40,8 @@ def file_kind(path):
     ext = _extension(path)
     if is_exr_file(path):
         header = read_exr_header(path)
-        if utia.A_LAYOUT in header:
-            raise BRDFSlicesError(f"this is a lookup texture ({header[utia.A_LAYOUT]}), not a BRDF or a measurement",
+        if A_LAYOUT in header:
+            raise BRDFSlicesError(f"this is a lookup texture ({header[A_LAYOUT]}), not a BRDF or a measurement",
                                   path)
         return "measurement-exr" if measurement_io.is_measurement_header(header) else "brdf-mosaic"
     if ext == ".exr":

@@ -109,7 +109,7 @@ def lut_from_pixels(pixels, header, path=None):
 
 def write_lut(path, brdf):
     """Bake ``brdf`` and write the LUT EXR to ``path`` atomically; returns the path."""
-    from . import exr
+    from .formats import exr
     pixels, header = bake_lut(brdf)
     channels = {name: pixels[..., i] for i, name in enumerate("RGB")}
     exr.write_exr(os.fspath(path), channels, header)
@@ -118,7 +118,7 @@ def write_lut(path, brdf):
 
 def read_lut(path):
     """Read a LUT EXR written by :func:`write_lut` back into a TabulatedBRDF (float32 values)."""
-    from . import exr
+    from .formats import exr
     channels, header = exr.read_exr(os.fspath(path))
     missing = [c for c in "RGB" if c not in channels]
     if missing:

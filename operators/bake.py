@@ -1,6 +1,6 @@
 """``brdf_slices.bake_lut``: write the material's lookup texture and load it as an image.
 
-The texture is the ``core.lut`` layout, an EXR written by ``core.exr`` (OpenEXR, or its numpy
+The texture is the ``core.lut`` layout, an EXR written by ``core.formats.exr`` (OpenEXR, or its numpy
 codec where OpenEXR is missing), loaded with colour space Non-Color.  Files go to the
 LUT folder of the preferences, else the extension's user folder (:mod:`.paths`); a file with the
 same table is reused, and so is an image datablock of the same file.  ``pack`` packs the EXR

@@ -82,7 +82,7 @@ def read_input(path):
 
     Returns ``(data, warnings)``: the non-fatal problems (BRDFSlicesWarning: negative values,
     dropped samples) as messages for the user.  (Where the OpenEXR package cannot be imported,
-    ``core.exr`` reads and writes EXR with its own numpy codec.)"""
+    ``core.formats.exr`` reads and writes EXR with its own numpy codec.)"""
     import warnings
     from ..core import io
     from ..core.errors import BRDFSlicesWarning

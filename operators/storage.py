@@ -28,7 +28,7 @@ import numpy as np
 from ..core.brdf import Grid, TabulatedBRDF
 from ..core.errors import BRDFSlicesError
 from ..core.measurement import AXIAL, DIAGONAL, Slice, SliceFamily, SliceMeasurement
-from ..core.utia import MAX_GRID_SIDE
+from ..core.formats.header import MAX_GRID_SIDE
 
 KEY = "brdf_slices_data"
 FORMAT = "brdf_slices"

@@ -27,7 +27,7 @@ def load_brdf(path, method=None):
     from ..core.brdf import TabulatedBRDF
     path = os.fspath(path)
     if path.lower().endswith(".exr") and os.path.isfile(path):
-        from ..core.exr import is_exr_file, read_exr_header
+        from ..core.formats.exr import is_exr_file, read_exr_header
         if is_exr_file(path) and str(read_exr_header(path).get("brdfSlices.layout", "")) == lut.LAYOUT:
             return lut.read_lut(path)
     data = io.read_any(path)
@@ -89,7 +89,7 @@ def _scene_inputs(args):
 
 
 def _write_image(path, pixels):
-    from ..core.exr import write_exr
+    from ..core.formats.exr import write_exr
     from ..core.render import to_srgb8, write_png
     if path.lower().endswith(".png"):
         write_png(path, to_srgb8(pixels))

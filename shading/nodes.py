@@ -47,7 +47,7 @@ def lut_layout(image):
     from ..core import lut as core_lut
     if "brdf_slices_theta" not in image:
         path = _abspath(image)
-        from ..core.exr import read_exr_header
+        from ..core.formats.exr import read_exr_header
         header = {str(k): str(v) for k, v in read_exr_header(path).items()}
         if header.get("brdfSlices.layout") != core_lut.LAYOUT:
             raise BRDFSlicesError(f"image {image.name!r} is not a BRDF Slices lookup texture", path)

@@ -93,7 +93,7 @@ def light_set_digest(directions, colours):
 
 def write_light_list(path, directions, colours):
     """Write a light list EXR: width K, row 0 directions (R, G, B = x, y, z), row 1 colours."""
-    from ..core.exr import write_exr
+    from ..core.formats.exr import write_exr
     pixels = np.stack([np.asarray(directions, dtype=np.float32), np.asarray(colours, dtype=np.float32)])
     write_exr(path, {c: pixels[..., i] for i, c in enumerate("RGB")}, {"brdfSlices.layout": "light-list/1"})
     return path
@@ -123,7 +123,7 @@ def set_environment(node, lut_image, env, n_lights=None, strength=1.0, folder=No
 
 def _write_table(path, rows, layout):
     """Write a small float table EXR: ``rows`` (R, K, 3), row 0 on top."""
-    from ..core.exr import write_exr
+    from ..core.formats.exr import write_exr
     rows = np.asarray(rows, dtype=np.float32)
     write_exr(path, {c: rows[..., i] for i, c in enumerate("RGB")}, {"brdfSlices.layout": layout})
     return path

@@ -228,7 +228,7 @@ def render_to_exr(scene, out_path):
     temporary file beside it, renamed) and read back from the file (facts §7: the Render Result
     has no pixels headless); returns float32 (H, W, 3), rows top-down."""
     import bpy
-    from ..core.exr import read_exr
+    from ..core.formats.exr import read_exr
     out_path = os.path.abspath(os.fspath(out_path))
     folder = os.path.dirname(out_path)
     if not os.path.isdir(folder):

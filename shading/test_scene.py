@@ -77,7 +77,7 @@ def _world(scene, ts, name, folder):
         bg.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
         bg.inputs["Strength"].default_value = 0.0
     else:
-        from ..core.exr import write_exr
+        from ..core.formats.exr import write_exr
         from .osl import light_set_digest
         pixels = ts.env.pixels
         path = os.path.join(os.path.abspath(folder), f"test-scene-env-{light_set_digest(pixels, pixels[:1])}.exr")
@@ -179,7 +179,7 @@ def render_test_scene(scene, out_path, engine="cycles", samples=16):
     """Render the test scene into the EXR ``out_path`` (atomically); returns (size, size, 3) float32
     pixels, rows top-down.  An OSL plane material turns Cycles' OSL on."""
     import bpy
-    from ..core.exr import read_exr
+    from ..core.formats.exr import read_exr
     from .scene import set_engine
     out_path = os.path.abspath(os.fspath(out_path))
     folder = os.path.dirname(out_path)

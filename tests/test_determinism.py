@@ -14,7 +14,8 @@ import pytest
 
 WRITER = textwrap.dedent("""
     import json, sys
-    from brdf_slices.core import exr, io, lut, measurement_io, models, utia
+    from brdf_slices.core import io, lut, models
+    from brdf_slices.core.formats import exr, measurement_io, utia
     from brdf_slices.core.brdf import Grid
     from brdf_slices.core.slices import simulate
     from brdf_slices.operators import storage

@@ -5,6 +5,7 @@ import pytest
 
 from brdf_slices.core import envmap
 from brdf_slices.core.envmap import EnvironmentMap
+from brdf_slices.core.formats import radiance
 from brdf_slices.core.errors import BRDFSlicesError
 
 
@@ -41,7 +42,7 @@ def test_rgbe_decoding_like_blender(tmp_path):
     rgbe[1, 3:12] = (10, 20, 30, 140)  # a run
     for rle in (True, False):
         write_hdr(tmp_path / "a.hdr", rgbe, rle)
-        px = envmap.read_hdr(tmp_path / "a.hdr")
+        px = radiance.read_hdr(tmp_path / "a.hdr")
         assert px.shape == (2, 16, 3) and px.dtype == np.float32
         assert np.array_equal(px[0, 0], [1.0, 0.5, 0.0]) and np.array_equal(px[0, 1], [0, 0, 0])
         assert np.allclose(px[1, 5], np.array([10, 20, 30]) * 16.0)
@@ -50,13 +51,13 @@ def test_rgbe_decoding_like_blender(tmp_path):
 def test_bad_hdr_files(tmp_path):
     (tmp_path / "x.hdr").write_bytes(b"not radiance")
     with pytest.raises(BRDFSlicesError, match="x.hdr"):
-        envmap.read_hdr(tmp_path / "x.hdr")
+        radiance.read_hdr(tmp_path / "x.hdr")
     rgbe = np.full((4, 16, 4), 100, dtype=np.uint8)
     write_hdr(tmp_path / "t.hdr", rgbe)
     data = (tmp_path / "t.hdr").read_bytes()
     (tmp_path / "t.hdr").write_bytes(data[:-20])
     with pytest.raises(BRDFSlicesError, match="truncated"):
-        envmap.read_hdr(tmp_path / "t.hdr")
+        radiance.read_hdr(tmp_path / "t.hdr")
     with pytest.raises(BRDFSlicesError, match="not found"):
         envmap.load_envmap(tmp_path / "missing.hdr")
     with pytest.raises(BRDFSlicesError, match="no environment map file or bundled studio light"):

@@ -1,11 +1,11 @@
-"""core/exr.py: strict header types, atomic writes, deterministic bytes, clear errors."""
+"""core/formats/exr.py: strict header types, atomic writes, deterministic bytes, clear errors."""
 
 import os
 
 import numpy as np
 import pytest
 
-from brdf_slices.core import exr
+from brdf_slices.core.formats import exr
 from brdf_slices.core.errors import BRDFSlicesError
 
 
@@ -247,7 +247,7 @@ def test_without_the_openexr_package(tmp_path, monkeypatch):
     script = (
         "import sys; sys.modules['OpenEXR'] = None\n"
         "import numpy as np\n"
-        "from brdf_slices.core import exr, utia\n"
+        "from brdf_slices.core.formats import exr, utia\n"
         "from brdf_slices.core.brdf import TabulatedBRDF, UTIA_GRID\n"
         "assert exr.backend() == 'numpy'\n"
         "b = TabulatedBRDF(UTIA_GRID, np.random.default_rng(0).random(UTIA_GRID.shape + (3,)))\n"

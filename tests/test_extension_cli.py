@@ -27,7 +27,7 @@ scene.render.filepath = out
 scene.render.use_file_extension = False
 bpy.ops.render.render(write_still=True)
 from brdf_slices.core import io, reconstruct, render
-from brdf_slices.core.exr import read_exr
+from brdf_slices.core.formats.exr import read_exr
 from brdf_slices.operators import storage
 ch, _ = read_exr(out)
 image = np.stack([ch[c] for c in "RGB"], axis=-1)

@@ -5,7 +5,8 @@ import os
 import numpy as np
 import pytest
 
-from brdf_slices.core import exr, io, measurement_io, utia
+from brdf_slices.core import io
+from brdf_slices.core.formats import exr, measurement_io, utia
 from brdf_slices.core.brdf import Grid, TabulatedBRDF, UTIA_GRID
 from brdf_slices.core.errors import BRDFSlicesError
 from brdf_slices.core.measurement import AXIAL, DIAGONAL, Slice, SliceMeasurement

@@ -110,7 +110,7 @@ px = px.reshape(h, w, 4)
 images = [(i.filepath, os.path.isfile(bpy.path.abspath(i.filepath, library=i.library))) for i in bpy.data.images]
 from brdf_slices.shading import scene as sc
 from brdf_slices.core import io, render
-from brdf_slices.core.exr import read_exr
+from brdf_slices.core.formats.exr import read_exr
 from brdf_slices.operators import storage
 pix = sc.render_preview(mat, os.path.join(os.environ["TMPDIR"], "again.exr"), light=["front", "left"], size=128,
                         samples=4)
@@ -206,7 +206,7 @@ def test_operator_of_the_installed_extension_leaves_the_open_file_unchanged(lib,
 
 def test_dask_local_cluster_runs_the_same_batch(lib, tmp_path):
     pytest.importorskip("distributed")  # not in the compatibility venvs
-    from brdf_slices.core.exr import read_exr
+    from brdf_slices.core.formats.exr import read_exr
     out = tmp_path / "dask"
     p = cli([lib["inputs"], "-o", out, "--scheduler", "local", "--jobs", "2"], tmp_path, "dask")
     assert p.returncode == 1 and "4 inputs: 2 done, 0 skipped, 2 failed" in p.stdout, p.stdout + p.stderr[-3000:]

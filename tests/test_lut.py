@@ -91,7 +91,7 @@ def test_bad_input(brdf, tmp_path):
         lut.lut_from_pixels(pixels, {**header, "brdfSlices.layout": "other"})
     with pytest.raises(BRDFSlicesError, match="shape"):
         lut.lut_from_pixels(pixels[:-1], header)
-    from brdf_slices.core.exr import write_exr
+    from brdf_slices.core.formats.exr import write_exr
     write_exr(tmp_path / "plain.exr", {c: np.zeros((4, 4)) for c in "RGB"})
     with pytest.raises(BRDFSlicesError, match="plain.exr"):
         lut.read_lut(tmp_path / "plain.exr")

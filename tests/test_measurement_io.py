@@ -1,11 +1,11 @@
-"""core/measurement_io.py: the EXR measurement format and the CSV import (docs/measurement-format.md)."""
+"""core/formats/measurement_io.py: the EXR measurement format and the CSV import (docs/measurement-format.md)."""
 
 import os
 
 import numpy as np
 import pytest
 
-from brdf_slices.core import exr, measurement_io as mio
+from brdf_slices.core.formats import exr, measurement_io as mio
 from brdf_slices.core.brdf import Grid, UTIA_GRID
 from brdf_slices.core.errors import BRDFSlicesError, BRDFSlicesWarning
 from brdf_slices.core.measurement import AXIAL, DIAGONAL, Slice, SliceMeasurement

@@ -12,7 +12,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from brdf_slices.core import envmap  # noqa: E402  (after bpy)
-from brdf_slices.core.exr import read_exr  # noqa: E402
+from brdf_slices.core.formats.exr import read_exr  # noqa: E402
 from brdf_slices.operators.commands import builder_path  # noqa: E402
 from brdf_slices.shading import scene  # noqa: E402
 

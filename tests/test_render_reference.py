@@ -110,7 +110,7 @@ def test_cli_reference_render_of_a_measurement(tmp_path):
     """INPUT may be a slice measurement: it is reconstructed with the default method first."""
     from brdf_slices import cli
     from brdf_slices.core import io
-    from brdf_slices.core.exr import read_exr
+    from brdf_slices.core.formats.exr import read_exr
     from brdf_slices.core.reconstruct import reconstruct
     from brdf_slices.core.slices import simulate
     brdf = ward_table()

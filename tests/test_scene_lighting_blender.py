@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from brdf_slices.core import envmap, lut, models, scene_render as sr
-from brdf_slices.core.exr import read_exr
+from brdf_slices.core.formats.exr import read_exr
 
 pytestmark = pytest.mark.blender
 bpy = pytest.importorskip("bpy")
@@ -176,7 +176,7 @@ def test_world_capture_of_a_rotated_environment_texture():
     rng = np.random.default_rng(3)
     pixels = rng.random((32, 64, 3)).astype(np.float32) * 2.0
     path = os.path.join(os.environ["TMPDIR"], "capture-test.exr")
-    from brdf_slices.core.exr import write_exr
+    from brdf_slices.core.formats.exr import write_exr
     write_exr(path, {c: pixels[..., i] for i, c in enumerate("RGB")})
     scene = bpy.data.scenes.new("Capture")
     world = new_world("Capture")

@@ -15,7 +15,7 @@ import pytest
 
 from brdf_slices import cli
 from brdf_slices.core import envmap, lut, render
-from brdf_slices.core.exr import read_exr
+from brdf_slices.core.formats.exr import read_exr
 
 from test_lut import ward_table
 

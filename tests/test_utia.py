@@ -1,4 +1,4 @@
-"""core/utia.py: UTIA .bin and mosaic EXR (facts §6): layout, orientation, exact round trips."""
+"""core/formats/utia.py: UTIA .bin and mosaic EXR (facts §6): layout, orientation, exact round trips."""
 
 import os
 import time
@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from brdf_slices.core import exr, utia
+from brdf_slices.core.formats import exr, utia
 from brdf_slices.core.brdf import Grid, TabulatedBRDF, UTIA_GRID
 from brdf_slices.core.errors import BRDFSlicesError, BRDFSlicesWarning
 

@@ -41,7 +41,8 @@ import warnings
 
 import numpy as np
 
-from brdf_slices.core import envmap, exr, lut, measurement_io, models, utia
+from brdf_slices.core import envmap, lut, models
+from brdf_slices.core.formats import exr, measurement_io, utia
 from brdf_slices.core.brdf import Grid, TabulatedBRDF
 from brdf_slices.core.errors import BRDFSlicesError, BRDFSlicesWarning
 from brdf_slices.core.measurement import SliceMeasurement

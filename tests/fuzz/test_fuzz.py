@@ -25,7 +25,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import fuzz_harness as harness  # noqa: E402
 
-from brdf_slices.core import envmap, exr, lut, measurement_io, utia  # noqa: E402
+from brdf_slices.core import envmap, lut  # noqa: E402
+from brdf_slices.core.formats import exr, measurement_io, utia  # noqa: E402
 from brdf_slices.core.errors import BRDFSlicesError  # noqa: E402
 from brdf_slices.operators import storage  # noqa: E402
 

@@ -25,12 +25,12 @@ import warnings
 
 import numpy as np
 
-from .brdf import Grid, UTIA_GRID
-from .errors import BRDFSlicesError, BRDFSlicesWarning, existing_file
+from ..brdf import Grid, UTIA_GRID
+from ..errors import BRDFSlicesError, BRDFSlicesWarning, existing_file
+from ..measurement import KINDS, Slice, SliceFamily, SliceMeasurement
 from .exr import _window_size, atomic_output, read_exr, read_exr_header, write_exr
-from .measurement import KINDS, Slice, SliceFamily, SliceMeasurement
-from .utia import (A_CHANNELS, A_NAME, A_PHI_STEP, A_THETA, A_UNITS, check_grid_size, format_numbers,
-                   header_strings, header_text, parse_numbers, project_format)
+from .header import (A_CHANNELS, A_FORMAT, A_NAME, A_PHI_STEP, A_THETA, A_UNITS, check_grid_size, format_numbers,
+                     header_strings, header_text, parse_numbers, project_format, stem)
 
 __all__ = ["read_measurement", "write_measurement", "read_measurement_csv", "write_measurement_csv",
            "MEASUREMENT_FORMAT", "MEASUREMENT_VERSION", "PHI_CHANNEL", "is_measurement_header"]
@@ -38,7 +38,6 @@ __all__ = ["read_measurement", "write_measurement", "read_measurement_csv", "wri
 MEASUREMENT_FORMAT = "brdf-slices-measurement"
 MEASUREMENT_VERSION = 1
 PHI_CHANNEL = "phi_v"
-A_FORMAT = "brdfSlices.format"
 A_ALPHA = "brdfSlices.alpha"
 A_BETA = "brdfSlices.beta"
 A_SLICES = "brdfSlices.slices"
@@ -137,10 +136,6 @@ def _finish(slices_data, alpha, beta, grid, channels, units, name, metadata, pat
     return m
 
 
-def _stem(path):
-    return os.path.splitext(os.path.basename(os.fspath(path)))[0]
-
-
 # --------------------------------------------------------------------------- EXR format
 
 def write_measurement(path, m):
@@ -232,7 +227,7 @@ def read_measurement(path, on_nan="error"):
     families = _families(header_strings(header, A_FAMILIES, path) if A_FAMILIES in header else [], path,
                          lambda r: f"{A_FAMILIES} entry {r}")
     units = header_text(header, A_UNITS, path, "1/sr")
-    name = header_text(header, A_NAME, path, _stem(path))
+    name = header_text(header, A_NAME, path, stem(path))
     metadata = {}
     if A_METADATA in header:
         try:
@@ -389,7 +384,7 @@ def read_measurement_csv(path, grid=None, on_nan="error"):
         dropped += n_bad
         slices_data.append((label, kind, ti, tv, phi, values))
     return _finish(slices_data, alpha, beta, grid, columns[4:], keys.get("units", "1/sr"),
-                   keys.get("name", _stem(path)), metadata, path, dropped)
+                   keys.get("name", stem(path)), metadata, path, dropped)
 
 
 def write_measurement_csv(path, m):

@@ -27,7 +27,7 @@ import zlib
 
 import numpy as np
 
-from .errors import BRDFSlicesError, existing_file
+from ..errors import BRDFSlicesError, existing_file
 
 __all__ = ["read_exr", "read_exr_header", "write_exr", "atomic_output", "is_exr_file", "backend",
            "FORCE_BACKEND", "MAX_PIXELS", "EXR_MAGIC", "OpaqueAttribute", "MAX_EXPANSION"]

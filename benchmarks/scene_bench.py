@@ -198,7 +198,7 @@ def main():
                 with open(out_json) as fh:
                     results[(engine, shader, name)] = json.load(fh)
                 for n in samples:
-                    images[(engine, shader, name, n)] = np.load(f"{out_json}.{n}.npy")
+                    images[(engine, shader, name, n)] = np.load(f"{out_json}.{n}.npy", allow_pickle=False)
                 print(engine, shader, name, results[(engine, shader, name)]["times"], file=sys.stderr)
 
     def base(engine, n):

@@ -372,31 +372,6 @@ def _thumbnail(pixels, size):
     return np.ascontiguousarray(rgba, dtype=np.float32), (w, h)
 
 
-def _freeze_suns(mat, suns):
-    """Replace the sun drivers of ``mat`` (they point at the render scene's Sun objects) by
-    their current values, so the asset carries the canonical front and left suns and no
-    reference to objects that are not in its file."""
-    from ..shading import material as shading_material
-    from ..shading import nodes
-    node = shading_material.brdf_node(mat)
-    for slot in range(1, nodes.SUN_SLOTS + 1):
-        names = nodes._sun_socket_names(node, slot)
-        if slot <= len(suns):
-            sun = suns[slot - 1]
-            direction = [float(sun.matrix_world[r][2]) for r in range(3)]
-            colour = [float(sun.data.energy * c) for c in sun.data.color]
-        else:
-            direction, colour = [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]
-        for sock, value in ((node.inputs[names[0]], direction), (node.inputs[names[1]], colour)):
-            for i in range(3):
-                sock.driver_remove("default_value", i)
-            current = list(sock.default_value)
-            current[:3] = value
-            sock.default_value = current
-    if mat.node_tree.animation_data is not None and not mat.node_tree.animation_data.drivers:
-        mat.node_tree.animation_data_clear()
-
-
 PREVIEW_SCENE = "BRDF Slices Library Preview"
 
 
@@ -492,6 +467,7 @@ def _export_material(payload):
     from ..core.measurement import SliceMeasurement
     from ..core.reconstruct import anisotropy
     from ..core.slices import simulate
+    from ..shading import material as shading_material
     from ..shading import scene as shading_scene
     from . import methods, pipeline
     from .props import settings as mat_settings
@@ -535,8 +511,9 @@ def _export_material(payload):
                                               size=opts["preview_size"], samples=opts["preview_samples"],
                                               scene=scene)
         _checkpoint()
-        suns = [scene.objects[f"{scene.name} Sun {light}"] for light in PREVIEW_LIGHTS]
-        _freeze_suns(mat, suns)
+        # No reference to the preview's suns stays in the asset: once it sits in a scene, the
+        # extension's handlers light it by that scene's world and lights (issue 11).
+        shading_material.use_scene_lighting(mat)
         scene.objects[f"{scene.name} Sphere"].data.materials.clear()
 
         # the asset: thumbnail, catalog, tags, metadata

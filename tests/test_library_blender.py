@@ -108,6 +108,9 @@ px = np.zeros(w * h * 4, np.float32)
 mat.preview.image_pixels_float.foreach_get(px)
 px = px.reshape(h, w, 4)
 images = [(i.filepath, os.path.isfile(bpy.path.abspath(i.filepath, library=i.library))) for i in bpy.data.images]
+from brdf_slices.shading import material as shading_material
+lighting = mat.get(shading_material.LIGHTING)  # as appended, before the preview below drives its suns
+drivers = bool(mat.node_tree.animation_data and mat.node_tree.animation_data.drivers)
 from brdf_slices.shading import scene as sc
 from brdf_slices.core import io, render
 from brdf_slices.core.formats.exr import read_exr
@@ -120,7 +123,7 @@ folder = os.path.dirname(blend)
 stem = os.path.splitext(os.path.basename(blend))[0]
 b_bin = io.read_brdf(os.path.join(folder, stem + ".bin"))
 b_exr = io.read_brdf(os.path.join(folder, stem + "_mosaic.exr"))
-result({"assets": assets, "catalog": a.catalog_id, "tags": sorted(t.name for t in a.tags),
+result({"lighting": lighting, "drivers": drivers, "assets": assets, "catalog": a.catalog_id, "tags": sorted(t.name for t in a.tags),
         "description": a.description, "meta": {k: a[k] for k in a.keys()},
         "preview": [w, h], "preview_alpha_corner": float(px[0, 0, 3]), "preview_alpha_centre": float(px[h // 2, w // 2, 3]),
         "preview_max": float(px[..., :3].max()),
@@ -140,6 +143,7 @@ def test_reopened_library_material_renders_like_before_export(lib, tmp_path):
     cid = [line.split(":")[0] for line in (moved / "blender_assets.cats.txt").read_text().splitlines()
            if line.endswith(":BRDF Slices:BRDF Slices")]
     assert R["assets"] == ["fabric_meas"] and R["catalog"] == cid[0]
+    assert R["lighting"] == "scene" and not R["drivers"], "an asset is lit by the scene it is placed in (issue 11)"
     assert {"BRDF Slices", "measurement", "anisotropic"} <= set(R["tags"])
     for key in ("source_file", "source_sha256", "alpha", "beta", "method", "quality", "anisotropy",
                 "anisotropy_axis_deg", "rotation_deg"):

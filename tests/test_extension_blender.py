@@ -14,7 +14,7 @@ import pytest
 from brdf_slices.core.reconstruct import DEFAULT_METHOD
 from extension_harness import ADDON, built_zip, make_data, run_script
 
-pytestmark = pytest.mark.blender
+pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
 SCENARIO = r"""
 import importlib, os, sys, glob

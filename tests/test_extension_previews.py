@@ -9,7 +9,7 @@ import pytest
 
 from extension_harness import ADDON, built_zip, make_data, run_script
 
-pytestmark = pytest.mark.blender
+pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
 SCENARIO = r"""
 import importlib, os, sys

@@ -12,6 +12,8 @@ from brdf_slices.core.errors import BRDFSlicesError
 from brdf_slices.core.reconstruct import reconstruct
 from brdf_slices.core.slices import measurement_plan, sample_count, simulate
 
+pytestmark = pytest.mark.slow  # numerics the other tests cover; not repeated in the compatibility runs
+
 
 def test_candidates_respect_the_budget():
     plans = plan.candidate_plans(UTIA_GRID, focus_class=0.0)

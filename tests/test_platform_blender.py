@@ -16,7 +16,7 @@ from brdf_slices.core.formats.exr import read_exr  # noqa: E402
 from brdf_slices.operators.commands import builder_path  # noqa: E402
 from brdf_slices.shading import scene  # noqa: E402
 
-pytestmark = pytest.mark.blender
+pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
 VERSION = tuple(bpy.app.version)
 

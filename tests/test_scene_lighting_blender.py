@@ -18,7 +18,7 @@ import pytest
 from brdf_slices.core import envmap, lut, models, scene_render as sr
 from brdf_slices.core.formats.exr import read_exr
 
-pytestmark = pytest.mark.blender
+pytestmark = [pytest.mark.blender, pytest.mark.compat]
 bpy = pytest.importorskip("bpy")
 
 from brdf_slices.shading import lights, material, nodes, sync, test_scene  # noqa: E402  (after bpy)

@@ -14,7 +14,7 @@ import pytest
 from brdf_slices.core import envmap, lut, models, scene_render as sr
 from brdf_slices.core.errors import BRDFSlicesError
 
-pytestmark = pytest.mark.blender
+pytestmark = [pytest.mark.blender, pytest.mark.compat]
 bpy = pytest.importorskip("bpy")
 
 from brdf_slices.shading import lights, material, nodes, osl, test_scene  # noqa: E402  (after bpy)

@@ -19,7 +19,7 @@ from brdf_slices.core.formats.exr import read_exr
 
 from test_lut import ward_table
 
-pytestmark = pytest.mark.blender
+pytestmark = [pytest.mark.blender, pytest.mark.compat]
 bpy = pytest.importorskip("bpy")
 
 from brdf_slices.shading import commands, material, nodes, scene  # noqa: E402  (after bpy)

@@ -55,14 +55,12 @@ def rows_up():
     return int(tuple(bpy.app.version) >= (5, 1, 0))
 
 
-def add_script_node(tree, lut_image):
-    """A Script node running the shader on LUT ``lut_image``, its grid inputs set."""
+def _assign_script(node):
+    """Give the script node the shader text: Blender's bundled modules exposed first (``oslquery``,
+    or the node gets no sockets) and Cycles as the context scene's engine while it compiles (facts §7)."""
     import bpy
-    from . import nodes
     from .scene import expose_bundled_modules
     expose_bundled_modules()
-    node = tree.nodes.new("ShaderNodeScript")
-    node.mode = "INTERNAL"
     scene = bpy.context.scene
     engine = scene.render.engine
     scene.render.engine = "CYCLES"
@@ -70,6 +68,14 @@ def add_script_node(tree, lut_image):
         node.script = script_text()
     finally:
         scene.render.engine = engine
+
+
+def add_script_node(tree, lut_image):
+    """A Script node running the shader on LUT ``lut_image``, its grid inputs set."""
+    from . import nodes
+    node = tree.nodes.new("ShaderNodeScript")
+    node.mode = "INTERNAL"
+    _assign_script(node)
     if "Lut" not in node.inputs:
         raise BRDFSlicesError("the OSL script node got no sockets (OSL is unavailable in this Blender)")
     lay = nodes.lut_layout(lut_image)
@@ -243,16 +249,7 @@ def _ensure_sockets(node):
     is refreshed and reassigned with Cycles as the context engine, as in :func:`add_script_node`)."""
     if "SceneLights" in node.inputs and "RowsUp" in node.inputs:
         return
-    import bpy
-    from .scene import expose_bundled_modules
-    expose_bundled_modules()
-    scene = bpy.context.scene
-    engine = scene.render.engine
-    scene.render.engine = "CYCLES"
-    try:
-        node.script = script_text()
-    finally:
-        scene.render.engine = engine
+    _assign_script(node)
     if "SceneLights" not in node.inputs:
         raise BRDFSlicesError("the OSL script node did not get the scene-lighting inputs (OSL is unavailable)")
 

@@ -178,27 +178,8 @@ def plane_object(scene):
 def render_test_scene(scene, out_path, engine="cycles", samples=16):
     """Render the test scene into the EXR ``out_path`` (atomically); returns (size, size, 3) float32
     pixels, rows top-down.  An OSL plane material turns Cycles' OSL on."""
-    import bpy
-    from ..core.formats.exr import read_exr
-    from .scene import set_engine
-    out_path = os.path.abspath(os.fspath(out_path))
-    folder = os.path.dirname(out_path)
-    if not os.path.isdir(folder):
-        raise BRDFSlicesError(f"the output folder {folder} does not exist", out_path)
+    from .scene import render_to_exr, set_engine
     set_engine(scene, engine, samples)
     mat = plane_object(scene).active_material
     scene.cycles.shading_system = bool(mat is not None and mat.get("brdf_slices_shader") == "osl")
-    tmp = os.path.join(folder, f".{os.path.basename(out_path)}.{os.getpid()}.render.exr")
-    scene.render.filepath = tmp
-    scene.render.use_file_extension = False
-    try:
-        bpy.ops.render.render(write_still=True, scene=scene.name)
-        if not os.path.isfile(tmp):
-            raise BRDFSlicesError("Blender did not write the render", out_path)
-        channels, _ = read_exr(tmp)
-        pixels = np.stack([channels[c] for c in "RGB"], axis=-1)
-        os.replace(tmp, out_path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return pixels
+    return render_to_exr(scene, out_path)

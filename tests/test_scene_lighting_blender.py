@@ -433,6 +433,7 @@ bpy.data.objects["Headless POINT"].data.energy *= 2.0  # a script's edit before 
 scene = bpy.data.scenes["Headless"]
 scene.render.filepath = out
 bpy.ops.render.render(write_still=True, scene=scene.name)  # render_pre follows the light
+operators.unregister()  # as Blender does when it quits
 """
 
 

@@ -218,6 +218,9 @@ def render_in_scene(brdf, out_path, blend_path, object_name, shader="nodes", sam
         sync.sync_material(mat, scene)
         for text in sync.last_warnings():
             _say(f"warning: {text}")
+        if shader == "nodes" and not nodes.has_raycast():
+            _say(f"warning: Blender {bpy.app.version_string} has no Raycast shader node (5.1+): the node group "
+                 "renders without shadows; --shader osl has them")
         return render_to_exr(scene, out_path)
     finally:
         if work_dir is None:

@@ -483,6 +483,7 @@ def test_cli_render_in_a_scene_file(lambert_image, tmp_path):
     proc = run("-o", tmp_path / "lit.exr", "--scene", blend, "--object", "CLI Plane", "--samples", "2")
     assert proc.returncode == 0, proc.stderr[-2000:]
     np.testing.assert_allclose(read(tmp_path / "lit.exr"), 3.0 * RHO / math.pi, rtol=1e-4)
+    assert ("no Raycast shader node" in proc.stderr) == (not nodes.has_raycast()), proc.stderr[-2000:]
     proc = run("-o", tmp_path / "dark.exr", "--scene", blend_dark, "--object", "CLI Plane")
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert not read(tmp_path / "dark.exr").any()

@@ -10,7 +10,6 @@
   searched subspace by subspace: ``streamed``).
 """
 
-import json
 import os
 import sys
 import time
@@ -19,7 +18,7 @@ import tracemalloc
 import numpy as np
 
 from ..core import models
-from ..core.brdf import Grid, UTIA_GRID
+from ..core.brdf import Grid
 from ..core.measurement import Slice, SliceMeasurement
 from ..core.reconstruct import DEFAULT_METHOD, METHODS, clear_cache, prepare, reconstruct
 from ..core.slices import measurement_plan, simulate

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .brdf import Grid, TabulatedBRDF
+from .brdf import TabulatedBRDF
 from .errors import BRDFSlicesError
 from .measurement import AXIAL, DIAGONAL, Slice, SliceMeasurement, slice_phi_i
 

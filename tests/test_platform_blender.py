@@ -29,7 +29,7 @@ def test_bundled_modules_give_oslquery():
     """With the bpy module, oslquery (which the OSL script node needs) is importable only after
     ``expose_bundled_modules``."""
     scene.expose_bundled_modules()
-    import oslquery  # noqa: F401
+    import oslquery  # noqa: F401  (the import is the check)
 
 
 def test_eevee_engine_id_is_one_blender_offers():

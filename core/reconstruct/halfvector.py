@@ -365,7 +365,6 @@ class HalfVectorOperator:
         rows = self._combined.get(chosen)
         if rows is None:
             rows = self._rows
-            size = self.grid.phi.size ** 2
             for rule in RULES + ("front",):
                 mask = np.zeros(self._rows.n_rows, dtype=bool)
                 for key, covered in self._alt_rows.get(rule, {}).items():

@@ -40,7 +40,7 @@ import numpy as np
 
 from ..errors import BRDFSlicesError
 from ..measurement import SliceMeasurement
-from . import hybrid, linear, stencil
+from . import hybrid, stencil
 from .geometry import subspace_geometries
 from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
@@ -214,7 +214,6 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     ``SIZE_LIMIT`` table values (very fine grids, with a note).
     """
     from . import DEFAULT_METHOD
-    from .. import metrics
     if not isinstance(measurement, SliceMeasurement):
         raise BRDFSlicesError("the self-check needs a slice measurement")
     method = DEFAULT_METHOD if method is None else method

@@ -193,9 +193,13 @@ def env_region_table(world, n_regions=OSL_WORLD_REGIONS):
     return np.stack([directions[keep], colours[keep]]), None
 
 
-def _table_file(folder, stem, table):
+def _table_file(folder, stem, table, layout):
+    """The table's EXR in ``folder``, named by its content and written only if it is not there yet."""
     digest = light_set_digest(table, np.zeros(0))
-    return os.path.join(folder, f"{stem}-{digest}.exr")
+    path = os.path.join(folder, f"{stem}-{digest}.exr")
+    if not os.path.isfile(path):
+        _write_table(path, table, layout)
+    return path
 
 
 def set_scene_lights(node, lights, world, folder=None, n_regions=OSL_WORLD_REGIONS, samples=OSL_WORLD_SAMPLES):
@@ -215,9 +219,7 @@ def set_scene_lights(node, lights, world, folder=None, n_regions=OSL_WORLD_REGIO
     files = []
     table = scene_light_table(lights)
     if table.shape[1]:
-        path = _table_file(folder, "scene-lights", table)
-        if not os.path.isfile(path):
-            _write_table(path, table, "scene-lights/1")
+        path = _table_file(folder, "scene-lights", table, "scene-lights/1")
         files.append(path)
         _set(node, "SceneLights", path)
     else:
@@ -226,14 +228,10 @@ def set_scene_lights(node, lights, world, folder=None, n_regions=OSL_WORLD_REGIO
     regions, env = (np.zeros((2, 0, 3)), None) if world is None else env_region_table(world, n_regions)
     env_path = ""
     if env is not None and regions.shape[1]:
-        env_path = _table_file(folder, f"{safe_filename(env.name, 'world')}-map", env.pixels)
-        if not os.path.isfile(env_path):
-            _write_table(env_path, env.pixels, "lat-long/1")
+        env_path = _table_file(folder, f"{safe_filename(env.name, 'world')}-map", env.pixels, "lat-long/1")
         files.append(env_path)
     if regions.shape[1]:
-        path = _table_file(folder, "world-regions", regions)
-        if not os.path.isfile(path):
-            _write_table(path, regions, "world-regions/1")
+        path = _table_file(folder, "world-regions", regions, "world-regions/1")
         files.append(path)
         _set(node, "EnvRegions", path)
     else:

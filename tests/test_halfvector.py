@@ -165,3 +165,22 @@ def test_linear_switch_needs_evidence(materials):
     assert len(linear_ones) < 5   # of the 15 subspaces with θi, θv > 0
     psnr = metrics.psnr(ref.values, reconstruct(m, "halfvector", linear_ratio=1.0).values)
     assert psnr > metrics.psnr(ref.values, reconstruct(m, "linear").values) + 15
+
+
+def test_apply_with_given_choices(materials):
+    """apply(samples, choices=...) uses those rule choices instead of choosing from the samples."""
+    m = simulate(materials["plastic_near_isotropic"])
+    other = simulate(materials["fabric_twill_red"]).samples()
+    op = prepare(m, "halfvector")
+    chosen = op.choices(m.samples())
+    assert chosen and not op.choices(other)
+    assert np.array_equal(op.apply(m.samples(), choices=chosen), op.apply(m.samples()))
+    assert np.array_equal(op.apply(m.samples(), choices=dict(chosen)), op.apply(m.samples()))
+    assert np.array_equal(op.apply(other, choices=frozenset()), op.apply(other))
+    frozen = op.apply(other, choices=chosen)
+    assert not np.array_equal(frozen, op.apply(other))
+    changed = {(a, b) for a, b in zip(*np.nonzero(np.any(frozen != op.apply(other), axis=(1, 3, 4))))}
+    assert changed == {k for k, _ in chosen} | {k[::-1] for k, _ in chosen}   # and their transposes
+    key = next(k for k, _ in chosen)
+    with pytest.raises(BRDFSlicesError, match="no rule 'linear'"):
+        op.apply(other, choices={key: "linear"})

@@ -354,6 +354,15 @@ class HalfVectorOperator:
                 chosen[key] = "front"
         return frozenset(chosen.items())
 
+    def _checked_choices(self, choices):
+        """``choices`` as :meth:`choices` returns them, each rule one this operator has for
+        that subspace."""
+        chosen = frozenset(dict(choices).items())
+        for key, rule in chosen:
+            if key not in self._alt_rows.get(rule, {}):
+                raise BRDFSlicesError(f"halfvector has no rule {rule!r} for the subspace {key}")
+        return chosen
+
     def isotropic_subspaces(self, samples):
         """Grid index pairs (a, b), a < b, read by the isotropic rule (:meth:`choices`)."""
         return frozenset(key for key, rule in self.choices(samples) if rule == "isotropic")
@@ -381,14 +390,17 @@ class HalfVectorOperator:
     def nbytes(self):
         return 0 if self._rows is None else self._rows.nbytes
 
-    def apply(self, samples, measurement=None):
+    def apply(self, samples, measurement=None, choices=None):
         """Reconstruct the full table (θi, φi, θv, φv, C) from (N, C) samples.
 
-        Without kept rows (very fine grids) each subspace's rows are searched, applied and
-        dropped in turn, so memory stays near the size of the output."""
+        ``choices`` ({(a, b): rule} or its items, as :meth:`choices` returns) applies those rule
+        choices instead of choosing from ``samples`` (the self-check's bootstrap keeps the
+        choices made on the real measurement).  Without kept rows (very fine grids) each
+        subspace's rows are searched, applied and dropped in turn, so memory stays near the size
+        of the output."""
         samples_t = channel_major(samples, self.n_samples)
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
-        chosen = self.choices(samples_t.T)
+        chosen = self.choices(samples_t.T) if choices is None else self._checked_choices(choices)
         flat = self.rows_for(chosen).apply(samples_t) if self.keep else None
         out = np.empty((n_c,) + self.grid.shape)
         size = n_p * n_p

@@ -39,6 +39,7 @@ PAD = np.float32(1e30)  # score of padding columns
 COARSE = 48  # samples per general slice scored densely; longer slices are scored at a stride
 MAX_SLICES = 36  # candidate slices per point at most (every slice of the UTIA plan)
 SNAP = 1e-9  # shares along a slice below this read the sample itself
+TIE = 1e-9  # relative D² difference below which the two orders of a rigid slice's sample tie
 TWIN = 1e-2  # D² below which float32 scores count as an exact match (the direct order is kept)
 
 
@@ -186,7 +187,9 @@ def _rigid_scores(p, s, rows, sig):
     flat = cols[None, :] * s.r_pad.shape[1] + pos
     d2 = k - (z_re * s.r_cos.ravel()[flat] - z_im * s.r_sin.ravel()[flat])   # K − Re(Z e^{ir})
     idx = s.r_pad.ravel()[flat]
-    better = d2[:, n_r:] < d2[:, :n_r]                      # the swapped order only where nearer
+    # the swapped order only where nearer beyond rounding (ties, e.g. at θi = θv, keep the direct
+    # order whatever the rounding)
+    better = d2[:, n_r:] < d2[:, :n_r] - TIE * (1.0 + np.abs(d2[:, :n_r]))
     pick = lambda a: np.where(better, a[:, n_r:], a[:, :n_r])
     # where along the slice the minimum lies: r* − r(sample)
     offset = np.mod(r_star - np.arctan2(s.r_sin.ravel()[flat], s.r_cos.ravel()[flat]) + np.pi, 2 * np.pi) - np.pi

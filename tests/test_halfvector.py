@@ -184,3 +184,27 @@ def test_apply_with_given_choices(materials):
     key = next(k for k, _ in chosen)
     with pytest.raises(BRDFSlicesError, match="no rule 'linear'"):
         op.apply(other, choices={key: "linear"})
+
+
+def test_rigid_scores_of_turned_points_are_shared():
+    """Points turned about the normal by whole sample steps share one rigid-slice search (the
+    nearest sample moves by the turn); other turns are searched directly; same scores either way."""
+    from brdf_slices.core.reconstruct import neighbours as nb
+    rng = np.random.default_rng(5)
+    n = 24
+    phi_s = np.arange(n) * 2 * np.pi / n
+    wi = np.concatenate([to_cartesian(np.radians(t), phi_s + np.pi) for t in (30.0, 45.0, 60.0)])
+    wv = np.concatenate([to_cartesian(np.radians(t), phi_s) for t in (40.0, 45.0, 50.0)])
+    s = nb.SampleSlices(wi, wv, np.repeat(np.arange(3), n))
+    for turns in (rng.integers(0, n, 60) * 2 * np.pi / n, rng.uniform(0, 2 * np.pi, 60)):
+        u = rng.choice([0.3, 1.1, 2.5], 60)
+        wi_p, wv_p = to_cartesian(np.radians(35.0), turns + u), to_cartesian(np.radians(45.0), turns)
+        h = nb.half_vectors(wi_p, wv_p)
+        p = (h, wi_p, wv_p, nb.theta_d_feature(wi_p, h, "angle"), (np.radians(35.0), np.radians(45.0)))
+        rows, sig = np.array([0, 2]), (0.05, 0.5, 0.07, 2.0)
+        direct, turned = nb._rigid_scores(p, s, rows, sig), nb._rigid_scores_turned(p, s, rows, sig, wi_p, wv_p)
+        assert np.allclose(direct[0], turned[0], rtol=1e-12, atol=1e-9)
+        assert np.allclose(direct[3], turned[3], rtol=0, atol=1e-12)       # offsets along the slice
+        for k in (1, 2, 4):                                                 # samples, orders, positions
+            assert np.array_equal(direct[k], turned[k])
+    assert len(nb._turned_copies(wi_p, wv_p)[0]) == 3

@@ -196,6 +196,43 @@ def _rigid_scores(p, s, rows, sig):
     return pick(d2), pick(idx), better, pick(offset), pick(pos)
 
 
+def _turned_copies(wi_p, wv_p, tol=1e-10):
+    """(base, group, ρ): points that are the same configuration turned about the normal, as
+    ``group[p]`` (the number of its base) and the azimuth ρ of the direction that is not the
+    normal (``base`` the first point of each group).  None where both directions are the
+    normal."""
+    turns = wv_p if np.all(wv_p[:, 2] < 1 - 1e-12) else wi_p
+    if np.any(turns[:, 2] > 1 - 1e-12):
+        return None
+    rho = np.arctan2(turns[:, 1], turns[:, 0])
+    other = wi_p if turns is wv_p else wv_p
+    u = np.where(other[:, 2] > 1 - 1e-12, 0.0,
+                 np.mod(np.arctan2(other[:, 1], other[:, 0]) - rho + np.pi, 2 * np.pi) - np.pi)
+    _, base, group = np.unique(np.round(u / tol), return_index=True, return_inverse=True)
+    return base, group.ravel(), rho
+
+
+def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p):
+    """:func:`_rigid_scores` from the points' turned copies: a rigid slice's D² to R_ρ P is
+    its D² to P with the slice turned by −ρ (D² is invariant under rotations about the
+    normal), so on a uniform slice whose sample step divides ρ the nearest sample moves by
+    ρ/step and its D², order and offset stay.  Scored once per configuration (per φi − φv on a
+    grid); the direct scores where the steps do not divide."""
+    copies = _turned_copies(wi_p, wv_p)
+    n = s.r_count[rows]
+    if copies is None or not np.all(s.r_uniform_arr[rows] | (n == 1)):
+        return _rigid_scores(p, s, rows, sig)
+    base, group, rho = copies
+    steps = (rho - rho[base][group])[:, None] * (n / (2 * np.pi))[None, :]
+    shift = np.rint(steps)
+    if np.max(np.abs(steps - shift), initial=0.0) > 1e-6:
+        return _rigid_scores(p, s, rows, sig)
+    h_p, wi, wv, g_p, e_p = p
+    d2, _, better, offset, pos = _rigid_scores((h_p[base], wi[base], wv[base], g_p[base], e_p), s, rows, sig)
+    pos = (pos[group] + shift.astype(np.intp)) % n[None, :]
+    return d2[group], s.r_pad[rows[None, :], pos], better[group], offset[group], pos
+
+
 def _general_scores(p, s, rows, sig):
     """(D², score table, swapped) of each general slice in ``rows`` (P, G): the minimum over
     its samples of a float32 matrix product, both orders; the table (2, G, L, P) is kept so
@@ -300,7 +337,7 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     swapped = np.zeros(d2.shape, dtype=bool)
     if rigid_rows.size:
         d2[:, :rigid_rows.size], idx[:, :rigid_rows.size], swapped[:, :rigid_rows.size], r_off, r_pos = \
-            _rigid_scores(p, s, rigid_rows, sig)
+            _rigid_scores_turned(p, s, rigid_rows, sig, wi_p, wv_p)
     if general_rows.size:
         d2[:, rigid_rows.size:], table, swapped[:, rigid_rows.size:] = _general_scores(p, s, general_rows, sig)
     if exclude_points is not None:

@@ -39,6 +39,7 @@ PAD = np.float32(1e30)  # score of padding columns
 COARSE = 48  # samples per general slice scored densely; longer slices are scored at a stride
 MAX_SLICES = 36  # candidate slices per point at most (every slice of the UTIA plan)
 SNAP = 1e-9  # shares along a slice below this read the sample itself
+BLAS_WORK = 1 << 18  # m·n·k of one float32 matrix product: OpenBLAS runs it on one thread
 TIE = 1e-9  # relative D² difference below which the two orders of a rigid slice's sample tie
 TWIN = 1e-2  # D² below which float32 scores count as an exact match (the direct order is kept)
 
@@ -235,7 +236,7 @@ def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p):
 
 def _general_scores(p, s, rows, sig):
     """(D², score table, swapped) of each general slice in ``rows`` (P, G): the minimum over
-    its samples of a float32 matrix product, both orders; the table (2, G, L, P) is kept so
+    its samples of a float32 matrix product, both orders; the table (2, G, P / W, L, W) is kept so
     that only the chosen slices need an ``argmin`` (:func:`_general_samples`)."""
     h_p, wi_p, wv_p, g_p, e_p = p
     sh, se, sd, sw = sig
@@ -250,8 +251,15 @@ def _general_scores(p, s, rows, sig):
         const = np.where(pad.ravel() >= 0, de / se ** 2 + g_s ** 2 / sd ** 2, PAD)
         right.append(np.concatenate([-2.0 / sh ** 2 * h_s, -2.0 / sw ** 2 * a_s, -2.0 / sw ** 2 * b_s,
                                      const[:, None], -2.0 / sd ** 2 * g_s[:, None]], axis=1))
-    table = (np.concatenate(right).astype(np.float32) @ left).reshape(2, pad.shape[0], pad.shape[1], -1)
-    low = table.min(axis=2).astype(np.float64) + offset[None, None, :]     # (2, G, P); min over a middle
+    n_g, n_l, n_p = pad.shape[0], pad.shape[1], left.shape[1]
+    # one product per slice and block of points, each small enough for one BLAS thread (a
+    # threaded product on a shared machine spends more CPU waiting than it saves)
+    width = max(1, min(n_p, BLAS_WORK // (n_l * left.shape[0])))
+    n_b = -(-n_p // width)
+    left = np.pad(left, ((0, 0), (0, n_b * width - n_p))).reshape(left.shape[0], n_b, width).transpose(1, 0, 2)
+    right = np.concatenate(right).astype(np.float32).reshape(2 * n_g, n_l, -1)
+    table = np.matmul(right[:, None], np.ascontiguousarray(left)[None]).reshape(2, n_g, n_b, n_l, width)
+    low = table.min(axis=3).reshape(2, n_g, -1)[:, :, :n_p].astype(np.float64) + offset[None, None, :]  # (2, G, P)
     # axis is a vectorised elementwise minimum.  float32 cannot split a sample from its mirrored
     # twin: where the direct order is (numerically) exact, it stays
     swapped = (low[1] < low[0]) & (low[0] > TWIN)
@@ -264,7 +272,8 @@ def _general_samples(s, rows, table, points, cols, swapped):
     neighbour (the parabola's vertex, 0..½).  Slices scored at a
     stride (long slices) are read where the parabola through the coarse scores puts the minimum."""
     count = s.pad_count[rows[cols]]
-    scores = table[swapped.astype(np.intp), cols, :, points].astype(np.float64)      # (n, L / stride)
+    width = table.shape[-1]
+    scores = table[swapped.astype(np.intp), cols, points // width, :, points % width].astype(np.float64)
     best = scores.argmin(axis=1) * s.stride
     which = rows[cols]
     pad = lambda q: s.pad[which, q]

@@ -3,8 +3,8 @@
 Defaults of the reconstruction methods are chosen on the tuning materials (``tune_*.py``) and
 then reported on :func:`core.models.demo_materials` as well, so no default is tuned on the
 evaluation set alone.  Parameters span narrower and wider lobes, other axis angles, more and
-less sheen.  The families of :func:`core.models.generality_families` (``fibre``, ``retro``)
-are for reporting only: nothing may be tuned on them.
+less sheen.  The families of :func:`core.models.generality_families` (``fibre``, ``retro``,
+``paint``, ``woven``, ``velvet``) are for reporting only: nothing may be tuned on them.
 """
 
 from brdf_slices.core import models
@@ -44,7 +44,7 @@ SETS = TUNING_SETS + REPORT_SETS
 
 
 def materials(which):
-    """name -> model of one set: ``tuning``, ``demo`` or a generality family (``fibre``, ``retro``)."""
+    """name -> model of one set: ``tuning``, ``demo`` or a generality family (:data:`REPORT_SETS`)."""
     if which == "tuning":
         return tuning_materials()
     if which == "demo":

@@ -26,6 +26,12 @@ References
 - S. R. Marschner, H. W. Jensen, M. Cammarano, S. Worley, P. Hanrahan, "Light scattering from
   human hair fibers", SIGGRAPH 2003: the R, TT and TRT lobes of :class:`Fibre` (longitudinal
   Gaussians in θh with shifts α, −α/2, −3α/2 and widths β, β/2, 2β).
+- P. Irawan and S. Marschner, "Specular reflection from woven cloth", ACM TOG 31(1), 2012: yarns
+  whose fibre tangents bend out of the surface along the yarn and are twisted about it, the
+  highlight the union of the fibres' highlights (:class:`WovenCloth`, simplified).
+- A. Estevez and C. Kulla, "Production friendly microfacet sheen BRDF", Sony Pictures
+  Imageworks 2017: the "Charlie" sheen distribution sin^k of the angle to the fibres
+  (:class:`Velvet`, about a tilted pile direction).
 """
 
 import math
@@ -36,8 +42,8 @@ import numpy as np
 from .brdf import UTIA_GRID, TabulatedBRDF, to_cartesian
 from .errors import BRDFSlicesError
 
-__all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "LayeredPaint", "tabulate", "directional_albedo",
-           "demo_materials", "demo_fabric", "model_parameters", "generality_families"]
+__all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "LayeredPaint", "WovenCloth", "Velvet",
+           "tabulate", "directional_albedo", "demo_materials", "demo_fabric", "model_parameters", "generality_families"]
 
 CHANNELS = ("R", "G", "B")
 
@@ -442,6 +448,145 @@ class RetroReflector:
                         (self.rho_coat, coat), (self.rho_sheen, sheen))
 
 
+def _fibre_norm(width):
+    """∫ exp(−(h·t)²/2σ²) dωh over the upper hemisphere, for any unit t: half the sphere's
+    2π σ √(2π) erf(1/(σ√2)), since the integrand is even under h → −h."""
+    return math.pi * width * math.sqrt(2 * math.pi) * math.erf(1 / (width * math.sqrt(2)))
+
+
+@dataclass(frozen=True)
+class WovenCloth:
+    """A woven cloth after Irawan & Marschner (2012): two yarns whose fibres bend and twist.
+
+    Along a yarn at azimuth ``rotation`` (warp; weft at ``rotation + axis_angle``) the fibres
+    are twisted by ψ (``twist_*``) about the yarn, so they lie at azimuth axis + ψ in the
+    surface, and bend out of it over the crossings by u ∈ [−umax, umax] (``bend_*``,
+    degrees): tangent t(u) = cos u · a_ψ + sin u · n.  Every fibre reflects in a Gaussian of
+    width σ about its highlight circle h·t = 0, and the yarn's lobe is the mean over u
+    (midpoint rule, nodes at most σ/3 apart so the band is smooth), each term normalised over the hemisphere of half vectors
+    (:func:`_fibre_norm`: the same for every t):
+
+        D(h) = ⟨exp(−(h·t(u))² / 2σ²)⟩_u / (π σ √(2π) erf(1/(σ√2)))
+        f = ρd/π + (ρwarp Dwarp(h) + ρweft Dweft(h)) / (4 (h·ωi) max(cos θi, cos θv))
+
+    Reciprocal (h·ωi = h·ωv); the highlight is a band between the circles of the extreme
+    tangents, not one circle with a falloff (:class:`Fabric`).  Albedo ≤ ρ of each lobe as
+    for :class:`Fabric`; each channel needs ρd + ρwarp + ρweft ≤ 1.
+    """
+
+    rho_d: tuple = (0.2, 0.05, 0.05)
+    rho_warp: tuple = (0.3, 0.1, 0.1)
+    rho_weft: tuple = (0.2, 0.2, 0.25)
+    width_warp: float = 0.08
+    width_weft: float = 0.1
+    bend_warp: float = 30.0
+    bend_weft: float = 20.0
+    twist_warp: float = 0.0
+    twist_weft: float = 0.0
+    rotation: float = 0.0
+    axis_angle: float = 90.0
+
+    def __post_init__(self):
+        for name in ("rho_d", "rho_warp", "rho_weft"):
+            _set(self, name, _rgb(getattr(self, name), f"WovenCloth {name}"))
+        for name in ("width_warp", "width_weft"):
+            _set(self, name, _positive(getattr(self, name), f"WovenCloth {name}"))
+        for name in ("bend_warp", "bend_weft", "twist_warp", "twist_weft", "rotation", "axis_angle"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value):
+                raise BRDFSlicesError(f"WovenCloth {name} must be a finite number, got {value!r}")
+            _set(self, name, value)
+        for name in ("bend_warp", "bend_weft"):
+            if not 0.0 <= getattr(self, name) <= 90.0:
+                raise BRDFSlicesError(f"WovenCloth {name} must lie within [0, 90] degrees, got {getattr(self, name)!r}")
+        _check_energy("WovenCloth", self.rho_d, self.rho_warp, self.rho_weft)
+
+    def yarn_lobe(self, hx, hy, hz, axis, width, bend, twist):
+        """D(h) of one yarn (axis, twist, bend in degrees) for unit half-vector components."""
+        along, _ = _rotate(hx, hy, axis + twist)
+        umax = math.radians(bend)
+        n = max(1, math.ceil(6 * umax / width))
+        total = 0.0
+        for u in umax * ((np.arange(n) + 0.5) * 2 / n - 1):
+            ht = math.cos(u) * along + math.sin(u) * hz
+            total = total + np.exp(-0.5 * (ht / width) ** 2)
+        return total / (n * _fibre_norm(width))
+
+    def evaluate(self, wi, wv):
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        hx, hy, hz = ix + vx, iy + vy, iz + vz
+        norm = np.where(above, np.sqrt(hx * hx + hy * hy + hz * hz), 1.0)
+        hx, hy, hz = hx / norm, hy / norm, hz / norm
+        denominator = 2 * norm * np.where(above, np.maximum(iz, vz), 1.0)  # 4 (h·ωi) max(cos θi, cos θv)
+        warp = self.yarn_lobe(hx, hy, hz, self.rotation, self.width_warp, self.bend_warp, self.twist_warp)
+        weft = self.yarn_lobe(hx, hy, hz, self.rotation + self.axis_angle, self.width_weft, self.bend_weft,
+                              self.twist_weft)
+        return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_warp, warp / denominator),
+                        (self.rho_weft, weft / denominator))
+
+
+@dataclass(frozen=True)
+class Velvet:
+    """A velvet: Estevez & Kulla's sheen distribution about a tilted pile, over a diffuse base.
+
+    The pile fibres stand along p, tilted by τ (``pile_tilt``, degrees) from the normal towards
+    the azimuth ``rotation`` (a brushed nap); fibre-like microfacets give the distribution
+
+        D(h) = (1 − (h·p)²)^(k/2) / (π^(3/2) Γ(k/2 + 1) / Γ(k/2 + 3/2))
+
+    (k = ``sheen_exponent``), normalised over the hemisphere of half vectors for any p (half
+    the sphere's Beta integral; the integrand is even under h → −h).  It peaks where h is
+    perpendicular to the pile: towards grazing light and view for an upright pile, to one
+    side for a tilted one.  The BRDF is
+
+        f = ρd/π + ρsheen D(h) / (4 (h·ωi) max(cos θi, cos θv)),
+
+    reciprocal, with albedo ≤ ρd + ρsheen as for :class:`Fabric`: each channel needs
+    ρd + ρsheen ≤ 1.
+    """
+
+    rho_d: tuple = (0.1, 0.02, 0.05)
+    rho_sheen: tuple = (0.5, 0.2, 0.3)
+    sheen_exponent: float = 2.0
+    pile_tilt: float = 20.0
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        for name in ("rho_d", "rho_sheen"):
+            _set(self, name, _rgb(getattr(self, name), f"Velvet {name}"))
+        _set(self, "sheen_exponent", _positive(self.sheen_exponent, "Velvet sheen_exponent"))
+        for name in ("pile_tilt", "rotation"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value):
+                raise BRDFSlicesError(f"Velvet {name} must be a finite number, got {value!r}")
+            _set(self, name, value)
+        if not 0.0 <= self.pile_tilt < 90.0:
+            raise BRDFSlicesError(f"Velvet pile_tilt must lie within [0, 90) degrees, got {self.pile_tilt!r}")
+        _check_energy("Velvet", self.rho_d, self.rho_sheen)
+
+    def pile(self):
+        """The unit pile direction p."""
+        t, r = math.radians(self.pile_tilt), math.radians(self.rotation)
+        return np.array([math.sin(t) * math.cos(r), math.sin(t) * math.sin(r), math.cos(t)])
+
+    def sheen(self, hx, hy, hz):
+        """D(h) for unit half-vector components."""
+        k = self.sheen_exponent
+        norm = math.pi ** 1.5 * math.exp(math.lgamma(k / 2 + 1) - math.lgamma(k / 2 + 1.5))
+        px, py, pz = self.pile()
+        hp = hx * px + hy * py + hz * pz
+        with np.errstate(divide="ignore"):  # h = p: log(0) -> -inf -> exp = 0
+            return np.exp(0.5 * k * np.log(np.clip(1 - hp * hp, 0, None))) / norm
+
+    def evaluate(self, wi, wv):
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        hx, hy, hz = ix + vx, iy + vy, iz + vz
+        norm = np.where(above, np.sqrt(hx * hx + hy * hy + hz * hz), 1.0)
+        denominator = 2 * norm * np.where(above, np.maximum(iz, vz), 1.0)  # 4 (h·ωi) max(cos θi, cos θv)
+        sheen = self.sheen(hx / norm, hy / norm, hz / norm) / denominator
+        return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_sheen, sheen))
+
+
 def model_parameters(model):
     """``{"model": class name, parameter: value, ...}`` (for reports, JSON and metadata)."""
     params = {"model": type(model).__name__}
@@ -536,9 +681,12 @@ def generality_families():
     """Model families *not* used to choose any default, for checking generality:
     ``{family: {name: model}}``.  ``fibre``: threads with Marschner's R/TT/TRT lobes (hair-like
     single threads and woven cloths); ``retro``: retro-reflective sheeting, tape and velvet;
-    ``paint``: layered car paints (clear coat over a brushed metallic base).
+    ``paint``: layered car paints (clear coat over a brushed metallic base); ``woven``:
+    Irawan–Marschner-style cloths with bending, twisted yarns; ``velvet``: sheen about an
+    upright or tilted pile.  ``woven`` and ``velvet`` were added after the self-check was
+    designed and never looked at before its calibration ran (docs/accuracy.md).
     Reported apart from the demo and tuning sets (benchmarks/tuning.py)."""
-    Fi, R, P = Fibre, RetroReflector, LayeredPaint
+    Fi, R, P, Wo, V = Fibre, RetroReflector, LayeredPaint, WovenCloth, Velvet
     return {
         "fibre": {
             "fibre_hair_brown_0": Fi(rho_d=(0.02, 0.015, 0.01), rho_r=(0.12, 0.12, 0.12), rho_tt=(0.45, 0.25, 0.12),
@@ -581,5 +729,35 @@ def generality_families():
             "paint_black_flake_160": P(rho_d=(0.01, 0.01, 0.01), rho_base=(0.15, 0.15, 0.16), alpha_x=0.04,
                                        alpha_y=0.12, rho_coat=(0.05, 0.05, 0.05), coat_roughness=0.02, ior=1.45,
                                        rotation=160.0),
+        },
+        "woven": {
+            "woven_cotton_poplin_10": Wo(rho_d=(0.35, 0.33, 0.30), rho_warp=(0.15, 0.15, 0.14),
+                                         rho_weft=(0.12, 0.12, 0.11), width_warp=0.12, width_weft=0.14,
+                                         bend_warp=25.0, bend_weft=25.0, rotation=10.0),
+            "woven_silk_charmeuse_55": Wo(rho_d=(0.08, 0.04, 0.10), rho_warp=(0.60, 0.35, 0.55),
+                                          rho_weft=(0.05, 0.04, 0.05), width_warp=0.04, width_weft=0.08,
+                                          bend_warp=35.0, bend_weft=10.0, twist_warp=12.0, rotation=55.0),
+            "woven_polyester_twill_100": Wo(rho_d=(0.05, 0.08, 0.20), rho_warp=(0.30, 0.30, 0.40),
+                                            rho_weft=(0.25, 0.20, 0.25), width_warp=0.06, width_weft=0.07,
+                                            bend_warp=20.0, bend_weft=30.0, twist_warp=25.0, twist_weft=-20.0,
+                                            rotation=100.0),
+            "woven_linen_plain_145": Wo(rho_d=(0.45, 0.40, 0.30), rho_warp=(0.10, 0.09, 0.07),
+                                        rho_weft=(0.10, 0.09, 0.07), width_warp=0.20, width_weft=0.22,
+                                        bend_warp=15.0, bend_weft=15.0, twist_warp=5.0, twist_weft=5.0, rotation=145.0),
+            "woven_shot_taffeta_170": Wo(rho_d=(0.10, 0.03, 0.05), rho_warp=(0.45, 0.10, 0.15),
+                                         rho_weft=(0.10, 0.35, 0.40), width_warp=0.05, width_weft=0.07,
+                                         bend_warp=30.0, bend_weft=20.0, rotation=170.0, axis_angle=80.0),
+        },
+        "velvet": {
+            "velvet_crushed_red_0": V(rho_d=(0.15, 0.01, 0.02), rho_sheen=(0.70, 0.20, 0.25), sheen_exponent=2.0,
+                                      pile_tilt=20.0, rotation=0.0),
+            "velvet_cotton_black_35": V(rho_d=(0.02, 0.02, 0.02), rho_sheen=(0.40, 0.40, 0.45), sheen_exponent=4.0,
+                                        pile_tilt=0.0, rotation=35.0),
+            "velvet_nap_blue_80": V(rho_d=(0.03, 0.05, 0.25), rho_sheen=(0.25, 0.35, 0.60), sheen_exponent=1.5,
+                                    pile_tilt=35.0, rotation=80.0),
+            "velvet_microfibre_grey_125": V(rho_d=(0.30, 0.30, 0.30), rho_sheen=(0.35, 0.35, 0.35), sheen_exponent=6.0,
+                                            pile_tilt=10.0, rotation=125.0),
+            "velvet_silk_green_160": V(rho_d=(0.05, 0.20, 0.08), rho_sheen=(0.30, 0.65, 0.35), sheen_exponent=3.0,
+                                       pile_tilt=45.0, rotation=160.0),
         },
     }

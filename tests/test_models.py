@@ -9,12 +9,14 @@ import pytest
 from brdf_slices.core import models
 from brdf_slices.core.brdf import UTIA_GRID, Grid, to_cartesian
 from brdf_slices.core.errors import BRDFSlicesError
-from brdf_slices.core.models import AshikhminShirley, Fabric, Fibre, LayeredPaint, RetroReflector, Ward
+from brdf_slices.core.models import (AshikhminShirley, Fabric, Fibre, LayeredPaint, RetroReflector, Velvet, Ward,
+                                     WovenCloth)
 
 DEMO = models.demo_materials()
 FAMILIES = models.generality_families()
 ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_default=AshikhminShirley(),
            fabric_default=Fabric(), fibre_default=Fibre(), retro_default=RetroReflector(), paint_default=LayeredPaint(),
+           woven_default=WovenCloth(), velvet_default=Velvet(),
            **{name: m for family in FAMILIES.values() for name, m in family.items()})
 
 
@@ -79,6 +81,10 @@ def test_energy_bound(name):
     LayeredPaint(rho_d=0, rho_base=1, rho_coat=0, alpha_x=0.5, alpha_y=0.5, ior=1.0),
     LayeredPaint(rho_d=0, rho_base=1, rho_coat=0, alpha_x=0.02, alpha_y=0.4, ior=2.0, rotation=50),
     LayeredPaint(rho_d=0.5, rho_base=0, rho_coat=0.5, coat_roughness=0.02),
+    WovenCloth(rho_d=0, rho_warp=1, rho_weft=0, width_warp=0.03, bend_warp=60, twist_warp=30),
+    WovenCloth(rho_d=0, rho_warp=0.5, rho_weft=0.5, width_warp=1.5, width_weft=0.05, bend_warp=0, bend_weft=90),
+    Velvet(rho_d=0, rho_sheen=1, sheen_exponent=0.2, pile_tilt=0),
+    Velvet(rho_d=0, rho_sheen=1, sheen_exponent=20, pile_tilt=80, rotation=30),
 ], ids=repr)
 def test_energy_bound_extreme_parameters(model):
     for theta in (0, 45, 75, 89):
@@ -108,6 +114,56 @@ def test_fibre_lobe_normalised_over_hemisphere():
         fabric = Fabric(width_warp=width, falloff=1e6, rotation=17.0)
         total = np.sum(fabric.fibre_lobe(h[..., 0], h[..., 1], 17.0, width) * weights)
         assert total == pytest.approx(1.0, rel=1e-4)
+
+
+def test_woven_and_velvet_lobes_normalised_over_hemisphere():
+    """∫ D dωh = 1 over the hemisphere for any fibre tangent or pile direction (the normalisations
+    of :class:`WovenCloth` and :class:`Velvet`)."""
+    x, w = np.polynomial.legendre.leggauss(400)
+    theta = np.pi / 4 * (x + 1)
+    phi = (np.arange(800) + 0.5) * (2 * np.pi / 800)
+    h = to_cartesian(theta[:, None], phi[None, :])
+    weights = (np.pi / 4 * w * np.sin(theta))[:, None] * (2 * np.pi / 800)
+    for width, bend, twist in ((0.05, 0.0, 0.0), (0.1, 40.0, 15.0), (0.5, 90.0, -30.0)):
+        cloth = WovenCloth(width_warp=width, bend_warp=bend, twist_warp=twist)
+        lobe = cloth.yarn_lobe(h[..., 0], h[..., 1], h[..., 2], 23.0, width, bend, twist)
+        assert np.sum(lobe * weights) == pytest.approx(1.0, rel=1e-4)
+    for k, tilt in ((0.5, 0.0), (2.0, 30.0), (6.0, 70.0)):
+        velvet = Velvet(sheen_exponent=k, pile_tilt=tilt, rotation=40.0)
+        assert np.sum(velvet.sheen(h[..., 0], h[..., 1], h[..., 2]) * weights) == pytest.approx(1.0, rel=1e-4)
+
+
+def test_woven_cloth_hand_value_and_band():
+    """At normal light and view h = n, so h·t(u) = sin u; the highlight is a band across the yarn."""
+    cloth = WovenCloth(rho_d=(0.1, 0.2, 0.3), rho_warp=(0.3, 0.2, 0.1), rho_weft=(0.2, 0.2, 0.2), width_warp=0.1,
+                       width_weft=0.2, bend_warp=30.0, bend_weft=10.0, rotation=20.0)
+    n = np.array([0.0, 0.0, 1.0])
+    u = np.radians(np.linspace(-30, 30, 200001))
+    norm = lambda s: math.pi * s * math.sqrt(2 * math.pi) * math.erf(1 / (s * math.sqrt(2)))
+    d_warp = np.mean(np.exp(-0.5 * (np.sin(u) / 0.1) ** 2)) / norm(0.1)
+    u = np.radians(np.linspace(-10, 10, 200001))
+    d_weft = np.mean(np.exp(-0.5 * (np.sin(u) / 0.2) ** 2)) / norm(0.2)
+    expected = np.array(cloth.rho_d) / np.pi + (np.array(cloth.rho_warp) * d_warp + np.array(cloth.rho_weft) * d_weft) / 4
+    np.testing.assert_allclose(cloth.evaluate(n, n), expected, rtol=2e-3)  # midpoint rule vs the continuous mean
+    # a bent yarn (warp along x) lights h tilted along the yarn up to the bend, and not beyond
+    bare = WovenCloth(rho_d=0, rho_warp=1, rho_weft=0, width_warp=0.03, bend_warp=30.0)
+    tilt = lambda deg: to_cartesian(math.radians(deg), 0.0)  # ωi = ωv = h, tilted along the yarn
+    assert bare.evaluate(tilt(20), tilt(20))[0] > 0.5 * bare.evaluate(tilt(5), tilt(5))[0]
+    assert bare.evaluate(tilt(45), tilt(45))[0] < 1e-6 * bare.evaluate(tilt(20), tilt(20))[0]
+
+
+def test_velvet_hand_value_and_pile():
+    """At normal light and view D = sin^k τ / norm; an upright pile peaks towards grazing."""
+    velvet = Velvet(rho_d=(0.1, 0.0, 0.05), rho_sheen=(0.5, 0.3, 0.2), sheen_exponent=2.0, pile_tilt=30.0, rotation=10)
+    n = np.array([0.0, 0.0, 1.0])
+    d = math.sin(math.radians(30)) ** 2 / (4 * math.pi / 3)  # ∫ sin²θ over the hemisphere = 4π/3
+    np.testing.assert_allclose(velvet.evaluate(n, n), np.array(velvet.rho_d) / np.pi + np.array(velvet.rho_sheen) * d / 4,
+                               rtol=1e-12)
+    upright = Velvet(rho_d=0, rho_sheen=1, sheen_exponent=2.0, pile_tilt=0.0)
+    back = lambda deg: to_cartesian(math.radians(deg), 0.3)
+    values = [upright.evaluate(back(t), back(t))[0] for t in (10, 40, 70, 85)]
+    assert values[0] < values[1] < values[2] < values[3]
+    assert upright.evaluate(n, n)[0] == 0.0  # h along the pile
 
 
 def test_ward_hand_values():
@@ -202,13 +258,15 @@ def test_layered_paint_hand_value_at_normal():
 
 
 def test_generality_families():
-    assert set(FAMILIES) == {"fibre", "retro", "paint"}
+    assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet"}
     names = [n for family in FAMILIES.values() for n in family]
     assert len(names) == len(set(names)) >= 10 and not set(names) & set(DEMO)
     assert all(len(family) >= 4 for family in FAMILIES.values())
     assert {type(m) for m in FAMILIES["fibre"].values()} == {Fibre}
     assert {type(m) for m in FAMILIES["retro"].values()} == {RetroReflector}
     assert {type(m) for m in FAMILIES["paint"].values()} == {LayeredPaint}
+    assert {type(m) for m in FAMILIES["woven"].values()} == {WovenCloth}
+    assert {type(m) for m in FAMILIES["velvet"].values()} == {Velvet}
     assert models.generality_families() == FAMILIES
 
 
@@ -343,6 +401,13 @@ def test_demo_materials():
     lambda: LayeredPaint(rho_d=0.3, rho_base=0.6, rho_coat=0.2),
     lambda: LayeredPaint(ior=0.8),
     lambda: LayeredPaint(alpha_y=0),
+    lambda: WovenCloth(rho_d=0.5, rho_warp=0.4, rho_weft=0.2),
+    lambda: WovenCloth(width_weft=0),
+    lambda: WovenCloth(bend_warp=95),
+    lambda: WovenCloth(twist_weft=float("nan")),
+    lambda: Velvet(rho_d=0.6, rho_sheen=0.5),
+    lambda: Velvet(sheen_exponent=0),
+    lambda: Velvet(pile_tilt=90),
 ])
 def test_bad_parameters(make):
     with pytest.raises(BRDFSlicesError):

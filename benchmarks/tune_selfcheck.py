@@ -1,16 +1,23 @@
 """Calibrate the self-check: true raw PSNR − bootstrap PSNR per method (core/reconstruct/selfcheck.py).
 
-Run: ``nice .venv/bin/python benchmarks/tune_selfcheck.py [--methods a,b] [--write] [--geometries]``
-(about six minutes on two cores for every method, three with ``--methods halfvector``).  The
-offset of each method is the mean of (true − bootstrap) over the tuning and demo sets, its ±
-the largest prediction error there (the 90th percentile left too many of the generality
-families outside); the generality families (``fibre``, ``retro``, ``paint``) are only
-reported, never fitted.
+Run: ``nice .venv/bin/python benchmarks/tune_selfcheck.py --write --geometries`` rewrites everything
+the calibration feeds: the ``CALIBRATION`` and ``CALIBRATION_OTHER`` lines of selfcheck.py,
+``docs/selfcheck-calibration.txt`` (this script's whole output) and the generated tables of
+docs/accuracy.md's "Self-check" section (between its ``<!-- selfcheck:NAME -->`` markers).
+``--methods halfvector --sets tuning,demo`` is the quick mode for trying changes (nothing is
+written unless ``--write``, and a partial run writes only what it computed).
+
+The offset of each method is the mean of (true − bootstrap) over the tuning and demo sets, its
+± the largest prediction error there less ``WIDENING`` × the material's bootstrap disagreement
+(the self-check adds that back per measurement).  The generality families
+(:func:`core.models.generality_families`) are only reported, never fitted; ``EXAMINED`` names
+those whose results were looked at while the self-check was designed, the others were added
+unseen and are reported as such.
 Prints per set the prediction error's mean (bias), standard deviation (spread) and how many
-materials fall inside the ±, a per-material table of the default method, and the
-``CALIBRATION`` line; ``--write`` puts that line into selfcheck.py.  ``--geometries`` fits the
-default method's ``CALIBRATION_OTHER`` per geometry class on the tuning and demo sets (``on-grid``:
-α = β = 90° and α = 135°, β = 45°; ``off-grid``: 37 samples per slice) and reports every set there.
+materials fall inside the ±, a per-material table of the default method and the constants.
+``--geometries`` fits the default method's ``CALIBRATION_OTHER`` per geometry class on the tuning
+and demo sets (``on-grid``: α = β = 90° and α = 135°, β = 45°; ``off-grid``: 37 samples per slice)
+and reports every set there.
 """
 
 import argparse
@@ -30,14 +37,25 @@ from brdf_slices.core.slices import simulate  # noqa: E402
 
 selfcheck_module = sys.modules["brdf_slices.core.reconstruct.selfcheck"]  # the package exports the function
 SELFCHECK = selfcheck_module.__file__
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TEXT = os.path.join(ROOT, "docs", "selfcheck-calibration.txt")
+ACCURACY = os.path.join(ROOT, "docs", "accuracy.md")
+# generality families whose self-check results were looked at while designing it (issue 12)
+EXAMINED = ("fibre", "retro", "paint")
 GEOMETRIES = {"α = β = 90°": ("on-grid", {"alpha": 90.0, "beta": 90.0}),
               "α = 135°, β = 45°": ("on-grid", {"alpha": 135.0, "beta": 45.0}),
               "off-grid (37 samples from 3.3°, α = 150°, β = 200°)": (
                   "off-grid", {"alpha": 150.0, "beta": 200.0, "n_samples": 37, "phi_offset": 3.3})}
 
 
+def tag(which):
+    if which in TUNING_SETS:
+        return "fitted"
+    return "not fitted, examined" if which in EXAMINED else "not fitted, unseen"
+
+
 def figures(items, methods, **simulate_options):
-    """{method: [(name, true dB, bootstrap dB)]}."""
+    """{method: [(name, true dB, bootstrap dB, disagreement dB)]}."""
     out = {m: [] for m in methods}
     for name, ref, m in items:
         if simulate_options:
@@ -45,88 +63,134 @@ def figures(items, methods, **simulate_options):
         for method in methods:
             rec = reconstruct(m, method)
             check = selfcheck(m, method, reconstruction=rec)
-            out[method].append((name, metrics.psnr(ref.values, rec.values), check["bootstrap_psnr_db"]))
+            out[method].append((name, metrics.psnr(ref.values, rec.values), check["bootstrap_psnr_db"],
+                                check["disagreement_db"]))
     return out
+
+
+def fit(rows):
+    """(offset, ±) of rows fitted on: the mean error and the largest one less the widening, 0.1 dB up."""
+    offset = float(np.mean([t - b for _, t, b, _ in rows]))
+    band = max(abs(t - b - offset) - selfcheck_module.WIDENING * abs(d) for _, t, b, d in rows)
+    return round(offset, 1), math.ceil(10 * band - 1e-9) / 10
 
 
 def stats(rows, offset, band):
     """(bias, spread, max |error|, inside the band, count) of the prediction error true − predicted."""
-    err = np.array([t - (b + offset) for _, t, b in rows])
-    return err.mean(), err.std(), np.abs(err).max(), int(np.sum(np.abs(err) <= band + 1e-9)), err.size
+    err = np.array([t - (b + offset) for _, t, b, _ in rows])
+    width = np.array([band + selfcheck_module.WIDENING * abs(d) for *_, d in rows])
+    return err.mean(), err.std(), np.abs(err).max(), int(np.sum(np.abs(err) <= width + 1e-9)), err.size
 
 
 def summary(rows, offset, band):
     bias, spread, worst, inside, n = stats(rows, offset, band)
-    return f"bias {bias:+.2f} dB, spread {spread:.2f} dB, max |error| {worst:.2f} dB, inside ± {band:.1f}: {inside}/{n}"
+    return f"bias {bias:+.2f} dB, spread {spread:.2f} dB, max |error| {worst:.2f} dB, inside ±: {inside}/{n}"
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--methods", default=",".join(METHODS))
-    parser.add_argument("--write", action="store_true", help="write the CALIBRATION line into selfcheck.py")
+    parser.add_argument("--sets", default=",".join(TUNING_SETS + REPORT_SETS),
+                        help="material sets (the tuning and demo sets are always fitted on)")
+    parser.add_argument("--write", action="store_true",
+                        help="rewrite the constants in selfcheck.py, docs/selfcheck-calibration.txt and docs/accuracy.md")
     parser.add_argument("--geometries", action="store_true")
     args = parser.parse_args()
     methods = [m for m in args.methods.split(",") if m]
-    sets = {which: tables(which) for which in TUNING_SETS + REPORT_SETS}
+    names = list(dict.fromkeys(TUNING_SETS + tuple(w for w in args.sets.split(",") if w)))
+    full = set(methods) == set(METHODS) and set(names) == set(TUNING_SETS + REPORT_SETS)
+    out = []
+
+    def say(text=""):
+        print(text, flush=True)
+        out.append(text)
+
+    sets = {which: tables(which) for which in names}
     data = {which: figures(items, methods) for which, items in sets.items()}
     calib = dict(selfcheck_module.CALIBRATION)
     for method in methods:
-        fit = [r for which in TUNING_SETS for r in data[which][method]]
-        offset = float(np.mean([t - b for _, t, b in fit]))
-        band = math.ceil(10 * max(abs(t - b - offset) for _, t, b in fit) - 1e-9) / 10
-        calib[method] = (round(offset, 1), band)
-        print(f"\n{method}: offset {offset:+.2f} dB, ± {band:.1f} dB (fitted on {' + '.join(TUNING_SETS)})")
+        calib[method] = fit([r for which in TUNING_SETS for r in data[which][method]])
+        say(f"\n{method}: offset {calib[method][0]:+.1f} dB, ± {calib[method][1]:.1f} dB + "
+            f"{selfcheck_module.WIDENING:g} × |disagreement| (fitted on {' + '.join(TUNING_SETS)})")
         for which in sets:
-            tag = "fitted" if which in TUNING_SETS else "not fitted"
-            print(f"  {which:7s} ({tag:10s}): {summary(data[which][method], calib[method][0], band)}")
-    print("\n| method | offset | ± | set | bias | spread | max error | inside ± |\n|---|---|---|---|---|---|---|---|")
+            say(f"  {which:7s} ({tag(which):20s}): {summary(data[which][method], *calib[method])}")
+    tables_md = {}
+    lines = ["| method | offset | ± | set | bias | spread | max error | inside ± |", "|---|---|---|---|---|---|---|---|"]
     for method in methods:
         offset, band = calib[method]
         for k, which in enumerate(sets):
             bias, spread, worst, inside, n = stats(data[which][method], offset, band)
             head = f"| `{method}` | {offset:+.1f} dB | {band:.1f} dB" if k == 0 else "| | |"
-            tag = "fitted" if which in TUNING_SETS else "not fitted"
-            print(f"{head} | {which} ({tag}) | {bias:+.2f} | {spread:.2f} | {worst:.2f} | {inside}/{n} |")
+            lines.append(f"{head} | {which} ({tag(which)}) | {bias:+.2f} | {spread:.2f} | {worst:.2f} | {inside}/{n} |")
+    tables_md["methods"] = lines
     if DEFAULT_METHOD in methods:
         offset, band = calib[DEFAULT_METHOD]
-        print(f"\n| material | set | true | predicted | bootstrap | error |\n|---|---|---|---|---|---|")
+        lines = ["| material | set | true | predicted | bootstrap | disagreement | error |",
+                 "|---|---|---|---|---|---|---|"]
         for which in sets:
-            for name, t, b in data[which][DEFAULT_METHOD]:
-                print(f"| {name} | {which} | {t:.1f} | {b + offset:.1f} ± {band:.1f} | {b:.1f} | {t - b - offset:+.1f} |")
-    line = "CALIBRATION = {" + ", ".join(f'"{m}": ({o}, {u})' for m, (o, u) in calib.items()) + "}"
-    print("\n" + line)
-    lines = {"CALIBRATION": line}
+            for name, t, b, d in data[which][DEFAULT_METHOD]:
+                width = band + selfcheck_module.WIDENING * abs(d)
+                lines.append(f"| {name} | {which} | {t:.1f} | {b + offset:.1f} ± {width:.1f} | {b:.1f} | {d:+.1f} | "
+                             f"{t - b - offset:+.1f} |")
+        tables_md["materials"] = lines
+    for text in tables_md.values():
+        say()
+        for line in text:
+            say(line)
+    constants = {"CALIBRATION": "CALIBRATION = {" + ", ".join(f'"{m}": ({o}, {u})' for m, (o, u) in calib.items()) + "}"}
+    say("\n" + constants["CALIBRATION"])
     if args.geometries and DEFAULT_METHOD in methods:
         # other plans: per geometry class, fitted on the tuning and demo sets at its geometries
         other = {label: (kind, {which: figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD]
                                 for which in sets}) for label, (kind, options) in GEOMETRIES.items()}
         fitted = {}
         for kind in dict.fromkeys(k for k, _ in other.values()):
-            fit = [r for k, by_set in other.values() if k == kind for which in TUNING_SETS for r in by_set[which]]
-            offset = float(np.mean([t - b for _, t, b in fit]))
-            band = math.ceil(10 * max(abs(t - b - offset) for _, t, b in fit) - 1e-9) / 10
-            fitted[kind] = (round(offset, 1), band)
-            print(f"\n{kind} plans, {DEFAULT_METHOD}: offset {offset:+.2f} dB, ± {band:.1f} dB "
-                  f"(fitted on {' + '.join(TUNING_SETS)})")
-        print("\n| plan | class | offset | ± | set | bias | spread | max error | inside ± |\n"
-              "|---|---|---|---|---|---|---|---|---|")
+            fitted[kind] = fit([r for k, by_set in other.values() if k == kind for which in TUNING_SETS
+                                for r in by_set[which]])
+            say(f"\n{kind} plans, {DEFAULT_METHOD}: offset {fitted[kind][0]:+.1f} dB, ± {fitted[kind][1]:.1f} dB "
+                f"(fitted on {' + '.join(TUNING_SETS)})")
+        lines = ["| plan | class | offset | ± | set | bias | spread | max error | inside ± |",
+                 "|---|---|---|---|---|---|---|---|---|"]
         for label, (kind, by_set) in other.items():
             offset, band = fitted[kind]
             for which, rows in by_set.items():
                 bias, spread, worst, inside, n = stats(rows, offset, band)
-                tag = "fitted" if which in TUNING_SETS else "not fitted"
-                print(f"| {label} | {kind} | {offset:+.1f} | {band:.1f} | {which} ({tag}) | {bias:+.2f} | {spread:.2f} | "
-                      f"{worst:.2f} | {inside}/{n} |")
-        lines["CALIBRATION_OTHER"] = "CALIBRATION_OTHER = {" + ", ".join(
+                lines.append(f"| {label} | {kind} | {offset:+.1f} | {band:.1f} | {which} ({tag(which)}) | {bias:+.2f} | "
+                             f"{spread:.2f} | {worst:.2f} | {inside}/{n} |")
+        tables_md["geometries"] = lines
+        say()
+        for line in lines:
+            say(line)
+        constants["CALIBRATION_OTHER"] = "CALIBRATION_OTHER = {" + ", ".join(
             f'"{kind}": {{"{DEFAULT_METHOD}": ({o}, {u})}}' for kind, (o, u) in fitted.items()) + "}"
-        print(lines["CALIBRATION_OTHER"])
+        say(constants["CALIBRATION_OTHER"])
     if args.write:
-        text = open(SELFCHECK, encoding="utf-8").read()
-        for name, new in lines.items():
-            text = re.sub(name + r" = \{.*?\}\n", new.replace("\\", "\\\\") + "\n", text, count=1, flags=re.S)
-        with open(SELFCHECK, "w", encoding="utf-8") as f:
-            f.write(text)
-        print(f"written to {SELFCHECK}")
+        write(constants, tables_md, out if full and args.geometries else None)
+
+
+def write(constants, tables_md, text):
+    """The constants into selfcheck.py, the tables into docs/accuracy.md (between markers) and,
+    for a full run, the output into docs/selfcheck-calibration.txt."""
+    source = open(SELFCHECK, encoding="utf-8").read()
+    for name, line in constants.items():
+        source = re.sub(r"^" + name + r" = \{.*?\}\n", lambda _: line + "\n", source, count=1, flags=re.S | re.M)
+    with open(SELFCHECK, "w", encoding="utf-8") as f:
+        f.write(source)
+    print(f"written to {SELFCHECK}")
+    doc = open(ACCURACY, encoding="utf-8").read()
+    for name, lines in tables_md.items():
+        begin, end = f"<!-- selfcheck:{name} -->\n", f"<!-- /selfcheck:{name} -->"
+        if begin not in doc or end not in doc:
+            raise SystemExit(f"{ACCURACY}: the markers {begin.strip()} ... {end} are missing")
+        head, rest = doc.split(begin, 1)
+        doc = head + begin + "\n".join(lines) + "\n" + end + rest.split(end, 1)[1]
+    with open(ACCURACY, "w", encoding="utf-8") as f:
+        f.write(doc)
+    print(f"written to {ACCURACY}")
+    if text is not None:
+        with open(TEXT, "w", encoding="utf-8") as f:
+            f.write("\n".join(text).lstrip("\n") + "\n")
+        print(f"written to {TEXT}")
 
 
 if __name__ == "__main__":

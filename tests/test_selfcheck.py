@@ -28,15 +28,17 @@ def test_prediction_within_its_band(fabric):
             true = metrics.psnr(ref.values, reconstruct(m, method).values)
             assert check["calibrated"] and check["method"] == method
             assert abs(check["predicted_psnr_db"] - true) <= check["uncertainty_db"], (ref.name, method, check)
-            offset = selfcheck_module.CALIBRATION[method][0]
+            offset, band = selfcheck_module.CALIBRATION[method]
             assert check["predicted_psnr_db"] == pytest.approx(check["bootstrap_psnr_db"] + offset, abs=0.011)
+            widened = band + selfcheck_module.WIDENING * abs(check["disagreement_db"])
+            assert check["uncertainty_db"] == pytest.approx(widened, abs=0.011)
 
 
 def test_result_shape_and_json(fabric):
     _, m = fabric
     check = selfcheck(m)
     assert set(check) == {"method", "calibrated", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-                          "held_out_psnr_db", "relative_rms", "per_class", "worst_pair", "note"}
+                          "disagreement_db", "held_out_psnr_db", "relative_rms", "per_class", "worst_pair", "note"}
     assert set(check["per_class"]) <= {0.0, 15.0, 30.0, 45.0, 60.0} and check["per_class"]
     assert all(np.isfinite(v) for v in check["per_class"].values())
     assert check["worst_pair"][0] in UTIA_GRID.theta and check["worst_pair"][1] in UTIA_GRID.theta
@@ -62,27 +64,55 @@ def test_bootstrap_turns_the_reconstruction(fabric):
     sse, count = selfcheck_module.bootstrap_errors(m, "halfvector", reconstruction=rec, variants=[(60.0, 1)])
     assert sse.shape == (6, 6) and count == turned.size
     assert np.sum(sse) == pytest.approx(np.sum((again - turned) ** 2), rel=1e-12)
-    check = selfcheck(m, reconstruction=rec)
-    total = sum(np.sum(selfcheck_module.bootstrap_errors(m, "halfvector", reconstruction=rec, variants=[v])[0])
-                for v in selfcheck_module.VARIANTS)
+    # pooled: the shifted variants, where θi = θv their mean with the unshifted ones
+    per = {v: selfcheck_module.bootstrap_errors(m, "halfvector", reconstruction=rec, variants=[v])[0]
+           for v in selfcheck_module.VARIANTS + selfcheck_module.KEEP_VARIANTS}
+    assert selfcheck_module.KEEP_VARIANTS == tuple((r, 0) for r, _ in selfcheck_module.VARIANTS)
+    shifted = sum(per[v] for v in selfcheck_module.VARIANTS)
+    kept = sum(per[v] for v in selfcheck_module.KEEP_VARIANTS)
+    equal = np.eye(6, dtype=bool)
+    total = np.sum(np.where(equal, (shifted + kept) / 2, shifted))
     peak = np.max(np.abs(m.samples()))
     expected = 10 * np.log10(peak ** 2 / (total / (count * len(selfcheck_module.VARIANTS))))
+    check = selfcheck(m, reconstruction=rec)
     assert check["bootstrap_psnr_db"] == pytest.approx(expected, abs=0.006)
+    disagreement = 10 * np.log10(shifted.sum() / np.where(equal, kept, shifted).sum())
+    assert check["disagreement_db"] == pytest.approx(disagreement, abs=0.006)
 
 
 def test_bootstrap_keeps_the_rules_chosen_on_the_data():
     """A material where halfvector switches rules in some subspaces: the bootstrap applies the
-    choices made on the real measurement, whatever the turned table would suggest."""
+    choices made on the real measurement (``apply(..., choices=)``), not those the turned table
+    would suggest."""
+    from brdf_slices.core.brdf import TabulatedBRDF
     from brdf_slices.core.reconstruct import prepare
     from brdf_slices.core.reconstruct.operator import channel_major
-    ref = models.tabulate(models.demo_materials()["paint_isotropic"])
+    from brdf_slices.core.slices import plan_of
+    ref = models.tabulate(models.generality_families()["retro"]["retro_tape_yellow_100"])
     m = simulate(ref)
-    op = prepare(m)
-    chosen = op.choices(channel_major(m.samples(), m.n_samples).T)
-    assert chosen  # the isotropic paint switches rules
-    frozen = selfcheck_module._frozen(op, chosen)
-    assert frozen.choices(None) is chosen and op.choices is not frozen.choices  # the cached operator is untouched
-    np.testing.assert_array_equal(frozen.apply(m.samples()), op.apply(m.samples()))
+    chosen = prepare(m).choices(channel_major(m.samples(), m.n_samples).T)
+    assert chosen  # the retro-reflector switches rules
+    rec = reconstruct(m)
+    turned, again = selfcheck_module.bootstrap(m, "halfvector", rotation=60.0, shift=1, reconstruction=rec)
+    table = TabulatedBRDF(m.grid, turned, channels=m.channels)
+    shifted = simulate(table, m.alpha, m.beta + m.grid.phi_step, plan=plan_of(m))
+    op = prepare(shifted)
+    np.testing.assert_array_equal(again, op.apply(shifted.samples(), choices=chosen))
+    assert op.choices(channel_major(shifted.samples(), shifted.n_samples).T) != chosen  # choosing again differs
+
+
+def test_retro_peak_widens_the_band():
+    """A retro-reflector peaks at ωi = ωv, which the real diagonal slices measure where θi = θv
+    and the shifted bootstraps miss: the two bootstraps disagree and the ± widens by half of it;
+    a material without such a peak (the demo fabric) hardly disagrees."""
+    ref = models.tabulate(models.RetroReflector(rho_d=0.2, rho_retro=0.5, width_u=0.1, width_v=0.15, rotation=20.0))
+    m = simulate(ref)
+    check = selfcheck(m)
+    band = selfcheck_module.CALIBRATION["halfvector"][1]
+    assert check["disagreement_db"] > 3 and check["uncertainty_db"] == pytest.approx(
+        band + selfcheck_module.WIDENING * check["disagreement_db"], abs=0.011)
+    fabric = selfcheck(simulate(models.tabulate(models.demo_fabric())))
+    assert abs(fabric["disagreement_db"]) < 1
 
 
 def test_a_lambertian_is_exact():
@@ -112,12 +142,14 @@ def test_other_geometries_use_their_own_calibration(fabric, monkeypatch):
     assert selfcheck_module.geometry_class(other) == "on-grid" and selfcheck_module.geometry_class(m) == "utia"
     assert selfcheck_module.geometry_class(simulate(ref, n_samples=37, phi_offset=3.3)) == "off-grid"
     offset, band = selfcheck_module.CALIBRATION_OTHER["on-grid"]["halfvector"]
-    assert not check["calibrated"] and check["uncertainty_db"] == pytest.approx(band)
+    widening = selfcheck_module.WIDENING * abs(check["disagreement_db"])
+    assert not check["calibrated"] and check["uncertainty_db"] == pytest.approx(band + widening, abs=0.011)
     assert check["predicted_psnr_db"] == pytest.approx(check["bootstrap_psnr_db"] + offset, abs=0.011)
     assert "on-grid plan" in check["note"]
     # a method without its own: the UTIA offset, the ± doubled
     lin = selfcheck(other, "linear")
-    assert lin["uncertainty_db"] == pytest.approx(2 * selfcheck_module.CALIBRATION["linear"][1])
+    assert lin["uncertainty_db"] == pytest.approx(2 * selfcheck_module.CALIBRATION["linear"][1] + selfcheck_module.WIDENING
+                                                  * abs(lin["disagreement_db"]), abs=0.011)
 
 
 def test_large_measurements_skip_the_held_out_slices(fabric, monkeypatch):

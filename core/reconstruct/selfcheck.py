@@ -16,12 +16,19 @@ the fitted model stands in for the unknown truth):
    on the real data, if it chooses any — and compare with the turned ``R``.
 
 The squared errors of three such bootstraps (``VARIANTS``: 60° and β + Δφ, 30° and β − Δφ,
-120° and β + Δφ) are pooled over the whole table.
+120° and β + Δφ) are pooled per subspace.  In the equal-elevation subspaces θi = θv the real
+diagonal slice measures the retro-reflection configuration ωi = ωv (φi = φv) exactly, where
+retro-reflectors, velvets and back-scattering fabrics peak; the shifted slices miss it.  So
+there the pooled error is the mean of those bootstraps and of the same turns measured without
+the shift (``KEEP_VARIANTS``, which keep the measured azimuths and test only the turn), and
+the stated ± widens by half the disagreement of the two (``WIDENING``, dB of whole-table PSNR):
+the truth lies between a bootstrap that moves the measured retro peak off the slices and one
+that keeps it.
 
 The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
 is smoother than the truth; a per-method offset measured on the tuning and demo sets
 (``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the largest
-prediction error there is the stated ±.
+prediction error there (less the widening) is the stated ±.
 
 The older leave-one-slice-out figure is still reported as ``held_out_psnr_db`` (a near lower
 bound, slices predicted from the rest with the method's own rule):
@@ -33,7 +40,6 @@ bound, slices predicted from the rest with the method's own rule):
   same half-vector azimuth (eq. 4–5).
 """
 
-import copy
 import warnings
 
 import numpy as np
@@ -45,26 +51,28 @@ from .geometry import subspace_geometries
 from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
 
-__all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "held_out_errors", "CALIBRATION", "CALIBRATION_OTHER",
-           "geometry_class", "SIZE_LIMIT",
-           "ROTATION", "VARIANTS"]
+__all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "pooled_errors", "held_out_errors", "CALIBRATION",
+           "CALIBRATION_OTHER", "geometry_class", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS", "WIDENING"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
 # the bootstraps pooled by the self-check: (rotation degrees, diagonal shift in azimuth steps);
 # chosen on the tuning and demo sets (the smallest spread of a few tried, docs/accuracy.md)
 VARIANTS = ((60.0, 1), (30.0, -1), (120.0, 1))
+# the same turns without the shift, pooled with them in the θi = θv subspaces (module docstring)
+KEEP_VARIANTS = tuple((rotation, 0) for rotation, _ in VARIANTS)
+WIDENING = 0.5  # the ± grows by this times |PSNR with θi = θv from VARIANTS − from KEEP_VARIANTS| (dB)
 HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238 s at 91 801 samples)
-# table values (grid × channels); above it there is no self-check: its three reconstructions took
-# 434 s on the bench's fine grid (θ 5°, φ 1°: 91 M values; the UTIA grid has 0.25 M)
+# table values (grid × channels); above it there is no self-check: three bootstrap reconstructions took
+# 434 s on the bench's fine grid (θ 5°, φ 1°: 91 M values; the UTIA grid has 0.25 M), and it now runs six
 SIZE_LIMIT = 4_000_000
 
 # method -> (offset dB, ± dB): predicted PSNR = bootstrap PSNR + offset, the mean of
-# (true − bootstrap) over the tuning and demo sets; ± = the largest |true − predicted| there
-# (benchmarks/tune_selfcheck.py, which prints this line).
+# (true − bootstrap) over the tuning and demo sets; ± = the largest |true − predicted| there less
+# WIDENING × the disagreement (benchmarks/tune_selfcheck.py --write rewrites these lines).
 # the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
 # the default method only
-CALIBRATION_OTHER = {"on-grid": {"halfvector": (6.6, 12.6)}, "off-grid": {"halfvector": (-3.1, 2.7)}}
-CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.6, 1.2), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-5.6, 4.0)}
+CALIBRATION_OTHER = {"on-grid": {"halfvector": (4.1, 4.8)}, "off-grid": {"halfvector": (-3.0, 2.5)}}
+CALIBRATION = {"linear": (-4.3, 1.9), "stencil": (-4.7, 1.1), "hybrid": (-4.3, 1.9), "auto": (-4.3, 1.9), "halfvector": (-5.5, 3.9)}
 
 _rows_cache = {}
 
@@ -137,14 +145,6 @@ def held_out_errors(measurement, method="halfvector", **params):
     return {k: a / n for k, (a, n) in sse.items()}
 
 
-def _frozen(op, chosen):
-    """A copy of a reconstruction operator that applies the rule choices ``chosen`` (those it
-    made on the real measurement) instead of choosing again from the samples it is given."""
-    frozen = copy.copy(op)
-    frozen.choices = lambda samples: chosen
-    return frozen
-
-
 def bootstrap(measurement, method="halfvector", rotation=ROTATION, shift=1, reconstruction=None, **params):
     """One bootstrap of the module docstring: ``(turned R, its reconstruction)`` as value arrays.
 
@@ -171,7 +171,7 @@ def bootstrap(measurement, method="halfvector", rotation=ROTATION, shift=1, reco
             return turned, reconstruct(again, method, **params).values
         chosen = prepare(measurement, method, **params).choices(channel_major(measurement.samples(),
                                                                              measurement.n_samples).T)
-        return turned, _frozen(op, chosen).apply(again.samples())
+        return turned, op.apply(again.samples(), choices=chosen)
 
 
 def bootstrap_errors(measurement, method="halfvector", reconstruction=None, variants=None, **params):
@@ -183,6 +183,19 @@ def bootstrap_errors(measurement, method="halfvector", reconstruction=None, vari
         sse = sse + np.sum((test - truth) ** 2, axis=(1, 3, 4))
         count += truth.size
     return sse, count
+
+
+def pooled_errors(measurement, method="halfvector", reconstruction=None, **params):
+    """``(sse, count, disagreement dB)`` as the self-check pools them (module docstring): per
+    subspace the mean squared error of :data:`VARIANTS` times ``count``, where θi = θv the mean
+    of it and of :data:`KEEP_VARIANTS`; the disagreement is the whole-table PSNR with the θi = θv
+    subspaces from :data:`KEEP_VARIANTS` alone less that from :data:`VARIANTS` alone."""
+    shifted, count = bootstrap_errors(measurement, method, reconstruction, VARIANTS, **params)
+    kept, _ = bootstrap_errors(measurement, method, reconstruction, KEEP_VARIANTS, **params)
+    equal = np.eye(shifted.shape[0], dtype=bool)
+    alone = np.where(equal, kept, shifted).sum()
+    disagreement = float(10 * np.log10(shifted.sum() / alone)) if alone > 0 and shifted.sum() > 0 else 0.0
+    return np.where(equal, 0.5 * (shifted + kept), shifted), count, disagreement
 
 
 def geometry_class(measurement):
@@ -200,10 +213,11 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     """A reference-free estimate of the reconstruction's quality.
 
     Returns ``{"method", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-    "held_out_psnr_db", "relative_rms", "per_class": {|Δθ| degrees: bootstrap dB},
+    "disagreement_db", "held_out_psnr_db", "relative_rms", "per_class": {|Δθ| degrees: bootstrap dB},
     "worst_pair": [θi, θv], "calibrated", "note"}``: the raw PSNR (dB, as
     :func:`core.metrics.psnr`) the reconstruction is expected to reach, ± ``uncertainty_db``
-    (the band held every tuning and demo material); ``relative_rms`` =
+    (the band held every tuning and demo material, widened by :data:`WIDENING` ×
+    ``disagreement_db``, module docstring); ``relative_rms`` =
     10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
     False for geometries other than the UTIA one (α = β = 180°, grid-aligned samples): then
     the offset and ± of ``CALIBRATION_OTHER`` for its class (:func:`geometry_class`: ``on-grid``
@@ -223,8 +237,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     else:
         family, held_params = method, params
     result = {"method": method, "calibrated": False, "predicted_psnr_db": None, "uncertainty_db": None,
-              "bootstrap_psnr_db": None, "held_out_psnr_db": None, "relative_rms": None, "per_class": {},
-              "worst_pair": None}
+              "bootstrap_psnr_db": None, "disagreement_db": None, "held_out_psnr_db": None, "relative_rms": None,
+              "per_class": {}, "worst_pair": None}
     kinds = {}
     for s in measurement.slices:
         if s.theta_i > 0 and s.theta_v > 0:
@@ -234,7 +248,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         return result
     size = int(np.prod(measurement.grid.shape)) * len(measurement.channels)
     if size > SIZE_LIMIT:
-        result["note"] = (f"no self-check on a grid this fine ({size / 1e6:.0f} M values; it reconstructs three "
+        result["note"] = (f"no self-check on a grid this fine ({size / 1e6:.0f} M values; it reconstructs six "
                           f"more times): check a measurement of the same plan on a coarser grid")
         return result
     peak = float(np.max(np.abs(measurement.samples())))
@@ -248,7 +262,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         inner = [(a, b) for a in theta for b in theta if a > 0 and b > 0]
         mean_err = float(np.mean(list(errors.values())))
         held = db(sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / theta.size ** 2)
-    sse, count = bootstrap_errors(measurement, method, reconstruction=reconstruction, **params)
+    sse, count, disagreement = pooled_errors(measurement, method, reconstruction=reconstruction, **params)
     boot = db(float(np.sum(sse)) / count)
     offset, spread = CALIBRATION.get(method, CALIBRATION[family])
     kind = geometry_class(measurement)
@@ -257,6 +271,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         other = CALIBRATION_OTHER.get(kind, {})
         offset, spread = other.get(method, other.get(family, (offset, 2.0 * spread)))
     predicted = boot + offset
+    spread = spread + WIDENING * abs(disagreement)
     worst = np.unravel_index(np.argmax(sse), sse.shape)
     per_value = count / sse.size  # values per subspace (all variants)
     delta = np.round(np.abs(theta[:, None] - theta[None, :]), 6)
@@ -264,7 +279,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
                for d in np.unique(delta)}
     result.update({
         "predicted_psnr_db": round(predicted, 2), "uncertainty_db": round(spread, 2),
-        "bootstrap_psnr_db": round(boot, 2), "held_out_psnr_db": None if held is None else round(held, 2),
+        "bootstrap_psnr_db": round(boot, 2), "disagreement_db": round(disagreement, 2),
+        "held_out_psnr_db": None if held is None else round(held, 2),
         "relative_rms": float(10 ** (-predicted / 20)),
         "per_class": {float(k): round(float(v) + offset, 2) for k, v in classes.items() if np.isfinite(v)},
         "worst_pair": [float(theta[worst[0]]), float(theta[worst[1]])], "calibrated": calibrated,

@@ -208,3 +208,21 @@ def test_rigid_scores_of_turned_points_are_shared():
         for k in (1, 2, 4):                                                 # samples, orders, positions
             assert np.array_equal(direct[k], turned[k])
     assert len(nb._turned_copies(wi_p, wv_p)[0]) == 3
+
+
+def test_reflection_symmetry_reads_the_rows_it_would_search(materials, monkeypatch):
+    """At α = β = 180° the reflection φ -> β − φ maps the measurement onto itself: the points it
+    joins read the reflected rows, the same as searching them (float32 scores aside)."""
+    from brdf_slices.core.reconstruct import clear_cache, halfvector
+    m = simulate(materials["metal_brushed_gold_40"])
+    other = simulate(materials["metal_brushed_gold_40"], alpha=90.0, beta=90.0)   # axial u -> −u: not itself
+    assert halfvector.reflection(other, *halfvector.sample_directions(other)) is None
+    clear_cache()
+    joined = prepare(m, "halfvector")
+    assert joined._reflection is not None
+    monkeypatch.setattr(halfvector, "reflection", lambda *args: None)
+    clear_cache()
+    searched = prepare(m, "halfvector")
+    clear_cache()
+    a, b = joined.apply(m.samples()), searched.apply(m.samples())
+    assert np.max(np.abs(a - b)) < 1e-6 * np.max(b)

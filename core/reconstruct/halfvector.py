@@ -161,7 +161,10 @@ class HalfVectorOperator:
         wi_s, wv_s, group_s = sample_directions(measurement)
         self._options = search_options(params)
         self._slices = neighbours_mod.SampleSlices(wi_s, wv_s, group_s, self._options["feature"])
-        self._half_turn = half_turn(measurement)
+        turn = half_turn(measurement)
+        turn_a = _azimuth_map(grid.phi, grid.phi + 180.0)
+        self._half_turn = None if turn is None or turn_a is None else (turn, turn_a)
+        self._reflection = reflection(measurement, wi_s, wv_s, group_s)
         self._az = az = AzimuthGrid.of(grid)
         self._t = t = np.radians(grid.theta)
         n_t, n_p = t.size, grid.phi.size
@@ -222,20 +225,41 @@ class HalfVectorOperator:
           light and view by π maps the measurement onto itself (axial lines to themselves,
           diagonal lines φi + φv = const by 2π), so (φi + π, φv + π) reads the turned samples
           of the row of (φi, φv): D² is invariant under rotations about the normal.
+        * Likewise the reflection φ -> β − φ of both directions where it maps the measurement
+          onto itself (α = 0 or 180°, samples placed symmetrically; :func:`reflection`): D² is
+          invariant under reflections too, and like the turn it keeps each sample's order
+          (light, view), so the rows it maps are the rows searched (up to rounding).  It joins
+          the points searched for the mirror and the turn (not through the mirror, which swaps
+          the orders of tied samples).
         """
         n_p = self.grid.phi.size
         i, j = np.divmod(np.arange(n_p * n_p), n_p)
         orbit = [(i, j, False)]
         if equal is not None:
             orbit.append((j, i, False))
-        if self._half_turn is not None and n_p % 2 == 0:
-            orbit += [((a + n_p // 2) % n_p, (b + n_p // 2) % n_p, True) for a, b, _ in orbit]
+        if self._half_turn is not None:
+            orbit += [(self._half_turn[1][a], self._half_turn[1][b], True) for a, b, _ in orbit]
         codes = np.stack([a * n_p + b for a, b, _ in orbit])
         pick = codes.argmin(axis=0)
         source = codes[pick, np.arange(codes.shape[1])]
         turned = np.array([t for _, _, t in orbit])[pick]
         own, back = np.unique(source, return_inverse=True)
-        phi_i, phi_v, skip = az.phi_i[own], az.phi_v[own], np.full(own.size, -1)
+        searched, images = own, []
+        if self._reflection is not None and theta_i > 0 and theta_v > 0:
+            # join own points that are reflections of each other (at θi = 0 or θv = 0 a
+            # configuration may be its own reflection under another grid φ: its tied samples
+            # would swap)
+            flip_s, flip_a = self._reflection
+            a, b = np.divmod(own, n_p)
+            images = [(flip_a[a] * n_p + flip_a[b], flip_s)]
+            if self._half_turn is not None:
+                turn_s, turn_a = self._half_turn
+                images.append((flip_a[turn_a[a]] * n_p + flip_a[turn_a[b]], flip_s[turn_s]))
+            cand = np.stack([own] + [c for c, _ in images])
+            cand = np.where(np.isin(cand, own), cand, n_p * n_p)
+            via = cand.argmin(axis=0)
+            searched, again = np.unique(cand[via, np.arange(own.size)], return_inverse=True)
+        phi_i, phi_v, skip = az.phi_i[searched], az.phi_v[searched], np.full(searched.size, -1)
         if loo is not None:  # the leave-one-slice-out points ride along (same elevations)
             phi_i, phi_v, skip = (np.concatenate([x, y]) for x, y in zip((phi_i, phi_v, skip), loo[:3]))
         idx, w = rows_from(self._slices, to_cartesian(theta_i, phi_i), to_cartesian(theta_v, phi_v),
@@ -243,10 +267,14 @@ class HalfVectorOperator:
                            **self._options)
         if loo is not None:
             key = (int(np.argmin(np.abs(self._t - theta_i))), int(np.argmin(np.abs(self._t - theta_v))))
-            self._loo[key] = self._split_loo(*key, loo[3], idx[own.size:], w[own.size:])
+            self._loo[key] = self._split_loo(*key, loo[3], idx[searched.size:], w[searched.size:])
+        if images:
+            idx, w = idx[again], w[again]
+            for k, (_, samples) in enumerate(images, start=1):
+                idx[via == k] = samples[idx[via == k]]
         idx, w = idx[back], w[back]
         if turned.any():
-            idx[turned] = self._half_turn[idx[turned]]
+            idx[turned] = self._half_turn[0][idx[turned]]
         if equal is not None and equal is not True:
             idx, w = exact_samples(equal, az, idx, w, equal.sample_index)
         return idx, w
@@ -439,6 +467,47 @@ def half_turn(measurement):
             out.append(start + (np.arange(n) + n // 2) % n)
         start += n
     return np.concatenate(out)
+
+
+def reflection(measurement, wi, wv, group):
+    """(sample map, grid azimuth map) of the reflection φ -> β − φ of light and view, or None
+    unless it maps every sample to a sample of the same slice and the grid's azimuths to grid
+    azimuths (α = 0 or 180° and samples placed symmetrically).  D² is invariant under it (it
+    preserves every dot product and elevation)."""
+    c = np.radians(measurement.beta)
+    flip = lambda w: np.stack([np.cos(c) * w[:, 0] + np.sin(c) * w[:, 1], np.sin(c) * w[:, 0] - np.cos(c) * w[:, 1],
+                               w[:, 2]], axis=1)
+    samples = _sample_map(wi, wv, flip(wi), flip(wv), group)
+    azimuths = _azimuth_map(measurement.grid.phi, measurement.beta - measurement.grid.phi)
+    return None if samples is None or azimuths is None else (samples, azimuths)
+
+
+def _azimuth_map(phi, image):
+    """Grid index of each azimuth ``image`` (degrees), or None unless all are grid azimuths."""
+    phi, image = np.mod(np.asarray(phi, dtype=np.float64), 360.0), np.mod(image, 360.0)
+    k = np.searchsorted(phi, image) % phi.size
+    for cand in (k, (k - 1) % phi.size):
+        near = np.abs(np.mod(phi[cand] - image + 180.0, 360.0) - 180.0) < 1e-9
+        k = np.where(near, cand, k)
+    ok = np.abs(np.mod(phi[k] - image + 180.0, 360.0) - 180.0) < 1e-9
+    return k if ok.all() else None
+
+
+def _sample_map(wi, wv, wi_image, wv_image, group):
+    """Sample number of each image configuration (same slice), or None unless every image is a
+    sample."""
+    key = lambda a, b: np.concatenate([np.round(np.concatenate([a, b], axis=1) * 1e8), group[:, None]], axis=1)
+    both = np.concatenate([key(wi, wv), key(wi_image, wv_image)])
+    _, first, inverse = np.unique(both, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    n = wi.shape[0]
+    target = first[inverse[n:]]
+    if np.any(target >= n) or np.unique(inverse[:n]).size != n:
+        return None
+    image = np.concatenate([wi_image, wv_image], axis=1)
+    if np.max(np.abs(np.concatenate([wi, wv], axis=1)[target] - image)) > 1e-9:
+        return None
+    return target
 
 
 def shepard_parameters(params):

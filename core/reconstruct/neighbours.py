@@ -357,7 +357,12 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     # whatever the rounding, so every numpy gives the same rows
     by_label = np.argsort(s.labels[np.concatenate([rigid_rows, n_rigid + general_rows])], kind="stable")
     rounded = np.round(d2[:, by_label], 9)
-    chosen = by_label[np.argsort(rounded, axis=1, kind="stable")[:, :k]]
+    chosen = np.empty((n_p, k), dtype=np.intp)
+    rows = np.arange(n_p)
+    for slot in range(k):  # the first minimum each time: a stable sort's first k
+        best = rounded.argmin(axis=1)
+        chosen[:, slot] = by_label[best]
+        rounded[rows, best] = np.inf
     near = np.take_along_axis(idx, chosen, axis=1)
     order = np.take_along_axis(swapped, chosen, axis=1)
     general = chosen >= rigid_rows.size

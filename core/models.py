@@ -32,6 +32,10 @@ References
 - A. Estevez and C. Kulla, "Production friendly microfacet sheen BRDF", Sony Pictures
   Imageworks 2017: the "Charlie" sheen distribution sin^k of the angle to the fibres
   (:class:`Velvet`, about a tilted pile direction).
+- B. Walter, S. Marschner, H. Li, K. Torrance, "Microfacet models for refraction through rough
+  surfaces", EGSR 2007 (the GGX distribution), and E. Heitz, "Understanding the masking-shadowing
+  function in microfacet-based BRDFs", JCGT 3(2), 2014 (the anisotropic Λ and the
+  height-correlated G2): :class:`GGX`.
 """
 
 import math
@@ -43,7 +47,8 @@ from .brdf import UTIA_GRID, TabulatedBRDF, to_cartesian
 from .errors import BRDFSlicesError
 
 __all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "LayeredPaint", "WovenCloth", "Velvet",
-           "tabulate", "directional_albedo", "demo_materials", "demo_fabric", "model_parameters", "generality_families"]
+           "GGX", "tabulate", "directional_albedo", "demo_materials", "demo_fabric", "model_parameters",
+           "generality_families"]
 
 CHANNELS = ("R", "G", "B")
 
@@ -463,8 +468,8 @@ class WovenCloth:
     surface, and bend out of it over the crossings by u ∈ [−umax, umax] (``bend_*``,
     degrees): tangent t(u) = cos u · a_ψ + sin u · n.  Every fibre reflects in a Gaussian of
     width σ about its highlight circle h·t = 0, and the yarn's lobe is the mean over u
-    (midpoint rule, nodes at most σ/3 apart so the band is smooth), each term normalised over the hemisphere of half vectors
-    (:func:`_fibre_norm`: the same for every t):
+    (midpoint rule, nodes at most σ/3 apart so the band is smooth), each term normalised over
+    the hemisphere of half vectors (:func:`_fibre_norm`: the same for every t):
 
         D(h) = ⟨exp(−(h·t(u))² / 2σ²)⟩_u / (π σ √(2π) erf(1/(σ√2)))
         f = ρd/π + (ρwarp Dwarp(h) + ρweft Dweft(h)) / (4 (h·ωi) max(cos θi, cos θv))
@@ -587,6 +592,60 @@ class Velvet:
         return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_sheen, sheen))
 
 
+@dataclass(frozen=True)
+class GGX:
+    """An anisotropic GGX (Trowbridge–Reitz) microfacet surface with height-correlated Smith
+    masking and Schlick's Fresnel, over a Lambertian base (Walter et al. 2007, Heitz 2014).
+
+    With the unit half vector h along the rotated axes (hu, hv, hz) and Λ of a direction ω,
+
+        D(h) = 1 / (π αx αy (hu²/αx² + hv²/αy² + hz²)²)
+        Λ(ω) = (√(1 + (αx² ωu² + αy² ωv²) / ωz²) − 1) / 2,   G2 = 1 / (1 + Λ(ωi) + Λ(ωv))
+        F = F0 + (1 − F0)(1 − h·ωi)⁵
+        f = ρd/π + ρs D G2 F / (4 cos θi cos θv)
+
+    Heavier tails than :class:`Ward`'s Gaussian.  Reciprocal (D, G2 and h·ωi = h·ωv are
+    symmetric); the specular albedo is at most ρs, since G2 ≤ G1(ωi) and the visible normals
+    D G1(ωi) (h·ωi) / cos θi integrate to 1: each channel needs ρd + ρs ≤ 1.
+    """
+
+    rho_d: tuple = (0.05, 0.05, 0.05)
+    rho_s: tuple = (0.9, 0.9, 0.9)
+    f0: tuple = (0.9, 0.9, 0.9)
+    alpha_x: float = 0.1
+    alpha_y: float = 0.3
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        for name in ("rho_d", "rho_s", "f0"):
+            _set(self, name, _rgb(getattr(self, name), f"GGX {name}"))
+        if max(self.f0) > 1:
+            raise BRDFSlicesError(f"GGX f0 must lie within [0, 1], got {self.f0!r}")
+        for name in ("alpha_x", "alpha_y"):
+            _set(self, name, _positive(getattr(self, name), f"GGX {name}"))
+        _set(self, "rotation", float(self.rotation))
+        _check_energy("GGX", self.rho_d, self.rho_s)
+
+    def _lambda(self, x, y, z):
+        u, v = _rotate(x, y, self.rotation)
+        return 0.5 * (np.sqrt(1 + ((self.alpha_x * u) ** 2 + (self.alpha_y * v) ** 2) / (z * z)) - 1)
+
+    def evaluate(self, wi, wv):
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        iz, vz = np.where(above, iz, 1.0), np.where(above, vz, 1.0)
+        hx, hy, hz = ix + vx, iy + vy, iz + vz
+        norm = np.sqrt(hx * hx + hy * hy + hz * hz)
+        hu, hv = _rotate(hx / norm, hy / norm, self.rotation)
+        hz = hz / norm
+        ax, ay = self.alpha_x, self.alpha_y
+        d = 1.0 / (math.pi * ax * ay * ((hu / ax) ** 2 + (hv / ay) ** 2 + hz * hz) ** 2)
+        g2 = 1.0 / (1 + self._lambda(ix, iy, iz) + self._lambda(vx, vy, vz))
+        lobe = d * g2 / (4 * iz * vz)
+        schlick = _pow5(1 - 0.5 * norm)  # h·ωi = |ωi + ωv| / 2
+        f0, rho_s = np.asarray(self.f0), np.asarray(self.rho_s)
+        return _combine(above, np.asarray(self.rho_d) / math.pi, (rho_s * f0, lobe), (rho_s * (1 - f0), lobe * schlick))
+
+
 def model_parameters(model):
     """``{"model": class name, parameter: value, ...}`` (for reports, JSON and metadata)."""
     params = {"model": type(model).__name__}
@@ -683,10 +742,11 @@ def generality_families():
     single threads and woven cloths); ``retro``: retro-reflective sheeting, tape and velvet;
     ``paint``: layered car paints (clear coat over a brushed metallic base); ``woven``:
     Irawan–Marschner-style cloths with bending, twisted yarns; ``velvet``: sheen about an
-    upright or tilted pile.  ``woven`` and ``velvet`` were added after the self-check was
-    designed and never looked at before its calibration ran (docs/accuracy.md).
+    upright or tilted pile; ``ggx``: heavy-tailed GGX microfacet metals and plastics.
+    ``woven``, ``velvet`` and ``ggx`` were added after the self-check was designed and never
+    looked at before its calibration ran (docs/accuracy.md).
     Reported apart from the demo and tuning sets (benchmarks/tuning.py)."""
-    Fi, R, P, Wo, V = Fibre, RetroReflector, LayeredPaint, WovenCloth, Velvet
+    Fi, R, P, Wo, V, G = Fibre, RetroReflector, LayeredPaint, WovenCloth, Velvet, GGX
     return {
         "fibre": {
             "fibre_hair_brown_0": Fi(rho_d=(0.02, 0.015, 0.01), rho_r=(0.12, 0.12, 0.12), rho_tt=(0.45, 0.25, 0.12),
@@ -759,5 +819,16 @@ def generality_families():
                                             pile_tilt=10.0, rotation=125.0),
             "velvet_silk_green_160": V(rho_d=(0.05, 0.20, 0.08), rho_sheen=(0.30, 0.65, 0.35), sheen_exponent=3.0,
                                        pile_tilt=45.0, rotation=160.0),
+        },
+        "ggx": {
+            "ggx_brushed_aluminium_15": G(rho_d=0.02, rho_s=0.95, f0=(0.91, 0.92, 0.92), alpha_x=0.04, alpha_y=0.25,
+                                          rotation=15.0),
+            "ggx_anodised_blue_50": G(rho_d=(0.02, 0.05, 0.20), rho_s=0.75, f0=(0.30, 0.40, 0.80), alpha_x=0.12,
+                                      alpha_y=0.35, rotation=50.0),
+            "ggx_rough_plastic_95": G(rho_d=(0.45, 0.10, 0.10), rho_s=0.5, f0=0.04, alpha_x=0.25, alpha_y=0.30,
+                                      rotation=95.0),
+            "ggx_satin_copper_130": G(rho_d=0.02, rho_s=0.95, f0=(0.95, 0.64, 0.54), alpha_x=0.08, alpha_y=0.15,
+                                      rotation=130.0),
+            "ggx_lacquer_black_165": G(rho_d=0.02, rho_s=0.9, f0=0.05, alpha_x=0.03, alpha_y=0.06, rotation=165.0),
         },
     }

@@ -9,14 +9,14 @@ import pytest
 from brdf_slices.core import models
 from brdf_slices.core.brdf import UTIA_GRID, Grid, to_cartesian
 from brdf_slices.core.errors import BRDFSlicesError
-from brdf_slices.core.models import (AshikhminShirley, Fabric, Fibre, LayeredPaint, RetroReflector, Velvet, Ward,
-                                     WovenCloth)
+from brdf_slices.core.models import (GGX, AshikhminShirley, Fabric, Fibre, LayeredPaint, RetroReflector, Velvet,
+                                     Ward, WovenCloth)
 
 DEMO = models.demo_materials()
 FAMILIES = models.generality_families()
 ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_default=AshikhminShirley(),
            fabric_default=Fabric(), fibre_default=Fibre(), retro_default=RetroReflector(), paint_default=LayeredPaint(),
-           woven_default=WovenCloth(), velvet_default=Velvet(),
+           woven_default=WovenCloth(), velvet_default=Velvet(), ggx_default=GGX(),
            **{name: m for family in FAMILIES.values() for name, m in family.items()})
 
 
@@ -85,6 +85,9 @@ def test_energy_bound(name):
     WovenCloth(rho_d=0, rho_warp=0.5, rho_weft=0.5, width_warp=1.5, width_weft=0.05, bend_warp=0, bend_weft=90),
     Velvet(rho_d=0, rho_sheen=1, sheen_exponent=0.2, pile_tilt=0),
     Velvet(rho_d=0, rho_sheen=1, sheen_exponent=20, pile_tilt=80, rotation=30),
+    GGX(rho_d=0, rho_s=1, f0=1, alpha_x=0.03, alpha_y=0.03),
+    GGX(rho_d=0, rho_s=1, f0=1, alpha_x=0.02, alpha_y=1.0, rotation=40),
+    GGX(rho_d=0.5, rho_s=0.5, f0=0.0, alpha_x=2.0, alpha_y=0.5),
 ], ids=repr)
 def test_energy_bound_extreme_parameters(model):
     for theta in (0, 45, 75, 89):
@@ -164,6 +167,19 @@ def test_velvet_hand_value_and_pile():
     values = [upright.evaluate(back(t), back(t))[0] for t in (10, 40, 70, 85)]
     assert values[0] < values[1] < values[2] < values[3]
     assert upright.evaluate(n, n)[0] == 0.0  # h along the pile
+
+
+def test_ggx_hand_value_and_tails():
+    """At normal light and view D = 1/(π αx αy), G2 = 1 and F = F0; GGX's tails are heavier
+    than those of a Ward lobe of the same width."""
+    ggx = GGX(rho_d=(0.1, 0.05, 0.0), rho_s=(0.8, 0.7, 0.6), f0=(0.9, 0.5, 0.2), alpha_x=0.1, alpha_y=0.3, rotation=25)
+    n = np.array([0.0, 0.0, 1.0])
+    expected = np.array(ggx.rho_d) / np.pi + np.array(ggx.rho_s) * np.array(ggx.f0) / (4 * np.pi * 0.1 * 0.3)
+    np.testing.assert_allclose(ggx.evaluate(n, n), expected, rtol=1e-13)
+    bare = GGX(rho_d=0, rho_s=1, f0=1, alpha_x=0.1, alpha_y=0.1)
+    ward = Ward(rho_d=0, rho_s=1, alpha_x=0.1, alpha_y=0.1)
+    far = to_cartesian(math.radians(40), 0.0)  # h 20° from the normal at normal light
+    assert bare.evaluate(n, far)[0] / bare.evaluate(n, n)[0] > 100 * ward.evaluate(n, far)[0] / ward.evaluate(n, n)[0]
 
 
 def test_ward_hand_values():
@@ -258,7 +274,7 @@ def test_layered_paint_hand_value_at_normal():
 
 
 def test_generality_families():
-    assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet"}
+    assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet", "ggx"}
     names = [n for family in FAMILIES.values() for n in family]
     assert len(names) == len(set(names)) >= 10 and not set(names) & set(DEMO)
     assert all(len(family) >= 4 for family in FAMILIES.values())
@@ -267,6 +283,7 @@ def test_generality_families():
     assert {type(m) for m in FAMILIES["paint"].values()} == {LayeredPaint}
     assert {type(m) for m in FAMILIES["woven"].values()} == {WovenCloth}
     assert {type(m) for m in FAMILIES["velvet"].values()} == {Velvet}
+    assert {type(m) for m in FAMILIES["ggx"].values()} == {GGX}
     assert models.generality_families() == FAMILIES
 
 
@@ -408,6 +425,9 @@ def test_demo_materials():
     lambda: Velvet(rho_d=0.6, rho_sheen=0.5),
     lambda: Velvet(sheen_exponent=0),
     lambda: Velvet(pile_tilt=90),
+    lambda: GGX(rho_d=0.2, rho_s=0.9),
+    lambda: GGX(f0=1.2),
+    lambda: GGX(alpha_x=0),
 ])
 def test_bad_parameters(make):
     with pytest.raises(BRDFSlicesError):

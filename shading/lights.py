@@ -23,8 +23,8 @@ import numpy as np
 
 from ..core.errors import BRDFSlicesError
 
-__all__ = ["SceneLight", "KINDS", "CAPTURE_WIDTH", "scene_lights", "world_key", "cached_world", "capture_world",
-           "world_map", "world_lights", "capture_width"]
+__all__ = ["SceneLight", "KINDS", "CAPTURE_WIDTH", "scene_lights", "spread_terms", "node_tree_factor", "world_key",
+           "cached_world", "capture_world", "world_map", "world_lights", "capture_width"]
 
 KINDS = ("SUN", "POINT", "SPOT", "AREA")
 AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
@@ -53,6 +53,7 @@ class SceneLight:
     axis_x: tuple = (1, 0, 0)
     axis_y: tuple = (0, 1, 0)
     shadow: bool = True
+    spread: float = math.pi
 
 
 def _render_visible_objects(scene, view_layer):
@@ -76,6 +77,46 @@ def _render_visible_objects(scene, view_layer):
     return out
 
 
+MIN_SPREAD = math.radians(0.5)
+"""Area spreads below this (a near-parallel beam) are left out with a warning: sampled uniformly
+over the light's area they would be all noise."""
+
+
+def spread_terms(spread):
+    """(tan a, normalisation) of an area light's spread (a = spread/2), Cycles' soft-box grid
+    (kernel/light/area.h, scene/light.cpp): radiance × max((tan a − tan θ)·norm, 0) with θ the
+    emission direction's angle from the light's axis; norm = 1/(tan a − a) (3/a³ for a ≤ 0.05)
+    keeps the light's power.  180° gives (1e30, 1e-30): a factor of 1 in float32."""
+    a = 0.5 * float(spread)
+    if a >= 0.5 * math.pi - 1e-6:
+        return 1e30, 1e-30
+    tan_a = math.tan(a)
+    return tan_a, (1.0 / (tan_a - a) if a > 0.05 else 3.0 / a ** 3)
+
+
+def node_tree_factor(name, data):
+    """``(rgb factor, warning or None)`` of a light's node tree: Cycles multiplies colour × power
+    by what its Light Output receives.  An Emission node with constant Color and Strength
+    straight into the Light Output is followed (factor Color × Strength); anything else keeps
+    colour × power and names the light in a warning.  Blender 5.x uses a light's node tree
+    whenever there is one, 4.5 only with ``use_nodes`` (both checked with Cycles renders)."""
+    import bpy
+    ones = np.ones(3)
+    tree = data.node_tree
+    if tree is None or not (tuple(bpy.app.version) >= (5, 0, 0) or getattr(data, "use_nodes", False)):
+        return ones, None
+    outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputLight" and not n.mute]
+    output = next((n for n in outputs if n.is_active_output), outputs[0] if outputs else None)
+    links = output.inputs["Surface"].links if output is not None else ()
+    emit = links[0].from_node if links and not links[0].is_muted else None
+    if (emit is not None and emit.bl_idname == "ShaderNodeEmission" and not emit.mute
+            and not emit.inputs["Color"].is_linked and not emit.inputs["Strength"].is_linked):
+        colour = np.array(emit.inputs["Color"].default_value[:3], dtype=np.float64)
+        return colour * float(emit.inputs["Strength"].default_value), None
+    return ones, (f"light {name!r}: its node tree is not followed (only an Emission node of constant Color and "
+                  "Strength into the Light Output is); its colour × power is used")
+
+
 def _light_colour(data):
     rgb = np.array(data.color[:3], dtype=np.float64)
     if getattr(data, "use_temperature", False):
@@ -94,7 +135,8 @@ def scene_lights(scene, view_layer=None):
 
     Visible: rendered in ``view_layer`` (default: the scene's first), seen by diffuse or glossy
     rays (Object > Visibility), non-zero power.  A light type or setting the shaders cannot
-    follow is named in a warning (portals, light node trees, area spread below 180°)."""
+    follow is named in a warning (light node trees beyond a constant Emission, area spreads
+    below MIN_SPREAD); an area light's spread is followed (:func:`spread_terms`)."""
     if view_layer is None and len(scene.view_layers):
         view_layer = scene.view_layers[0]
     if view_layer is not None:
@@ -111,9 +153,10 @@ def scene_lights(scene, view_layer=None):
             continue
         if data.type == "AREA" and getattr(data.cycles, "is_portal", False):
             continue  # a portal guides sampling of the world and emits nothing itself
-        if data.node_tree is not None and len(data.node_tree.nodes) > 2:
-            warnings.append(f"light {obj.name!r}: its node tree is ignored (colour × power is used)")
-        rgb = _light_colour(data)
+        factor, warning = node_tree_factor(obj.name, data)
+        if warning:
+            warnings.append(warning)
+        rgb = _light_colour(data) * factor
         if not np.any(rgb > 0):
             continue
         m = np.array(obj.matrix_world, dtype=np.float64)
@@ -136,10 +179,13 @@ def scene_lights(scene, view_layer=None):
             if area <= 0:
                 continue
             rgb = rgb / (math.pi * area) if getattr(data, "normalize", True) else rgb / math.pi
-            if float(getattr(data, "spread", math.pi)) < math.pi - 1e-4:
-                warnings.append(f"light {obj.name!r}: area spread below 180° is not followed (treated as 180°)")
+            spread = float(getattr(data, "spread", math.pi))
+            if spread < MIN_SPREAD:
+                warnings.append(f"light {obj.name!r}: an area spread of {math.degrees(spread):.2f}° (a parallel "
+                                "beam) is not followed by the BRDF Slices shaders; the light is left out")
+                continue
             kw = {"shape": data.shape, "size_x": sx, "size_y": sy, "axis_x": _unit(m[:3, 0]),
-                  "axis_y": _unit(m[:3, 1])}
+                  "axis_y": _unit(m[:3, 1]), "spread": spread}
         lights.append(SceneLight(name=obj.name, kind=data.type, color=tuple(float(x) for x in rgb),
                                  position=position, direction=direction, radius=radius,
                                  shadow=bool(getattr(data, "use_shadow", True)) and bool(

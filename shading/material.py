@@ -185,8 +185,10 @@ LIGHTING = _nodes._TAG + "_lighting"
 """Material property: ``"scene"`` (lit by the scene's lights and world, kept in sync by
 :mod:`.sync`) or absent (the preview's fixed suns and environment)."""
 _SCENE = "BRDF Slices Scene"
-WORLD_SLOTS = 8
-"""World directions sampled per shading sample by the node group in Cycles (stratified over the pool)."""
+WORLD_SLOTS = 4
+"""World directions sampled per shading sample by the node group in Cycles (stratified over the
+pool).  4, not 8: at 256 samples 8 slots cost 3.0× a Principled BSDF's CPU time, 4 slots 1.8×,
+at 47 instead of 50 dB at 64 samples (docs/scene-bench.md)."""
 EEVEE_WORLD_SLOTS = 4
 """The same in EEVEE: its shader compiles every slot inline (llvmpipe: ~13 s for 4 slots)."""
 
@@ -248,9 +250,10 @@ def apply_scene_lighting(material, lights, world, lights_folder=None, engine=Non
     if shader == "osl":
         from . import osl
         if world is not KEEP_WORLD:
-            osl.set_scene_lights(node, lights, world, folder=lights_folder)  # the map: sampled inside its regions
+            osl.set_scene_lights(node, lights, world, folder=lights_folder)  # the map: drawn by its energy
             return True
-        kept = {k: node.inputs[k].default_value for k in ("EnvRegions", "EnvMap", "EnvRegionCount") if k in node.inputs}
+        kept = {k: node.inputs[k].default_value for k in ("EnvRegions", "EnvMap", "EnvRegionCount", "EnvPool", "EnvPoolSize",
+                                                                  "EnvPoolWidth") if k in node.inputs}
         osl.set_scene_lights(node, lights, None, folder=lights_folder)
         for key, value in kept.items():  # the world tables the node held
             if node.inputs[key].default_value != value:

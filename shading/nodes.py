@@ -34,7 +34,7 @@ __all__ = ["SUN_SLOTS", "FILTERINGS", "GROUP_VERSION", "lut_layout", "load_lut_i
 
 SUN_SLOTS = 2
 FILTERINGS = ("linear", "closest")
-GROUP_VERSION = 4
+GROUP_VERSION = 5
 _TAG = "brdf_slices"
 
 
@@ -443,8 +443,11 @@ def _sun_socket_names(node, slot):
 #
 # Each light slot of a material's scene group yields, per shading sample, a direction to the light
 # and the colour arriving along it (irradiance for a sun, I/d² for points and spots, L·A·cos/d² for
-# a point on an area light, L·ΔΩ·K/M for a direction in a world region), already weighted by 1/p
-# and by the Raycast visibility; the Light group then multiplies by f · max(cos θi, 0).  Random
+# a point on an area light, L/(M·p) for a world direction), already weighted by 1/p, and the
+# length of its shadow ray; the scene group multiplies by the Raycast visibility and the Light
+# group by f · max(cos θi, 0).  Both sit inside Mix Shader branches (fac: the light is above the
+# horizon and not black; then: not shadowed), which Cycles' SVM skips when the fac is 0, so a
+# light below the surface costs no shadow ray and a shadowed one no table read.  Random
 # numbers come from a White Noise texture of the shading position (it changes with every sample's
 # pixel jitter), seeded per slot.  The sum over samples converges to the direct lighting.
 
@@ -502,6 +505,15 @@ def _visibility(b, direction, length, use_shadow):
     return b.math("SUBTRACT", 1.0, b.math("MULTIPLY", ray.outputs["Is Hit"], use_shadow))
 
 
+def _branch(b, fac, shader):
+    """``fac`` × ``shader`` as a Mix Shader with an empty first input: Cycles' SVM jumps over the
+    nodes only ``shader`` needs when ``fac`` is 0 (its Mix Closure compiles to a jump if zero)."""
+    mix = b.node("ShaderNodeMixShader")
+    b.feed(mix.inputs["Fac"], fac)
+    b.feed(mix.inputs[2], shader)
+    return mix.outputs["Shader"]
+
+
 def _disk(b, r1, r2):
     """A point of the unit disk (x, y) from two uniform numbers (polar mapping)."""
     rho = b.math("SQRT", r1)
@@ -509,22 +521,24 @@ def _disk(b, r1, r2):
     return b.math("MULTIPLY", rho, b.math("COSINE", angle)), b.math("MULTIPLY", rho, b.math("SINE", angle))
 
 
-_SAMPLE_OUT = [("Direction", "NodeSocketVector"), ("Color", "NodeSocketColor")]
+_SAMPLE_OUT = [("Direction", "NodeSocketVector"), ("Color", "NodeSocketColor"), ("Length", "NodeSocketFloat"),
+               ("Shadow", "NodeSocketFloat")]
 _F, _V, _C = "NodeSocketFloat", "NodeSocketVector", "NodeSocketColor"
 _COMMON_IN = [("Color", _C, (0.0, 0.0, 0.0, 1.0)), ("Seed", _F, 0.0), ("Shadow", _F, 1.0)]
 
 
 def _finish_sample(group, b, go, direction, colour, length, use_shadow):
-    shadows = has_raycast()
-    if shadows:
-        colour = b.vec("SCALE", colour, scale=_visibility(b, direction, length, use_shadow))
+    """Link a sample group's outputs: direction, unshadowed colour, shadow ray length and flag
+    (the Raycast is the scene group's, :func:`build_scene_group`)."""
     group.links.new(direction, go["Direction"])
     group.links.new(colour, go["Color"])
+    group.links.new(length if isinstance(length, b._socket) else b.math("ADD", float(length), 0.0), go["Length"])
+    group.links.new(use_shadow, go["Shadow"])
 
 
 def ensure_sun_sample_group():
     """A sun: direction uniform in its cone (half-angle Radius) around To Light; colour = E·V."""
-    key = f"sample:sun:{has_raycast()}"
+    key = f"sample:sun"
     group = _existing(None, key)
     if group is not None:
         return group
@@ -547,7 +561,7 @@ def ensure_point_sample_group():
     """A point or spot light: a point of the disk of Radius facing the shading point; colour =
     I/d² × the spot's smoothstep cone (Spot Cos = cos of the half angle, Spot Smooth =
     1/((1 − Spot Cos)·blend); a point light has Spot Cos −2) × V."""
-    key = f"sample:point:{has_raycast()}"
+    key = f"sample:point"
     group = _existing(None, key)
     if group is not None:
         return group
@@ -576,15 +590,17 @@ def ensure_point_sample_group():
 
 def ensure_area_sample_group():
     """An area light: a uniform point of its rectangle (Disk = 0) or ellipse (Disk = 1); colour =
-    L·A·max(cos θl, 0)/d² × V (one-sided, emitting along Light Direction)."""
-    key = f"sample:area:{has_raycast()}"
+    L·A·max(cos θl, 0)·s/d² (one-sided, emitting along Light Direction), s = Cycles' spread
+    factor max((Tan Spread − tan θl)·Spread Norm, 0) (:func:`.lights.spread_terms`; 1 at 180°)."""
+    key = f"sample:area"
     group = _existing(None, key)
     if group is not None:
         return group
     group, b, gi, go = _new_group("BRDF Slices Sample Area",
                                   [("Location", _V, (0.0, 0.0, 0.0)), ("Light Direction", _V, (0.0, 0.0, -1.0)),
                                    ("Axis X", _V, (1.0, 0.0, 0.0)), ("Axis Y", _V, (0.0, 1.0, 0.0)),
-                                   ("Size X", _F, 1.0), ("Size Y", _F, 1.0), ("Disk", _F, 0.0), ("Area", _F, 1.0)]
+                                   ("Size X", _F, 1.0), ("Size Y", _F, 1.0), ("Disk", _F, 0.0), ("Area", _F, 1.0),
+                                   ("Tan Spread", _F, 1e30), ("Spread Norm", _F, 1e-30)]
                                   + _COMMON_IN, _SAMPLE_OUT, key)
     r = _random(b, gi["Seed"])
     dx, dy = _disk(b, r[0], r[1])
@@ -601,7 +617,11 @@ def ensure_area_sample_group():
     dist = b.vec("LENGTH", to)
     w = b.vec("NORMALIZE", to)
     cos_l = b.math("MAXIMUM", b.math("MULTIPLY", b.vec("DOT_PRODUCT", w, gi["Light Direction"]), -1.0), 0.0)
-    scale = b.math("DIVIDE", b.math("MULTIPLY", gi["Area"], cos_l), b.math("MULTIPLY", dist, dist))
+    tan_l = b.math("DIVIDE", b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", cos_l, b.math("MULTIPLY", cos_l, -1.0),
+                                                                       1.0), 0.0)), cos_l)  # (safe: 0 at cos 0)
+    spread = b.math("MAXIMUM", b.math("MULTIPLY", b.math("SUBTRACT", gi["Tan Spread"], tan_l), gi["Spread Norm"]), 0.0)
+    scale = b.math("DIVIDE", b.math("MULTIPLY", b.math("MULTIPLY", gi["Area"], cos_l), spread),
+                   b.math("MULTIPLY", dist, dist))
     _finish_sample(group, b, go, w, b.vec("SCALE", gi["Color"], scale=scale), dist, gi["Shadow"])
     return group
 
@@ -612,7 +632,7 @@ def ensure_world_sample_group(map_image, pool_image, pool_size):
     [m, m+1)·N/Slots), then a direction uniform in solid angle inside the cell.  Colour = L(ω)/(Slots·p(ω)) × V with p the
     mixture's density (the map's alpha): unbiased for the captured map (one-sample multiple
     importance over the strata: E Σ_m L/(M p) = ∫ L Σ_m p_m/(M p) = ∫ L)."""
-    key = f"sample:world:{map_image.name}:{pool_image.name}:{pool_size}:{has_raycast()}"
+    key = f"sample:world:{map_image.name}:{pool_image.name}:{pool_size}"
     group = _existing(None, key)
     if group is not None:
         return group
@@ -667,7 +687,9 @@ def light_sample_inputs(light):
             values.update({"Spot Cos": cos_half, "Spot Smooth": 1.0 / blend if blend > 1e-9 else 1e9})
         return values
     disk = light.shape in ("DISK", "ELLIPSE")
-    return dict(common, **{"Location": light.position, "Light Direction": light.direction,
+    from .lights import spread_terms
+    tan_spread, norm = spread_terms(light.spread)
+    return dict(common, **{"Tan Spread": tan_spread, "Spread Norm": norm, "Location": light.position, "Light Direction": light.direction,
                            "Axis X": light.axis_x, "Axis Y": light.axis_y, "Size X": light.size_x,
                            "Size Y": light.size_y, "Disk": 1.0 if disk else 0.0,
                            "Area": light.size_x * light.size_y * (math.pi / 4.0 if disk else 1.0)})
@@ -746,50 +768,48 @@ def build_scene_group(name, image, filtering, kinds, world=None, world_slots=0):
         sample = ensure_world_sample_group(*world)
         slots += [(f"World {m}", sample, {"Stratum": float(m), "Slots": float(world_slots), "Seed": 101.0 + m})
                   for m in range(world_slots)]
+    shadows = has_raycast()
     total = None
     for node_name, tree, values in slots:
         node = b.node("ShaderNodeGroup", node_tree=tree)
         node.name = node.label = node_name
         set_inputs(node, values)
+        w, colour = node.outputs["Direction"], node.outputs["Color"]
         col = b.group(light, Normal=gi["Normal"], Tangent=gi["Tangent"], Bitangent=gi["Bitangent"],
-                      Direction=node.outputs["Direction"], Color=node.outputs["Color"], **view).outputs["Color"]
-        total = b.add_emission(total, col)
+                      Direction=w, Color=colour, **view).outputs["Color"]
+        slot = b.add_emission(None, col)
+        if shadows:
+            slot = _branch(b, _visibility(b, w, node.outputs["Length"], node.outputs["Shadow"]), slot)
+        lit = b.math("MULTIPLY", b.math("GREATER_THAN", b.vec("DOT_PRODUCT", gi["Normal"], w), 0.0),
+                     b.math("GREATER_THAN", b.vec("DOT_PRODUCT", colour, (1.0, 1.0, 1.0)), 0.0))
+        slot = _branch(b, lit, slot)
+        if total is None:
+            total = slot
+        else:
+            add = b.node("ShaderNodeAddShader")
+            b.feed(add.inputs[0], total)
+            b.feed(add.inputs[1], slot)
+            total = add.outputs["Shader"]
     if total is not None:
         group.links.new(total, go["Emission"])
     return group
 
 
-def world_images(env):
-    """Packed Blender images of a captured world (an :class:`core.envmap.EnvironmentMap`):
-    ``(map image, pool image, N)`` for :func:`ensure_world_sample_group`.
+def world_pool(env):
+    """The energy pool of a captured world (an :class:`core.envmap.EnvironmentMap`), pure numpy:
+    ``(table (N, 4) float32, density (H, W) float64)``.
 
     Sampling cells are the texels of the map box-downsampled to at most WORLD_CELLS_WIDTH wide
     (T cells).  The pool has N = 4T entries: one per cell plus 3T shared in proportion to the
     cells' energy (luminance × solid angle, largest remainders), so every cell can be drawn and
-    the density p = count/(N·ΔΩ) is exact; entries run in median-cut order (a slot's stratum is a
-    compact part of the sky), RGBA = the cell's (u0, u1, z0, z1), WORLD_POOL_WIDTH entries a row.
-    The map holds the radiance in RGB and p(ω) in alpha (Non-Color, full float, rows bottom-up
-    as Blender stores them).  Named after their content and reused."""
-    import hashlib
-    import bpy
+    the density of a direction uniform in the cell of a uniform entry is exactly
+    p = count/(N·ΔΩ) (``density``, at the map's resolution); entries run in median-cut order (a
+    stratum of consecutive entries is a compact part of the sky), each the cell's (u0, u1, z0, z1)
+    with z = cos θ.  Drawing M stratified entries and weighting L(ω)/(M·p(ω)) is unbiased
+    (see :func:`ensure_world_sample_group`)."""
     import numpy as np
     from ..core.envmap import LUMINANCE, equirect_solid_angles, median_cut_regions
-    pixels = np.ascontiguousarray(env.pixels, dtype=np.float32)
-    digest = hashlib.sha256(pixels.tobytes() + str(pixels.shape).encode()).hexdigest()[:12]
-    h, w = pixels.shape[:2]
-    map_name, pool_name = f"BRDF Slices World {digest}", f"BRDF Slices World {digest} pool"
-
-    def image(name, width, height, rgba):
-        img = bpy.data.images.get(name)
-        if img is not None and tuple(img.size) == (width, height):
-            return img
-        img = bpy.data.images.new(name, width, height, alpha=True, float_buffer=True)
-        img.colorspace_settings.name = "Non-Color"
-        img.alpha_mode = "CHANNEL_PACKED"
-        img.pixels.foreach_set(np.ascontiguousarray(rgba, dtype=np.float32).ravel())
-        img.pack()
-        return img
-
+    h, w = env.shape
     coarse = env.downsample(WORLD_CELLS_WIDTH) if w > WORLD_CELLS_WIDTH else env
     ch, cw = coarse.shape
     omega = equirect_solid_angles(ch, cw)
@@ -797,7 +817,9 @@ def world_images(env):
     order = np.concatenate([(np.arange(r0, r1)[:, None] * cw + np.arange(c0, c1)[None, :]).ravel()
                             for r0, r1, c0, c1 in median_cut_regions(coarse, 64)])
     cells = ch * cw
-    quota = energy[order] / energy.sum() * (3 * cells)
+    total = energy.sum()
+    share = energy[order] / total if total > 0 else np.full(cells, 1.0 / cells)  # a black map: uniform
+    quota = share * (3 * cells)
     extra = np.floor(quota).astype(np.int64)
     extra[np.argsort(-(quota - extra))[:3 * cells - int(extra.sum())]] += 1
     counts = np.zeros(cells, np.int64)
@@ -806,13 +828,52 @@ def world_images(env):
     pool = np.repeat(order, counts[order])
     density = (counts.reshape(ch, cw) / (n * omega[:, None]))
     density = np.repeat(np.repeat(density, h // ch, axis=0), w // cw, axis=1)
-    rgba = np.concatenate([pixels, density[..., None].astype(np.float32)], axis=-1)[::-1]
     rows, cols = pool // cw, pool % cw
     table = np.stack([cols / cw, (cols + 1) / cw, np.cos((rows + 1) * math.pi / ch), np.cos(rows * math.pi / ch)],
                      axis=-1).astype(np.float32)
+    return table, density
+
+
+def pool_layout(table):
+    """The pool ``table`` (N, 4) as an image of WORLD_POOL_WIDTH entries a row, rows top-down
+    (entry j at row j div width, column j mod width), the last row padded: (rows, width, 4)."""
+    import numpy as np
+    n = len(table)
     pool_w = min(WORLD_POOL_WIDTH, n)
     pool_h = -(-n // pool_w)
     table = np.concatenate([table, np.repeat(table[-1:], pool_w * pool_h - n, axis=0)])
-    pool_image = image(pool_name, pool_w, pool_h, table.reshape(pool_h, pool_w, 4))
+    return table.reshape(pool_h, pool_w, 4)
+
+
+def world_images(env):
+    """Packed Blender images of a captured world (an :class:`core.envmap.EnvironmentMap`):
+    ``(map image, pool image, N)`` for :func:`ensure_world_sample_group`.
+
+    The pool is :func:`world_pool`'s, RGBA = (u0, u1, z0, z1), WORLD_POOL_WIDTH entries a row
+    (:func:`pool_layout`); the map holds the radiance in RGB and p(ω) in alpha (Non-Color, full
+    float, rows bottom-up as Blender stores them).  Named after their content and reused."""
+    import hashlib
+    import bpy
+    import numpy as np
+    pixels = np.ascontiguousarray(env.pixels, dtype=np.float32)
+    digest = hashlib.sha256(pixels.tobytes() + str(pixels.shape).encode()).hexdigest()[:12]
+    h, w = pixels.shape[:2]
+    map_name, pool_name = f"BRDF Slices World {digest}", f"BRDF Slices World {digest} pool"
+
+    def image(name, rgba):
+        height, width = rgba.shape[:2]
+        img = bpy.data.images.get(name)
+        if img is not None and tuple(img.size) == (width, height):
+            return img
+        img = bpy.data.images.new(name, width, height, alpha=True, float_buffer=True)
+        img.colorspace_settings.name = "Non-Color"
+        img.alpha_mode = "CHANNEL_PACKED"
+        img.pixels.foreach_set(np.ascontiguousarray(rgba[::-1], dtype=np.float32).ravel())
+        img.pack()
+        return img
+
+    table, density = world_pool(env)
+    n = len(table)
+    pool_image = image(pool_name, pool_layout(table)[::-1])  # entry j at pixel (j mod W, j div W) bottom-up
     pool_image[_TAG + "_world_images"] = n  # the entry count, for a material that keeps its world
-    return image(map_name, w, h, rgba), pool_image, n
+    return image(map_name, np.concatenate([pixels, density[..., None].astype(np.float32)], axis=-1)), pool_image, n

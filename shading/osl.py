@@ -17,19 +17,19 @@ from ..core.names import safe_filename
 
 __all__ = ["OSL_PATH", "OSL_ENV_LIGHTS", "OSL_WORLD_REGIONS", "OSL_WORLD_SAMPLES", "script_text",
            "add_script_node", "set_environment", "write_light_list", "light_set_digest", "rows_up",
-           "scene_light_table", "env_region_table", "set_scene_lights", "clear_scene_lights"]
+           "scene_light_table", "env_region_table", "env_pool_tables", "set_scene_lights", "clear_scene_lights"]
 
 OSL_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "brdf_lut.osl")
 OSL_ENV_LIGHTS = 256
 """Median-cut lights of the OSL environment integral at its default quality."""
 OSL_WORLD_REGIONS = 256
-"""Median-cut regions of the world the OSL shader samples inside (docs/scene-rendering.md)."""
+"""Median-cut point lights of a world given as a median cut (docs/scene-rendering.md)."""
 OSL_WORLD_SAMPLES = 4
-"""World directions the OSL shader traces per shading sample (stratified over the regions)."""
+"""World directions the OSL shader traces per shading sample (stratified over the energy pool)."""
 _TEXT = "brdf_lut.osl"
 _KINDS = {"SUN": 0.0, "POINT": 1.0, "SPOT": 2.0, "AREA": 3.0}
-_REGIONS = {}
-"""(map digest, region count) -> region table: the last few worlds' median cuts."""
+_POOLS = {}
+"""map digest -> (pool, L/p map, N): the last few worlds' energy pools (:func:`env_pool_tables`)."""
 
 
 def script_text():
@@ -128,20 +128,22 @@ def set_environment(node, lut_image, env, n_lights=None, strength=1.0, folder=No
 # --- the scene's lighting (issue 11, docs/scene-rendering.md) -------------------------------------
 
 def _write_table(path, rows, layout):
-    """Write a small float table EXR: ``rows`` (R, K, 3), row 0 on top."""
+    """Write a small float table EXR: ``rows`` (R, K, 3) or (R, K, 4) (RGBA), row 0 on top."""
     from ..core.formats.exr import write_exr
     rows = np.asarray(rows, dtype=np.float32)
-    write_exr(path, {c: rows[..., i] for i, c in enumerate("RGB")}, {"brdfSlices.layout": layout})
+    write_exr(path, {c: rows[..., i] for i, c in enumerate("RGBA"[:rows.shape[-1]])}, {"brdfSlices.layout": layout})
     return path
 
 
 def scene_light_table(lights):
-    """The light table of :class:`.lights.SceneLight` s: (7, K, 3), one column per light.
+    """The light table of :class:`.lights.SceneLight` s: (8, K, 3), one column per light.
 
     Rows: (kind 0 sun/1 point/2 spot/3 area, radius, shadow), colour (Blender's units, facts §7),
     position, direction the light points along, (cos of the spot's half angle, 1/(smoothstep
-    width), 0) or the area's (size x, size y, ellipse), the area's axis x, axis y.
+    width), 0) or the area's (size x, size y, ellipse), the area's axis x, axis y, its spread
+    terms (tan a, normalisation, 0) (:func:`.lights.spread_terms`).
     """
+    from .lights import spread_terms
     columns = []
     for light in lights:
         if light.kind not in _KINDS:
@@ -155,34 +157,13 @@ def scene_light_table(lights):
             row4 = (light.size_x, light.size_y, 1.0 if light.shape in ("DISK", "ELLIPSE") else 0.0)
         columns.append([(_KINDS[light.kind], float(light.radius), float(getattr(light, "shadow", True))),
                         tuple(light.color), tuple(light.position), tuple(light.direction), row4,
-                        tuple(light.axis_x), tuple(light.axis_y)])
-    return np.asarray(columns, dtype=np.float64).reshape(-1, 7, 3).transpose(1, 0, 2)
+                        tuple(light.axis_x), tuple(light.axis_y), spread_terms(light.spread) + (0.0,)])
+    return np.asarray(columns, dtype=np.float64).reshape(-1, 8, 3).transpose(1, 0, 2)
 
 
-def env_region_table(world, n_regions=OSL_WORLD_REGIONS):
-    """The world's region table (2, K, 3) and the map to sample (or None).
-
-    ``world``: a :class:`core.envmap.EnvironmentMap`: its median-cut rectangles with energy,
-    row 0 (u0, u1, 0), row 1 (cos θ0, cos θ1, solid angle), sampled inside (exact in the limit);
-    or ``(directions, colours)`` of a median cut: row 0 the direction, row 1 L·ΔΩ (fixed points).
-    """
-    from ..core.envmap import EnvironmentMap, LUMINANCE, median_cut_regions
-    if isinstance(world, EnvironmentMap):
-        key = (light_set_digest(world.pixels, np.zeros(0)), int(n_regions))
-        if key in _REGIONS:  # the sync calls this on every change in the viewport
-            return _REGIONS[key], world
-        h, w = world.shape
-        energy = world.pixels @ LUMINANCE
-        rows = []
-        for r0, r1, c0, c1 in median_cut_regions(world, n_regions):
-            if not np.any(energy[r0:r1, c0:c1] > 0):
-                continue
-            cos0, cos1 = np.cos(r0 * np.pi / h), np.cos(r1 * np.pi / h)
-            rows.append([(c0 / w, c1 / w, 0.0), (cos0, cos1, 2.0 * np.pi * (c1 - c0) / w * (cos0 - cos1))])
-        if len(_REGIONS) >= 8:
-            _REGIONS.pop(next(iter(_REGIONS)))
-        _REGIONS[key] = np.asarray(rows, dtype=np.float64).reshape(-1, 2, 3).transpose(1, 0, 2)
-        return _REGIONS[key], world
+def env_region_table(world):
+    """The region table (2, K, 3) of a world given as ``(directions, colours)`` of a median cut:
+    row 0 the direction, row 1 L·ΔΩ (fixed points; black ones left out)."""
     try:
         directions, colours = (np.asarray(a, dtype=np.float64).reshape(-1, 3) for a in world)
     except (TypeError, ValueError):
@@ -190,7 +171,22 @@ def env_region_table(world, n_regions=OSL_WORLD_REGIONS):
     if directions.shape != colours.shape:
         raise BRDFSlicesError(f"world directions {directions.shape} and colours {colours.shape} differ in shape")
     keep = np.any(colours > 0, axis=1)
-    return np.stack([directions[keep], colours[keep]]), None
+    return np.stack([directions[keep], colours[keep]])
+
+
+def env_pool_tables(env):
+    """The energy pool of a captured world for the shader: ``(pool (rows, width, 4), map of L/p
+    (H, W, 3), N)``, the node group's pool (:func:`.nodes.world_pool`), so both shaders draw world
+    directions in proportion to their energy; cached by the map's content (the sync calls this
+    on every change in the viewport)."""
+    from . import nodes
+    key = light_set_digest(env.pixels, np.zeros(0))
+    if key not in _POOLS:
+        table, density = nodes.world_pool(env)
+        if len(_POOLS) >= 8:
+            _POOLS.pop(next(iter(_POOLS)))
+        _POOLS[key] = (nodes.pool_layout(table), env.pixels.astype(np.float64) / density[..., None], len(table))
+    return _POOLS[key]
 
 
 def _table_file(folder, stem, table, layout):
@@ -202,9 +198,10 @@ def _table_file(folder, stem, table, layout):
     return path
 
 
-def set_scene_lights(node, lights, world, folder=None, n_regions=OSL_WORLD_REGIONS, samples=OSL_WORLD_SAMPLES):
+def set_scene_lights(node, lights, world, folder=None, samples=OSL_WORLD_SAMPLES):
     """Point the script node at the scene's ``lights`` (:class:`.lights.SceneLight` list) and
-    ``world`` (see :func:`env_region_table`; None: no world), with shadows.
+    ``world`` (a captured :class:`core.envmap.EnvironmentMap`, drawn by :func:`env_pool_tables`;
+    ``(directions, colours)`` of a median cut, fixed points; None: no world), with shadows.
 
     Content-hashed table EXRs (OSL caches textures by file name for the process's life) are
     written into ``folder`` (default: beside the LUT); nothing is rewritten when nothing
@@ -219,36 +216,42 @@ def set_scene_lights(node, lights, world, folder=None, n_regions=OSL_WORLD_REGIO
     files = []
     table = scene_light_table(lights)
     if table.shape[1]:
-        path = _table_file(folder, "scene-lights", table, "scene-lights/1")
+        path = _table_file(folder, "scene-lights", table, "scene-lights/2")
         files.append(path)
         _set(node, "SceneLights", path)
     else:
         _set(node, "SceneLights", "")
     _set(node, "SceneLightCount", table.shape[1])
-    regions, env = (np.zeros((2, 0, 3)), None) if world is None else env_region_table(world, n_regions)
-    env_path = ""
-    if env is not None and regions.shape[1]:
-        env_path = _table_file(folder, f"{safe_filename(env.name, 'world')}-map", env.pixels, "lat-long/1")
-        files.append(env_path)
-    if regions.shape[1]:
-        path = _table_file(folder, "world-regions", regions, "world-regions/1")
-        files.append(path)
-        _set(node, "EnvRegions", path)
-    else:
-        _set(node, "EnvRegions", "")
-    _set(node, "EnvMap", env_path)
-    _set(node, "EnvRegionCount", regions.shape[1])
-    _set(node, "EnvSamples", int(samples))
+    from ..core.envmap import EnvironmentMap
+    pool_path = map_path = regions_path = ""
+    pool_size = region_count = 0
+    pool_width = 512
+    if isinstance(world, EnvironmentMap):
+        pool, ratio, pool_size = env_pool_tables(world)
+        pool_width = pool.shape[1]
+        pool_path = _table_file(folder, "world-pool", pool, "world-pool/1")
+        map_path = _table_file(folder, f"{safe_filename(world.name, 'world')}-energy", ratio, "lat-long-over-p/1")
+        files += [pool_path, map_path]
+    elif world is not None:
+        regions = env_region_table(world)
+        region_count = regions.shape[1]
+        if region_count:
+            regions_path = _table_file(folder, "world-regions", regions, "world-regions/1")
+            files.append(regions_path)
+    for name, value in (("EnvPool", pool_path), ("EnvPoolSize", pool_size), ("EnvPoolWidth", pool_width),
+                        ("EnvMap", map_path), ("EnvRegions", regions_path), ("EnvRegionCount", region_count),
+                        ("EnvSamples", int(samples))):
+        _set(node, name, value)
     return files
 
 
 def _ensure_sockets(node):
     """Give a script node made by an older version of the shader the current inputs (the text
     is refreshed and reassigned with Cycles as the context engine, as in :func:`add_script_node`)."""
-    if "SceneLights" in node.inputs and "RowsUp" in node.inputs:
+    if "EnvPool" in node.inputs and "RowsUp" in node.inputs:
         return
     _assign_script(node)
-    if "SceneLights" not in node.inputs:
+    if "EnvPool" not in node.inputs:
         raise BRDFSlicesError("the OSL script node did not get the scene-lighting inputs (OSL is unavailable)")
 
 
@@ -257,8 +260,9 @@ def clear_scene_lights(node):
     if "SceneLights" not in node.inputs:
         return
     for name, value in (("SceneLights", ""), ("SceneLightCount", 0), ("EnvRegions", ""), ("EnvRegionCount", 0),
-                        ("EnvMap", "")):
-        _set(node, name, value)
+                        ("EnvMap", ""), ("EnvPool", ""), ("EnvPoolSize", 0)):
+        if name in node.inputs:  # (a node of an older shader lacks the newest inputs)
+            _set(node, name, value)
 
 
 def _set(node, name, value):

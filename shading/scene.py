@@ -24,6 +24,8 @@ PREVIEW_SCENE = "BRDF Slices Preview"
 ENGINES = {"cycles": "CYCLES", "eevee": "BLENDER_EEVEE"}
 """Engine ids by name; :func:`engine_id` picks the id the running Blender offers (4.2–4.5 call EEVEE
 ``BLENDER_EEVEE_NEXT``, facts §7)."""
+EEVEE_FILTER = 0.01
+"""EEVEE pixel filter size (px) of the pixel-centre renders (:func:`set_engine`)."""
 _SUN_ROTATION = {"front": (math.radians(90.0), 0.0, 0.0), "left": (math.radians(90.0), 0.0, math.radians(-60.0))}
 
 
@@ -166,7 +168,11 @@ def setup_preview_scene(size=128, samples=1, engine="cycles", name=PREVIEW_SCENE
 
 
 def set_engine(scene, engine, samples):
-    """Engine and sampling for pixel-centre renders (facts §7)."""
+    """Engine and sampling for pixel-centre renders (facts §7): Cycles' Blackman-Harris of width
+    0.01, EEVEE's filter of 0.01 px.  Not 0 in EEVEE: a zero filter turns its sub-pixel jitter
+    off, so every sample sees the same shading position, the node group's random numbers (a
+    White Noise of the position) repeat and its Monte Carlo estimate never converges (measured:
+    29.3 dB at 16, 64 and 256 samples; 0.01 px: 40 dB at 16, docs/scene-bench.md)."""
     scene.render.engine = engine_id(engine)
     cycles = scene.cycles
     cycles.device = "CPU"
@@ -179,7 +185,7 @@ def set_engine(scene, engine, samples):
     cycles.seed = 0
     if engine == "eevee":
         scene.eevee.taa_render_samples = int(samples)
-        scene.render.filter_size = 0.0
+        scene.render.filter_size = EEVEE_FILTER
 
 
 def render_preview(material, out_path, light="front", env=None, engine="cycles", size=128, samples=1,

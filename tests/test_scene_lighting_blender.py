@@ -125,8 +125,32 @@ def test_scene_lights_units_and_visibility():
     assert p.color == pytest.approx((100.0 / (4 * math.pi),) * 3) and p.radius == pytest.approx(0.2)
     assert (a.size_x, a.size_y) == pytest.approx((3.0, 0.5))
     assert a.color == pytest.approx((30.0 / (math.pi * 1.5),) * 3)
-    area.data.spread = math.radians(90.0)
-    assert "spread" in lights.scene_lights(scene)[1][0]
+    area.data.spread = math.radians(90.0)  # followed (Cycles' soft-box factor), no warning
+    found, warnings = lights.scene_lights(scene)
+    assert found[2].spread == pytest.approx(math.radians(90.0)) and not warnings
+    assert lights.spread_terms(math.pi) == (1e30, 1e-30)
+    tan_a, norm = lights.spread_terms(math.radians(90.0))  # power kept: ∫ factor cos dω over the cone = π
+    t = np.linspace(0.0, math.radians(45.0), 20001)
+    assert np.trapezoid(np.maximum((tan_a - np.tan(t)) * norm, 0) * np.cos(t) * np.sin(t), t) * 2 * math.pi == \
+        pytest.approx(math.pi, rel=1e-4)
+    area.data.spread = 0.0
+    found, warnings = lights.scene_lights(scene)
+    assert [light.name for light in found] == [sun.name, point.name]
+    assert len(warnings) == 1 and area.name in warnings[0] and "spread" in warnings[0]
+    area.data.spread = math.pi
+    # a light's node tree: a constant Emission is followed, anything else named in a warning
+    if sun.data.node_tree is None:
+        sun.data.use_nodes = True  # Blender 4.5 (5.x uses a light's tree whenever there is one)
+    emit = next(n for n in sun.data.node_tree.nodes if n.bl_idname == "ShaderNodeEmission")
+    emit.inputs["Strength"].default_value = 2.0
+    emit.inputs["Color"].default_value = (0.5, 1.0, 1.0, 1.0)
+    found, warnings = lights.scene_lights(scene)
+    assert found[0].color == pytest.approx((2.0, 2.0, 1.0)) and not warnings
+    value = sun.data.node_tree.nodes.new("ShaderNodeValue")
+    sun.data.node_tree.links.new(value.outputs[0], emit.inputs["Strength"])
+    found, warnings = lights.scene_lights(scene)
+    assert found[0].color == pytest.approx((2.0, 1.0, 0.5))
+    assert len(warnings) == 1 and sun.name in warnings[0] and "node tree" in warnings[0]
 
 
 def test_each_light_type_against_exact_values(lambert_image, tmp_path):
@@ -168,6 +192,16 @@ def test_each_light_type_against_exact_values(lambert_image, tmp_path):
     got = render(scene, tmp_path / "area.exr", 64)
     assert got.mean() == pytest.approx(want.mean(), rel=0.01)
     assert np.abs(got - want).max() < 0.05 * want.max()
+    wide = want
+    area = scene.objects[f"{scene.name} AREA"]
+    area.data.spread = math.radians(50.0)  # Cycles' soft-box spread: narrower and brighter below
+    sync.sync_scene(scene)
+    got = render(scene, tmp_path / "area_s.exr", 256)  # (uniform on the light: noisier than Cycles' clamped area)
+    scene.objects[f"{scene.name} Plane"].data.materials[0] = diffuse("Exact diffuse")
+    want = render(scene, tmp_path / "area_sd.exr", 256)
+    assert want.max() > 1.2 * wide.max() and want.min() < 0.5 * wide.min()
+    assert got.mean() == pytest.approx(want.mean(), rel=0.02)
+    assert np.abs(got - want).mean() < 0.02 * want.max() and np.abs(got - want).max() < 0.15 * want.max()
 
 
 def test_world_capture_of_a_rotated_environment_texture():
@@ -345,7 +379,8 @@ test_scene.render_test_scene(scene, out, engine="eevee", samples=16)
 
 @needs_raycast
 def test_eevee_against_the_scene_reference_in_subprocess(tmp_path):
-    """EEVEE (screen-space Raycast shadows), 16 samples: the test scene with every light."""
+    """EEVEE (screen-space Raycast shadows), 16 samples: the test scene with every light; the
+    estimate converges (set_engine keeps EEVEE's sub-pixel jitter, so the random numbers change)."""
     out = tmp_path / "eevee.exr"
     proc = subprocess.run([sys.executable, "-c", EEVEE_SCRIPT, str(tmp_path), str(out)], capture_output=True,
                           text=True, timeout=600)
@@ -354,7 +389,7 @@ def test_eevee_against_the_scene_reference_in_subprocess(tmp_path):
     ref, masks = sr.render_scene(models.tabulate(models.demo_materials()["metal_brushed_steel"]), ts)
     got, plane = read(out), masks["plane"]
     value = 10 * np.log10(ref[plane].max() ** 2 / np.mean((got[plane] - ref[plane]) ** 2))
-    assert value >= 25.0, f"EEVEE: {value:.1f} dB"
+    assert value >= 30.0, f"EEVEE: {value:.1f} dB"  # issue 11's EEVEE bound (29.3 dB with EEVEE's filter at 0)
     sun_only, _ = sr.render_scene(sr.lambertian((RHO,) * 3), replace(ts, point_intensity=BLACK, env=None))
     shadow = plane & (sun_only[..., 0] == 0)  # where the ball hides the sun
     assert shadow.sum() >= 5
@@ -447,6 +482,7 @@ def test_saved_file_renders_headless_with_handlers(lambert_image, tmp_path):
     scene.world = new_world("Headless grey")
     scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.2, 0.2, 0.2, 1.0)
     sync.sync_material(mat, scene)
+    scene.cycles.samples = 16  # the headless render's samples: the same noise as the render here
     blend = tmp_path / "headless.blend"
     bpy.data.libraries.write(str(blend), {scene}, fake_user=True)
     point.data.energy = 200.0

@@ -119,14 +119,14 @@ def test_median_cut_points_as_the_world(ts, blender_scene, folder, reference):
     assert psnr(pixels, ref, masks["plane"]) >= 33.0
 
 
-@pytest.mark.parametrize("kind", ["SPOT", "AREA"])
-def test_spot_and_area_lights_as_cycles_does(folder, kind):
+@pytest.mark.parametrize("kind,spread", [("SPOT", None), ("AREA", None), ("AREA", 60.0)])
+def test_spot_and_area_lights_as_cycles_does(folder, kind, spread):
     """A Lambertian table in OSL against Cycles' Diffuse BSDF under a spot (cone, blend) and an
-    area light (rectangle, sampled), with the ball's shadow."""
+    area light (rectangle, sampled; 180° or Cycles' soft-box spread), with the ball's shadow."""
     ts = sr.TestScene(size=32, sun_irradiance=(0, 0, 0), point_intensity=(0, 0, 0))
     rho = (0.7, 0.5, 0.3)
     scene = test_scene.build_test_scene(ts, test_scene.diffuse_material("Test Scene Lambert", rho), folder,
-                                        name=f"Test Scene {kind}")
+                                        name=f"Test Scene {kind} {spread}")
     from mathutils import Euler, Matrix
     data = bpy.data.lights.new(f"Test {kind}", kind)
     data.energy = 200.0
@@ -134,6 +134,8 @@ def test_spot_and_area_lights_as_cycles_does(folder, kind):
         data.spot_size, data.spot_blend, data.shadow_soft_size = math.radians(50.0), 0.4, 0.0
     else:
         data.shape, data.size, data.size_y = "RECTANGLE", 1.2, 0.6
+        if spread is not None:
+            data.spread = math.radians(spread)
     obj = bpy.data.objects.new(f"Test {kind}", data)
     scene.collection.objects.link(obj)
     for other in scene.objects:
@@ -151,6 +153,8 @@ def test_spot_and_area_lights_as_cycles_does(folder, kind):
     plane = sr.render_scene(sr.lambertian(rho), ts)[1]["plane"]
     assert cycles[plane].max() > 0.05
     assert psnr(pixels, cycles, plane) >= 38.0
+    if spread is not None:
+        assert found[0].spread == pytest.approx(math.radians(spread))
 
 
 def test_light_tables_are_named_by_content(ts, folder):
@@ -161,14 +165,15 @@ def test_light_tables_are_named_by_content(ts, folder):
     os.mkdir(sub)
     first = osl.set_scene_lights(node, [sun], scaled_world(ts), folder=sub)
     assert len(first) == 3 and node.inputs["SceneLightCount"].default_value == 1
-    assert node.inputs["EnvRegionCount"].default_value > 100
+    pool_size = node.inputs["EnvPoolSize"].default_value  # the world drawn by energy (nodes.world_pool)
+    assert pool_size == 4 * 32 * 16 and node.inputs["EnvRegionCount"].default_value == 0
     stamp = [os.stat(p).st_mtime_ns for p in first]
     assert osl.set_scene_lights(node, [sun], scaled_world(ts), folder=sub) == first
     assert [os.stat(p).st_mtime_ns for p in first] == stamp  # nothing rewritten
     brighter = lights.SceneLight("Sun", "SUN", (2.0, 2.0, 2.0), (0, 0, 0), (0.0, 0.0, -1.0), 0.0)
     second = osl.set_scene_lights(node, [brighter], None, folder=sub)
     assert len(second) == 1 and second[0] != first[0]
-    assert node.inputs["EnvRegionCount"].default_value == 0 and node.inputs["EnvMap"].default_value == ""
+    assert node.inputs["EnvPoolSize"].default_value == 0 and node.inputs["EnvMap"].default_value == ""
     osl.clear_scene_lights(node)
     assert node.inputs["SceneLightCount"].default_value == 0
     with pytest.raises(BRDFSlicesError, match="EnvironmentMap"):

@@ -353,25 +353,17 @@ class HalfVectorOperator:
         """
         if not self._segments:
             return frozenset()
-        if self._stacked is None:  # every prediction as one gather
-            self._checked = {seg[0] for seg in self._segments if seg[1] == "isotropic"}
-            width = max(seg[3].shape[1] for seg in self._segments)
-            pad = lambda x: np.pad(x, ((0, 0), (0, width - x.shape[1])))
-            starts = np.cumsum([0] + [seg[2].size for seg in self._segments])[:-1]
-            cat = lambda j: np.concatenate([pad(seg[j]) for seg in self._segments])
-            self._stacked = (starts, np.concatenate([seg[2] for seg in self._segments]), cat(3), cat(4))
-        starts, left, idx, w = self._stacked
-        err = np.add.reduceat((np.einsum("pk,pkc->pc", w, samples[idx]) - samples[left]) ** 2, starts).sum(axis=1)
-        own, alt = {}, {}
-        for (key, rule, _, _, _), e in zip(self._segments, err):
-            if rule is None:
-                own.setdefault(key, []).append(e)
-            else:
-                alt.setdefault((key, rule), []).append((len(own[key]) - 1, e))
+        if self._stacked is None:
+            self._stack_segments()
+        starts, left, idx, w, groups, members, own, group_starts = self._stacked
+        values = np.ascontiguousarray(np.asarray(samples, dtype=np.float64).T)   # channel-major (C, N)
+        miss = np.einsum("pk,cpk->cp", w, np.take(values, idx, axis=1)) - np.take(values, left, axis=1)
+        err = np.add.reduceat(miss * miss, starts, axis=1).sum(axis=0)
+        # per (subspace, rule): the alternative's error and the half-vector rows' on the same slices
+        alt, mine = np.add.reduceat(err[members], group_starts), np.add.reduceat(err[own], group_starts)
         chosen = {}
-        for (key, rule), entries in alt.items():
-            mine = sum(own[key][k] for k, _ in entries)
-            if sum(e for _, e in entries) < self.ratios[rule] * mine and chosen.get(key) != "isotropic":
+        for (key, rule), e, e_own in zip(groups, alt.tolist(), mine.tolist()):
+            if e < self.ratios[rule] * e_own and chosen.get(key) != "isotropic":
                 chosen[key] = rule
         # the front view of θi = θv (|φi − φv| ≤ front_band) by the isotropic rule where the
         # neighbouring subspaces (a−1, a) and (a, a+1) that were checked all chose it
@@ -381,6 +373,28 @@ class HalfVectorOperator:
             if votes and all(votes):
                 chosen[key] = "front"
         return frozenset(chosen.items())
+
+    def _stack_segments(self):
+        """Every left-out prediction as one gather: (segment starts, left-out samples, idx, w,
+        [(key, rule)], the segments of each (key, rule) one after another, the half-vector
+        segment of the same slice for each, where each (key, rule) starts)."""
+        segs = self._segments
+        self._checked = {seg[0] for seg in segs if seg[1] == "isotropic"}
+        width = max(seg[3].shape[1] for seg in segs)
+        pad = lambda x: np.pad(x, ((0, 0), (0, width - x.shape[1])))
+        starts = np.cumsum([0] + [seg[2].size for seg in segs])[:-1]
+        cat = lambda j: np.concatenate([pad(seg[j]) for seg in segs])
+        own_of, groups, last = np.arange(len(segs)), {}, -1
+        for k, (key, rule, _, _, _) in enumerate(segs):
+            if rule is None:
+                last = k
+            else:
+                own_of[k] = last
+                groups.setdefault((key, rule), []).append(k)
+        members = np.concatenate([np.array(m) for m in groups.values()])
+        group_starts = np.cumsum([0] + [len(m) for m in groups.values()])[:-1]
+        self._stacked = (starts, np.concatenate([seg[2] for seg in segs]), cat(3), cat(4), list(groups), members,
+                         own_of[members], group_starts)
 
     def _checked_choices(self, choices):
         """``choices`` as :meth:`choices` returns them, each rule one this operator has for

@@ -117,12 +117,14 @@ class SparseRows:
         for c, s in enumerate(samples_t):
             o = out[c]
             for rows, idx, w in groups:
-                if w is None:
-                    v = s[idx[0]]
-                else:
-                    v = w[0] * s[idx[0]]
+                v = np.take(s, idx[0])    # np.take: a gather several times faster than s[idx]
+                if w is not None:
+                    v *= w[0]
+                    term = np.empty_like(v)
                     for k in range(1, idx.shape[0]):
-                        v += w[k] * s[idx[k]]
+                        np.take(s, idx[k], out=term, mode="clip")   # (in range: no buffering)
+                        term *= w[k]
+                        v += term
                 if rows is None:
                     out[c] = v
                 else:

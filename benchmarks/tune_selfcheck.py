@@ -17,7 +17,9 @@ Prints per set the prediction error's mean (bias), standard deviation (spread) a
 materials fall inside the ±, a per-material table of the default method and the constants.
 ``--geometries`` fits the default method's ``CALIBRATION_OTHER`` per geometry class on the tuning
 and demo sets (``on-grid``: α = β = 90° and α = 135°, β = 45°; ``off-grid``: 37 samples per slice)
-and reports every set there.
+and reports every set there.  ``--time`` only times the default method's self-check of the demo
+fabric (UTIA plan): the first measurement of the geometry, with every cache empty, and a second
+measurement of the same geometry (another material), its reconstruction passed in as the panel does.
 """
 
 import argparse
@@ -25,6 +27,7 @@ import math
 import os
 import re
 import sys
+import time
 
 import numpy as np
 
@@ -95,7 +98,10 @@ def main():
     parser.add_argument("--write", action="store_true",
                         help="rewrite the constants in selfcheck.py, docs/selfcheck-calibration.txt and docs/accuracy.md")
     parser.add_argument("--geometries", action="store_true")
+    parser.add_argument("--time", action="store_true", help="only time the self-check (module docstring)")
     args = parser.parse_args()
+    if args.time:
+        return timing()
     methods = [m for m in args.methods.split(",") if m]
     names = list(dict.fromkeys(TUNING_SETS + tuple(w for w in args.sets.split(",") if w)))
     full = set(methods) == set(METHODS) and set(names) == set(TUNING_SETS + REPORT_SETS)
@@ -166,6 +172,19 @@ def main():
         say(constants["CALIBRATION_OTHER"])
     if args.write:
         write(constants, tables_md, out if full and args.geometries else None)
+
+
+def timing():
+    from brdf_slices.core import models
+    ms = []
+    for model in (models.demo_fabric(), models.demo_materials()["metal_brushed_steel"]):
+        m = simulate(models.tabulate(model))
+        rec = reconstruct(m)
+        start = time.perf_counter()
+        selfcheck(m, reconstruction=rec)
+        ms.append(1000 * (time.perf_counter() - start))
+    print(f"{DEFAULT_METHOD} self-check, UTIA plan: first measurement of the geometry {ms[0]:.0f} ms "
+          f"(the shifted geometries' operators prepared), the next {ms[1]:.0f} ms")
 
 
 def write(constants, tables_md, text):

@@ -150,6 +150,14 @@ class SampleSlices:
         self.coarse = self.pad[:, ::self.stride]
 
 
+def _product(a, b):
+    """a @ b in blocks of rows small enough for one BLAS thread (see ``BLAS_WORK``)."""
+    step = max(1, BLAS_WORK // max(1, a.shape[1] * b.shape[1]))
+    if a.shape[0] <= step:
+        return a @ b
+    return np.concatenate([a[k:k + step] @ b for k in range(0, a.shape[0], step)])
+
+
 def _rigid_scores(p, s, rows, sig):
     """(D², sample, swapped) of the nearest sample of each rigid slice in ``rows`` (P, R).
 
@@ -170,7 +178,7 @@ def _rigid_scores(p, s, rows, sig):
                             np.concatenate([np.zeros((5, 2 * g0.size)), kk], axis=1)])
     left = np.concatenate([h_p[:, :2], wi_p[:, :2], wv_p[:, :2], h_p[:, 2:], wi_p[:, 2:], wv_p[:, 2:],
                            g_p[:, None], g_p[:, None] ** 2], axis=1)
-    out = left @ right
+    out = _product(left, right)
     n_c = g0.size
     z_re, z_im = out[:, :n_c], out[:, n_c:2 * n_c]
     k = out[:, 2 * n_c:] + (ch + 2 * cw + de / se ** 2 + g0 ** 2 / sd ** 2)[None, :]

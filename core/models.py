@@ -71,6 +71,21 @@ def _positive(value, name):
     return value
 
 
+def _finite(value, name):
+    value = float(value)
+    if not math.isfinite(value):
+        raise BRDFSlicesError(f"{name} must be a finite number, got {value!r}")
+    return value
+
+
+def _half_vector(ix, iy, iz, vx, vy, vz, above):
+    """The unit half vector (hx, hy, hz) and the fibre-lobe denominator 4 (h·ωi) max(cos θi,
+    cos θv) = 2 |ωi + ωv| max(cos θi, cos θv) (unit directions; 1 where not ``above``)."""
+    hx, hy, hz = ix + vx, iy + vy, iz + vz
+    norm = np.where(above, np.sqrt(hx * hx + hy * hy + hz * hz), 1.0)
+    return hx / norm, hy / norm, hz / norm, 2 * norm * np.where(above, np.maximum(iz, vz), 1.0)
+
+
 def _set(obj, name, value):
     object.__setattr__(obj, name, value)
 
@@ -261,11 +276,7 @@ class Fabric:
 
     def evaluate(self, wi, wv):
         ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
-        hx, hy, hz = ix + vx, iy + vy, iz + vz
-        norm = np.where(above, np.sqrt(hx * hx + hy * hy + hz * hz), 1.0)
-        hx, hy = hx / norm, hy / norm
-        # 4 (h·ωi) = 2 |ωi + ωv| for unit directions
-        denominator = 2 * norm * np.where(above, np.maximum(iz, vz), 1.0)
+        hx, hy, _, denominator = _half_vector(ix, iy, iz, vx, vy, vz, above)
         warp = self.fibre_lobe(hx, hy, self.rotation, self.width_warp) / denominator
         weft = self.fibre_lobe(hx, hy, self.rotation + self.axis_angle, self.width_weft) / denominator
         with np.errstate(divide="ignore"):  # log(0) -> -inf -> exp = 0 at normal light and view
@@ -371,10 +382,7 @@ class Fibre:
         for name in ("width", "tt_width"):
             _set(self, name, _positive(getattr(self, name), f"Fibre {name}"))
         for name in ("shift", "rotation", "axis_angle", "weft_fraction"):
-            value = float(getattr(self, name))
-            if not math.isfinite(value):
-                raise BRDFSlicesError(f"Fibre {name} must be a finite number, got {value!r}")
-            _set(self, name, value)
+            _set(self, name, _finite(getattr(self, name), f"Fibre {name}"))
         if not 0.0 <= self.weft_fraction <= 1.0:
             raise BRDFSlicesError(f"Fibre weft_fraction must lie within [0, 1], got {self.weft_fraction!r}")
         _check_energy("Fibre", self.rho_d, self.rho_r, self.rho_tt, self.rho_trt)
@@ -497,10 +505,7 @@ class WovenCloth:
         for name in ("width_warp", "width_weft"):
             _set(self, name, _positive(getattr(self, name), f"WovenCloth {name}"))
         for name in ("bend_warp", "bend_weft", "twist_warp", "twist_weft", "rotation", "axis_angle"):
-            value = float(getattr(self, name))
-            if not math.isfinite(value):
-                raise BRDFSlicesError(f"WovenCloth {name} must be a finite number, got {value!r}")
-            _set(self, name, value)
+            _set(self, name, _finite(getattr(self, name), f"WovenCloth {name}"))
         for name in ("bend_warp", "bend_weft"):
             if not 0.0 <= getattr(self, name) <= 90.0:
                 raise BRDFSlicesError(f"WovenCloth {name} must lie within [0, 90] degrees, got {getattr(self, name)!r}")
@@ -518,15 +523,12 @@ class WovenCloth:
         return total / (n * _fibre_norm(width))
 
     def evaluate(self, wi, wv):
-        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
-        hx, hy, hz = ix + vx, iy + vy, iz + vz
-        norm = np.where(above, np.sqrt(hx * hx + hy * hy + hz * hz), 1.0)
-        hx, hy, hz = hx / norm, hy / norm, hz / norm
-        denominator = 2 * norm * np.where(above, np.maximum(iz, vz), 1.0)  # 4 (h·ωi) max(cos θi, cos θv)
+        directions = _directions(wi, wv)
+        hx, hy, hz, denominator = _half_vector(*directions)
         warp = self.yarn_lobe(hx, hy, hz, self.rotation, self.width_warp, self.bend_warp, self.twist_warp)
         weft = self.yarn_lobe(hx, hy, hz, self.rotation + self.axis_angle, self.width_weft, self.bend_weft,
                               self.twist_weft)
-        return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_warp, warp / denominator),
+        return _combine(directions[-1], np.asarray(self.rho_d) / math.pi, (self.rho_warp, warp / denominator),
                         (self.rho_weft, weft / denominator))
 
 
@@ -561,10 +563,7 @@ class Velvet:
             _set(self, name, _rgb(getattr(self, name), f"Velvet {name}"))
         _set(self, "sheen_exponent", _positive(self.sheen_exponent, "Velvet sheen_exponent"))
         for name in ("pile_tilt", "rotation"):
-            value = float(getattr(self, name))
-            if not math.isfinite(value):
-                raise BRDFSlicesError(f"Velvet {name} must be a finite number, got {value!r}")
-            _set(self, name, value)
+            _set(self, name, _finite(getattr(self, name), f"Velvet {name}"))
         if not 0.0 <= self.pile_tilt < 90.0:
             raise BRDFSlicesError(f"Velvet pile_tilt must lie within [0, 90) degrees, got {self.pile_tilt!r}")
         _check_energy("Velvet", self.rho_d, self.rho_sheen)
@@ -584,12 +583,10 @@ class Velvet:
             return np.exp(0.5 * k * np.log(np.clip(1 - hp * hp, 0, None))) / norm
 
     def evaluate(self, wi, wv):
-        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
-        hx, hy, hz = ix + vx, iy + vy, iz + vz
-        norm = np.where(above, np.sqrt(hx * hx + hy * hy + hz * hz), 1.0)
-        denominator = 2 * norm * np.where(above, np.maximum(iz, vz), 1.0)  # 4 (h·ωi) max(cos θi, cos θv)
-        sheen = self.sheen(hx / norm, hy / norm, hz / norm) / denominator
-        return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_sheen, sheen))
+        directions = _directions(wi, wv)
+        hx, hy, hz, denominator = _half_vector(*directions)
+        sheen = self.sheen(hx, hy, hz) / denominator
+        return _combine(directions[-1], np.asarray(self.rho_d) / math.pi, (self.rho_sheen, sheen))
 
 
 @dataclass(frozen=True)

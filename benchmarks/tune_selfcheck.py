@@ -5,7 +5,7 @@ the calibration feeds: the ``CALIBRATION`` and ``CALIBRATION_OTHER`` lines of se
 ``docs/selfcheck-calibration.txt`` (this script's whole output) and the generated tables of
 docs/accuracy.md's "Self-check" section (between its ``<!-- selfcheck:NAME -->`` markers).
 ``--methods halfvector --sets tuning,demo`` is the quick mode for trying changes (nothing is
-written unless ``--write``, and a partial run writes only what it computed).
+written unless ``--write``; a partial run writes only the constants it fitted, never the docs).
 
 The offset of each method is the mean of (true − bootstrap) over the tuning and demo sets, its
 ± the largest prediction error there less ``WIDENING`` × the material's bootstrap disagreement
@@ -39,7 +39,7 @@ from brdf_slices.core.reconstruct import DEFAULT_METHOD, METHODS, reconstruct, s
 from brdf_slices.core.slices import simulate  # noqa: E402
 
 selfcheck_module = sys.modules["brdf_slices.core.reconstruct.selfcheck"]  # the package exports the function
-SELFCHECK = selfcheck_module.__file__
+SELFCHECK = os.path.realpath(selfcheck_module.__file__)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TEXT = os.path.join(ROOT, "docs", "selfcheck-calibration.txt")
 ACCURACY = os.path.join(ROOT, "docs", "accuracy.md")
@@ -171,7 +171,7 @@ def main():
             f'"{kind}": {{"{DEFAULT_METHOD}": ({o}, {u})}}' for kind, (o, u) in fitted.items()) + "}"
         say(constants["CALIBRATION_OTHER"])
     if args.write:
-        write(constants, tables_md, out if full and args.geometries else None)
+        write(constants, tables_md if full and args.geometries else None, out)
 
 
 def timing():
@@ -188,28 +188,30 @@ def timing():
 
 
 def write(constants, tables_md, text):
-    """The constants into selfcheck.py, the tables into docs/accuracy.md (between markers) and,
-    for a full run, the output into docs/selfcheck-calibration.txt."""
+    """The constants into selfcheck.py and, for a full run (``tables_md`` given), the tables into
+    docs/accuracy.md (between markers) and the output ``text`` into docs/selfcheck-calibration.txt;
+    every file is checked before any is written."""
     source = open(SELFCHECK, encoding="utf-8").read()
     for name, line in constants.items():
-        source = re.sub(r"^" + name + r" = \{.*?\}\n", lambda _: line + "\n", source, count=1, flags=re.S | re.M)
-    with open(SELFCHECK, "w", encoding="utf-8") as f:
-        f.write(source)
-    print(f"written to {SELFCHECK}")
-    doc = open(ACCURACY, encoding="utf-8").read()
-    for name, lines in tables_md.items():
-        begin, end = f"<!-- selfcheck:{name} -->\n", f"<!-- /selfcheck:{name} -->"
-        if begin not in doc or end not in doc:
-            raise SystemExit(f"{ACCURACY}: the markers {begin.strip()} ... {end} are missing")
-        head, rest = doc.split(begin, 1)
-        doc = head + begin + "\n".join(lines) + "\n" + end + rest.split(end, 1)[1]
-    with open(ACCURACY, "w", encoding="utf-8") as f:
-        f.write(doc)
-    print(f"written to {ACCURACY}")
-    if text is not None:
-        with open(TEXT, "w", encoding="utf-8") as f:
-            f.write("\n".join(text).lstrip("\n") + "\n")
-        print(f"written to {TEXT}")
+        source, found = re.subn(r"^" + name + r" = \{.*?\}\n", lambda _: line + "\n", source, count=1,
+                                flags=re.S | re.M)
+        if not found:
+            raise SystemExit(f"{SELFCHECK}: no line {name} = {{...}} to rewrite")
+    files = {SELFCHECK: source}
+    if tables_md is not None:
+        doc = open(ACCURACY, encoding="utf-8").read()
+        for name, lines in tables_md.items():
+            begin, end = f"<!-- selfcheck:{name} -->\n", f"<!-- /selfcheck:{name} -->"
+            if begin not in doc or end not in doc:
+                raise SystemExit(f"{ACCURACY}: the markers {begin.strip()} ... {end} are missing")
+            head, rest = doc.split(begin, 1)
+            doc = head + begin + "\n".join(lines) + "\n" + end + rest.split(end, 1)[1]
+        files[ACCURACY] = doc
+        files[TEXT] = "\n".join(text).lstrip("\n") + "\n"
+    for path, content in files.items():
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(content)
+        print(f"written to {path}")
 
 
 if __name__ == "__main__":

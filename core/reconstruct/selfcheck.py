@@ -30,8 +30,14 @@ is smoother than the truth; a per-method offset measured on the tuning and demo 
 (``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the largest
 prediction error there (less the widening) is the stated ±.
 
-The older leave-one-slice-out figure is still reported as ``held_out_psnr_db`` (a near lower
-bound, slices predicted from the rest with the method's own rule):
+Blind spot: structure that no slice crossed and that R therefore lacks is invisible to the
+bootstrap (R is consistent with its own interpolation).  On the unseen woven cloths and a rough
+GGX plastic the error sits just off the mirror configuration at grazing θi = θv, where one
+azimuth step moves the half vector by ~14°, and the prediction is 5–8 dB optimistic
+(docs/accuracy.md).
+
+The older leave-one-slice-out figure is still reported as ``held_out_psnr_db`` (often below the
+truth, not always: docs/accuracy.md; slices predicted from the rest with the method's own rule):
 
 * ``halfvector``: the same Shepard rows (:func:`.halfvector.neighbour_rows`), over all samples
   except the left-out slice;

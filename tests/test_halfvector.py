@@ -202,11 +202,14 @@ def test_rigid_scores_of_turned_points_are_shared():
         h = nb.half_vectors(wi_p, wv_p)
         p = (h, wi_p, wv_p, nb.theta_d_feature(wi_p, h, "angle"), (np.radians(35.0), np.radians(45.0)))
         rows, sig = np.array([0, 2]), (0.05, 0.5, 0.07, 2.0)
-        direct, turned = nb._rigid_scores(p, s, rows, sig), nb._rigid_scores_turned(p, s, rows, sig, wi_p, wv_p)
+        direct = nb._rigid_scores(p, s, rows, sig)
+        d2, at = nb._rigid_scores_turned(p, s, rows, sig, wi_p, wv_p)
+        pts, cols = (a.ravel() for a in np.meshgrid(np.arange(60), np.arange(2), indexing="ij"))
+        turned = (d2,) + at(pts, cols)
         assert np.allclose(direct[0], turned[0], rtol=1e-12, atol=1e-9)
-        assert np.allclose(direct[3], turned[3], rtol=0, atol=1e-12)       # offsets along the slice
-        for k in (1, 2, 4):                                                 # samples, orders, positions
-            assert np.array_equal(direct[k], turned[k])
+        assert np.allclose(direct[3][pts, cols], turned[3], rtol=0, atol=1e-12)   # offsets along the slice
+        for k in (1, 2, 4):                                                         # samples, orders, positions
+            assert np.array_equal(direct[k][pts, cols], turned[k])
     assert len(nb._turned_copies(wi_p, wv_p)[0]) == 3
 
 

@@ -226,20 +226,27 @@ def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p):
     its D² to P with the slice turned by −ρ (D² is invariant under rotations about the
     normal), so on a uniform slice whose sample step divides ρ the nearest sample moves by
     ρ/step and its D², order and offset stay.  Scored once per configuration (per φi − φv on a
-    grid); the direct scores where the steps do not divide."""
+    grid); the direct scores where the steps do not divide.  Returns D² (P, R) and a function
+    (points, columns) -> (sample, swapped, offset, position) for the entries asked for."""
     copies = _turned_copies(wi_p, wv_p)
     n = s.r_count[rows]
-    if copies is None or not np.all(s.r_uniform_arr[rows] | (n == 1)):
-        return _rigid_scores(p, s, rows, sig)
-    base, group, rho = copies
-    steps = (rho - rho[base][group])[:, None] * (n / (2 * np.pi))[None, :]
-    shift = np.rint(steps)
-    if np.max(np.abs(steps - shift), initial=0.0) > 1e-6:
-        return _rigid_scores(p, s, rows, sig)
-    h_p, wi, wv, g_p, e_p = p
-    d2, _, better, offset, pos = _rigid_scores((h_p[base], wi[base], wv[base], g_p[base], e_p), s, rows, sig)
-    pos = (pos[group] + shift.astype(np.intp)) % n[None, :]
-    return d2[group], s.r_pad[rows[None, :], pos], better[group], offset[group], pos
+    if copies is not None and np.all(s.r_uniform_arr[rows] | (n == 1)):
+        base, group, rho = copies
+        counts = np.unique(n)
+        steps = (rho - rho[base][group])[:, None] * (counts / (2 * np.pi))[None, :]
+        if np.max(np.abs(steps - np.rint(steps)), initial=0.0) <= 1e-6:
+            h_p, wi, wv, g_p, e_p = p
+            d2, _, better, offset, pos = _rigid_scores((h_p[base], wi[base], wv[base], g_p[base], e_p), s, rows, sig)
+            turn = rho - rho[base][group]
+
+            def at(pts, cols):
+                q = group[pts]
+                shift = np.rint(turn[pts] * (n[cols] / (2 * np.pi))).astype(np.intp)
+                moved = (pos[q, cols] + shift) % n[cols]
+                return s.r_pad[rows[cols], moved], better[q, cols], offset[q, cols], moved
+            return d2[group], at
+    d2, idx, better, offset, pos = _rigid_scores(p, s, rows, sig)
+    return d2, lambda pts, cols: (idx[pts, cols], better[pts, cols], offset[pts, cols], pos[pts, cols])
 
 
 def _general_scores(p, s, rows, sig):
@@ -350,13 +357,10 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     rigid_rows = np.flatnonzero(cand[:n_rigid])
     general_rows = np.flatnonzero(cand[n_rigid:])
     d2 = np.empty((n_p, rigid_rows.size + general_rows.size))
-    idx = np.full(d2.shape, -1, dtype=np.intp)
-    swapped = np.zeros(d2.shape, dtype=bool)
     if rigid_rows.size:
-        d2[:, :rigid_rows.size], idx[:, :rigid_rows.size], swapped[:, :rigid_rows.size], r_off, r_pos = \
-            _rigid_scores_turned(p, s, rigid_rows, sig, wi_p, wv_p)
+        d2[:, :rigid_rows.size], rigid_at = _rigid_scores_turned(p, s, rigid_rows, sig, wi_p, wv_p)
     if general_rows.size:
-        d2[:, rigid_rows.size:], table, swapped[:, rigid_rows.size:] = _general_scores(p, s, general_rows, sig)
+        d2[:, rigid_rows.size:], table, general_swapped = _general_scores(p, s, general_rows, sig)
     if exclude_points is not None:
         labels = s.labels[np.concatenate([rigid_rows, n_rigid + general_rows])]
         d2[exclude_points[:, None] == labels[None, :]] = np.inf
@@ -371,21 +375,22 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
         best = rounded.argmin(axis=1)
         chosen[:, slot] = by_label[best]
         rounded[rows, best] = np.inf
-    near = np.take_along_axis(idx, chosen, axis=1)
-    order = np.take_along_axis(swapped, chosen, axis=1)
     general = chosen >= rigid_rows.size
-    # along the slice: the second sample on the side of the continuous minimum and its share
-    other = near.copy()
-    share = np.zeros(near.shape)
+    # the chosen samples, their order and, along the slice, the second sample on the side of the
+    # continuous minimum and its share
+    near, other = np.empty(chosen.shape, dtype=np.intp), np.empty(chosen.shape, dtype=np.intp)
+    order, share = np.empty(chosen.shape, dtype=bool), np.zeros(chosen.shape)
     if general.any():
         pts, slot = np.nonzero(general)
+        cols = chosen[pts, slot] - rigid_rows.size
+        order[pts, slot] = general_swapped[pts, cols]
         near[pts, slot], other[pts, slot], share[pts, slot] = _general_samples(
-            s, general_rows, table, pts, chosen[pts, slot] - rigid_rows.size, order[pts, slot])
+            s, general_rows, table, pts, cols, order[pts, slot])
     if rigid_rows.size and not general.all():
         pts, slot = np.nonzero(~general)
         col = chosen[pts, slot]
         j = rigid_rows[col]
-        off, pos = r_off[pts, col], r_pos[pts, col]
+        near[pts, slot], order[pts, slot], off, pos = rigid_at(pts, col)
         n = s.r_count[j]
         step_to = (pos + np.where(off >= 0, 1, -1)) % n
         gap = np.abs(np.mod(s.r_angles_pad[j, step_to] - s.r_angles_pad[j, pos] + np.pi,

@@ -93,6 +93,12 @@ def draw_lighting(layout, mat):
         box = layout.box()
         box.label(text="No shadows: the node group needs Blender 5.1+", icon='ERROR')
         box.label(text="(Raycast node). Use the OSL shader for shadows.")
+    import bpy
+    from ..shading import sync
+    if bpy.context.scene is not None and sync.render_advice(bpy.context.scene, [mat]):
+        box = layout.box()
+        box.label(text="EEVEE Filter Size 0: the noise never averages out", icon='ERROR')
+        box.label(text="Set Render > Film > Filter Size above 0 (e.g. 0.01 px).")
 
 
 class BRDFSLICES_PT_material(Panel):

@@ -21,7 +21,8 @@ import sys
 
 from ..core.errors import BRDFSlicesError
 
-__all__ = ["scene_materials", "sync_scene", "sync_material", "register", "unregister", "last_warnings"]
+__all__ = ["scene_materials", "sync_scene", "sync_material", "register", "unregister", "last_warnings",
+           "render_advice"]
 
 _STATE = {"busy": False, "warned": set(), "pending": set(), "last_world": {}, "warnings": []}
 _DEBOUNCE = 0.4  # seconds between a world edit and its capture
@@ -87,9 +88,24 @@ def sync_scene(scene, capture=True, materials=None):
     return mats
 
 
+def render_advice(scene, mats=None):
+    """Render settings of ``scene`` that keep its node-group materials from converging, as
+    one-line advice (the render command and the panel show it; the user's settings are left as
+    they are): EEVEE with a Filter Size of 0 has no sub-pixel jitter, so every sample repeats the
+    node group's random numbers (a White Noise of the position) and the noise never averages out
+    (measured: 29.3 dB at 16, 64 and 256 samples; 40 dB at 16 with 0.01 px, docs/scene-bench.md)."""
+    from . import material
+    mats = scene_materials(scene) if mats is None else mats
+    nodes_mats = [m for m in mats if material.uses_scene_lighting(m) and m.get("brdf_slices_shader", "nodes") == "nodes"]
+    if not nodes_mats or not scene.render.engine.startswith("BLENDER_EEVEE") or scene.render.filter_size > 0.0:
+        return []
+    return [f"scene {scene.name!r}: EEVEE's Film > Filter Size is 0, so the noise of the BRDF Slices node group "
+            "never averages out; set it above 0 (0.01 px keeps the pixel's centre)"]
+
+
 def _sync(scene, mats, capture, lights, material):
     found, warnings = lights.scene_lights(scene)
-    for text in warnings:
+    for text in warnings + render_advice(scene, mats):
         _warn(text)
     env = _world(scene, capture)
     if not found and env is None:  # (KEEP_WORLD: the materials still hold a world)

@@ -397,6 +397,46 @@ def test_eevee_against_the_scene_reference_in_subprocess(tmp_path):
         assert image[shadow].mean() < 0.7 * image[plane & ~shadow].mean()
 
 
+def test_eevee_with_a_zero_filter_size_is_named(lambert_image):
+    """EEVEE with Film > Filter Size 0 never averages the node group's noise: the sync warns
+    (naming the scene) and the panel says what to set; the user's setting is left as it is."""
+    from brdf_slices.operators import panel
+    from brdf_slices.shading.scene import engine_id
+    mat = material.build_material("Scene EEVEE advice", lambert_image)
+    scene = overhead_scene("Advice", mat)
+    add_light(scene, "SUN", energy=1.0)
+    scene.render.engine, scene.render.filter_size = engine_id("eevee"), 0.0
+    sync.sync_material(mat, scene)
+    assert [w for w in sync.last_warnings() if "Filter Size" in w and "'Advice'" in w]
+    assert scene.render.filter_size == 0.0
+    scene.render.filter_size = 0.01
+    sync.sync_scene(scene)
+    assert not [w for w in sync.last_warnings() if "Filter Size" in w]
+    scene.render.engine, scene.render.filter_size = "CYCLES", 0.0  # Cycles: its own filter, no advice
+    assert sync.render_advice(scene) == []
+
+    class Layout:
+        def __init__(self):
+            self.lines = []
+
+        def label(self, text="", icon="NONE"):
+            self.lines.append(text)
+
+        def box(self):
+            return self
+
+    context_scene = bpy.context.scene  # the panel reads the context's scene
+    saved = context_scene.render.engine, context_scene.render.filter_size
+    try:
+        for size, named in ((0.0, True), (1.5, False)):
+            context_scene.render.engine, context_scene.render.filter_size = engine_id("eevee"), size
+            layout = Layout()
+            panel.draw_lighting(layout, mat)
+            assert any("Filter Size" in line for line in layout.lines) == named
+    finally:
+        context_scene.render.engine, context_scene.render.filter_size = saved
+
+
 def test_without_raycast_no_shadows_and_the_panel_says_so(lambert_image, monkeypatch):
     """Blender 4.5 has no Raycast node: the scene group is built without visibility and the
     panel points to the OSL shader (simulated here by hiding the node type)."""

@@ -165,6 +165,7 @@ class HalfVectorOperator:
         turn_a = _azimuth_map(grid.phi, grid.phi + 180.0)
         self._half_turn = None if turn is None or turn_a is None else (turn, turn_a)
         self._reflection = reflection(measurement, wi_s, wv_s, group_s)
+        self._orbit_cache = {}
         self._az = az = AzimuthGrid.of(grid)
         self._t = t = np.radians(grid.theta)
         n_t, n_p = t.size, grid.phi.size
@@ -232,33 +233,9 @@ class HalfVectorOperator:
           the points searched for the mirror and the turn (not through the mirror, which swaps
           the orders of tied samples).
         """
-        n_p = self.grid.phi.size
-        i, j = np.divmod(np.arange(n_p * n_p), n_p)
-        orbit = [(i, j, False)]
-        if equal is not None:
-            orbit.append((j, i, False))
-        if self._half_turn is not None:
-            orbit += [(self._half_turn[1][a], self._half_turn[1][b], True) for a, b, _ in orbit]
-        codes = np.stack([a * n_p + b for a, b, _ in orbit])
-        pick = codes.argmin(axis=0)
-        source = codes[pick, np.arange(codes.shape[1])]
-        turned = np.array([t for _, _, t in orbit])[pick]
-        own, back = np.unique(source, return_inverse=True)
-        searched, images = own, []
-        if self._reflection is not None and theta_i > 0 and theta_v > 0:
-            # join own points that are reflections of each other (at θi = 0 or θv = 0 a
-            # configuration may be its own reflection under another grid φ: its tied samples
-            # would swap)
-            flip_s, flip_a = self._reflection
-            a, b = np.divmod(own, n_p)
-            images = [(flip_a[a] * n_p + flip_a[b], flip_s)]
-            if self._half_turn is not None:
-                turn_s, turn_a = self._half_turn
-                images.append((flip_a[turn_a[a]] * n_p + flip_a[turn_a[b]], flip_s[turn_s]))
-            cand = np.stack([own] + [c for c, _ in images])
-            cand = np.where(np.isin(cand, own), cand, n_p * n_p)
-            via = cand.argmin(axis=0)
-            searched, again = np.unique(cand[via, np.arange(own.size)], return_inverse=True)
+        # (at θi = 0 or θv = 0 a configuration may be its own reflection under another grid φ:
+        # its tied samples would swap, so no reflection there)
+        turned, back, searched, via, again, images = self._orbits(equal is not None, theta_i > 0 and theta_v > 0)
         phi_i, phi_v, skip = az.phi_i[searched], az.phi_v[searched], np.full(searched.size, -1)
         if loo is not None:  # the leave-one-slice-out points ride along (same elevations)
             phi_i, phi_v, skip = (np.concatenate([x, y]) for x, y in zip((phi_i, phi_v, skip), loo[:3]))
@@ -270,14 +247,51 @@ class HalfVectorOperator:
             self._loo[key] = self._split_loo(*key, loo[3], idx[searched.size:], w[searched.size:])
         if images:
             idx, w = idx[again], w[again]
-            for k, (_, samples) in enumerate(images, start=1):
+            for k, samples in enumerate(images, start=1):
                 idx[via == k] = samples[idx[via == k]]
         idx, w = idx[back], w[back]
-        if turned.any():
+        if turned is not None:
             idx[turned] = self._half_turn[0][idx[turned]]
         if equal is not None and equal is not True:
             idx, w = exact_samples(equal, az, idx, w, equal.sample_index)
         return idx, w
+
+    def _orbits(self, mirror, reflect):
+        """How :meth:`_block_rows` reads a subspace from the points it searches (the same for
+        every subspace of the grid with the same ``mirror`` and ``reflect``, cached):
+        (turned, back, searched, via, again, images).  Point p reads point ``own[back[p]]``,
+        through the half turn where ``turned``; own point q reads ``searched[again[q]]`` through
+        ``images[via[q] − 1]``'s sample map where ``via[q]`` > 0."""
+        key = (mirror, reflect)
+        if key in self._orbit_cache:
+            return self._orbit_cache[key]
+        n_p = self.grid.phi.size
+        i, j = np.divmod(np.arange(n_p * n_p), n_p)
+        orbit = [(i, j, False)]
+        if mirror:
+            orbit.append((j, i, False))
+        if self._half_turn is not None:
+            orbit += [(self._half_turn[1][a], self._half_turn[1][b], True) for a, b, _ in orbit]
+        codes = np.stack([a * n_p + b for a, b, _ in orbit])
+        pick = codes.argmin(axis=0)
+        source = codes[pick, np.arange(codes.shape[1])]
+        turned = np.array([t for _, _, t in orbit])[pick]
+        own, back = np.unique(source, return_inverse=True)
+        searched, via, again, images = own, None, None, []
+        if self._reflection is not None and reflect:  # join own points that are reflections of each other
+            flip_s, flip_a = self._reflection
+            a, b = np.divmod(own, n_p)
+            images = [(flip_a[a] * n_p + flip_a[b], flip_s)]
+            if self._half_turn is not None:
+                turn_s, turn_a = self._half_turn
+                images.append((flip_a[turn_a[a]] * n_p + flip_a[turn_a[b]], flip_s[turn_s]))
+            cand = np.stack([own] + [c for c, _ in images])
+            cand = np.where(np.isin(cand, own), cand, n_p * n_p)
+            via = cand.argmin(axis=0)
+            searched, again = np.unique(cand[via, np.arange(own.size)], return_inverse=True)
+        self._orbit_cache[key] = out = (turned if turned.any() else None, back, searched, via, again,
+                                        [samples for _, samples in images])
+        return out
 
     def _evidence_setup(self, geoms, group_s, az, t, params):
         """The alternatives and the evidence to choose them, per subspace with θi, θv > 0 and

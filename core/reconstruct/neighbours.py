@@ -21,7 +21,9 @@ both orders of every sample (reciprocity).  What makes this fast:
   one float32 matrix product over their samples padded to a common length, laid out (slice,
   sample, point) so that the per-slice minimum is a vectorised elementwise minimum; the
   ``argmin`` is taken for the chosen slices only.  Slices longer than ``COARSE`` samples are
-  scored at a stride and read where a parabola through the coarse scores puts the minimum; a
+  scored at ``LONG`` points (a stride) and read where a parabola through those scores puts the
+  minimum (on the bench's fine grid, 360 samples a slice: 24 points give 39.0 dB on the demo
+  fabric and 48.1 dB on the brushed gold against 38.9 and 47.4 dB at 48 points); a
   point considers its ``MAX_SLICES`` nearest slices in elevation (every slice of the UTIA plan),
   so on dense plans the work per point is that of the UTIA plan.
 * The K nearest slices by their minimum D² (ties to the lower slice number), then D² of the
@@ -36,7 +38,8 @@ import numpy as np
 
 EXACT = 1e-9  # D² below this: the grid point is the sample
 PAD = np.float32(1e30)  # score of padding columns
-COARSE = 48  # samples per general slice scored densely; longer slices are scored at a stride
+COARSE = 48  # general slices up to this many samples are scored at every sample
+LONG = 24  # longer ones at this many (a stride), read where a parabola through them puts the minimum
 MAX_SLICES = 36  # candidate slices per point at most (every slice of the UTIA plan)
 SNAP = 1e-9  # shares along a slice below this read the sample itself
 BLAS_WORK = 1 << 18  # m·n·k of one float32 matrix product: OpenBLAS runs it on one thread
@@ -146,7 +149,7 @@ class SampleSlices:
         for j, m in enumerate(self.general):
             self.pad[j, :m.size] = m
         self.pad_count = np.array([m.size for m in self.general])
-        self.stride = max(1, int(np.ceil(length / COARSE)))
+        self.stride = 1 if length <= COARSE else int(np.ceil(length / LONG))
         self.coarse = self.pad[:, ::self.stride]
 
 

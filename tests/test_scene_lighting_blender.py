@@ -397,6 +397,19 @@ def test_eevee_against_the_scene_reference_in_subprocess(tmp_path):
         assert image[shadow].mean() < 0.7 * image[plane & ~shadow].mean()
 
 
+class PanelLayout:
+    """A stand-in for a panel's layout: collects the label texts (boxes draw into it too)."""
+
+    def __init__(self):
+        self.lines = []
+
+    def label(self, text="", icon="NONE"):  # noqa: ARG002
+        self.lines.append(text)
+
+    def box(self):
+        return self
+
+
 def test_eevee_with_a_zero_filter_size_is_named(lambert_image):
     """EEVEE with Film > Filter Size 0 never averages the node group's noise: the sync warns
     (naming the scene) and the panel says what to set; the user's setting is left as it is."""
@@ -415,22 +428,12 @@ def test_eevee_with_a_zero_filter_size_is_named(lambert_image):
     scene.render.engine, scene.render.filter_size = "CYCLES", 0.0  # Cycles: its own filter, no advice
     assert sync.render_advice(scene) == []
 
-    class Layout:
-        def __init__(self):
-            self.lines = []
-
-        def label(self, text="", icon="NONE"):
-            self.lines.append(text)
-
-        def box(self):
-            return self
-
     context_scene = bpy.context.scene  # the panel reads the context's scene
     saved = context_scene.render.engine, context_scene.render.filter_size
     try:
         for size, named in ((0.0, True), (1.5, False)):
             context_scene.render.engine, context_scene.render.filter_size = engine_id("eevee"), size
-            layout = Layout()
+            layout = PanelLayout()
             panel.draw_lighting(layout, mat)
             assert any("Filter Size" in line for line in layout.lines) == named
     finally:
@@ -456,17 +459,7 @@ def test_without_raycast_no_shadows_and_the_panel_says_so(lambert_image, monkeyp
 
     assert not [n for n in all_nodes(group) if n.bl_idname == "ShaderNodeRaycast"]
 
-    class Layout:
-        def __init__(self):
-            self.lines = []
-
-        def label(self, text="", icon="NONE"):
-            self.lines.append(text)
-
-        def box(self):
-            return self
-
-    layout = Layout()
+    layout = PanelLayout()
     panel.draw_lighting(layout, mat)
     assert any("No shadows" in line for line in layout.lines)
     assert any("OSL" in line for line in layout.lines)
@@ -476,7 +469,7 @@ def test_without_raycast_no_shadows_and_the_panel_says_so(lambert_image, monkeyp
     sync.sync_material(mat, scene)  # with Raycast again: shadows back
     group = mat.node_tree.nodes["BRDF Slices Scene"].node_tree
     assert [n for n in all_nodes(group) if n.bl_idname == "ShaderNodeRaycast"]
-    layout = Layout()
+    layout = PanelLayout()
     panel.draw_lighting(layout, mat)
     assert not any("No shadows" in line for line in layout.lines)
 

@@ -43,8 +43,9 @@ SELFCHECK = os.path.realpath(selfcheck_module.__file__)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TEXT = os.path.join(ROOT, "docs", "selfcheck-calibration.txt")
 ACCURACY = os.path.join(ROOT, "docs", "accuracy.md")
-# generality families whose self-check results were looked at while designing it (issue 12)
-EXAMINED = ("fibre", "retro", "paint")
+# generality families whose self-check results were looked at while designing it (issue 12, two rounds);
+# the others (kajiya, lafortune) were added with the design frozen and evaluated once
+EXAMINED = ("fibre", "retro", "paint", "woven", "velvet", "ggx")
 GEOMETRIES = {"α = β = 90°": ("on-grid", {"alpha": 90.0, "beta": 90.0}),
               "α = 135°, β = 45°": ("on-grid", {"alpha": 135.0, "beta": 45.0}),
               "off-grid (37 samples from 3.3°, α = 150°, β = 200°)": (

@@ -36,6 +36,11 @@ References
   surfaces", EGSR 2007 (the GGX distribution), and E. Heitz, "Understanding the masking-shadowing
   function in microfacet-based BRDFs", JCGT 3(2), 2014 (the anisotropic Λ and the
   height-correlated G2): :class:`GGX`.
+- J. T. Kajiya and T. L. Kay, "Rendering fur with three dimensional textures", SIGGRAPH 1989 (the
+  cone highlight about a thread), with the two shifted lobes of T. Scheuermann, "Hair rendering
+  and shading", GDC 2004: :class:`KajiyaKay`.
+- E. P. F. Lafortune, S.-C. Foo, K. E. Torrance, D. P. Greenberg, "Non-linear approximation of
+  reflectance functions", SIGGRAPH 1997 (generalised cosine lobes): :class:`Lafortune`.
 """
 
 import math
@@ -47,8 +52,8 @@ from .brdf import UTIA_GRID, TabulatedBRDF, to_cartesian
 from .errors import BRDFSlicesError
 
 __all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "LayeredPaint", "WovenCloth", "Velvet",
-           "GGX", "tabulate", "directional_albedo", "demo_materials", "demo_fabric", "model_parameters",
-           "generality_families"]
+           "GGX", "KajiyaKay", "Lafortune", "tabulate", "directional_albedo", "demo_materials", "demo_fabric",
+           "model_parameters", "generality_families"]
 
 CHANNELS = ("R", "G", "B")
 
@@ -112,6 +117,12 @@ def _directions(wi, wv):
 def _pow5(x):
     x2 = x * x
     return x2 * x2 * x
+
+
+def _power(x, exponent):
+    """max(x, 0)^exponent (0 where x ≤ 0, also for exponents below 1)."""
+    with np.errstate(divide="ignore"):
+        return np.exp(exponent * np.log(np.clip(x, 0, None)))
 
 
 def _rotate(x, y, degrees):
@@ -279,8 +290,7 @@ class Fabric:
         hx, hy, _, denominator = _half_vector(ix, iy, iz, vx, vy, vz, above)
         warp = self.fibre_lobe(hx, hy, self.rotation, self.width_warp) / denominator
         weft = self.fibre_lobe(hx, hy, self.rotation + self.axis_angle, self.width_weft) / denominator
-        with np.errstate(divide="ignore"):  # log(0) -> -inf -> exp = 0 at normal light and view
-            sheen = np.exp(self.sheen_exponent * np.log(np.clip(1 - iz * vz, 0, None))) / math.pi
+        sheen = _power(1 - iz * vz, self.sheen_exponent) / math.pi  # 0 at normal light and view
         return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_warp, warp),
                         (self.rho_weft, weft), (self.rho_sheen, sheen))
 
@@ -455,8 +465,7 @@ class RetroReflector:
         retro = (np.exp(-0.5 * ((du / self.width_u) ** 2 + (dv ** 2 + dz ** 2) / self.width_v ** 2))
                  / (2 * math.pi * sigma ** 2 * np.where(above, np.maximum(iz, vz), 1.0)))
         coat = _ward_lobe(ix + vx, iy + vy, iz + vz, above, self.coat_roughness, self.coat_roughness, 0.0)
-        with np.errstate(divide="ignore"):
-            sheen = np.exp(self.sheen_exponent * np.log(np.clip(1 - iz * vz, 0, None))) / math.pi
+        sheen = _power(1 - iz * vz, self.sheen_exponent) / math.pi  # 0 at normal light and view
         return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_retro, retro),
                         (self.rho_coat, coat), (self.rho_sheen, sheen))
 
@@ -579,8 +588,7 @@ class Velvet:
         norm = math.pi ** 1.5 * math.exp(math.lgamma(k / 2 + 1) - math.lgamma(k / 2 + 1.5))
         px, py, pz = self.pile()
         hp = hx * px + hy * py + hz * pz
-        with np.errstate(divide="ignore"):  # h = p: log(0) -> -inf -> exp = 0
-            return np.exp(0.5 * k * np.log(np.clip(1 - hp * hp, 0, None))) / norm
+        return _power(1 - hp * hp, 0.5 * k) / norm  # 0 at h = p
 
     def evaluate(self, wi, wv):
         directions = _directions(wi, wv)
@@ -641,6 +649,135 @@ class GGX:
         schlick = _pow5(1 - 0.5 * norm)  # h·ωi = |ωi + ωv| / 2
         f0, rho_s = np.asarray(self.f0), np.asarray(self.rho_s)
         return _combine(above, np.asarray(self.rho_d) / math.pi, (rho_s * f0, lobe), (rho_s * (1 - f0), lobe * schlick))
+
+
+def _cosine_power_norm(exponent):
+    """B(p) = ∫ cos^p x dx over [−π/2, π/2] = √π Γ((p + 1)/2) / Γ(p/2 + 1)."""
+    return math.sqrt(math.pi) * math.exp(math.lgamma((exponent + 1) / 2) - math.lgamma(exponent / 2 + 1))
+
+
+@dataclass(frozen=True)
+class KajiyaKay:
+    """Kajiya–Kay cone highlights about a thread (hair, brushed fibres) over a diffuse base, with
+    Scheuermann's two lobes: a primary one and a coloured secondary one, each about the thread
+    tangent tilted towards the normal by its ``shift`` (degrees): t = cos s · a + sin s · n, a the
+    axis at ``rotation``.  With the longitudinal angles sin βi = t·ωi, sin βv = t·ωv,
+
+        S = cos βi cos βv − sin βi sin βv = cos(βi + βv)     (1 on the mirror cone of the thread)
+        f = ρd/π + Σ_k ρk max(S_k, 0)^pk / (2π B(pk) max(cos θi, cos θv)),
+        B(p) = ∫ cos^p x dx over [−π/2, π/2] = √π Γ((p + 1)/2) / Γ(p/2 + 1).
+
+    Reciprocal (S and the max are symmetric).  Bounded: cos θv / max(…) ≤ 1, and over the
+    sphere dω = cos βv dβv dφ with cos βv ≤ 1 gives ∫ max(S, 0)^p dω ≤ 2π B(p), so each lobe's
+    albedo is at most ρk: each channel needs ρd + ρprimary + ρsecondary ≤ 1.  Unlike
+    :class:`Fibre` the cone has no azimuthal profile about the thread and a cos^p, not Gaussian,
+    longitudinal shape.
+    """
+
+    rho_d: tuple = (0.1, 0.06, 0.03)
+    rho_primary: tuple = (0.15, 0.15, 0.15)
+    exponent_primary: float = 80.0
+    shift_primary: float = -5.0
+    rho_secondary: tuple = (0.2, 0.12, 0.06)
+    exponent_secondary: float = 20.0
+    shift_secondary: float = 8.0
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        for name in ("rho_d", "rho_primary", "rho_secondary"):
+            _set(self, name, _rgb(getattr(self, name), f"KajiyaKay {name}"))
+        for name in ("exponent_primary", "exponent_secondary"):
+            _set(self, name, _positive(getattr(self, name), f"KajiyaKay {name}"))
+        for name in ("shift_primary", "shift_secondary", "rotation"):
+            _set(self, name, _finite(getattr(self, name), f"KajiyaKay {name}"))
+        for name in ("shift_primary", "shift_secondary"):
+            if abs(getattr(self, name)) >= 90.0:
+                raise BRDFSlicesError(f"KajiyaKay {name} must lie within (−90, 90) degrees, "
+                                      f"got {getattr(self, name)!r}")
+        _check_energy("KajiyaKay", self.rho_d, self.rho_primary, self.rho_secondary)
+
+    def cone(self, wi, wv, exponent, shift):
+        """max(S, 0)^p / (2π B(p)) of one lobe (without the 1 / max(cos θi, cos θv))."""
+        ix, iy, iz, vx, vy, vz, _ = _directions(wi, wv)
+        s, r = math.radians(shift), math.radians(self.rotation)
+        t = (math.cos(s) * math.cos(r), math.cos(s) * math.sin(r), math.sin(s))
+        ti = np.clip(t[0] * ix + t[1] * iy + t[2] * iz, -1, 1)
+        tv = np.clip(t[0] * vx + t[1] * vy + t[2] * vz, -1, 1)
+        cosine = np.sqrt(1 - ti * ti) * np.sqrt(1 - tv * tv) - ti * tv
+        return _power(cosine, exponent) / (2 * math.pi * _cosine_power_norm(exponent))
+
+    def evaluate(self, wi, wv):
+        _, _, iz, _, _, vz, above = _directions(wi, wv)
+        scale = 1.0 / np.where(above, np.maximum(iz, vz), 1.0)
+        primary = self.cone(wi, wv, self.exponent_primary, self.shift_primary) * scale
+        secondary = self.cone(wi, wv, self.exponent_secondary, self.shift_secondary) * scale
+        return _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_primary, primary),
+                        (self.rho_secondary, secondary))
+
+
+def _coefficients(value, name):
+    """Three finite Lafortune coefficients (Cx, Cy, Cz) with Cz ≠ 0."""
+    try:
+        c = tuple(float(x) for x in value)
+    except (TypeError, ValueError):
+        raise BRDFSlicesError(f"{name} must be three numbers (Cx, Cy, Cz), got {value!r}") from None
+    if len(c) != 3 or not all(math.isfinite(x) for x in c) or c[2] == 0:
+        raise BRDFSlicesError(f"{name} must be three finite numbers (Cx, Cy, Cz) with Cz ≠ 0, got {value!r}")
+    return c
+
+
+@dataclass(frozen=True)
+class Lafortune:
+    """Lafortune et al.'s generalised cosine lobes over a diffuse base, normalised to a bounded albedo.
+
+    A lobe k with coefficients C = (Cx, Cy, Cz) along the rotated axes (u at ``rotation``, v, n)
+    and exponent p peaks about the direction C ⊙ ωi: Cx = Cy = −Cz is the mirror lobe,
+    |Cx| ≠ |Cy| an anisotropic one, |Cx| < Cz an off-specular one rising towards grazing, and
+    Cx, Cy > 0 a retro-reflective one.  With m = max(|C ⊙ ωi|, |C ⊙ ωv|),
+
+        f = ρd/π + Σ_k ρk (p + 1)/(2π) · max((C ⊙ ωi)·ωv, 0)^p / m^p.
+
+    Reciprocal ((C ⊙ ωi)·ωv and m are symmetric).  Bounded: (C ⊙ ωi)·ωv / m ≤ ĉ·ωv for the unit
+    ĉ along C ⊙ ωi, and ∫ max(ĉ·ω, 0)^p dω = 2π/(p + 1) over the sphere (cos θv ≤ 1), so each
+    lobe's albedo is at most ρk: each channel needs ρd + ρ1 + ρ2 ≤ 1.  Its lobes live about a
+    generalised mirror direction, not in half-vector space.
+    """
+
+    rho_d: tuple = (0.2, 0.2, 0.2)
+    rho_1: tuple = (0.3, 0.3, 0.3)
+    c_1: tuple = (-1.0, -0.8, 1.0)
+    exponent_1: float = 30.0
+    rho_2: tuple = (0.0, 0.0, 0.0)
+    c_2: tuple = (0.6, 0.9, 1.0)
+    exponent_2: float = 5.0
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        for name in ("rho_d", "rho_1", "rho_2"):
+            _set(self, name, _rgb(getattr(self, name), f"Lafortune {name}"))
+        for name in ("c_1", "c_2"):
+            _set(self, name, _coefficients(getattr(self, name), f"Lafortune {name}"))
+        for name in ("exponent_1", "exponent_2"):
+            _set(self, name, _positive(getattr(self, name), f"Lafortune {name}"))
+        _set(self, "rotation", _finite(self.rotation, "Lafortune rotation"))
+        _check_energy("Lafortune", self.rho_d, self.rho_1, self.rho_2)
+
+    def lobe(self, wi, wv, c, exponent):
+        """(p + 1)/(2π) · max((C ⊙ ωi)·ωv, 0)^p / m^p of one lobe."""
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        iu, iv = _rotate(ix, iy, self.rotation)
+        vu, vv = _rotate(vx, vy, self.rotation)
+        cx, cy, cz = c
+        dot = cx * iu * vu + cy * iv * vv + cz * iz * vz
+        m = np.maximum(np.sqrt((cx * iu) ** 2 + (cy * iv) ** 2 + (cz * iz) ** 2),
+                       np.sqrt((cx * vu) ** 2 + (cy * vv) ** 2 + (cz * vz) ** 2))
+        return (exponent + 1) / (2 * math.pi) * _power(dot / np.where(above, m, 1.0), exponent)
+
+    def evaluate(self, wi, wv):
+        above = _directions(wi, wv)[-1]
+        return _combine(above, np.asarray(self.rho_d) / math.pi,
+                        (self.rho_1, self.lobe(wi, wv, self.c_1, self.exponent_1)),
+                        (self.rho_2, self.lobe(wi, wv, self.c_2, self.exponent_2)))
 
 
 def model_parameters(model):
@@ -739,11 +876,13 @@ def generality_families():
     single threads and woven cloths); ``retro``: retro-reflective sheeting, tape and velvet;
     ``paint``: layered car paints (clear coat over a brushed metallic base); ``woven``:
     Irawan–Marschner-style cloths with bending, twisted yarns; ``velvet``: sheen about an
-    upright or tilted pile; ``ggx``: heavy-tailed GGX microfacet metals and plastics.
-    ``woven``, ``velvet`` and ``ggx`` were added after the self-check was designed and never
-    looked at before its calibration ran (docs/accuracy.md).
+    upright or tilted pile; ``ggx``: heavy-tailed GGX microfacet metals and plastics;
+    ``kajiya``: Kajiya–Kay hair, fur and brushed cones with Scheuermann's shifted lobes;
+    ``lafortune``: generalised cosine lobes (anisotropic, off-specular, retro-reflective).
+    ``kajiya`` and ``lafortune`` were added after the self-check's second design round was
+    frozen and never looked at before its calibration ran (docs/accuracy.md).
     Reported apart from the demo and tuning sets (benchmarks/tuning.py)."""
-    Fi, R, P, Wo, V, G = Fibre, RetroReflector, LayeredPaint, WovenCloth, Velvet, GGX
+    Fi, R, P, Wo, V, G, K, L = Fibre, RetroReflector, LayeredPaint, WovenCloth, Velvet, GGX, KajiyaKay, Lafortune
     return {
         "fibre": {
             "fibre_hair_brown_0": Fi(rho_d=(0.02, 0.015, 0.01), rho_r=(0.12, 0.12, 0.12), rho_tt=(0.45, 0.25, 0.12),
@@ -827,5 +966,37 @@ def generality_families():
             "ggx_satin_copper_130": G(rho_d=0.02, rho_s=0.95, f0=(0.95, 0.64, 0.54), alpha_x=0.08, alpha_y=0.15,
                                       rotation=130.0),
             "ggx_lacquer_black_165": G(rho_d=0.02, rho_s=0.9, f0=0.05, alpha_x=0.03, alpha_y=0.06, rotation=165.0),
+        },
+        "kajiya": {
+            "kajiya_hair_dark_0": K(rho_d=(0.03, 0.02, 0.015), rho_primary=(0.12, 0.11, 0.10), exponent_primary=120.0,
+                                    shift_primary=-6.0, rho_secondary=(0.30, 0.16, 0.07), exponent_secondary=30.0,
+                                    shift_secondary=9.0, rotation=0.0),
+            "kajiya_hair_blond_40": K(rho_d=(0.20, 0.15, 0.08), rho_primary=(0.15, 0.15, 0.14), exponent_primary=60.0,
+                                      shift_primary=-4.0, rho_secondary=(0.35, 0.28, 0.15), exponent_secondary=15.0,
+                                      shift_secondary=7.0, rotation=40.0),
+            "kajiya_brushed_steel_85": K(rho_d=0.05, rho_primary=(0.60, 0.60, 0.62), exponent_primary=200.0,
+                                         shift_primary=0.0, rho_secondary=0.05, exponent_secondary=10.0,
+                                         shift_secondary=0.0, rotation=85.0),
+            "kajiya_fur_grey_130": K(rho_d=(0.35, 0.33, 0.30), rho_primary=(0.10, 0.10, 0.10), exponent_primary=20.0,
+                                     shift_primary=-10.0, rho_secondary=(0.15, 0.14, 0.12), exponent_secondary=6.0,
+                                     shift_secondary=12.0, rotation=130.0),
+            "kajiya_silk_thread_160": K(rho_d=(0.10, 0.02, 0.06), rho_primary=(0.40, 0.30, 0.35),
+                                        exponent_primary=300.0, shift_primary=-2.0, rho_secondary=(0.20, 0.05, 0.15),
+                                        exponent_secondary=40.0, shift_secondary=5.0, rotation=160.0),
+        },
+        "lafortune": {
+            "lafortune_brushed_alu_20": L(rho_d=(0.03, 0.03, 0.03), rho_1=(0.80, 0.80, 0.82), c_1=(-1.0, -0.85, 1.0),
+                                          exponent_1=60.0, rotation=20.0),
+            "lafortune_offspecular_paper_65": L(rho_d=(0.55, 0.52, 0.45), rho_1=0.20, c_1=(-0.9, -0.8, 0.6),
+                                                exponent_1=8.0, rotation=65.0),
+            "lafortune_retro_cloth_110": L(rho_d=(0.25, 0.05, 0.08), rho_1=(0.15, 0.03, 0.05), c_1=(-1.0, -0.7, 1.0),
+                                           exponent_1=6.0, rho_2=(0.35, 0.08, 0.12), c_2=(0.9, 0.5, 1.0),
+                                           exponent_2=4.0, rotation=110.0),
+            "lafortune_plastic_blue_145": L(rho_d=(0.05, 0.10, 0.40), rho_1=(0.25, 0.25, 0.25), c_1=(-1.0, -1.0, 1.0),
+                                            exponent_1=150.0, rho_2=(0.10, 0.10, 0.10), c_2=(-1.0, -0.4, 0.9),
+                                            exponent_2=12.0, rotation=145.0),
+            "lafortune_satin_gold_175": L(rho_d=(0.05, 0.04, 0.01), rho_1=(0.70, 0.52, 0.20), c_1=(-1.0, -0.6, 0.95),
+                                          exponent_1=40.0, rho_2=(0.15, 0.11, 0.04), c_2=(-0.5, -1.0, 1.0),
+                                          exponent_2=80.0, rotation=175.0),
         },
     }

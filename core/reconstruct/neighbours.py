@@ -94,6 +94,7 @@ class SampleSlices:
         self.slice_tv = np.array([self.tv[m[0]] for m in self.rigid + self.general])
         self._prepare_rigid()
         self._prepare_general()
+        self._turned = None
 
     def _is_rigid(self, members):
         """True when every sample is the first one rotated about the normal."""
@@ -137,6 +138,28 @@ class SampleSlices:
             self.r_pad[j, :m.size] = m
             self.r_cos[j, :m.size], self.r_sin[j, :m.size] = np.cos(r), np.sin(r)
         self.ref_i, self.ref_v, self.ref_h, self.ref_g = self.wi[ref], self.wv[ref], self.h[ref], self.g[ref]
+
+    def turned_scores(self, p, rows, options, base, rho, keys):
+        """:func:`_rigid_scores` of the configurations ``keys`` (rounded φi − φv of the points
+        ``base`` of ``p``, turned by ``rho``), kept for the next block of points of the same
+        elevation pair: (sorted keys, ρ of the point scored, D², swapped, offset, position).
+        ``options`` is (σ, feature)."""
+        key = (p[4], rows.tobytes(), options)
+        sig = options[0]
+        if self._turned is None or self._turned[0] != key:
+            self._turned = (key, np.zeros(0), np.zeros(0), *(np.zeros((0, rows.size), dtype=t)
+                                                              for t in (float, bool, float, np.intp)))
+        known = self._turned[1]
+        new = np.flatnonzero(~np.isin(keys, known))
+        if new.size:
+            h_p, wi, wv, g_p, e_p = p
+            at = base[new]
+            d2, _, better, offset, pos = _rigid_scores((h_p[at], wi[at], wv[at], g_p[at], e_p), self, rows, sig)
+            merged = [np.concatenate([old, add]) for old, add in
+                      zip(self._turned[1:], (keys[new], rho[at], d2, better, offset, pos))]
+            order = np.argsort(merged[0], kind="stable")
+            self._turned = (key, *(a[order] for a in merged))
+        return self._turned[1:]
 
     def _prepare_general(self):
         """General slices padded to one length L: (G, L) sample numbers, −1 for padding."""
@@ -209,10 +232,10 @@ def _rigid_scores(p, s, rows, sig):
 
 
 def _turned_copies(wi_p, wv_p, tol=1e-10):
-    """(base, group, ρ): points that are the same configuration turned about the normal, as
-    ``group[p]`` (the number of its base) and the azimuth ρ of the direction that is not the
-    normal (``base`` the first point of each group).  None where both directions are the
-    normal."""
+    """(base, group, ρ, keys): points that are the same configuration turned about the normal,
+    as ``group[p]`` (the number of its base) and the azimuth ρ of the direction that is not the
+    normal (``base`` the first point of each group, ``keys`` its rounded φi − φv).  None where
+    both directions are the normal."""
     turns = wv_p if np.all(wv_p[:, 2] < 1 - 1e-12) else wi_p
     if np.any(turns[:, 2] > 1 - 1e-12):
         return None
@@ -220,11 +243,11 @@ def _turned_copies(wi_p, wv_p, tol=1e-10):
     other = wi_p if turns is wv_p else wv_p
     u = np.where(other[:, 2] > 1 - 1e-12, 0.0,
                  np.mod(np.arctan2(other[:, 1], other[:, 0]) - rho + np.pi, 2 * np.pi) - np.pi)
-    _, base, group = np.unique(np.round(u / tol), return_index=True, return_inverse=True)
-    return base, group.ravel(), rho
+    keys, base, group = np.unique(np.round(u / tol), return_index=True, return_inverse=True)
+    return base, group.ravel(), rho, keys
 
 
-def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p):
+def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p, feature):
     """:func:`_rigid_scores` from the points' turned copies: a rigid slice's D² to R_ρ P is
     its D² to P with the slice turned by −ρ (D² is invariant under rotations about the
     normal), so on a uniform slice whose sample step divides ρ the nearest sample moves by
@@ -234,13 +257,15 @@ def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p):
     copies = _turned_copies(wi_p, wv_p)
     n = s.r_count[rows]
     if copies is not None and np.all(s.r_uniform_arr[rows] | (n == 1)):
-        base, group, rho = copies
+        base, group, rho, keys = copies
+        known = s.turned_scores(p, rows, (sig, feature), base, rho, keys)
+        slot = np.searchsorted(known[0], keys)[group]           # each point's configuration
         counts = np.unique(n)
-        steps = (rho - rho[base][group])[:, None] * (counts / (2 * np.pi))[None, :]
+        turn = rho - known[1][slot]
+        steps = turn[:, None] * (counts / (2 * np.pi))[None, :]
         if np.max(np.abs(steps - np.rint(steps)), initial=0.0) <= 1e-6:
-            h_p, wi, wv, g_p, e_p = p
-            d2, _, better, offset, pos = _rigid_scores((h_p[base], wi[base], wv[base], g_p[base], e_p), s, rows, sig)
-            turn = rho - rho[base][group]
+            d2, better, offset, pos = known[2:]
+            group = slot
 
             def at(pts, cols):
                 q = group[pts]
@@ -361,7 +386,7 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     general_rows = np.flatnonzero(cand[n_rigid:])
     d2 = np.empty((n_p, rigid_rows.size + general_rows.size))
     if rigid_rows.size:
-        d2[:, :rigid_rows.size], rigid_at = _rigid_scores_turned(p, s, rigid_rows, sig, wi_p, wv_p)
+        d2[:, :rigid_rows.size], rigid_at = _rigid_scores_turned(p, s, rigid_rows, sig, wi_p, wv_p, feature)
     if general_rows.size:
         d2[:, rigid_rows.size:], table, general_swapped = _general_scores(p, s, general_rows, sig)
     if exclude_points is not None:

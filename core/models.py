@@ -811,20 +811,21 @@ def directional_albedo(model, wi, n_theta=256, n_phi=512):
 
     Integrates over the hemisphere of half vectors h (Gauss–Legendre in θh, dense near the
     normal where the lobes are, midpoint rule in φh) with ωv = 2 (h·ωi) h − ωi and
-    dωv = 4 (h·ωi) dωh, so sharp specular lobes are resolved.
+    dωv = 4 (h·ωi) dωh, so sharp specular lobes are resolved.  ``wi`` may be one direction
+    (3,) or many (..., 3), evaluated in one call; the result is (..., 3).
     """
-    wi = np.asarray(wi, dtype=np.float64)
+    wi = np.asarray(wi, dtype=np.float64)[..., None, None, :]
     x, w = np.polynomial.legendre.leggauss(n_theta)
     theta = np.pi / 4 * (x + 1)
     w_theta = np.pi / 4 * w * np.sin(theta)
     phi = (np.arange(n_phi) + 0.5) * (2 * np.pi / n_phi)
     h = to_cartesian(theta[:, None], phi[None, :])
-    hi = h @ wi
+    hi = np.sum(h * wi, axis=-1)
     wv = 2 * hi[..., None] * h - wi
     valid = (hi > 0) & (wv[..., 2] > 0)
     f = model.evaluate(wi, np.where(valid[..., None], wv, (0.0, 0.0, 1.0)))
     integrand = f * (np.where(valid, wv[..., 2] * 4 * hi, 0.0) * w_theta[:, None])[..., None]
-    return integrand.sum(axis=(0, 1)) * (2 * np.pi / n_phi)
+    return integrand.sum(axis=(-3, -2)) * (2 * np.pi / n_phi)
 
 
 def demo_materials():

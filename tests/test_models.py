@@ -9,14 +9,15 @@ import pytest
 from brdf_slices.core import models
 from brdf_slices.core.brdf import UTIA_GRID, Grid, to_cartesian
 from brdf_slices.core.errors import BRDFSlicesError
-from brdf_slices.core.models import (GGX, AshikhminShirley, Fabric, Fibre, LayeredPaint, RetroReflector, Velvet,
-                                     Ward, WovenCloth)
+from brdf_slices.core.models import (GGX, AshikhminShirley, Fabric, Fibre, KajiyaKay, Lafortune, LayeredPaint,
+                                     RetroReflector, Velvet, Ward, WovenCloth)
 
 DEMO = models.demo_materials()
 FAMILIES = models.generality_families()
 ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_default=AshikhminShirley(),
            fabric_default=Fabric(), fibre_default=Fibre(), retro_default=RetroReflector(), paint_default=LayeredPaint(),
-           woven_default=WovenCloth(), velvet_default=Velvet(), ggx_default=GGX(),
+           woven_default=WovenCloth(), velvet_default=Velvet(), ggx_default=GGX(), kajiya_default=KajiyaKay(),
+           lafortune_default=Lafortune(),
            **{name: m for family in FAMILIES.values() for name, m in family.items()})
 
 
@@ -52,14 +53,34 @@ def test_zero_at_and_below_horizon(name):
         assert np.all(model.evaluate(a, b) == 0)
 
 
+# incidence directions of the energy tests: θ 0°, 30°, 60°, 75°, 85° at φ 0 and 1.1 rad
+ENERGY_DIRECTIONS = to_cartesian(np.radians([0, 30, 60, 75, 85])[:, None], np.array([0.0, 1.1])[None, :]).reshape(-1, 3)
+COARSE, FINE = (48, 96), (192, 384)  # quadrature points (θh, φh)
+
+
+def albedo_within_bound(model, directions):
+    """Albedo at ``directions`` ≤ 1: first with COARSE quadrature (within 0.4 % of 128 × 256 points on
+    every material here); where that leaves less than 5 % margin, again with FINE."""
+    albedo = models.directional_albedo(model, directions, *COARSE)
+    tight = np.any(albedo > 0.95, axis=-1)
+    if np.any(tight):
+        albedo[tight] = models.directional_albedo(model, directions[tight], *FINE)
+    assert np.all(albedo <= 1.0 + 1e-3), albedo.max()
+    return albedo
+
+
 @pytest.mark.parametrize("name", sorted(ALL))
 def test_energy_bound(name):
-    model = ALL[name]
-    for theta in (0, 30, 60, 75, 85):
-        for phi in (0.0, 1.1):
-            albedo = models.directional_albedo(model, to_cartesian(math.radians(theta), phi), 128, 256)
-            assert np.all(albedo <= 1.0 + 1e-3), (theta, phi, albedo)
-            assert np.all(albedo > 0)
+    assert np.all(albedo_within_bound(ALL[name], ENERGY_DIRECTIONS) > 0)
+
+
+def test_albedo_vectorised_over_directions():
+    model = FAMILIES["woven"]["woven_silk_charmeuse_55"]
+    many = models.directional_albedo(model, ENERGY_DIRECTIONS[:3].reshape(3, 1, 3), *COARSE)
+    assert many.shape == (3, 1, 3)
+    for k in range(3):
+        np.testing.assert_allclose(many[k, 0], models.directional_albedo(model, ENERGY_DIRECTIONS[k], *COARSE),
+                                   rtol=1e-12)
 
 
 @pytest.mark.parametrize("model", [
@@ -88,52 +109,98 @@ def test_energy_bound(name):
     GGX(rho_d=0, rho_s=1, f0=1, alpha_x=0.03, alpha_y=0.03),
     GGX(rho_d=0, rho_s=1, f0=1, alpha_x=0.02, alpha_y=1.0, rotation=40),
     GGX(rho_d=0.5, rho_s=0.5, f0=0.0, alpha_x=2.0, alpha_y=0.5),
+    KajiyaKay(rho_d=0, rho_primary=1, rho_secondary=0, exponent_primary=0.3, shift_primary=0),
+    KajiyaKay(rho_d=0, rho_primary=0.5, rho_secondary=0.5, exponent_primary=1000, shift_primary=-60,
+              exponent_secondary=2, shift_secondary=80, rotation=25),
+    Lafortune(rho_d=0, rho_1=1, c_1=(-1, -1, 1), exponent_1=0.2),
+    Lafortune(rho_d=0, rho_1=0.5, c_1=(-3, 0.1, 0.2), exponent_1=1, rho_2=0.5, c_2=(1, 1, 1), exponent_2=0.5),
+    Lafortune(rho_d=0, rho_1=1, c_1=(-1, -0.05, 1), exponent_1=500, rotation=70),
 ], ids=repr)
 def test_energy_bound_extreme_parameters(model):
-    for theta in (0, 45, 75, 89):
-        albedo = models.directional_albedo(model, to_cartesian(math.radians(theta), 0.4), 192, 384)
-        assert np.all(albedo <= 1.0 + 1e-3), (theta, albedo)
+    albedo_within_bound(model, to_cartesian(np.radians([0, 45, 75, 89]), 0.4))
 
 
 def test_albedo_quadrature_known_values():
     lambert = Ward(rho_d=(1.0, 0.5, 0.25), rho_s=0.0)
-    for theta in (0, 40, 80):
-        albedo = models.directional_albedo(lambert, to_cartesian(math.radians(theta), 0.3))
-        np.testing.assert_allclose(albedo, (1.0, 0.5, 0.25), rtol=2e-4)  # horizon cut-off
+    albedo = models.directional_albedo(lambert, to_cartesian(np.radians([0, 40, 80]), 0.3), 128, 256)
+    np.testing.assert_allclose(albedo, np.tile((1.0, 0.5, 0.25), (3, 1)), rtol=2e-4)  # horizon cut-off: 1.2e-4
     # a very sharp bounded Ward lobe at normal incidence reflects (almost) all of ρs
     sharp = Ward(rho_d=0.0, rho_s=1.0, alpha_x=0.02, alpha_y=0.02)
-    albedo = models.directional_albedo(sharp, np.array([0.0, 0.0, 1.0]))
+    albedo = models.directional_albedo(sharp, np.array([0.0, 0.0, 1.0]), 128, 256)
     assert np.all((albedo > 0.99) & (albedo <= 1.0))
+
+
+def hemisphere_quadrature(n_theta=120, n_phi=240):
+    """Unit half vectors h (n_theta, n_phi, 3) over the upper hemisphere and their weights (Gauss–Legendre
+    in θ, midpoint rule in φ; the lobes below integrate to 1 within 1e-11 at these sizes)."""
+    x, w = np.polynomial.legendre.leggauss(n_theta)
+    theta = np.pi / 4 * (x + 1)
+    phi = (np.arange(n_phi) + 0.5) * (2 * np.pi / n_phi)
+    return to_cartesian(theta[:, None], phi[None, :]), (np.pi / 4 * w * np.sin(theta))[:, None] * (2 * np.pi / n_phi)
 
 
 def test_fibre_lobe_normalised_over_hemisphere():
     """∫ D dωh = 1 over the hemisphere when the longitudinal falloff is switched off."""
-    x, w = np.polynomial.legendre.leggauss(400)
-    theta = np.pi / 4 * (x + 1)
-    phi = (np.arange(800) + 0.5) * (2 * np.pi / 800)
-    h = to_cartesian(theta[:, None], phi[None, :])
-    weights = (np.pi / 4 * w * np.sin(theta))[:, None] * (2 * np.pi / 800)
+    h, weights = hemisphere_quadrature()
     for width in (0.05, 0.2, 1.0):
         fabric = Fabric(width_warp=width, falloff=1e6, rotation=17.0)
         total = np.sum(fabric.fibre_lobe(h[..., 0], h[..., 1], 17.0, width) * weights)
-        assert total == pytest.approx(1.0, rel=1e-4)
+        assert total == pytest.approx(1.0, rel=1e-9)
 
 
 def test_woven_and_velvet_lobes_normalised_over_hemisphere():
     """∫ D dωh = 1 over the hemisphere for any fibre tangent or pile direction (the normalisations
     of :class:`WovenCloth` and :class:`Velvet`)."""
-    x, w = np.polynomial.legendre.leggauss(400)
-    theta = np.pi / 4 * (x + 1)
-    phi = (np.arange(800) + 0.5) * (2 * np.pi / 800)
-    h = to_cartesian(theta[:, None], phi[None, :])
-    weights = (np.pi / 4 * w * np.sin(theta))[:, None] * (2 * np.pi / 800)
+    h, weights = hemisphere_quadrature()
     for width, bend, twist in ((0.05, 0.0, 0.0), (0.1, 40.0, 15.0), (0.5, 90.0, -30.0)):
         cloth = WovenCloth(width_warp=width, bend_warp=bend, twist_warp=twist)
         lobe = cloth.yarn_lobe(h[..., 0], h[..., 1], h[..., 2], 23.0, width, bend, twist)
-        assert np.sum(lobe * weights) == pytest.approx(1.0, rel=1e-4)
+        assert np.sum(lobe * weights) == pytest.approx(1.0, rel=1e-9)
     for k, tilt in ((0.5, 0.0), (2.0, 30.0), (6.0, 70.0)):
         velvet = Velvet(sheen_exponent=k, pile_tilt=tilt, rotation=40.0)
-        assert np.sum(velvet.sheen(h[..., 0], h[..., 1], h[..., 2]) * weights) == pytest.approx(1.0, rel=1e-4)
+        assert np.sum(velvet.sheen(h[..., 0], h[..., 1], h[..., 2]) * weights) == pytest.approx(1.0, rel=1e-9)
+
+
+def test_kajiya_kay_hand_value_and_cone():
+    """At normal light and view t·n = sin s, so S = cos 2s; the cone's normalisation B(p) is
+    ∫ cos^p over [−π/2, π/2]; the highlight lies on the thread's mirror cone t·ωv = −t·ωi."""
+    kk = KajiyaKay(rho_d=(0.1, 0.05, 0.0), rho_primary=(0.2, 0.2, 0.2), exponent_primary=50.0, shift_primary=-6.0,
+                   rho_secondary=(0.3, 0.2, 0.1), exponent_secondary=10.0, shift_secondary=9.0, rotation=30.0)
+    x = np.linspace(-np.pi / 2, np.pi / 2, 200001)
+    for p in (0.3, 10.0, 50.0):
+        assert models._cosine_power_norm(p) == pytest.approx(np.trapezoid(np.cos(x) ** p, x) if hasattr(
+            np, "trapezoid") else np.trapz(np.cos(x) ** p, x), rel=1e-6)
+    n = np.array([0.0, 0.0, 1.0])
+    lobe = lambda p, s: math.cos(math.radians(2 * s)) ** p / (2 * math.pi * models._cosine_power_norm(p))
+    expected = (np.array(kk.rho_d) / np.pi + np.array(kk.rho_primary) * lobe(50.0, -6.0)
+                + np.array(kk.rho_secondary) * lobe(10.0, 9.0))
+    np.testing.assert_allclose(kk.evaluate(n, n), expected, rtol=1e-12)
+    bare = KajiyaKay(rho_d=0, rho_primary=1, rho_secondary=0, exponent_primary=200.0, shift_primary=0.0)
+    wi = to_cartesian(math.radians(50), math.radians(10))  # thread along x: t·ωi = sin 50° cos 10°
+    on = np.array([-wi[0], 0.6 * math.sqrt(1 - wi[0] ** 2), 0.8 * math.sqrt(1 - wi[0] ** 2)])  # t·ωv = −t·ωi
+    off = to_cartesian(math.radians(50), math.radians(-10))  # t·ωv = +t·ωi: S = cos 2βi < 0
+    peak = 1 / (2 * math.pi * models._cosine_power_norm(200.0) * max(wi[2], on[2]))
+    assert bare.evaluate(wi, on)[0] == pytest.approx(peak, rel=1e-10)
+    assert bare.evaluate(wi, off)[0] == 0.0
+
+
+def test_lafortune_hand_values():
+    """The mirror lobe C = (−1, −1, 1) at normal incidence: f = ρ (p + 1)/(2π) cos^p θv, albedo
+    ρ (p + 1)/(p + 2); a retro lobe C = (1, 1, 1) peaks at ωv = ωi; the axes turn with ``rotation``."""
+    mirror = Lafortune(rho_d=(0.1, 0.2, 0.0), rho_1=(0.5, 0.4, 0.3), c_1=(-1, -1, 1), exponent_1=10.0)
+    n = np.array([0.0, 0.0, 1.0])
+    wv = to_cartesian(math.radians(35), 1.0)
+    np.testing.assert_allclose(mirror.evaluate(n, wv), np.array(mirror.rho_d) / np.pi + np.array(mirror.rho_1) * 11
+                               / (2 * np.pi) * math.cos(math.radians(35)) ** 10, rtol=1e-12)
+    bare = Lafortune(rho_d=0, rho_1=1, c_1=(-1, -1, 1), exponent_1=10.0)
+    assert models.directional_albedo(bare, n, *COARSE)[0] == pytest.approx(11 / 12, rel=1e-4)
+    retro = Lafortune(rho_d=0, rho_1=0, rho_2=1, c_2=(1, 1, 1), exponent_2=20.0)
+    wi = to_cartesian(math.radians(60), 0.5)
+    assert retro.evaluate(wi, wi)[0] == pytest.approx(21 / (2 * np.pi), rel=1e-12)
+    assert retro.evaluate(wi, to_cartesian(math.radians(60), 0.5 + np.pi))[0] < 1e-3
+    aniso = Lafortune(rho_d=0, rho_1=1, c_1=(-1, -0.5, 1), exponent_1=5.0, rotation=40.0)
+    ref = Lafortune(rho_d=0, rho_1=1, c_1=(-1, -0.5, 1), exponent_1=5.0)
+    np.testing.assert_allclose(aniso.evaluate(rotate_z(wi, 40), rotate_z(wv, 40)), ref.evaluate(wi, wv), rtol=1e-12)
 
 
 def test_woven_cloth_hand_value_and_band():
@@ -274,7 +341,7 @@ def test_layered_paint_hand_value_at_normal():
 
 
 def test_generality_families():
-    assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet", "ggx"}
+    assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune"}
     names = [n for family in FAMILIES.values() for n in family]
     assert len(names) == len(set(names)) >= 10 and not set(names) & set(DEMO)
     assert all(len(family) >= 4 for family in FAMILIES.values())
@@ -284,6 +351,8 @@ def test_generality_families():
     assert {type(m) for m in FAMILIES["woven"].values()} == {WovenCloth}
     assert {type(m) for m in FAMILIES["velvet"].values()} == {Velvet}
     assert {type(m) for m in FAMILIES["ggx"].values()} == {GGX}
+    assert {type(m) for m in FAMILIES["kajiya"].values()} == {KajiyaKay}
+    assert {type(m) for m in FAMILIES["lafortune"].values()} == {Lafortune}
     assert models.generality_families() == FAMILIES
 
 
@@ -428,6 +497,13 @@ def test_demo_materials():
     lambda: GGX(rho_d=0.2, rho_s=0.9),
     lambda: GGX(f0=1.2),
     lambda: GGX(alpha_x=0),
+    lambda: KajiyaKay(rho_d=0.5, rho_primary=0.3, rho_secondary=0.3),
+    lambda: KajiyaKay(exponent_secondary=0),
+    lambda: KajiyaKay(shift_primary=90),
+    lambda: Lafortune(rho_d=0.6, rho_1=0.5),
+    lambda: Lafortune(c_1=(-1, -1, 0)),
+    lambda: Lafortune(c_2=(1, 1)),
+    lambda: Lafortune(exponent_1=-2),
 ])
 def test_bad_parameters(make):
     with pytest.raises(BRDFSlicesError):

@@ -268,7 +268,8 @@ def main():
             wall, cpu = timing["wall"], timing["cpu"]
             for shader in ("osl", "nodes", "principled"):
                 ratios = ["", ""] if shader == "principled" else [
-                    ", ".join(f"{t[shader][str(n)] / t['principled'][str(n)]:.2f}" for n in samples) for t in (wall, cpu)]
+                    ", ".join(f"{t[shader][str(n)] / t['principled'][str(n)]:.2f}" for n in samples)
+                    for t in (wall, cpu)]
                 lines.append(f"| {shader} | " + " | ".join(f"{wall[shader][str(n)]:.2f} s ({cpu[shader][str(n)]:.2f} s)"
                                                            for n in samples) + f" | {ratios[0]} | {ratios[1]} |")
     report = "\n".join(lines) + "\n"

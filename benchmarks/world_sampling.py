@@ -5,8 +5,9 @@
 For a Lambertian plane facing +Z under ENVMAP (default ../shared/envmaps/grace.hdr, else
 Blender's ``forest`` box-downsampled to 256 × 128) it prints the mean and the relative standard
 deviation of one shading sample's world estimate (M stratified slots) for the pool of
-``nodes.world_images`` (one entry per cell plus ``extra`` × T by energy) and, for comparison,
-uniform sampling inside equal-energy median-cut regions.  Visibility and the BRDF are left out.
+``nodes.world_pool`` (one entry per cell plus ``extra`` × T by energy; both shaders draw from it,
+N = 4T) and, for comparison, uniform sampling inside equal-energy median-cut regions (the OSL
+shader's world sampling before).  Visibility and the BRDF are left out.
 """
 
 import argparse

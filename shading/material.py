@@ -252,8 +252,8 @@ def apply_scene_lighting(material, lights, world, lights_folder=None, engine=Non
         if world is not KEEP_WORLD:
             osl.set_scene_lights(node, lights, world, folder=lights_folder)  # the map: drawn by its energy
             return True
-        kept = {k: node.inputs[k].default_value for k in ("EnvRegions", "EnvMap", "EnvRegionCount", "EnvPool", "EnvPoolSize",
-                                                                  "EnvPoolWidth") if k in node.inputs}
+        world_inputs = ("EnvRegions", "EnvMap", "EnvRegionCount", "EnvPool", "EnvPoolSize", "EnvPoolWidth")
+        kept = {k: node.inputs[k].default_value for k in world_inputs if k in node.inputs}
         osl.set_scene_lights(node, lights, None, folder=lights_folder)
         for key, value in kept.items():  # the world tables the node held
             if node.inputs[key].default_value != value:

@@ -537,8 +537,9 @@ def _finish_sample(group, b, go, direction, colour, length, use_shadow):
 
 
 def ensure_sun_sample_group():
-    """A sun: direction uniform in its cone (half-angle Radius) around To Light; colour = E·V."""
-    key = f"sample:sun"
+    """A sun: direction uniform in its cone (half-angle Radius) around To Light; colour = E (the
+    scene group multiplies every slot by its visibility V)."""
+    key = "sample:sun"
     group = _existing(None, key)
     if group is not None:
         return group
@@ -560,8 +561,8 @@ def ensure_sun_sample_group():
 def ensure_point_sample_group():
     """A point or spot light: a point of the disk of Radius facing the shading point; colour =
     I/d² × the spot's smoothstep cone (Spot Cos = cos of the half angle, Spot Smooth =
-    1/((1 − Spot Cos)·blend); a point light has Spot Cos −2) × V."""
-    key = f"sample:point"
+    1/((1 − Spot Cos)·blend); a point light has Spot Cos −2)."""
+    key = "sample:point"
     group = _existing(None, key)
     if group is not None:
         return group
@@ -592,7 +593,7 @@ def ensure_area_sample_group():
     """An area light: a uniform point of its rectangle (Disk = 0) or ellipse (Disk = 1); colour =
     L·A·max(cos θl, 0)·s/d² (one-sided, emitting along Light Direction), s = Cycles' spread
     factor max((Tan Spread − tan θl)·Spread Norm, 0) (:func:`.lights.spread_terms`; 1 at 180°)."""
-    key = f"sample:area"
+    key = "sample:area"
     group = _existing(None, key)
     if group is not None:
         return group
@@ -617,8 +618,8 @@ def ensure_area_sample_group():
     dist = b.vec("LENGTH", to)
     w = b.vec("NORMALIZE", to)
     cos_l = b.math("MAXIMUM", b.math("MULTIPLY", b.vec("DOT_PRODUCT", w, gi["Light Direction"]), -1.0), 0.0)
-    tan_l = b.math("DIVIDE", b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", cos_l, b.math("MULTIPLY", cos_l, -1.0),
-                                                                       1.0), 0.0)), cos_l)  # (safe: 0 at cos 0)
+    sin_l = b.math("SQRT", b.math("MAXIMUM", b.math("MULTIPLY_ADD", cos_l, b.math("MULTIPLY", cos_l, -1.0), 1.0), 0.0))
+    tan_l = b.math("DIVIDE", sin_l, cos_l)  # the Math node's safe divide: 0 at cos 0
     spread = b.math("MAXIMUM", b.math("MULTIPLY", b.math("SUBTRACT", gi["Tan Spread"], tan_l), gi["Spread Norm"]), 0.0)
     scale = b.math("DIVIDE", b.math("MULTIPLY", b.math("MULTIPLY", gi["Area"], cos_l), spread),
                    b.math("MULTIPLY", dist, dist))
@@ -629,7 +630,7 @@ def ensure_area_sample_group():
 def ensure_world_sample_group(map_image, pool_image, pool_size):
     """A world direction drawn about in proportion to the captured map's energy: a cell from the
     pool (:func:`world_images`), stratified over the slots (slot m reads pool entries
-    [m, m+1)·N/Slots), then a direction uniform in solid angle inside the cell.  Colour = L(ω)/(Slots·p(ω)) × V with p the
+    [m, m+1)·N/Slots), then a direction uniform in solid angle inside the cell.  Colour = L(ω)/(Slots·p(ω)) with p the
     mixture's density (the map's alpha): unbiased for the captured map (one-sample multiple
     importance over the strata: E Σ_m L/(M p) = ∫ L Σ_m p_m/(M p) = ∫ L)."""
     key = f"sample:world:{map_image.name}:{pool_image.name}:{pool_size}"
@@ -689,8 +690,9 @@ def light_sample_inputs(light):
     disk = light.shape in ("DISK", "ELLIPSE")
     from .lights import spread_terms
     tan_spread, norm = spread_terms(light.spread)
-    return dict(common, **{"Tan Spread": tan_spread, "Spread Norm": norm, "Location": light.position, "Light Direction": light.direction,
-                           "Axis X": light.axis_x, "Axis Y": light.axis_y, "Size X": light.size_x,
+    return dict(common, **{"Tan Spread": tan_spread, "Spread Norm": norm, "Location": light.position,
+                           "Light Direction": light.direction, "Axis X": light.axis_x, "Axis Y": light.axis_y,
+                           "Size X": light.size_x,
                            "Size Y": light.size_y, "Disk": 1.0 if disk else 0.0,
                            "Area": light.size_x * light.size_y * (math.pi / 4.0 if disk else 1.0)})
 

@@ -96,7 +96,8 @@ def render_advice(scene, mats=None):
     (measured: 29.3 dB at 16, 64 and 256 samples; 40 dB at 16 with 0.01 px, docs/scene-bench.md)."""
     from . import material
     mats = scene_materials(scene) if mats is None else mats
-    nodes_mats = [m for m in mats if material.uses_scene_lighting(m) and m.get("brdf_slices_shader", "nodes") == "nodes"]
+    nodes_mats = [m for m in mats if material.uses_scene_lighting(m)
+                  and m.get("brdf_slices_shader", "nodes") == "nodes"]
     if not nodes_mats or not scene.render.engine.startswith("BLENDER_EEVEE") or scene.render.filter_size > 0.0:
         return []
     return [f"scene {scene.name!r}: EEVEE's Film > Filter Size is 0, so the noise of the BRDF Slices node group "

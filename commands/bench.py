@@ -5,9 +5,10 @@
   material's samples (the fastest of repeated runs, wall and CPU time; targets ≤ 100 ms and
   ≤ 1 ms).
 * A fine grid (θ 0..75° step 5°, φ step 1°): one full reconstruction with the default method
-  from scratch (``seconds``, target ≤ 10 s) and its peak traced memory (``peak_mb``, target
-  ≤ 3× the output array).  ``method`` is the method that ran (rows too large to keep are
-  searched subspace by subspace: ``streamed``).
+  from scratch (``seconds``, target ≤ 10 s; wall and CPU time, the CPU time summing the
+  threads that search subspaces) and the peak traced memory of a second one (``peak_mb``,
+  target ≤ 3× the output array).  ``method`` is the method that ran (rows too large to keep
+  are searched subspace by subspace: ``streamed``).
 """
 
 import os
@@ -80,16 +81,21 @@ def fine_measurement(model):
 
 
 def fine_figures():
+    """Time one reconstruction, then trace the memory of a second one (the tracer slows every
+    allocation, so it does not run while timing)."""
     m = fine_measurement(models.demo_fabric())
     clear_cache()
     output_mb = np.prod(FINE_GRID.shape) * 3 * 8 / 1e6
-    tracemalloc.start()
     t0, c0 = time.perf_counter(), time.process_time()
     brdf = reconstruct(m, DEFAULT_METHOD)
     seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+    assert np.all(np.isfinite(brdf.values[::7, ::11, ::5, ::13]))
+    del brdf
+    clear_cache()
+    tracemalloc.start()
+    brdf = reconstruct(m, DEFAULT_METHOD)
     peak = tracemalloc.get_traced_memory()[1] / 1e6
     tracemalloc.stop()
-    assert np.all(np.isfinite(brdf.values[::7, ::11, ::5, ::13]))
     method = brdf.metadata["method"] + (" (streamed)" if brdf.metadata.get("rows") == "streamed" else "")
     return {"seconds": seconds, "cpu_seconds": cpu, "peak_mb": peak, "output_mb": float(output_mb), "method": method,
             "grid": repr(FINE_GRID), "samples": m.n_samples}

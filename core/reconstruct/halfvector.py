@@ -49,6 +49,9 @@ Defaults: measured by ``benchmarks/tune_halfvector.py`` on tuning materials that
 demo set (see docs/accuracy.md).
 """
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from ..brdf import to_cartesian
@@ -75,6 +78,7 @@ PARAMETERS = {
 }
 
 
+STREAM_THREADS = min(2, os.cpu_count() or 1)  # threads searching subspaces at apply time (no kept rows)
 RULES = ("isotropic", "linear")  # the alternatives a subspace may switch to, by evidence
 
 
@@ -457,26 +461,36 @@ class HalfVectorOperator:
         samples_t = channel_major(samples, self.n_samples)
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
         chosen = self.choices(samples_t.T) if choices is None else self._checked_choices(choices)
-        flat = self.rows_for(chosen).apply(samples_t) if self.keep else None
         out = np.empty((n_c,) + self.grid.shape)
         size = n_p * n_p
-        rules = dict(chosen)
-        for a, b, start in self.blocks:
-            if flat is not None:
-                block = flat[:, start:start + size]
-            else:
-                rows, sample_map = self._block(a, b)
-                block = rows.apply(samples_t[:, sample_map])
-                rule = rules.get((a, b))
-                if rule is not None:
-                    where = self._alt_rows[rule][(a, b)] - start
-                    idx, w = self._alternative(rule, a, b)
-                    block[:, where] = SparseRows(idx[where], w[where]).apply(
-                        samples_t[:, self._geoms[(a, b)].sample_index])
+
+        def place(a, b, block):
             block = block.reshape(n_c, n_p, n_p)
             out[:, a, :, b, :] = block
             if a != b:
                 out[:, b, :, a, :] = block.transpose(0, 2, 1)
+
+        if self.keep:
+            flat = self.rows_for(chosen).apply(samples_t)
+            for a, b, start in self.blocks:
+                place(a, b, flat[:, start:start + size])
+        else:  # subspace by subspace, on STREAM_THREADS threads (numpy releases the GIL)
+            rules = dict(chosen)
+
+            def stream(block):
+                a, b, start = block
+                rows, sample_map = self._block(a, b)
+                values = rows.apply(samples_t[:, sample_map])
+                rule = rules.get((a, b))
+                if rule is not None:
+                    where = self._alt_rows[rule][(a, b)] - start
+                    idx, w = self._alternative(rule, a, b)
+                    values[:, where] = SparseRows(idx[where], w[where]).apply(
+                        samples_t[:, self._geoms[(a, b)].sample_index])
+                place(a, b, values)
+
+            with ThreadPoolExecutor(STREAM_THREADS) as pool:
+                list(pool.map(stream, self.blocks))
         return np.moveaxis(out, 0, -1)
 
 

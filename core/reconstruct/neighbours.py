@@ -146,20 +146,21 @@ class SampleSlices:
         ``options`` is (σ, feature)."""
         key = (p[4], rows.tobytes(), options)
         sig = options[0]
-        if self._turned is None or self._turned[0] != key:
-            self._turned = (key, np.zeros(0), np.zeros(0), *(np.zeros((0, rows.size), dtype=t)
-                                                              for t in (float, bool, float, np.intp)))
-        known = self._turned[1]
-        new = np.flatnonzero(~np.isin(keys, known))
+        entry = self._turned
+        if entry is None or entry[0] != key:
+            entry = (key, np.zeros(0), np.zeros(0), *(np.zeros((0, rows.size), dtype=t)
+                                                       for t in (float, bool, float, np.intp)))
+        new = np.flatnonzero(~np.isin(keys, entry[1]))
         if new.size:
             h_p, wi, wv, g_p, e_p = p
             at = base[new]
             d2, _, better, offset, pos = _rigid_scores((h_p[at], wi[at], wv[at], g_p[at], e_p), self, rows, sig)
             merged = [np.concatenate([old, add]) for old, add in
-                      zip(self._turned[1:], (keys[new], rho[at], d2, better, offset, pos))]
+                      zip(entry[1:], (keys[new], rho[at], d2, better, offset, pos))]
             order = np.argsort(merged[0], kind="stable")
-            self._turned = (key, *(a[order] for a in merged))
-        return self._turned[1:]
+            entry = (key, *(a[order] for a in merged))
+        self._turned = entry   # (one entry, replaced whole: safe to share between threads)
+        return entry[1:]
 
     def _prepare_general(self):
         """General slices padded to one length L: (G, L) sample numbers, −1 for padding."""

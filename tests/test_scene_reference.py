@@ -139,3 +139,28 @@ def test_bad_input_is_refused():
     with pytest.raises(BRDFSlicesError, match="subdivision"):
         env = EnvironmentMap(np.ones((4, 8, 3), dtype=np.float32))
         sr.render_scene(sr.lambertian(RHO), sr.TestScene(size=4, env_subdivision=0).with_env(env))
+
+
+def test_world_pool_draws_every_cell_and_by_energy():
+    """The world pool both shaders draw from (shading.nodes.world_pool, pure numpy): every cell
+    has an entry, the extra entries follow energy, p = count/(N ΔΩ) is a density (Σ p ΔΩ = 1),
+    so the weight L/(M p) of M stratified draws is unbiased; the image layout keeps the order."""
+    from brdf_slices.core.envmap import LUMINANCE, equirect_solid_angles
+    from brdf_slices.shading.nodes import pool_layout, world_pool
+    rng = np.random.default_rng(5)
+    pixels = (rng.random((16, 32, 3)) ** 4).astype(np.float32)
+    pixels[3, 7] = 40.0  # a small bright source
+    env = EnvironmentMap(pixels, name="pool test")
+    table, density = world_pool(env)
+    omega = equirect_solid_angles(16, 32)
+    assert len(table) == 4 * 16 * 32 and density.shape == (16, 32)
+    assert float((density * omega[:, None]).sum()) == pytest.approx(1.0, rel=1e-9)
+    cells = {(round(float(u0) * 32), round(float(np.arccos(z1)) / np.pi * 16)) for u0, _, _, z1 in table}
+    assert len(cells) == 16 * 32  # every cell drawn at least once
+    energy = (pixels.astype(np.float64) @ LUMINANCE) * omega[:, None]
+    counts = density * omega[:, None] * len(table)
+    np.testing.assert_allclose(counts, np.rint(counts), atol=1e-6)
+    assert counts[3, 7] == pytest.approx(1 + 3 * 16 * 32 * energy[3, 7] / energy.sum(), abs=1.0)
+    rows = pool_layout(table)
+    assert rows.shape == (len(table) // 512 + (len(table) % 512 > 0), 512, 4)
+    np.testing.assert_array_equal(rows.reshape(-1, 4)[:len(table)], table)

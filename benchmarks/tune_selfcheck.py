@@ -59,7 +59,7 @@ def tag(which):
 
 
 def figures(items, methods, **simulate_options):
-    """{method: [(name, true dB, bootstrap dB, disagreement dB)]}."""
+    """{method: [(name, true dB, bootstrap dB, disagreement dB, sharpening dB or None)]}."""
     out = {m: [] for m in methods}
     for name, ref, m in items:
         if simulate_options:
@@ -68,21 +68,21 @@ def figures(items, methods, **simulate_options):
             rec = reconstruct(m, method)
             check = selfcheck(m, method, reconstruction=rec)
             out[method].append((name, metrics.psnr(ref.values, rec.values), check["bootstrap_psnr_db"],
-                                check["disagreement_db"]))
+                                check["disagreement_db"], check["sharpening_db"]))
     return out
 
 
 def fit(rows):
     """(offset, ±) of rows fitted on: the mean error and the largest one less the widening, 0.1 dB up."""
-    offset = float(np.mean([t - b for _, t, b, _ in rows]))
-    band = max(abs(t - b - offset) - selfcheck_module.WIDENING * abs(d) for _, t, b, d in rows)
+    offset = float(np.mean([t - b for _, t, b, *_ in rows]))
+    band = max(abs(t - b - offset) - selfcheck_module.WIDENING * abs(d) for _, t, b, d, _ in rows)
     return round(offset, 1), math.ceil(10 * band - 1e-9) / 10
 
 
 def stats(rows, offset, band):
     """(bias, spread, max |error|, inside the band, count) of the prediction error true − predicted."""
-    err = np.array([t - (b + offset) for _, t, b, _ in rows])
-    width = np.array([band + selfcheck_module.WIDENING * abs(d) for *_, d in rows])
+    err = np.array([t - (b + offset) for _, t, b, *_ in rows])
+    width = np.array([band + selfcheck_module.WIDENING * abs(d) for _, _, _, d, _ in rows])
     return err.mean(), err.std(), np.abs(err).max(), int(np.sum(np.abs(err) <= width + 1e-9)), err.size
 
 
@@ -132,13 +132,14 @@ def main():
     tables_md["methods"] = lines
     if DEFAULT_METHOD in methods:
         offset, band = calib[DEFAULT_METHOD]
-        lines = ["| material | set | true | predicted | bootstrap | disagreement | error |",
-                 "|---|---|---|---|---|---|---|"]
+        lines = ["| material | set | true | predicted | bootstrap | disagreement | sharpening | error |",
+                 "|---|---|---|---|---|---|---|---|"]
         for which in sets:
-            for name, t, b, d in data[which][DEFAULT_METHOD]:
+            for name, t, b, d, sharp in data[which][DEFAULT_METHOD]:
                 width = band + selfcheck_module.WIDENING * abs(d)
+                sharp = "–" if sharp is None else f"{sharp:+.1f}"
                 lines.append(f"| {name} | {which} | {t:.1f} | {b + offset:.1f} ± {width:.1f} | {b:.1f} | {d:+.1f} | "
-                             f"{t - b - offset:+.1f} |")
+                             f"{sharp} | {t - b - offset:+.1f} |")
         tables_md["materials"] = lines
     for text in tables_md.values():
         say()

@@ -38,7 +38,8 @@ def test_result_shape_and_json(fabric):
     _, m = fabric
     check = selfcheck(m)
     assert set(check) == {"method", "calibrated", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-                          "disagreement_db", "held_out_psnr_db", "relative_rms", "per_class", "worst_pair", "note"}
+                          "disagreement_db", "sharpening_db", "held_out_psnr_db", "relative_rms", "per_class",
+                          "worst_pair", "note"}
     assert set(check["per_class"]) <= {0.0, 15.0, 30.0, 45.0, 60.0} and check["per_class"]
     assert all(np.isfinite(v) for v in check["per_class"].values())
     assert check["worst_pair"][0] in UTIA_GRID.theta and check["worst_pair"][1] in UTIA_GRID.theta
@@ -56,6 +57,7 @@ def test_reconstruction_passed_in_gives_the_same(fabric):
 def test_bootstrap_turns_the_reconstruction(fabric):
     """The turned table is R rotated by 60° (8 azimuth steps) about the normal, exactly; the
     pooled errors are those of the variants."""
+    from brdf_slices.core.brdf import TabulatedBRDF
     _, m = fabric
     rec = reconstruct(m)
     turned, again = selfcheck_module.bootstrap(m, "halfvector", reconstruction=rec)
@@ -72,10 +74,16 @@ def test_bootstrap_turns_the_reconstruction(fabric):
     kept = sum(per[v] for v in selfcheck_module.KEEP_VARIANTS)
     equal = np.eye(6, dtype=bool)
     total = np.sum(np.where(equal, (shifted + kept) / 2, shifted))
+    pooled, pooled_count, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=rec)
+    assert np.sum(pooled) == pytest.approx(total, rel=1e-12) and pooled_count == count * len(selfcheck_module.VARIANTS)
+    # the self-check pools R's bootstraps with those of the sharpened stand-in, half and half
+    stand_in = TabulatedBRDF(m.grid, selfcheck_module.sharpened(rec.values, m.grid), channels=m.channels)
+    sharp, _, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=stand_in)
     peak = np.max(np.abs(m.samples()))
-    expected = 10 * np.log10(peak ** 2 / (total / (count * len(selfcheck_module.VARIANTS))))
+    expected = 10 * np.log10(peak ** 2 / (0.5 * (total + np.sum(sharp)) / pooled_count))
     check = selfcheck(m, reconstruction=rec)
     assert check["bootstrap_psnr_db"] == pytest.approx(expected, abs=0.006)
+    assert check["sharpening_db"] == pytest.approx(10 * np.log10(np.sum(sharp) / total), abs=0.006)
     disagreement = 10 * np.log10(shifted.sum() / np.where(equal, kept, shifted).sum())
     assert check["disagreement_db"] == pytest.approx(disagreement, abs=0.006)
 
@@ -113,6 +121,42 @@ def test_retro_peak_widens_the_band():
         band + selfcheck_module.WIDENING * check["disagreement_db"], abs=0.011)
     fabric = selfcheck(simulate(models.tabulate(models.demo_fabric())))
     assert abs(fabric["disagreement_db"]) < 1
+
+
+def test_sharpened_stand_in():
+    """Only the two azimuth lines beside the mirror line of the θi = θv > 0 subspaces change: to the
+    geometric mean of the mirror value and the next line; an odd azimuth count changes nothing."""
+    rng = np.random.default_rng(7)
+    values = rng.uniform(0.1, 2.0, UTIA_GRID.shape + (3,))
+    out = selfcheck_module.sharpened(values, UTIA_GRID)
+    changed = np.any(out != values, axis=-1)
+    t, p = 3, 5  # θi = θv = 45°, φi = 37.5°: φv = φi − 180° ∓ 7.5° (indices p − 23, p − 25)
+    for k in (23, 25):
+        q = (p - k) % 48
+        np.testing.assert_allclose(out[t, p, t, q], np.sqrt(values[t, p, t, (p - k + 1) % 48]
+                                                            * values[t, p, t, (p - k - 1) % 48]), rtol=1e-14)
+    expected = np.zeros(changed.shape, bool)
+    i = np.arange(48)
+    for t in range(1, 6):
+        for k in (23, 25):
+            expected[t, i, t, (i - k) % 48] = True
+    assert np.array_equal(changed, expected)
+    odd = __import__("brdf_slices.core.brdf", fromlist=["Grid"]).Grid.regular(15.0, 360 / 45, 75.0)
+    table = rng.uniform(0.1, 2.0, odd.shape + (3,))
+    assert np.array_equal(selfcheck_module.sharpened(table, odd), table)
+
+
+def test_sampling_limited_lobe_lowers_the_prediction():
+    """A rough lobe peaked at the grazing mirror line: the sharpened stand-in's bootstrap is worse
+    than R's, so the pooled prediction drops; other plans (the mirror line unmeasured) skip it."""
+    ref = models.tabulate(models.generality_families()["ggx"]["ggx_rough_plastic_95"])
+    m = simulate(ref)
+    rec = reconstruct(m)
+    check = selfcheck(m, reconstruction=rec)
+    sse, count, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=rec)
+    alone = 10 * np.log10(np.max(np.abs(m.samples())) ** 2 / (np.sum(sse) / count))
+    assert check["sharpening_db"] > 3 and check["bootstrap_psnr_db"] < alone - 2
+    assert selfcheck(simulate(ref, alpha=90.0, beta=90.0))["sharpening_db"] is None
 
 
 def test_a_lambertian_is_exact():

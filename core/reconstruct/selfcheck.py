@@ -25,16 +25,28 @@ the stated ± widens by half the disagreement of the two (``WIDENING``, dB of wh
 the truth lies between a bootstrap that moves the measured retro peak off the slices and one
 that keeps it.
 
+Sampling-limited lobes (issue 12, second round).  R itself is a poor stand-in where the slices
+do not resolve a lobe: in the θi = θv subspaces the axial slice (α = 180°) measures the mirror
+line φi − φv = 180° (ωh = n), the diagonal (β = 180°) only every second azimuth line off it
+(180° ± 2k Δφ), so the lines one step beside the mirror are never measured, and at grazing
+elevations one step turns ωh by ~14°, more than a rough highlight's width.  R fills them with
+values near those 2Δφ away (2–3× below the truth there on a rough GGX plastic, a wide fabric
+and a woven cloth), and the bootstrap, reconstructing R, cannot see it.  So on the UTIA plan
+the self-check pools (half and half, per subspace, unfitted) the errors of the bootstraps of R
+and of a *sharpened* stand-in (:func:`sharpened`): R with those lines replaced by the geometric
+mean of their neighbours, the measured mirror value and the next diagonal line — a log-linear
+continuation of the measured peak, within 6 % of the truth there on that plastic and fabric,
+40 % low on the cloth.  ``sharpening_db`` is the whole-table bootstrap PSNR of R less that of
+the sharpened stand-in.
+
 The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
 is smoother than the truth; a per-method offset measured on the tuning and demo sets
 (``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the largest
 prediction error there (less the widening) is the stated ±.
 
-Blind spot: structure that no slice crossed and that R therefore lacks is invisible to the
-bootstrap (R is consistent with its own interpolation).  On the unseen woven cloths and a rough
-GGX plastic the error sits just off the mirror configuration at grazing θi = θv, where one
-azimuth step moves the half vector by ~14°, and the prediction is 5–8 dB optimistic
-(docs/accuracy.md).
+Blind spot: errors the method makes consistently, on R as on the truth, are invisible to the
+bootstrap (R is consistent with its own interpolation).  On the woven cloths the prediction stays
+5–8 dB optimistic (docs/accuracy.md).
 
 The older leave-one-slice-out figure is still reported as ``held_out_psnr_db`` (often below the
 truth, not always: docs/accuracy.md; slices predicted from the rest with the method's own rule):
@@ -57,8 +69,9 @@ from .geometry import subspace_geometries
 from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
 
-__all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "pooled_errors", "held_out_errors", "CALIBRATION",
-           "CALIBRATION_OTHER", "geometry_class", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS", "WIDENING"]
+__all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "pooled_errors", "sharpened", "held_out_errors",
+           "CALIBRATION", "CALIBRATION_OTHER", "geometry_class", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
+           "WIDENING"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
 # the bootstraps pooled by the self-check: (rotation degrees, diagonal shift in azimuth steps);
@@ -204,6 +217,23 @@ def pooled_errors(measurement, method="halfvector", reconstruction=None, **param
     return np.where(equal, 0.5 * (shifted + kept), shifted), count, disagreement
 
 
+def sharpened(values, grid):
+    """The sharpened stand-in of the module docstring: a copy of the table ``values`` (θi, φi, θv,
+    φv, channels) where, in every θi = θv > 0 subspace, the two azimuth lines φi − φv = 180° ± Δφ
+    beside the mirror line hold the geometric mean of their neighbours (180° and 180° ± 2Δφ)."""
+    out = np.array(values, dtype=np.float64)
+    n = grid.phi.size
+    if n % 2:
+        return out
+    p = np.arange(n)
+    for t in np.flatnonzero(grid.theta > 0):
+        for k in (n // 2 - 1, n // 2 + 1):  # φi − φv = k Δφ: φv index p − k
+            a = np.clip(out[t, p, t, (p - k + 1) % n], 0, None)
+            b = np.clip(out[t, p, t, (p - k - 1) % n], 0, None)
+            out[t, p, t, (p - k) % n] = np.sqrt(a * b)
+    return out
+
+
 def geometry_class(measurement):
     """``utia`` (α = β = 180°, samples on the grid azimuths, the calibration geometry),
     ``on-grid`` (other α or β, samples on the grid) or ``off-grid``."""
@@ -219,7 +249,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     """A reference-free estimate of the reconstruction's quality.
 
     Returns ``{"method", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-    "disagreement_db", "held_out_psnr_db", "relative_rms", "per_class": {|Δθ| degrees: bootstrap dB},
+    "disagreement_db", "sharpening_db", "held_out_psnr_db", "relative_rms", "per_class": {|Δθ| degrees: bootstrap dB},
     "worst_pair": [θi, θv], "calibrated", "note"}``: the raw PSNR (dB, as
     :func:`core.metrics.psnr`) the reconstruction is expected to reach, ± ``uncertainty_db``
     (the band held every tuning and demo material, widened by :data:`WIDENING` ×
@@ -243,7 +273,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     else:
         family, held_params = method, params
     result = {"method": method, "calibrated": False, "predicted_psnr_db": None, "uncertainty_db": None,
-              "bootstrap_psnr_db": None, "disagreement_db": None, "held_out_psnr_db": None, "relative_rms": None,
+              "bootstrap_psnr_db": None, "disagreement_db": None, "sharpening_db": None, "held_out_psnr_db": None,
+              "relative_rms": None,
               "per_class": {}, "worst_pair": None}
     kinds = {}
     for s in measurement.slices:
@@ -268,11 +299,25 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         inner = [(a, b) for a in theta for b in theta if a > 0 and b > 0]
         mean_err = float(np.mean(list(errors.values())))
         held = db(sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / theta.size ** 2)
+    from . import reconstruct
+    from ..brdf import TabulatedBRDF
+    if reconstruction is None:
+        with warnings.catch_warnings():  # a fine grid's fallback is the reconstruction's own warning
+            warnings.simplefilter("ignore")
+            reconstruction = reconstruct(measurement, method, **params)
     sse, count, disagreement = pooled_errors(measurement, method, reconstruction=reconstruction, **params)
-    boot = db(float(np.sum(sse)) / count)
-    offset, spread = CALIBRATION.get(method, CALIBRATION[family])
     kind = geometry_class(measurement)
     calibrated = kind == "utia"
+    sharpening = None
+    if calibrated:  # α = β = 180°: the lines beside the mirror line are never measured
+        stand_in = TabulatedBRDF(measurement.grid, sharpened(reconstruction.values, measurement.grid),
+                                 channels=measurement.channels)
+        sharp, _, _ = pooled_errors(measurement, method, reconstruction=stand_in, **params)
+        both = np.sum(sse) > 0 and np.sum(sharp) > 0
+        sharpening = float(10 * np.log10(np.sum(sharp) / np.sum(sse))) if both else 0.0
+        sse = 0.5 * (sse + sharp)
+    boot = db(float(np.sum(sse)) / count)
+    offset, spread = CALIBRATION.get(method, CALIBRATION[family])
     if not calibrated:
         other = CALIBRATION_OTHER.get(kind, {})
         offset, spread = other.get(method, other.get(family, (offset, 2.0 * spread)))
@@ -286,6 +331,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     result.update({
         "predicted_psnr_db": round(predicted, 2), "uncertainty_db": round(spread, 2),
         "bootstrap_psnr_db": round(boot, 2), "disagreement_db": round(disagreement, 2),
+        "sharpening_db": None if sharpening is None else round(sharpening, 2),
         "held_out_psnr_db": None if held is None else round(held, 2),
         "relative_rms": float(10 ** (-predicted / 20)),
         "per_class": {float(k): round(float(v) + offset, 2) for k, v in classes.items() if np.isfinite(v)},

@@ -230,3 +230,21 @@ def test_reflection_symmetry_reads_the_rows_it_would_search(materials, monkeypat
     clear_cache()
     a, b = joined.apply(m.samples()), searched.apply(m.samples())
     assert np.max(np.abs(a - b)) < 1e-6 * np.max(b)
+
+
+def test_long_slices_are_scored_at_a_stride_and_still_exact_at_samples():
+    """Slices longer than COARSE samples are scored at LONG points; a measured sample still
+    reads itself (and its mirror), kept rows or streamed."""
+    from brdf_slices.core.brdf import Grid
+    from brdf_slices.core.reconstruct import neighbours as nb
+    grid = Grid.regular(30.0, 5.0, 60.0)                     # 72 samples a slice
+    m = simulate(models.tabulate(models.demo_fabric(), grid=grid))
+    assert prepare(m, "halfvector")._slices.stride == int(np.ceil(72 / nb.LONG)) > 1
+    theta = list(grid.theta)
+    for keep in (True, False):
+        rec = reconstruct(m, "halfvector", keep=keep).values
+        for sl in m.slices:
+            i, j = theta.index(sl.theta_i), theta.index(sl.theta_v)
+            a = np.round(sl.phi_i(m.alpha, m.beta) / 5.0).astype(int) % 72
+            b = np.round(sl.phi_v / 5.0).astype(int) % 72
+            assert np.array_equal(rec[i, a, j, b], sl.values) and np.array_equal(rec[j, b, i, a], sl.values)

@@ -189,7 +189,7 @@ class HalfVectorOperator:
         if (t[a] == 0.0 or t[b] == 0.0) and g is not None:
             return SparseRows(*build_subspace(linear, g, self._az, {})), g.sample_index
         loo = self._loo_points(a, b) if self.keep else None
-        idx, w = self._block_rows(t[a], t[b], self._az, (g if g is not None else True) if a == b else None, loo)
+        idx, w = self._block_rows(t[a], t[b], self._az, (g if g is not None else True) if a == b else None, loo, g)
         return SparseRows(idx, w, compact=self.keep), np.arange(self.n_samples)
 
     def _loo_points(self, a, b):
@@ -219,13 +219,14 @@ class HalfVectorOperator:
         return [(line, left, idx[c0:c1], w[c0:c1])
                 for line, left, c0, c1 in zip(self._geoms[(a, b)].slices, lefts, cuts[:-1], cuts[1:])]
 
-    def _block_rows(self, theta_i, theta_v, az, equal=None, loo=None):
+    def _block_rows(self, theta_i, theta_v, az, equal=None, loo=None, geom=None):
         """Shepard rows of one subspace, searched for one point of each symmetry orbit.
 
         * Where θi = θv (``equal``: its geometry, or True), (φv, φi) is the mirror of (φi, φv)
           and has the same row, so the subspace is reciprocal whatever rounding does to ties;
-          measured samples then read themselves again (not their mirror twin, equal only up
-          to the data's own reciprocity).
+          measured samples then read themselves again (``geom``, the subspace's geometry: not
+          their mirror twin, equal only up to the data's own reciprocity; nor, on slices
+          longer than ``neighbours.COARSE``, searched at a stride, a sample beside them).
         * When every slice has an even number of uniform samples (:func:`half_turn`), turning
           light and view by π maps the measurement onto itself (axial lines to themselves,
           diagonal lines φi + φv = const by 2π), so (φi + π, φv + π) reads the turned samples
@@ -256,8 +257,8 @@ class HalfVectorOperator:
         idx, w = idx[back], w[back]
         if turned is not None:
             idx[turned] = self._half_turn[0][idx[turned]]
-        if equal is not None and equal is not True:
-            idx, w = exact_samples(equal, az, idx, w, equal.sample_index)
+        if geom is not None:  # measured samples read themselves (long slices are searched at a stride)
+            idx, w = exact_samples(geom, az, idx, w, geom.sample_index)
         return idx, w
 
     def _orbits(self, mirror, reflect):

@@ -60,7 +60,7 @@ from . import linear
 from . import neighbours as neighbours_mod
 from .geometry import TWO_PI, subspace_geometries, wrap
 from .operator import (AzimuthGrid, SparseRows, blend_many, build_subspace, channel_major, exact_samples,
-                       project)
+                       project, sample_hits)
 
 NAME = "halfvector"
 PARAMETERS = {
@@ -169,7 +169,7 @@ class HalfVectorOperator:
         turn_a = _azimuth_map(grid.phi, grid.phi + 180.0)
         self._half_turn = None if turn is None or turn_a is None else (turn, turn_a)
         self._reflection = reflection(measurement, wi_s, wv_s, group_s)
-        self._orbit_cache = {}
+        self._orbit_cache, self._hits = {}, {}
         self._az = az = AzimuthGrid.of(grid)
         self._t = t = np.radians(grid.theta)
         n_t, n_p = t.size, grid.phi.size
@@ -250,15 +250,20 @@ class HalfVectorOperator:
         if loo is not None:
             key = (int(np.argmin(np.abs(self._t - theta_i))), int(np.argmin(np.abs(self._t - theta_v))))
             self._loo[key] = self._split_loo(*key, loo[3], idx[searched.size:], w[searched.size:])
-        if images:
-            idx, w = idx[again], w[again]
+        if images:  # own point q reads searched point again[q]: one gather for both steps
+            idx, w = idx[again[back]], w[again[back]]
             for k, samples in enumerate(images, start=1):
-                idx[via == k] = samples[idx[via == k]]
-        idx, w = idx[back], w[back]
+                moved = (via == k)[back]
+                idx[moved] = samples[idx[moved]]
+        else:
+            idx, w = idx[back], w[back]
         if turned is not None:
             idx[turned] = self._half_turn[0][idx[turned]]
         if geom is not None:  # measured samples read themselves (long slices are searched at a stride)
-            idx, w = exact_samples(geom, az, idx, w, geom.sample_index)
+            key = geom.key(False)
+            if key not in self._hits:
+                self._hits[key] = sample_hits(geom, az)
+            idx, w = exact_samples(geom, az, idx, w, geom.sample_index, self._hits[key])
         return idx, w
 
     def _orbits(self, mirror, reflect):

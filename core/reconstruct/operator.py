@@ -259,10 +259,11 @@ def sample_hits(geom, az):
     return out
 
 
-def exact_samples(geom, az, idx, w, sample_map=None):
+def exact_samples(geom, az, idx, w, sample_map=None, hits=None):
     """Make rows at measured sample positions one-hot on that sample (measured values are kept);
-    ``sample_map`` turns local sample numbers into the numbers ``idx`` uses."""
-    for rows, hit in sample_hits(geom, az):
+    ``sample_map`` turns local sample numbers into the numbers ``idx`` uses; ``hits`` is
+    :func:`sample_hits` if already known (it depends on the slices' azimuths only)."""
+    for rows, hit in sample_hits(geom, az) if hits is None else hits:
         if rows.size:
             idx[rows] = 0
             w[rows] = 0.0

@@ -43,7 +43,8 @@ slices, among the samples whose elevation pair lies within ``radius``.
   the metric makes exact reciprocity.
 * Device mode (only some pairs measured) and off-grid or non-uniform samples need nothing
   special: unmeasured pairs are interpolated from the samples of the nearest measured ones.
-* Grids too fine to keep the rows (``keep=False``) search them subspace by subspace at apply time.
+* Grids too fine to keep the rows (``keep=False``) search them subspace by subspace at apply time
+  (``STREAM_THREADS`` subspaces at a time).
 
 Defaults: measured by ``benchmarks/tune_halfvector.py`` on tuning materials that are not the
 demo set (see docs/accuracy.md).

@@ -16,7 +16,8 @@ both orders of every sample (reciprocity).  What makes this fast:
 
   (i0, v0, h0 the slice's first sample), a single sinusoid: its minimum is at r* = −arg Z and
   the nearest *sample* is the one nearest to r* in angle.  That is O(1) per (point, slice)
-  instead of one score per sample.
+  instead of one score per sample, and it is computed once per configuration up to a turn about
+  the normal (:func:`_rigid_scores_turned`).
 * **Other slices** (diagonal-type, where light and view counter-rotate) are scored densely, as
   one float32 matrix product over their samples padded to a common length, laid out (slice,
   sample, point) so that the per-slice minimum is a vectorised elementwise minimum; the

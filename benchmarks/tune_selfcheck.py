@@ -73,10 +73,11 @@ def figures(items, methods, **simulate_options):
 
 
 def fit(rows):
-    """(offset, ±) of rows fitted on: the mean error and the largest one less the widening, 0.1 dB up."""
-    offset = float(np.mean([t - b for _, t, b, *_ in rows]))
+    """(offset, ±) of rows fitted on: the mean error (to 0.1 dB) and the largest error about that
+    rounded offset less the widening, 0.1 dB up (so every fitted material lies inside its ±)."""
+    offset = round(float(np.mean([t - b for _, t, b, *_ in rows])), 1)
     band = max(abs(t - b - offset) - selfcheck_module.WIDENING * abs(d) for _, t, b, d, _ in rows)
-    return round(offset, 1), math.ceil(10 * band - 1e-9) / 10
+    return offset, math.ceil(10 * band - 1e-9) / 10
 
 
 def stats(rows, offset, band):

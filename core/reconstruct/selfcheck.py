@@ -91,7 +91,7 @@ SIZE_LIMIT = 4_000_000
 # the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
 # the default method only
 CALIBRATION_OTHER = {"on-grid": {"halfvector": (4.1, 4.8)}, "off-grid": {"halfvector": (-3.0, 2.5)}}
-CALIBRATION = {"linear": (-4.3, 1.9), "stencil": (-4.7, 1.1), "hybrid": (-4.3, 1.9), "auto": (-4.3, 1.9), "halfvector": (-5.5, 3.9)}
+CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-4.6, 4.3)}
 
 _rows_cache = {}
 

@@ -95,6 +95,15 @@ def _set(obj, name, value):
     object.__setattr__(obj, name, value)
 
 
+def _fields(obj, rgb=(), positive=(), finite=()):
+    """Normalise the named fields of a frozen model in place: RGB triples (:func:`_rgb`), positive and
+    finite numbers; an error names the class and the field."""
+    label = type(obj).__name__
+    for names, convert in ((rgb, _rgb), (positive, _positive), (finite, _finite)):
+        for name in names:
+            _set(obj, name, convert(getattr(obj, name), f"{label} {name}"))
+
+
 def _check_energy(name, *colours):
     total = np.sum(colours, axis=0)
     if np.any(total > 1.0 + 1e-12):
@@ -271,12 +280,8 @@ class Fabric:
     axis_angle: float = 90.0
 
     def __post_init__(self):
-        for name in ("rho_d", "rho_warp", "rho_weft", "rho_sheen"):
-            _set(self, name, _rgb(getattr(self, name), f"Fabric {name}"))
-        for name in ("width_warp", "width_weft", "falloff", "sheen_exponent"):
-            _set(self, name, _positive(getattr(self, name), f"Fabric {name}"))
-        _set(self, "rotation", float(self.rotation))
-        _set(self, "axis_angle", float(self.axis_angle))
+        _fields(self, rgb=("rho_d", "rho_warp", "rho_weft", "rho_sheen"),
+                positive=("width_warp", "width_weft", "falloff", "sheen_exponent"), finite=("rotation", "axis_angle"))
         _check_energy("Fabric", self.rho_d, self.rho_warp, self.rho_weft, self.rho_sheen)
 
     def fibre_lobe(self, hx, hy, axis, width):
@@ -323,14 +328,10 @@ class LayeredPaint:
     rotation: float = 0.0
 
     def __post_init__(self):
-        for name in ("rho_d", "rho_base", "rho_coat"):
-            _set(self, name, _rgb(getattr(self, name), f"LayeredPaint {name}"))
-        for name in ("alpha_x", "alpha_y", "coat_roughness"):
-            _set(self, name, _positive(getattr(self, name), f"LayeredPaint {name}"))
-        _set(self, "ior", _positive(self.ior, "LayeredPaint ior"))
+        _fields(self, rgb=("rho_d", "rho_base", "rho_coat"), positive=("alpha_x", "alpha_y", "coat_roughness", "ior"),
+                finite=("rotation",))
         if self.ior < 1.0:
             raise BRDFSlicesError(f"LayeredPaint ior must be at least 1, got {self.ior!r}")
-        _set(self, "rotation", float(self.rotation))
         _check_energy("LayeredPaint", self.rho_d, self.rho_base, self.rho_coat)
 
     def evaluate(self, wi, wv):
@@ -387,12 +388,8 @@ class Fibre:
     axis_angle: float = 90.0
 
     def __post_init__(self):
-        for name in ("rho_d", "rho_r", "rho_tt", "rho_trt"):
-            _set(self, name, _rgb(getattr(self, name), f"Fibre {name}"))
-        for name in ("width", "tt_width"):
-            _set(self, name, _positive(getattr(self, name), f"Fibre {name}"))
-        for name in ("shift", "rotation", "axis_angle", "weft_fraction"):
-            _set(self, name, _finite(getattr(self, name), f"Fibre {name}"))
+        _fields(self, rgb=("rho_d", "rho_r", "rho_tt", "rho_trt"), positive=("width", "tt_width"),
+                finite=("shift", "rotation", "axis_angle", "weft_fraction"))
         if not 0.0 <= self.weft_fraction <= 1.0:
             raise BRDFSlicesError(f"Fibre weft_fraction must lie within [0, 1], got {self.weft_fraction!r}")
         _check_energy("Fibre", self.rho_d, self.rho_r, self.rho_tt, self.rho_trt)
@@ -450,11 +447,8 @@ class RetroReflector:
     rotation: float = 0.0
 
     def __post_init__(self):
-        for name in ("rho_d", "rho_retro", "rho_coat", "rho_sheen"):
-            _set(self, name, _rgb(getattr(self, name), f"RetroReflector {name}"))
-        for name in ("width_u", "width_v", "coat_roughness", "sheen_exponent"):
-            _set(self, name, _positive(getattr(self, name), f"RetroReflector {name}"))
-        _set(self, "rotation", float(self.rotation))
+        _fields(self, rgb=("rho_d", "rho_retro", "rho_coat", "rho_sheen"),
+                positive=("width_u", "width_v", "coat_roughness", "sheen_exponent"), finite=("rotation",))
         _check_energy("RetroReflector", self.rho_d, self.rho_retro, self.rho_coat, self.rho_sheen)
 
     def evaluate(self, wi, wv):
@@ -509,12 +503,8 @@ class WovenCloth:
     axis_angle: float = 90.0
 
     def __post_init__(self):
-        for name in ("rho_d", "rho_warp", "rho_weft"):
-            _set(self, name, _rgb(getattr(self, name), f"WovenCloth {name}"))
-        for name in ("width_warp", "width_weft"):
-            _set(self, name, _positive(getattr(self, name), f"WovenCloth {name}"))
-        for name in ("bend_warp", "bend_weft", "twist_warp", "twist_weft", "rotation", "axis_angle"):
-            _set(self, name, _finite(getattr(self, name), f"WovenCloth {name}"))
+        _fields(self, rgb=("rho_d", "rho_warp", "rho_weft"), positive=("width_warp", "width_weft"),
+                finite=("bend_warp", "bend_weft", "twist_warp", "twist_weft", "rotation", "axis_angle"))
         for name in ("bend_warp", "bend_weft"):
             if not 0.0 <= getattr(self, name) <= 90.0:
                 raise BRDFSlicesError(f"WovenCloth {name} must lie within [0, 90] degrees, got {getattr(self, name)!r}")
@@ -568,11 +558,7 @@ class Velvet:
     rotation: float = 0.0
 
     def __post_init__(self):
-        for name in ("rho_d", "rho_sheen"):
-            _set(self, name, _rgb(getattr(self, name), f"Velvet {name}"))
-        _set(self, "sheen_exponent", _positive(self.sheen_exponent, "Velvet sheen_exponent"))
-        for name in ("pile_tilt", "rotation"):
-            _set(self, name, _finite(getattr(self, name), f"Velvet {name}"))
+        _fields(self, rgb=("rho_d", "rho_sheen"), positive=("sheen_exponent",), finite=("pile_tilt", "rotation"))
         if not 0.0 <= self.pile_tilt < 90.0:
             raise BRDFSlicesError(f"Velvet pile_tilt must lie within [0, 90) degrees, got {self.pile_tilt!r}")
         _check_energy("Velvet", self.rho_d, self.rho_sheen)
@@ -622,13 +608,9 @@ class GGX:
     rotation: float = 0.0
 
     def __post_init__(self):
-        for name in ("rho_d", "rho_s", "f0"):
-            _set(self, name, _rgb(getattr(self, name), f"GGX {name}"))
+        _fields(self, rgb=("rho_d", "rho_s", "f0"), positive=("alpha_x", "alpha_y"), finite=("rotation",))
         if max(self.f0) > 1:
             raise BRDFSlicesError(f"GGX f0 must lie within [0, 1], got {self.f0!r}")
-        for name in ("alpha_x", "alpha_y"):
-            _set(self, name, _positive(getattr(self, name), f"GGX {name}"))
-        _set(self, "rotation", float(self.rotation))
         _check_energy("GGX", self.rho_d, self.rho_s)
 
     def _lambda(self, x, y, z):
@@ -684,12 +666,8 @@ class KajiyaKay:
     rotation: float = 0.0
 
     def __post_init__(self):
-        for name in ("rho_d", "rho_primary", "rho_secondary"):
-            _set(self, name, _rgb(getattr(self, name), f"KajiyaKay {name}"))
-        for name in ("exponent_primary", "exponent_secondary"):
-            _set(self, name, _positive(getattr(self, name), f"KajiyaKay {name}"))
-        for name in ("shift_primary", "shift_secondary", "rotation"):
-            _set(self, name, _finite(getattr(self, name), f"KajiyaKay {name}"))
+        _fields(self, rgb=("rho_d", "rho_primary", "rho_secondary"),
+                positive=("exponent_primary", "exponent_secondary"), finite=("shift_primary", "shift_secondary", "rotation"))
         for name in ("shift_primary", "shift_secondary"):
             if abs(getattr(self, name)) >= 90.0:
                 raise BRDFSlicesError(f"KajiyaKay {name} must lie within (−90, 90) degrees, "
@@ -753,13 +731,9 @@ class Lafortune:
     rotation: float = 0.0
 
     def __post_init__(self):
-        for name in ("rho_d", "rho_1", "rho_2"):
-            _set(self, name, _rgb(getattr(self, name), f"Lafortune {name}"))
+        _fields(self, rgb=("rho_d", "rho_1", "rho_2"), positive=("exponent_1", "exponent_2"), finite=("rotation",))
         for name in ("c_1", "c_2"):
             _set(self, name, _coefficients(getattr(self, name), f"Lafortune {name}"))
-        for name in ("exponent_1", "exponent_2"):
-            _set(self, name, _positive(getattr(self, name), f"Lafortune {name}"))
-        _set(self, "rotation", _finite(self.rotation, "Lafortune rotation"))
         _check_energy("Lafortune", self.rho_d, self.rho_1, self.rho_2)
 
     def lobe(self, wi, wv, c, exponent):

@@ -667,7 +667,8 @@ class KajiyaKay:
 
     def __post_init__(self):
         _fields(self, rgb=("rho_d", "rho_primary", "rho_secondary"),
-                positive=("exponent_primary", "exponent_secondary"), finite=("shift_primary", "shift_secondary", "rotation"))
+                positive=("exponent_primary", "exponent_secondary"),
+                finite=("shift_primary", "shift_secondary", "rotation"))
         for name in ("shift_primary", "shift_secondary"):
             if abs(getattr(self, name)) >= 90.0:
                 raise BRDFSlicesError(f"KajiyaKay {name} must lie within (−90, 90) degrees, "

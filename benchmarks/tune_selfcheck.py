@@ -20,6 +20,8 @@ and demo sets (``on-grid``: α = β = 90° and α = 135°, β = 45°; ``off-grid
 and reports every set there.  ``--time`` only times the default method's self-check of the demo
 fabric (UTIA plan): the first measurement of the geometry, with every cache empty, and a second
 measurement of the same geometry (another material), its reconstruction passed in as the panel does.
+``--alternatives`` only compares, for the default method on the UTIA plan, the stand-ins and
+corrections tried for sampling-limited lobes in issue 12 (docs/accuracy.md); it writes nothing.
 """
 
 import argparse
@@ -35,6 +37,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from tuning import REPORT_SETS, TUNING_SETS, tables  # noqa: E402
 
 from brdf_slices.core import metrics  # noqa: E402
+from brdf_slices.core.brdf import TabulatedBRDF  # noqa: E402
 from brdf_slices.core.reconstruct import DEFAULT_METHOD, METHODS, reconstruct, selfcheck  # noqa: E402
 from brdf_slices.core.slices import simulate  # noqa: E402
 
@@ -101,9 +104,13 @@ def main():
                         help="rewrite the constants in selfcheck.py, docs/selfcheck-calibration.txt and docs/accuracy.md")
     parser.add_argument("--geometries", action="store_true")
     parser.add_argument("--time", action="store_true", help="only time the self-check (module docstring)")
+    parser.add_argument("--alternatives", action="store_true",
+                        help="only compare the stand-ins and corrections tried in issue 12 (writes nothing)")
     args = parser.parse_args()
     if args.time:
         return timing()
+    if args.alternatives:
+        return alternatives([w for w in args.sets.split(",") if w])
     methods = [m for m in args.methods.split(",") if m]
     names = list(dict.fromkeys(TUNING_SETS + tuple(w for w in args.sets.split(",") if w)))
     full = set(methods) == set(METHODS) and set(names) == set(TUNING_SETS + REPORT_SETS)
@@ -188,6 +195,121 @@ def timing():
         ms.append(1000 * (time.perf_counter() - start))
     print(f"{DEFAULT_METHOD} self-check, UTIA plan: first measurement of the geometry {ms[0]:.0f} ms "
           f"(the shifted geometries' operators prepared), the next {ms[1]:.0f} ms")
+
+
+def _stand_in(m, values):
+    return TabulatedBRDF(m.grid, values, channels=m.channels)
+
+
+def _alternative_errors(m, rec):
+    """{name: pooled squared bootstrap errors per subspace (θi, θv)} of ``halfvector`` for the
+    stand-ins of :func:`alternatives`, and the retro disagreement (dB)."""
+    pooled = lambda table: selfcheck_module.pooled_errors(m, "halfvector", reconstruction=table)
+    sse, count, disagreement = pooled(rec)
+    R = np.asarray(rec.values, dtype=np.float64)
+    out = {"R": sse, "sharpened": pooled(_stand_in(m, selfcheck_module.sharpened(R, m.grid)))[0]}
+    every = R.copy()  # the lines beside the mirror line of every subspace, not only θi = θv
+    n, p = m.grid.phi.size, np.arange(m.grid.phi.size)
+    for a in np.flatnonzero(m.grid.theta > 0):
+        for b in np.flatnonzero(m.grid.theta > 0):
+            for k in (n // 2 - 1, n // 2 + 1):
+                every[a, p, b, (p - k) % n] = np.sqrt(np.clip(R[a, p, b, (p - k + 1) % n], 0, None)
+                                                      * np.clip(R[a, p, b, (p - k - 1) % n], 0, None))
+    out["sharpened everywhere"] = pooled(_stand_in(m, every))[0]
+    blur = 0.25 * (np.roll(R, 1, 1) + np.roll(R, -1, 1) + np.roll(R, 1, 3) + np.roll(R, -1, 3))
+    for gamma in (0.5, 2.0):
+        out[f"unsharp {gamma:g}"] = pooled(_stand_in(m, np.maximum(R + gamma * (R - blur), 0.0)))[0]
+    for other in ("linear", "stencil"):
+        out[other] = pooled(reconstruct(m, other))[0]
+    # iterated: each variant's reconstruction bootstrapped again with the next variant of its group
+    second = 0.0
+    for group in (selfcheck_module.VARIANTS, selfcheck_module.KEEP_VARIANTS):
+        for j, (rotation, shift) in enumerate(group):
+            _, test = selfcheck_module.bootstrap(m, "halfvector", rotation, shift, rec)
+            turned, again = selfcheck_module.bootstrap(m, "halfvector", *group[(j + 1) % len(group)],
+                                                       _stand_in(m, test))
+            err = np.sum((again - turned) ** 2, axis=(1, 3, 4))
+            equal = np.eye(err.shape[0], dtype=bool)
+            second = second + (np.where(equal, 0.5, 1.0) * err if group is selfcheck_module.VARIANTS
+                               else np.where(equal, 0.5 * err, 0.0))
+    out["iterated"] = second
+    # first differences of the measured slices along their azimuths (θi, θv > 0), per sample
+    d1 = [np.sum((np.roll(y, 1, axis=0) - y) ** 2) / y.size for s, y in zip(m.slices, np.split(
+        m.samples(), np.cumsum([t.phi_v.size for t in m.slices])[:-1])) if s.phi_v.size > 1 and 0 not in s.pair]
+    return out, count, disagreement, float(np.mean(d1))
+
+
+def alternatives(names):
+    """The stand-ins and corrections tried for sampling-limited lobes (issue 12, round two; the
+    accuracy.md table): each turns bootstrap errors into a prediction with an offset fitted on the
+    tuning and demo sets, the ± the largest error there less the retro widening."""
+    names = list(dict.fromkeys(TUNING_SETS + tuple(names)))
+    rows = []
+    for which in names:
+        for name, ref, m in tables(which):
+            rec = reconstruct(m)
+            errors, count, disagreement, d1 = _alternative_errors(m, rec)
+            rows.append({"set": which, "true": metrics.psnr(ref.values, rec.values), "count": count,
+                         "peak": float(np.max(np.abs(m.samples()))), "dis": disagreement, "d1": d1, **errors})
+            print(f"  {name}", flush=True)
+    sets = np.array([r["set"] for r in rows])
+    fitted = np.isin(sets, TUNING_SETS)
+    true = np.array([r["true"] for r in rows])
+    db = lambda mse: 10 * np.log10(np.array([r["peak"] for r in rows]) ** 2 / mse)
+    total = lambda key: np.array([np.sum(r[key]) / r["count"] for r in rows])
+    retro = selfcheck_module.WIDENING * np.abs([r["dis"] for r in rows])
+    step = _mirror_step(m)
+    candidates = {"round one (R only)": (db(total("R")), 0.0),
+                  "R pooled with sharpened(R) (kept)": (db(0.5 * (total("R") + total("sharpened"))), 0.0),
+                  "the same, ± widened by half the sharpening": (
+                      db(0.5 * (total("R") + total("sharpened"))),
+                      0.5 * np.abs(db(total("R")) - db(total("sharpened")))),
+                  "sharpened(R) alone": (db(total("sharpened")), 0.0),
+                  "R pooled with R sharpened in every subspace": (
+                      db(0.5 * (total("R") + total("sharpened everywhere"))), 0.0)}
+    for gamma in (0.5, 2.0):
+        candidates[f"unsharp-masked stand-in, γ = {gamma:g}"] = (db(total(f"unsharp {gamma:g}")), 0.0)
+    for lam in (0.5, 1.0):
+        candidates[f"iterated bootstrap, λ = {lam:g}"] = (
+            db(total("R") * (total("R") / total("iterated")) ** lam), 0.0)
+    for other in ("linear", "stencil"):
+        candidates[f"`{other}`'s reconstruction as stand-in"] = (db(total(other)), 0.0)
+        candidates[f"geometric mix, ¼ `{other}`"] = (db(total("R") ** 0.75 * total(other) ** 0.25), 0.0)
+    base = 10 ** (-np.mean((true - db(total("R")))[fitted]) / 10)
+    for c in (0.003, 0.03):
+        candidates[f"R + {c:g} × first differences of the slices"] = (
+            db(base * total("R") + c * np.array([r["d1"] for r in rows])), 0.0)
+    for b in (0.1, 0.3, 1.0):
+        candidates[f"subspace factor 10^({b:g} dB/° × half-vector step)"] = (
+            db(np.array([np.sum(r["R"] * 10 ** (b * step / 10)) / r["count"] for r in rows])), 0.0)
+    families = list(dict.fromkeys(sets))
+    print("| alternative | fit spread | band | " + " | ".join(families) + " | all inside |")
+    print("|---|---|---|" + "---|" * len(families) + "---|")
+    for label, (predicted, extra) in candidates.items():
+        err = true - predicted
+        err = err - np.mean(err[fitted])
+        width = retro + extra
+        band = np.max(np.abs(err[fitted]) - width[fitted])
+        inside = np.abs(err) <= band + width + 1e-9
+        cells = [f"{err[sets == f].mean():+.1f} / {err[sets == f].std():.1f} / {inside[sets == f].sum()}"
+                 for f in families]
+        print(f"| {label} | {err[fitted].std():.2f} | {band:.1f} | " + " | ".join(cells)
+              + f" | {inside.sum()}/{inside.size} |")
+
+
+def _mirror_step(m):
+    """Degrees ωh turns per azimuth step of ωv at the mirror configuration, per subspace (θi, θv)."""
+    theta = np.radians(m.grid.theta)
+    step = np.radians(m.grid.phi_step)
+    out = np.zeros((theta.size, theta.size))
+    for a, ti in enumerate(theta):
+        for b, tv in enumerate(theta):
+            wi = np.array([np.sin(ti), 0.0, np.cos(ti)])
+            h = [wi + np.array([np.sin(tv) * np.cos(p), np.sin(tv) * np.sin(p), np.cos(tv)])
+                 for p in (np.pi, np.pi + step)]
+            h = [v / np.linalg.norm(v) for v in h]
+            out[a, b] = np.degrees(np.arccos(np.clip(h[0] @ h[1], -1, 1)))
+    return out
 
 
 def write(constants, tables_md, text):

@@ -312,8 +312,6 @@ class HalfVectorOperator:
         self.ratios = {rule: float(params[f"{rule}_ratio"]) for rule in RULES}
         self._alternatives, self._combined, self._stacked = {}, {}, None
         self._segments = []      # (key, rule or None for the half-vector rows, left, idx, w)
-        n_p = self.grid.phi.size
-        parts = {rule: ([], []) for rule in RULES + ("front",)}
         self._alt_rows = {}
         self.front_band = np.radians(float(params["front_band"]))
         self._checked = set()
@@ -323,7 +321,7 @@ class HalfVectorOperator:
             g = geoms.get((a, b))
             if t[a] == 0.0 or g is None or len(g.slices) < 2:
                 continue
-            block = np.arange(start, start + n_p * n_p)
+            block = np.arange(start, start + self.grid.phi.size ** 2)
             lines = g.slices
             for k, (line, left, h_idx, h_w) in enumerate(self._loo_rows(a, b)):
                 phi_v = line.samples.phi_v
@@ -338,13 +336,20 @@ class HalfVectorOperator:
                     self._segments.append(((a, b), "isotropic", left, g.sample_index[idx], w))
             for rule, where in self._alternative_rules(a, b).items():
                 self._alt_rows.setdefault(rule, {})[(a, b)] = block[where]
-                if self.keep:
-                    idx, w = self._alternative(rule, a, b)
-                    parts[rule][0].append((SparseRows(idx[where], w[where]), g.sample_index))
-                    parts[rule][1].append(block[where])
-        for rule, (rows, maps) in parts.items():
-            if rows:
-                self._alternatives[rule] = SparseRows.concatenate(rows, maps, len(self.blocks) * n_p * n_p)
+
+    def _alternative_table(self, rule):
+        """The kept rows of ``rule`` wherever it may replace the half-vector rows, built when a
+        subspace first chooses it."""
+        if rule not in self._alternatives:
+            starts = {(a, b): start for a, b, start in self.blocks}
+            parts, maps = [], []
+            for (a, b), rows in self._alt_rows[rule].items():
+                where = rows - starts[(a, b)]
+                idx, w = self._alternative(rule, a, b)
+                parts.append((SparseRows(idx[where], w[where]), self._geoms[(a, b)].sample_index))
+                maps.append(rows)
+            self._alternatives[rule] = SparseRows.concatenate(parts, maps, self._rows.n_rows)
+        return self._alternatives[rule]
 
     def _alternative_rules(self, a, b):
         """{rule: rows of the block it may replace} for the subspace (a, b)."""
@@ -447,7 +452,7 @@ class HalfVectorOperator:
                     if (key, rule) in chosen:
                         mask[covered] = True
                 if mask.any():
-                    rows = rows.select(mask, self._alternatives[rule])
+                    rows = rows.select(mask, self._alternative_table(rule))
             self._combined[chosen] = rows
             while len(self._combined) > 16:
                 self._combined.pop(next(iter(self._combined)))

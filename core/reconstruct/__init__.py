@@ -54,11 +54,11 @@ def method_parameters(method, params=None):
 
 
 def _build(measurement, method, values, keep):
+    if method == "halfvector":
+        return halfvector.build(measurement, values, keep)
     geoms = subspace_geometries(measurement)
     n = measurement.n_samples
     grid = measurement.grid
-    if method == "halfvector":
-        return halfvector.build(measurement, values, keep)
     if method == "auto":
         lin = Operator(grid, geoms, linear, {}, n, keep)
         sten = Operator(grid, geoms, hybrid, {"min_delta_theta": values["min_delta_theta"]}, n, keep)

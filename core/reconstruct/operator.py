@@ -47,7 +47,7 @@ class SparseRows:
             self.extra_rows = np.zeros(0, dtype=np.intp)
             self.extra_idx = np.zeros((0, 0), dtype=np.intp)
             self.extra_w = np.zeros((0, 0))
-            self._groups = [(None, self.idx, self.w)]
+            self._groups = [(None, self.idx, self.w, None)]
             return
         nonzero = w != 0
         order = np.argsort(~nonzero, axis=1, kind="stable")
@@ -106,31 +106,32 @@ class SparseRows:
             rows = perm[ends[k - 1]:ends[k]]
             if rows.size:
                 w = np.ascontiguousarray(self.w[:k, rows])
-                groups.append((rows, np.ascontiguousarray(self.idx[:k, rows]), None if np.all(w == 1) else w))
+                one = np.all(w == 1)
+                groups.append((rows, np.ascontiguousarray(self.idx[:k, rows]), None if one else w,
+                               None if one else np.repeat(w, 2, axis=1)))   # each weight twice: see apply
         self._groups = groups
         return groups
 
     def apply(self, samples_t):
-        """Channel-major (C, N) samples -> channel-major (C, rows) values."""
+        """Channel-major (C, N) samples -> channel-major (C, rows) values.
+
+        Channels go in pairs as the real and imaginary parts of one complex gather (the same
+        sums in the same order, about a fifth faster than two gathers)."""
         groups = self._groups if self._groups is not None else self._plan()
-        out = np.zeros((samples_t.shape[0], self.n_rows))
-        for c, s in enumerate(samples_t):
-            o = out[c]
-            for rows, idx, w in groups:
-                v = np.take(s, idx[0])    # np.take: a gather several times faster than s[idx]
-                if w is not None:
-                    v *= w[0]
-                    term = np.empty_like(v)
-                    for k in range(1, idx.shape[0]):
-                        np.take(s, idx[k], out=term, mode="clip")   # (in range: no buffering)
-                        term *= w[k]
-                        v += term
-                if rows is None:
-                    out[c] = v
-                else:
-                    o[rows] = v
-            if self.extra_rows.size:
-                o[self.extra_rows] += (self.extra_w * s[self.extra_idx]).sum(axis=0)
+        n_c = samples_t.shape[0]
+        out = np.zeros((n_c, self.n_rows))
+        pairs = [(c, samples_t[c] + 1j * samples_t[c + 1]) for c in range(0, n_c - 1, 2)]
+        for rows, idx, w, twice in groups:
+            alone = range(n_c) if twice is None else range(2 * len(pairs), n_c)
+            for c, s in ([] if twice is None else pairs):
+                v = _gather_sum(s, idx, twice)
+                _put(out[c], rows, v.real)
+                _put(out[c + 1], rows, v.imag)
+            for c in alone:
+                _put(out[c], rows, _gather_sum(samples_t[c], idx, w))
+        if self.extra_rows.size:
+            for c, s in enumerate(samples_t):
+                out[c, self.extra_rows] += (self.extra_w * s[self.extra_idx]).sum(axis=0)
         return out
 
     def select(self, mask, other):
@@ -150,6 +151,31 @@ class SparseRows:
                                          pad(other.extra_w, kx)[:, keep_other]], axis=1)
         result._groups = None
         return result
+
+
+def _gather_sum(s, idx, w):
+    """Σ_k w[k] · s[idx[k]] for float or complex ``s`` (``w`` then holds each weight twice, for
+    the real and imaginary lanes), gathered with np.take (several times faster than s[idx]) into
+    reused buffers."""
+    v = np.take(s, idx[0])
+    if w is None:
+        return v
+    lanes = v.view(np.float64)
+    lanes *= w[0]
+    term = np.empty_like(v)
+    term_lanes = term.view(np.float64)
+    for k in range(1, idx.shape[0]):
+        np.take(s, idx[k], out=term, mode="clip")   # (indices in range: no buffering)
+        term_lanes *= w[k]
+        lanes += term_lanes
+    return v
+
+
+def _put(out, rows, v):
+    if rows is None:
+        out[:] = v
+    else:
+        out[rows] = v
 
 
 @dataclass(frozen=True, eq=False)

@@ -15,15 +15,13 @@ import numpy as np
 from ..core.errors import BRDFSlicesError
 from ..core.names import safe_filename
 
-__all__ = ["OSL_PATH", "OSL_ENV_LIGHTS", "OSL_WORLD_REGIONS", "OSL_WORLD_SAMPLES", "script_text",
+__all__ = ["OSL_PATH", "OSL_ENV_LIGHTS", "OSL_WORLD_SAMPLES", "script_text",
            "add_script_node", "set_environment", "write_light_list", "light_set_digest", "rows_up",
            "scene_light_table", "env_region_table", "env_pool_tables", "set_scene_lights", "clear_scene_lights"]
 
 OSL_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "brdf_lut.osl")
 OSL_ENV_LIGHTS = 256
 """Median-cut lights of the OSL environment integral at its default quality."""
-OSL_WORLD_REGIONS = 256
-"""Median-cut point lights of a world given as a median cut (docs/scene-rendering.md)."""
 OSL_WORLD_SAMPLES = 4
 """World directions the OSL shader traces per shading sample (stratified over the energy pool)."""
 _TEXT = "brdf_lut.osl"

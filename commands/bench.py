@@ -42,10 +42,15 @@ def timed(fn):
     return time.perf_counter() - t0, time.process_time() - c0
 
 
-def best_ms(fn, repeat):
+def best_ms(fn, repeat, setup=None):
     """Wall and CPU milliseconds of the fastest of ``repeat`` calls (on a shared machine the
-    fastest run is the one the other jobs disturbed least)."""
-    times = np.array([timed(fn) for _ in range(repeat)])
+    fastest run is the one the other jobs disturbed least); ``setup`` runs untimed before each."""
+    times = []
+    for _ in range(repeat):
+        if setup is not None:
+            setup()
+        times.append(timed(fn))
+    times = np.array(times)
     return float(times[:, 0].min() * 1e3), float(times[:, 1].min() * 1e3)
 
 
@@ -54,10 +59,9 @@ def utia_figures(repeat):
     samples = m.samples()
     out = {"prepare_ms": {}, "apply_ms": {}, "prepare_cpu_ms": {}, "apply_cpu_ms": {}}
     for method in METHODS:
-        def cold():
-            clear_cache()
-            prepare(m, method)
-        out["prepare_ms"][method], out["prepare_cpu_ms"][method] = best_ms(cold, 5)
+        # a new geometry: the cache is cleared before each timed prepare (freeing the former
+        # operator is not the new one's work)
+        out["prepare_ms"][method], out["prepare_cpu_ms"][method] = best_ms(lambda: prepare(m, method), 5, clear_cache)
         op = prepare(m, method)
         apply = (lambda: op.apply(samples, m)) if method == "auto" else (lambda: op.apply(samples))
         apply()

@@ -270,8 +270,9 @@ class HalfVectorOperator:
     def _orbits(self, mirror, reflect):
         """How :meth:`_block_rows` reads a subspace from the points it searches (the same for
         every subspace of the grid with the same ``mirror`` and ``reflect``, cached):
-        (turned, back, searched, via, again, images).  Point p reads point ``own[back[p]]``,
-        through the half turn where ``turned``; own point q reads ``searched[again[q]]`` through
+        (turned, back, searched, via, again, images).  With "own" points one per orbit of the
+        turn and the mirror, point p reads own point ``back[p]`` (turned by π where
+        ``turned[p]``), and own point q reads point ``searched[again[q]]`` (grid numbers) through
         ``images[via[q] − 1]``'s sample map where ``via[q]`` > 0."""
         key = (mirror, reflect)
         if key in self._orbit_cache:

@@ -304,9 +304,10 @@ def _general_scores(p, s, rows, sig):
     left = np.pad(left, ((0, 0), (0, n_b * width - n_p))).reshape(left.shape[0], n_b, width).transpose(1, 0, 2)
     right = np.concatenate(right).astype(np.float32).reshape(2 * n_g, n_l, -1)
     table = np.matmul(right[:, None], np.ascontiguousarray(left)[None]).reshape(2, n_g, n_b, n_l, width)
-    low = table.min(axis=3).reshape(2, n_g, -1)[:, :, :n_p].astype(np.float64) + offset[None, None, :]  # (2, G, P)
-    # axis is a vectorised elementwise minimum.  float32 cannot split a sample from its mirrored
-    # twin: where the direct order is (numerically) exact, it stays
+    # (2, G, P); the minimum over a middle axis is a vectorised elementwise minimum
+    low = table.min(axis=3).reshape(2, n_g, -1)[:, :, :n_p].astype(np.float64) + offset[None, None, :]
+    # float32 cannot split a sample from its mirrored twin: where the direct order is
+    # (numerically) exact, it stays
     swapped = (low[1] < low[0]) & (low[0] > TWIN)
     return np.where(swapped, low[1], low[0]).T, table, swapped.T
 

@@ -131,7 +131,8 @@ def test_scene_lights_units_and_visibility():
     assert lights.spread_terms(math.pi) == (1e30, 1e-30)
     tan_a, norm = lights.spread_terms(math.radians(90.0))  # power kept: ∫ factor cos dω over the cone = π
     t = np.linspace(0.0, math.radians(45.0), 20001)
-    assert np.trapezoid(np.maximum((tan_a - np.tan(t)) * norm, 0) * np.cos(t) * np.sin(t), t) * 2 * math.pi == \
+    trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy 1.26 (Blender 4.5) has only trapz
+    assert trapezoid(np.maximum((tan_a - np.tan(t)) * norm, 0) * np.cos(t) * np.sin(t), t) * 2 * math.pi == \
         pytest.approx(math.pi, rel=1e-4)
     area.data.spread = 0.0
     found, warnings = lights.scene_lights(scene)

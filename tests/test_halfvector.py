@@ -248,3 +248,32 @@ def test_long_slices_are_scored_at_a_stride_and_still_exact_at_samples():
             a = np.round(sl.phi_i(m.alpha, m.beta) / 5.0).astype(int) % 72
             b = np.round(sl.phi_v / 5.0).astype(int) % 72
             assert np.array_equal(rec[i, a, j, b], sl.values) and np.array_equal(rec[j, b, i, a], sl.values)
+
+
+def test_orbit_rows_equal_the_plain_rows_on_every_geometry(materials):
+    """Kept rows are applied through their symmetry orbits (OrbitRows); on random samples the
+    table equals the plain rows placed by subspace and transpose, on the plans these tests use,
+    with alternative rules chosen too."""
+    from brdf_slices.core.brdf import Grid
+    ref = materials["plastic_near_isotropic"]
+    rng = np.random.default_rng(7)
+    plans = [simulate(ref), simulate(ref, alpha=90.0, beta=90.0), simulate(ref, alpha=135.0, beta=45.0),
+             simulate(ref, plan=measurement_plan(UTIA_GRID, pairs=[(0.0, 0.0), (30.0, 45.0), (60.0, 60.0)])),
+             simulate(ref, alpha=150.0, beta=200.0, n_samples=37, phi_offset=3.3),
+             simulate(models.tabulate(models.demo_fabric(), grid=Grid.regular(30.0, 5.0, 60.0)))]
+    for m in plans:
+        op = prepare(m, "halfvector")
+        n_p = m.grid.phi.size
+        for chosen in {frozenset(), op.choices(m.samples())}:
+            samples = rng.uniform(0.0, 1.0, (m.n_samples, 3))
+            flat = op.rows_for(chosen).apply(np.ascontiguousarray(samples.T))
+            plain = np.empty((3,) + m.grid.shape)
+            for a, b, start in op.blocks:
+                block = flat[:, start:start + n_p * n_p].reshape(3, n_p, n_p)
+                plain[:, b, :, a, :] = block.transpose(0, 2, 1)
+                plain[:, a, :, b, :] = block
+            got = op.apply(samples, choices=chosen)
+            assert got.flags.c_contiguous and np.allclose(got, np.moveaxis(plain, 0, -1), rtol=1e-13, atol=0)
+    op = prepare(plans[0], "halfvector")
+    assert op.orbit_rows(frozenset()).perms.shape[0] == 4   # UTIA plan: the half turn and the reflection
+    assert op.orbit_rows(frozenset()).n_reps < op.rows_for(frozenset()).n_rows / 4

@@ -270,3 +270,32 @@ def test_slice_families_are_checked():
                          UTIA_GRID, ("Y",))
     s = Slice(SliceFamily("tilted", "diagonal", 40.0), 15, 30, [10.0], [1.0])
     assert s.type == "diagonal" and s.phi_i(180.0, 180.0).tolist() == [30.0]
+
+
+def test_orbit_rows_equal_the_rows_they_reduce(monkeypatch):
+    """OrbitRows: rows equal up to a sample permutation (of the group the permutations generate)
+    are read once from the permuted sample vectors; any table order; rows that only hash alike
+    stay their own (every row colliding); one-entry rows exactly."""
+    from brdf_slices.core.reconstruct import operator
+    rng = np.random.default_rng(3)
+    n = 40
+    turn, flip = np.roll(np.arange(n), n // 4), -np.arange(n) % n          # do not commute: a group of 8
+    base_idx, base_w = rng.integers(0, n, (30, 5)), rng.uniform(0, 1, (30, 5))
+    base_w[::4, 2:] = 0.0                                                  # rows with fewer entries
+    base_w[1::7] = np.eye(5)[0]                                           # one-hot rows
+    images = [base_idx, turn[base_idx], flip[base_idx], turn[flip[base_idx]], rng.integers(0, n, (30, 5))]
+    rows = operator.SparseRows(np.concatenate(images), np.tile(base_w, (5, 1)))
+    table = rng.permutation(np.repeat(np.arange(rows.n_rows), 2))
+    samples = rng.uniform(0, 1, (n, 3))
+    plain = rows.apply(np.ascontiguousarray(samples.T)).T[table]
+    orbit = operator.OrbitRows(rows, n, [turn, flip], table)
+    assert orbit.perms.shape[0] == 8 and orbit.n_reps < 2.5 * 30
+    got = orbit.apply(samples)
+    assert got.flags.c_contiguous and np.allclose(got, plain, rtol=1e-14, atol=0)
+    one = np.isin(table % 30, np.arange(1, 30, 7))
+    assert np.array_equal(got[one], plain[one])
+    wide = operator.OrbitRows(rows, n, [rng.permutation(n), turn], table)   # a large group, cut
+    assert np.allclose(wide.apply(samples), plain, rtol=1e-14, atol=0)
+    monkeypatch.setattr(operator, "_hash_multipliers", lambda k, seed: np.zeros((2, k, 1), dtype=np.uint64))
+    colliding = operator.OrbitRows(rows, n, [turn, flip], table)
+    assert colliding.n_reps > orbit.n_reps and np.allclose(colliding.apply(samples), plain, rtol=1e-14, atol=0)

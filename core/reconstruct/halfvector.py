@@ -60,8 +60,8 @@ from ..errors import BRDFSlicesError
 from . import linear
 from . import neighbours as neighbours_mod
 from .geometry import TWO_PI, subspace_geometries, wrap
-from .operator import (AzimuthGrid, SparseRows, blend_many, build_subspace, channel_major, exact_samples,
-                       project, sample_hits)
+from .operator import (AzimuthGrid, OrbitRows, SparseRows, blend_many, build_subspace, channel_major,
+                       exact_samples, project, sample_hits)
 
 NAME = "halfvector"
 PARAMETERS = {
@@ -183,6 +183,9 @@ class HalfVectorOperator:
             maps = [np.arange(start, start + n_p * n_p) for _, _, start in self.blocks]
             self._rows = SparseRows.concatenate(parts, maps, len(self.blocks) * n_p * n_p)
         self._evidence_setup(geoms, group_s, az, t, params)
+        self._orbit_rows = {}
+        if keep:
+            self.orbit_rows(frozenset())
 
     def _block(self, a, b):
         """(rows, sample map) of the subspace (a, b), a ≤ b, rows in (φi, φv) order."""
@@ -459,6 +462,23 @@ class HalfVectorOperator:
                 self._combined.pop(next(iter(self._combined)))
         return rows
 
+    def orbit_rows(self, chosen):
+        """:meth:`rows_for` as :class:`.operator.OrbitRows` over the whole table (the lower triangle
+        read from the upper, the symmetries of :meth:`_orbits` from one representative; cached)."""
+        rows = self._orbit_rows.get(chosen)
+        if rows is None:
+            n_t, n_p = self._t.size, self.grid.phi.size
+            table = np.empty((n_t, n_p, n_t, n_p), dtype=np.intp)
+            for a, b, start in self.blocks:
+                block = np.arange(start, start + n_p * n_p).reshape(n_p, n_p)
+                table[b, :, a, :] = block.T
+                table[a, :, b, :] = block
+            perms = [p[0] for p in (self._half_turn, self._reflection) if p is not None]
+            rows = self._orbit_rows[chosen] = OrbitRows(self.rows_for(chosen), self.n_samples, perms, table.ravel())
+            while len(self._orbit_rows) > 16:
+                self._orbit_rows.pop(next(iter(self._orbit_rows)))
+        return rows
+
     @property
     def nbytes(self):
         return 0 if self._rows is None else self._rows.nbytes
@@ -475,7 +495,6 @@ class HalfVectorOperator:
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
         chosen = self.choices(samples_t.T) if choices is None else self._checked_choices(choices)
         out = np.empty((n_c,) + self.grid.shape)
-        size = n_p * n_p
 
         def place(a, b, block):
             block = block.reshape(n_c, n_p, n_p)
@@ -483,10 +502,8 @@ class HalfVectorOperator:
             if a != b:
                 out[:, b, :, a, :] = block.transpose(0, 2, 1)
 
-        if self.keep:
-            flat = self.rows_for(chosen).apply(samples_t)
-            for a, b, start in self.blocks:
-                place(a, b, flat[:, start:start + size])
+        if self.keep:  # C-contiguous (θi, φi, θv, φv, C)
+            return self.orbit_rows(chosen).apply(np.ascontiguousarray(samples_t.T)).reshape(self.grid.shape + (n_c,))
         else:  # subspace by subspace, on STREAM_THREADS threads (numpy releases the GIL)
             rules = dict(chosen)
 

@@ -18,6 +18,7 @@ grid.  Kept rows are stored in an ELL layout (four (sample, weight) entries per 
 entry count) plus a short list of extras for the few rows that need more.
 """
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,6 +152,135 @@ class SparseRows:
                                          pad(other.extra_w, kx)[:, keep_other]], axis=1)
         result._groups = None
         return result
+
+
+class OrbitRows:
+    """The rows of a table read through a symmetry of the measurement (applied by one gather per
+    row of each symmetry orbit instead of per table value).
+
+    A permutation P of the samples that maps the measurement onto itself (a half turn, a
+    reflection) turns a row (idx, w) into the row (P[idx], w) of the image point, whose value
+    Σ w · s[P[idx]] is the same row read from the permuted samples s[P].  So the rows are reduced
+    to one representative per orbit (rows equal entry by entry up to a permutation of the closed
+    group; equal rows too, e.g. a subspace and its transpose), applied once to the (N, G·C) stack
+    of the permuted sample vectors, and each table value is picked from its representative's
+    column block.  Found by hashing the rows and checked exactly: a row that does not match its
+    representative stays its own (same values to float64 rounding; one-entry rows exactly).
+    """
+
+    CHUNK = 1024   # representatives per gather (the gathered block stays in the L2 cache)
+
+    def __init__(self, rows, n_samples, perms, table_rows, hash_seed=1):
+        idx, w = _dense(rows)
+        self.perms = perms = _closure([np.arange(n_samples)] + [np.asarray(p, dtype=np.intp) for p in perms])
+        n_g, (k_max, n_rows) = perms.shape[0], idx.shape
+        zero = w == 0
+        idx = np.where(zero, n_samples, idx)        # zero entries on a sentinel sample that every permutation fixes
+        ext = np.concatenate([perms, np.full((n_g, 1), n_samples)], axis=1)
+        inverse = np.argsort(ext, axis=1)
+        # hash of the row each row would come from through each permutation (entry k: sample · m_k)
+        m_idx, m_w = _hash_multipliers(k_max, hash_seed)
+        terms = inverse[:, None, :].astype(np.uint64) * m_idx[None]      # (G, K, N + 1)
+        terms[:, :, n_samples] = 0
+        h = np.empty((n_g, n_rows), dtype=np.uint64)
+        h[:] = (np.where(zero, 0.0, w).view(np.uint64) * m_w).sum(axis=0)
+        for g in range(n_g):
+            for k in range(k_max):
+                h[g] += np.take(terms[g, k], idx[k])
+        g = h.argmin(axis=0)
+        _, first, rep = np.unique(h[g, np.arange(n_rows)], return_index=True, return_inverse=True)
+        rep = rep.ravel()
+        rep_idx, rep_w = inverse[g[first][None, :], idx[:, first]], w[:, first]
+        # exact check: each row is its representative read through its permutation
+        mapped = np.take(ext, g * (n_samples + 1) + rep_idx[:, rep])
+        bad = np.flatnonzero(~np.all((mapped == idx) & (rep_w[:, rep] == w), axis=0))
+        if bad.size:
+            rep[bad], g[bad] = first.size + np.arange(bad.size), 0
+            rep_idx, rep_w = np.concatenate([rep_idx, idx[:, bad]], 1), np.concatenate([rep_w, w[:, bad]], 1)
+        rep_idx = np.where(rep_w == 0, 0, rep_idx)
+        # nonzero entries first, representatives in groups of equal entry count
+        first_nonzero = np.argsort(rep_w == 0, axis=0, kind="stable")
+        rep_idx, rep_w = np.take_along_axis(rep_idx, first_nonzero, 0), np.take_along_axis(rep_w, first_nonzero, 0)
+        nnz = np.count_nonzero(rep_w, axis=0)
+        order = np.argsort(nnz, kind="stable")
+        rank = np.empty_like(order)
+        rank[order] = np.arange(order.size)
+        self._groups = []
+        for k in np.unique(nnz):
+            sel = order[nnz[order] == k]
+            wk = np.ascontiguousarray(rep_w[:k, sel].T)[:, None, :]
+            self._groups.append((int(rank[sel[0]]), np.ascontiguousarray(rep_idx[:k, sel].T),
+                                 None if np.all(wk == 1) else wk))
+        self.n_reps, self.n_gathers = order.size, int(nnz.sum())
+        self._source = (rank[rep] * n_g + g)[np.asarray(table_rows)]
+        self._lock, self._buffers = threading.Lock(), (np.zeros(0), None)
+
+    def apply(self, samples):
+        """(N, C) samples (C-contiguous float64) -> (table points, C) values, C-contiguous."""
+        n_c = samples.shape[1]
+        stack = np.take(samples, self.perms.T, axis=0).reshape(samples.shape[0], -1)   # permuted sample vectors
+        mine = self._lock.acquire(blocking=False)   # work buffers kept between calls (fresh pages cost)
+        try:
+            if not mine or self._buffers[0].size != self.n_reps * stack.shape[1]:
+                buffers = (np.empty((self.n_reps, 1, stack.shape[1])),
+                           np.empty(self.CHUNK * max(g[1].shape[1] for g in self._groups) * stack.shape[1]))
+                if mine:
+                    self._buffers = buffers
+            values, buf = self._buffers if mine else buffers
+            for start, idx, w in self._groups:
+                _rows_into(values[start:start + idx.shape[0]], stack, idx, w, buf, self.CHUNK)
+            return np.take(values.reshape(-1, n_c), self._source, axis=0)
+        finally:
+            if mine:
+                self._lock.release()
+
+
+def _rows_into(out, x, idx, w, buf, chunk):
+    """out[r] = Σ_k w[r, k] · x[idx[r, k]] over rows of ``x``, ``chunk`` rows at a time (the
+    gathered block stays in the cache; w None: all ones)."""
+    n_k, width = idx.shape[1], x.shape[1]
+    for a in range(0, idx.shape[0], chunk):
+        b = min(idx.shape[0], a + chunk)
+        if w is None and n_k == 1:
+            np.take(x, idx[a:b, 0], axis=0, out=out[a:b, 0], mode="clip")
+            continue
+        block = buf[:(b - a) * n_k * width].reshape(b - a, n_k, width)
+        np.take(x, idx[a:b], axis=0, out=block, mode="clip")
+        if w is None:
+            np.sum(block, axis=1, keepdims=True, out=out[a:b])
+        else:
+            np.matmul(w[a:b], block, out=out[a:b])
+
+
+def _hash_multipliers(k, seed):
+    """Random odd 64-bit multipliers of a row's k samples and k weights (the hash wraps around)."""
+    rng = np.random.default_rng(seed)
+    return rng.integers(0, 2**62, size=(2, k, 1), dtype=np.int64).astype(np.uint64) * np.uint64(2) + np.uint64(1)
+
+
+def _dense(rows):
+    """(idx, w) of every row of a SparseRows, (K, rows), its extra entries after the main ones."""
+    if not rows.extra_rows.size:
+        return rows.idx, rows.w
+    kx = rows.extra_idx.shape[0]
+    idx = np.pad(rows.idx, ((0, kx), (0, 0)))
+    w = np.pad(rows.w, ((0, kx), (0, 0)))
+    idx[rows.idx.shape[0]:, rows.extra_rows] = rows.extra_idx
+    w[rows.idx.shape[0]:, rows.extra_rows] = rows.extra_w
+    return idx, w
+
+
+def _closure(perms, limit=8):
+    """The group generated by sample permutations (composition), as a (G, N) array, identity first;
+    cut at ``limit`` elements (fewer rows are reduced then; the check keeps every row right)."""
+    group = [perms[0]]
+    todo = list(perms[1:])
+    while todo and len(group) < limit:
+        p = todo.pop()
+        if not any(np.array_equal(p, q) for q in group):
+            group.append(p)
+            todo += [p[q] for q in group] + [q[p] for q in group]
+    return np.stack(group)
 
 
 def _gather_sum(s, idx, w):

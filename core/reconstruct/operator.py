@@ -169,6 +169,7 @@ class OrbitRows:
     """
 
     CHUNK = 1024   # representatives per gather (the gathered block stays in the L2 cache)
+    HASHED = 2     # entries of a row hashed
 
     def __init__(self, rows, n_samples, perms, table_rows, hash_seed=1):
         idx, w = _dense(rows)
@@ -178,22 +179,29 @@ class OrbitRows:
         idx = np.where(zero, n_samples, idx)        # zero entries on a sentinel sample that every permutation fixes
         ext = np.concatenate([perms, np.full((n_g, 1), n_samples)], axis=1)
         inverse = np.argsort(ext, axis=1)
-        # hash of the row each row would come from through each permutation (entry k: sample · m_k)
-        m_idx, m_w = _hash_multipliers(k_max, hash_seed)
-        terms = inverse[:, None, :].astype(np.uint64) * m_idx[None]      # (G, K, N + 1)
+        # hash of the row each row would come from through each permutation, from its first HASHED
+        # entries (sample · m, weight bits · m; rows are told apart by the exact check below)
+        k_hash = min(self.HASHED, k_max)
+        m_idx, m_w = _hash_multipliers(k_hash, hash_seed)
+        terms = inverse[:, None, :].astype(np.uint64) * m_idx[None]      # (G, k_hash, N + 1)
         terms[:, :, n_samples] = 0
         h = np.empty((n_g, n_rows), dtype=np.uint64)
-        h[:] = (np.where(zero, 0.0, w).view(np.uint64) * m_w).sum(axis=0)
+        h[:] = (np.where(zero[:k_hash], 0.0, w[:k_hash]).view(np.uint64) * m_w).sum(axis=0)
         for g in range(n_g):
-            for k in range(k_max):
+            for k in range(k_hash):
                 h[g] += np.take(terms[g, k], idx[k])
-        g = h.argmin(axis=0)
-        _, first, rep = np.unique(h[g, np.arange(n_rows)], return_index=True, return_inverse=True)
-        rep = rep.ravel()
+        g, key = np.zeros(n_rows, dtype=np.intp), h[0].copy()
+        for k in range(1, n_g):                  # the permutation of the least hash (ties: the first)
+            less = h[k] < key
+            g[less], key[less] = k, h[k][less]
+        order = np.argsort(key)                  # rows of equal hash together; any one of them first
+        new = np.concatenate([[True], key[order[1:]] != key[order[:-1]]])
+        first, rep = order[new], np.empty(n_rows, dtype=np.intp)
+        rep[order] = np.cumsum(new) - 1
         rep_idx, rep_w = inverse[g[first][None, :], idx[:, first]], w[:, first]
         # exact check: each row is its representative read through its permutation
-        mapped = np.take(ext, g * (n_samples + 1) + rep_idx[:, rep])
-        bad = np.flatnonzero(~np.all((mapped == idx) & (rep_w[:, rep] == w), axis=0))
+        mapped = np.take(ext, g * (n_samples + 1) + np.take(rep_idx, rep, axis=1))
+        bad = np.flatnonzero(~np.all((mapped == idx) & (np.take(rep_w, rep, axis=1) == w), axis=0))
         if bad.size:
             rep[bad], g[bad] = first.size + np.arange(bad.size), 0
             rep_idx, rep_w = np.concatenate([rep_idx, idx[:, bad]], 1), np.concatenate([rep_w, w[:, bad]], 1)

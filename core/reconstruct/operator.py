@@ -206,20 +206,26 @@ class OrbitRows:
             rep[bad], g[bad] = first.size + np.arange(bad.size), 0
             rep_idx, rep_w = np.concatenate([rep_idx, idx[:, bad]], 1), np.concatenate([rep_w, w[:, bad]], 1)
         rep_idx = np.where(rep_w == 0, 0, rep_idx)
-        # nonzero entries first, representatives in groups of equal entry count
+        # nonzero entries first; one-entry rows of weight one are copies, the others are applied
+        # in groups of equal width, rows shorter than the commonest width padded to it (weight 0
+        # on the row's own first sample: fewer, longer gathers)
         first_nonzero = np.argsort(rep_w == 0, axis=0, kind="stable")
         rep_idx, rep_w = np.take_along_axis(rep_idx, first_nonzero, 0), np.take_along_axis(rep_w, first_nonzero, 0)
         nnz = np.count_nonzero(rep_w, axis=0)
-        order = np.argsort(nnz, kind="stable")
+        rep_idx = np.where(rep_w == 0, rep_idx[0], rep_idx)
+        copies = (nnz == 1) & (rep_w[0] == 1)
+        common = np.bincount(nnz[~copies]).argmax() if not copies.all() else 1
+        width = np.where(copies, 0, np.maximum(nnz, common))
+        order = np.argsort(width, kind="stable")
         rank = np.empty_like(order)
         rank[order] = np.arange(order.size)
         self._groups = []
-        for k in np.unique(nnz):
-            sel = order[nnz[order] == k]
-            wk = np.ascontiguousarray(rep_w[:k, sel].T)[:, None, :]
-            self._groups.append((int(rank[sel[0]]), np.ascontiguousarray(rep_idx[:k, sel].T),
-                                 None if np.all(wk == 1) else wk))
-        self.n_reps, self.n_gathers = order.size, int(nnz.sum())
+        for k in np.unique(width):
+            sel = order[width[order] == k]
+            n_k = max(int(k), 1)
+            self._groups.append((int(rank[sel[0]]), np.ascontiguousarray(rep_idx[:n_k, sel].T),
+                                 None if k == 0 else np.ascontiguousarray(rep_w[:n_k, sel].T)[:, None, :]))
+        self.n_reps, self.n_gathers = order.size, int(np.maximum(width, 1).sum())
         self._source = (rank[rep] * n_g + g)[np.asarray(table_rows)]
         self._lock, self._buffers = threading.Lock(), (np.zeros(0), None)
 
@@ -244,20 +250,17 @@ class OrbitRows:
 
 
 def _rows_into(out, x, idx, w, buf, chunk):
-    """out[r] = Σ_k w[r, k] · x[idx[r, k]] over rows of ``x``, ``chunk`` rows at a time (the
-    gathered block stays in the cache; w None: all ones)."""
+    """out[r] = Σ_k w[r, k] · x[idx[r, k]] over rows of ``x`` (w None: copies of x[idx[r, 0]]),
+    ``chunk`` rows at a time (the gathered block stays in the cache)."""
+    if w is None:
+        np.take(x, idx[:, 0], axis=0, out=out[:, 0], mode="clip")
+        return
     n_k, width = idx.shape[1], x.shape[1]
     for a in range(0, idx.shape[0], chunk):
         b = min(idx.shape[0], a + chunk)
-        if w is None and n_k == 1:
-            np.take(x, idx[a:b, 0], axis=0, out=out[a:b, 0], mode="clip")
-            continue
         block = buf[:(b - a) * n_k * width].reshape(b - a, n_k, width)
         np.take(x, idx[a:b], axis=0, out=block, mode="clip")
-        if w is None:
-            np.sum(block, axis=1, keepdims=True, out=out[a:b])
-        else:
-            np.matmul(w[a:b], block, out=out[a:b])
+        np.matmul(w[a:b], block, out=out[a:b])
 
 
 def _hash_multipliers(k, seed):

@@ -25,6 +25,7 @@ from brdf_slices.core.reconstruct import DEFAULT_METHOD, reconstruct, selfcheck 
 from brdf_slices.core.slices import measurement_plan, simulate  # noqa: E402
 
 METHODS = ("linear", "hybrid", "auto", DEFAULT_METHOD)
+FORMER = {"front_ratio": 0.0, "isotropic_ratio": 0.1}   # halfvector's defaults before the front rule (issue 12)
 DEVICE_PAIRS = [(15.0, 45.0), (45.0, 75.0), (15.0, 75.0), (45.0, 45.0), (30.0, 60.0), (60.0, 60.0)]
 GRACE = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "envmaps", "grace.hdr")
 
@@ -34,20 +35,24 @@ def per_material(items, **simulate_options):
     for name, ref, m in items:
         if simulate_options:
             m = simulate(ref, **simulate_options)
-        rows.append({"name": name, **{k: metrics.psnr(ref.values, reconstruct(m, k).values) for k in METHODS}})
+        rows.append({"name": name, **{k: metrics.psnr(ref.values, reconstruct(m, k).values) for k in METHODS},
+                     "former": metrics.psnr(ref.values, reconstruct(m, DEFAULT_METHOD, **FORMER).values)})
     return rows
 
 
 def print_rows(title, rows):
-    print(f"\n{title}\n| material | " + " | ".join(METHODS) + f" | {DEFAULT_METHOD} − linear |")
-    print("|---" * (len(METHODS) + 2) + "|")
+    print(f"\n{title}\n| material | " + " | ".join(METHODS) + f" | {DEFAULT_METHOD} − linear | former "
+          f"{DEFAULT_METHOD} | gain over former |")
+    print("|---" * (len(METHODS) + 4) + "|")
     for r in rows:
         print(f"| {r['name']} | " + " | ".join(f"{r[k]:.2f}" for k in METHODS)
-              + f" | {r[DEFAULT_METHOD] - r['linear']:+.2f} |")
-    mean = {k: np.mean([r[k] for r in rows]) for k in METHODS}
+              + f" | {r[DEFAULT_METHOD] - r['linear']:+.2f} | {r['former']:.2f}"
+              + f" | {r[DEFAULT_METHOD] - r['former']:+.2f} |")
+    mean = {k: np.mean([r[k] for r in rows]) for k in METHODS + ("former",)}
     gains = [r[DEFAULT_METHOD] - r["linear"] for r in rows]
+    over = [r[DEFAULT_METHOD] - r["former"] for r in rows]
     print("| **mean** | " + " | ".join(f"{mean[k]:.2f}" for k in METHODS) + f" | {np.mean(gains):+.2f} "
-          f"(min {np.min(gains):+.2f}) |")
+          f"(min {np.min(gains):+.2f}) | {mean['former']:.2f} | {np.mean(over):+.2f} (min {np.min(over):+.2f}) |")
 
 
 def per_class(items):
@@ -73,7 +78,8 @@ PLANS = ((90.0, 90.0), (135.0, 45.0))
 def other_plans(sets):
     """Mean PSNR of linear and the default at the other α, β, and where the default loses."""
     print(f"\nother plans: linear / {DEFAULT_METHOD} mean, materials where {DEFAULT_METHOD} ≤ linear")
-    print("| α / β | set | linear | " + DEFAULT_METHOD + " | losses (worst margin) |\n|---|---|---|---|---|")
+    print("| α / β | set | linear | former " + DEFAULT_METHOD + " | " + DEFAULT_METHOD +
+          " | losses (worst margin) |\n|---|---|---|---|---|---|")
     out = {}
     for alpha, beta in PLANS:
         for which in sets:
@@ -82,11 +88,13 @@ def other_plans(sets):
                 ref = models.tabulate(model, name=name)
                 m = simulate(ref, alpha=alpha, beta=beta)
                 rows.append((name, metrics.psnr(ref.values, reconstruct(m, "linear").values),
-                             metrics.psnr(ref.values, reconstruct(m, DEFAULT_METHOD).values)))
+                             metrics.psnr(ref.values, reconstruct(m, DEFAULT_METHOD).values),
+                             metrics.psnr(ref.values, reconstruct(m, DEFAULT_METHOD, **FORMER).values)))
             out[f"{alpha:g}/{beta:g}/{which}"] = rows
             lost = [r[0] for r in rows if r[2] <= r[1]]
             print(f"| {alpha:g}° / {beta:g}° | {which} | {np.mean([r[1] for r in rows]):.2f} | "
-                  f"{np.mean([r[2] for r in rows]):.2f} | {len(lost)} of {len(rows)} "
+                  f"{np.mean([r[3] for r in rows]):.2f} | {np.mean([r[2] for r in rows]):.2f} | "
+                  f"{len(lost)} of {len(rows)} "
                   f"({min(r[2] - r[1] for r in rows):+.2f}) {' '.join(lost)} |")
     return out
 
@@ -95,7 +103,7 @@ def renders(items, size=64, families=()):
     from brdf_slices.core.envmap import load_envmap
     env = load_envmap(GRACE) if os.path.exists(GRACE) else None
     extra = f", with slice families {[f.name for f in families]}" if families else ""
-    print(f"\nreference renders ({size}², render PSNR dB{extra}): linear / {DEFAULT_METHOD}")
+    print(f"\nreference renders ({size}², render PSNR dB{extra}): linear / former {DEFAULT_METHOD} / {DEFAULT_METHOD}")
     print("| material | front | left |" + (" grace |" if env is not None else ""))
     print("|---|---|---|" + ("---|" if env is not None else ""))
     out = {}
@@ -103,6 +111,7 @@ def renders(items, size=64, families=()):
         if families:
             m = simulate(ref, families=families)
         recs = {k: reconstruct(m, k) for k in ("linear", DEFAULT_METHOD)}
+        recs["former"] = reconstruct(m, DEFAULT_METHOD, **FORMER)
         cells = {}
         setups = [("front", {"light": "front"}), ("left", {"light": "left"})]
         if env is not None:
@@ -111,7 +120,8 @@ def renders(items, size=64, families=()):
             img_ref = render.render_preview(ref, size=size, **kw)
             cells[label] = {k: render.psnr(render.render_preview(r, size=size, **kw), img_ref) for k, r in recs.items()}
         out[name] = cells
-        print(f"| {name} | " + " | ".join(f"{c['linear']:.1f} / {c[DEFAULT_METHOD]:.1f}" for c in cells.values()) + " |")
+        print(f"| {name} | " + " | ".join(f"{c['linear']:.1f} / {c['former']:.1f} / {c[DEFAULT_METHOD]:.1f}"
+                                         for c in cells.values()) + " |")
     means = {label: np.mean([out[n][label][DEFAULT_METHOD] for n in out]) for label in next(iter(out.values()))}
     mins = {label: np.min([out[n][label][DEFAULT_METHOD] for n in out]) for label in means}
     print(f"| **{DEFAULT_METHOD} mean (min)** | " + " | ".join(f"{means[k]:.1f} ({mins[k]:.1f})" for k in means) + " |")

@@ -3,10 +3,15 @@
 Run: ``.venv/bin/python benchmarks/tune_halfvector.py [--json OUT.json]``.  The choice is made on
 the tuning materials (:mod:`tuning`, not the demo set); the demo set is reported beside it.
 
-``--variants`` instead compares the options added for issue 12 at the defaults (reading along the
-slice, the θd feature, the front-view rule, the linear switch): table PSNR and the reference
-renders (front sun, left sun, grace; 64²) on both sets, each material against the defaults of
-before (``along_slice=0, front_band=0``).
+``--variants`` instead compares the options added for issue 12 (reading along the slice, the θd
+feature, the isotropic front view, the linear switch, the ratio-corrected lobe reading of
+``core/reconstruct/front.py``): table PSNR and the reference renders (front sun, left sun, grace;
+64²) on both sets, each material against the defaults of before (``along_slice=0,
+front_band=0``, no front rule, ``isotropic_ratio=0.1``).
+
+``--front`` is the grid the front rule's defaults were chosen on: band × taper (the isotropic
+rule at its former defaults); the best mean table PSNR on the tuning set among the settings that
+leave no tuning or demo material below the former defaults.
 """
 
 import argparse
@@ -22,15 +27,25 @@ from tuning import tables  # noqa: E402
 
 from brdf_slices.core import metrics  # noqa: E402
 from brdf_slices.core.reconstruct import prepare, reconstruct  # noqa: E402
+from brdf_slices.core.reconstruct.halfvector import PARAMETERS  # noqa: E402
 
 GRID = {"sigma_h": (0.04, 0.05, 0.06), "sigma_e": (0.3, 0.5, 0.8), "sigma_d": (0.07, 0.1, 0.15), "sigma_w": (2.0,),
-        "neighbours": (4.0,), "radius": (0.6, 0.8), "isotropic_ratio": (0.0,)}
+        "neighbours": (4.0,), "radius": (0.6, 0.8), "isotropic_ratio": (0.0,), "front_ratio": (0.0,)}
 RATIOS = (0.0, 0.03, 0.1, 0.3, 1.0)  # second stage, at the chosen metric
-BEFORE = {"along_slice": 0.0, "front_band": 0.0}  # issue 12's starting point
-VARIANTS = ({}, {"along_slice": 1.0}, {"along_slice": 1.0, "front_band": 30.0},
-            {"along_slice": 1.0, "front_band": 30.0, "theta_d_cos": 1.0, "sigma_d": 0.1},
-            {"along_slice": 1.0, "front_band": 30.0, "theta_d_cos": 2.0},
-            {"along_slice": 1.0, "front_band": 30.0, "linear_ratio": 0.5})
+BEFORE = {"along_slice": 0.0, "front_band": 0.0, "front_ratio": 0.0, "isotropic_ratio": 0.1}  # issue 12's start
+FORMER = {"along_slice": 1.0, "front_band": 30.0}   # the defaults before the front rule
+NOW = dict(FORMER, front_ratio=1.0)   # the defaults (the front rule at its own defaults)
+VARIANTS = ({}, {"along_slice": 1.0}, FORMER,
+            dict(FORMER, theta_d_cos=1.0, sigma_d=0.1), dict(FORMER, theta_d_cos=2.0), dict(FORMER, linear_ratio=0.5),
+            dict(FORMER, front_ratio=1.0, front_ratio_band=30.0, front_ratio_taper=0.0),
+            dict(FORMER, front_ratio=1.0, front_ratio_band=120.0, front_ratio_taper=0.0),
+            NOW, dict(NOW, isotropic_ratio=0.0), dict(NOW, front_band=0.0), dict(NOW, front_ratio=2.0),
+            dict(NOW, front_evidence=0.0), dict(NOW, front_tilt_interpolate=0.0))
+FRONT_GRID = {"front_ratio_band": (30.0, 90.0, 120.0, 150.0, 180.0),
+              "front_ratio_taper": (0.0, 15.0, 30.0, 40.0, 45.0, 50.0, 60.0)}
+# printed beside the grid, not chosen: the isotropic rule and its front-view votes off (the
+# tuning set has no retro-reflective material to say what the votes are worth; docs/accuracy.md)
+FRONT_ASIDE = ({"isotropic_ratio": 0.0}, {"front_band": 0.0})
 GRACE = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "envmaps", "grace.hdr")
 
 
@@ -61,6 +76,32 @@ def variants():
             base = rows
 
 
+def front_grid():
+    """Mean table PSNR of every front-rule setting on the tuning and demo sets and its worst
+    material against the former defaults; the rule (issue 12: no material worse): the best
+    tuning mean among the settings that leave no material of either set below the former
+    defaults."""
+    items = {"tuning": tables("tuning"), "demo": tables("demo")}
+    former = {name: metrics.psnr(ref.values, reconstruct(m, "halfvector", **dict(BEFORE, **FORMER)).values)
+              for sets in items.values() for name, ref, m in sets}
+    rows = []
+    grid = [dict(zip(FRONT_GRID, v)) for v in itertools.product(*FRONT_GRID.values())]
+    chosen = {name: default for name, (default, _) in PARAMETERS.items() if name in FRONT_GRID}
+    for values in grid + [dict(chosen, **aside) for aside in FRONT_ASIDE]:
+        params = dict(FORMER, front_ratio=1.0, **values)
+        psnr = {w: {name: metrics.psnr(ref.values, reconstruct(m, "halfvector", **params).values)
+                    for name, ref, m in sets} for w, sets in items.items()}
+        means = {w: float(np.mean(list(p.values()))) for w, p in psnr.items()}
+        worst = min((x - former[n], n) for p in psnr.values() for n, x in p.items())
+        rows.append((values, means, worst))
+        print(" ".join(f"{k}={v:g}" for k, v in values.items()),
+              " ".join(f"{w} {x:.2f}" for w, x in means.items()), f"worst {worst[0]:+.2f} ({worst[1]})", flush=True)
+    print("former defaults: " + " ".join(f"{w} {np.mean([former[n] for n, _, _ in s]):.2f}" for w, s in items.items()))
+    best = max((r for r in rows[:len(grid)] if r[2][0] >= 0.0), key=lambda r: r[1]["tuning"])
+    print("best on the tuning set with no material below the former defaults:", best[0], best[1],
+          f"worst {best[2][0]:+.2f} ({best[2][1]})")
+
+
 def gains(sets, params, base):
     out = {}
     for which, items in sets.items():
@@ -73,9 +114,12 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--json")
     parser.add_argument("--variants", action="store_true", help="compare the issue-12 options instead")
+    parser.add_argument("--front", action="store_true", help="the front rule's grid instead")
     args = parser.parse_args(argv)
     if args.variants:
         return variants()
+    if args.front:
+        return front_grid()
     sets = {"tuning": tables("tuning"), "demo": tables("demo")}
     base = {name: metrics.psnr(ref.values, reconstruct(m, "linear").values)
             for items in sets.values() for name, ref, m in items}

@@ -23,7 +23,9 @@ def test_halfvector_is_the_default_and_registered():
     assert DEFAULT_METHOD == "halfvector" and "halfvector" in METHODS
     assert set(METHODS["halfvector"].PARAMETERS) == {"sigma_h", "sigma_e", "sigma_w", "sigma_d", "neighbours",
                                                      "radius", "isotropic_ratio", "linear_ratio", "front_band",
-                                                     "theta_d_cos", "along_slice"}
+                                                     "theta_d_cos", "along_slice", "front_ratio", "front_ratio_band",
+                                                     "front_sigma_d", "front_ratio_reach", "front_evidence",
+                                                     "front_tilt_interpolate", "front_ratio_taper"}
 
 
 def test_beats_linear_by_a_wide_margin_on_every_kind_of_material(materials):
@@ -84,8 +86,8 @@ def test_samples_with_the_same_half_vector_stay_apart():
 def test_operator_is_cached_fast_to_apply_and_linear_in_the_samples(materials):
     a = simulate(materials["fabric_twill_red"])
     b = simulate(materials["metal_brushed_gold_40"])
-    op = prepare(a, "halfvector")
-    assert op is prepare(b, "halfvector")
+    op = prepare(a, "halfvector", front_ratio=0)   # the ratio-corrected front band is not linear
+    assert op is prepare(b, "halfvector", front_ratio=0)
     sa, sb = a.samples(), b.samples()
     assert np.allclose(op.apply(2 * sa - sb), 2 * op.apply(sa) - op.apply(sb), rtol=1e-10, atol=1e-12)
     assert reconstruct(a, "halfvector", neighbours=6).metadata["params"]["neighbours"] == 6.0
@@ -96,14 +98,15 @@ def test_isotropic_subspaces_are_chosen_by_evidence(materials):
     for name, expect_some in (("fabric_twill_red", False), ("plastic_near_isotropic", True)):
         ref = materials[name]
         m = simulate(ref)
-        op = prepare(m, "halfvector")
+        on = {"isotropic_ratio": 0.1, "front_ratio": 0}   # the isotropic rule alone, without the front rule
+        op = prepare(m, "halfvector", **on)
         chosen = op.isotropic_subspaces(m.samples())
         assert bool(chosen) == expect_some, (name, chosen)
         assert all(a < b for a, b in chosen)
-        never = reconstruct(m, "halfvector", isotropic_ratio=0).values
+        never = reconstruct(m, "halfvector", isotropic_ratio=0, front_ratio=0).values
         # measured: the switch costs 0.04 dB on this plastic since the rows read along slices
-        # (and gains 0.16 dB on the demo and tuning sets together, docs/accuracy.md)
-        assert metrics.psnr(ref.values, reconstruct(m).values) >= metrics.psnr(ref.values, never) - 0.1
+        # (and gained 0.16 dB on the demo and tuning sets together without the front rule)
+        assert metrics.psnr(ref.values, reconstruct(m, **on).values) >= metrics.psnr(ref.values, never) - 0.1
 
 
 
@@ -143,14 +146,15 @@ def test_front_view_of_an_isotropic_material_is_read_from_the_crossing():
     values = (0.1 + 2.0 * np.exp(-(d ** 2).sum(-1) / 0.05))[..., None]     # an isotropic retro lobe
     ref = TabulatedBRDF(UTIA_GRID, values, channels=("Y",))
     m = simulate(ref)
-    op = prepare(m, "halfvector")
+    on = {"isotropic_ratio": 0.1, "front_ratio": 0}
+    op = prepare(m, "halfvector", **on)
     chosen = dict(op.choices(m.samples()))
     assert {k for k, r in chosen.items() if r == "front"} == {(k, k) for k in range(1, 6)}
     u = np.degrees(np.abs(((p[:, None] - p[None, :]) + np.pi) % (2 * np.pi) - np.pi))
     band = u <= 30.01
     on_samples = band & (np.abs(u / 15.0 - np.round(u / 15.0)) < 1e-6)  # the diagonal samples u every 15°
     err = lambda rec, where: max(np.max(np.abs(rec[k, :, k][where] - values[k, :, k][where])) for k in range(1, 6))
-    with_rule, without = reconstruct(m).values, reconstruct(m, front_band=0).values
+    with_rule, without = reconstruct(m, **on).values, reconstruct(m, front_band=0, **on).values
     assert err(with_rule, on_samples) < 1e-9 < 0.3 < err(without, on_samples)
     assert err(with_rule, band) < 0.5 * err(without, band)
 
@@ -171,7 +175,7 @@ def test_apply_with_given_choices(materials):
     """apply(samples, choices=...) uses those rule choices instead of choosing from the samples."""
     m = simulate(materials["plastic_near_isotropic"])
     other = simulate(materials["fabric_twill_red"]).samples()
-    op = prepare(m, "halfvector")
+    op = prepare(m, "halfvector", isotropic_ratio=0.1)
     chosen = op.choices(m.samples())
     assert chosen and not op.choices(other)
     assert np.array_equal(op.apply(m.samples(), choices=chosen), op.apply(m.samples()))
@@ -262,7 +266,7 @@ def test_orbit_rows_equal_the_plain_rows_on_every_geometry(materials):
              simulate(ref, alpha=150.0, beta=200.0, n_samples=37, phi_offset=3.3),
              simulate(models.tabulate(models.demo_fabric(), grid=Grid.regular(30.0, 5.0, 60.0)))]
     for m in plans:
-        op = prepare(m, "halfvector")
+        op = prepare(m, "halfvector", front_ratio=0)   # the rows alone (the front rule comes after them)
         n_p = m.grid.phi.size
         for chosen in {frozenset(), op.choices(m.samples())}:
             samples = rng.uniform(0.0, 1.0, (m.n_samples, 3))
@@ -277,3 +281,55 @@ def test_orbit_rows_equal_the_plain_rows_on_every_geometry(materials):
     op = prepare(plans[0], "halfvector")
     assert op.orbit_rows(frozenset()).perms.shape[0] == 4   # UTIA plan: the half turn and the reflection
     assert op.orbit_rows(frozenset()).n_reps < op.rows_for(frozenset()).n_rows / 4
+
+
+def lobe_only(shape_of_h):
+    """A table whose value is a function of the half vector alone (the premise with a constant
+    factor): the front view (θ, φ, θ, φ) equals the axial sample of (0, 2θ) at φv = φ."""
+    t, p = np.radians(UTIA_GRID.theta), np.radians(UTIA_GRID.phi)
+    ti, pi, tv, pv = np.meshgrid(t, p, t, p, indexing="ij")
+    h = to_cartesian(ti, pi) + to_cartesian(tv, pv)
+    h /= np.linalg.norm(h, axis=-1, keepdims=True)
+    values = shape_of_h(h)
+    return TabulatedBRDF(UTIA_GRID, values, channels=("R", "G", "B")[:values.shape[-1]])
+
+
+def front_error(rec, ref, thetas):
+    """Largest |error| on the front lines φi = φv of the subspaces (θ, θ), θ in ``thetas`` (indices)."""
+    j = np.arange(UTIA_GRID.phi.size)
+    return max(np.max(np.abs(rec[k, j, k, j] - ref[k, j, k, j])) for k in thetas)
+
+
+def test_front_band_is_exact_for_a_half_vector_lobe_and_keeps_samples_and_reciprocity():
+    """front_ratio (module front): with B = g(ωh) (two channels, an anisotropic lobe) the front
+    lines of (15°, 15°) and (30°, 30°) are read where axial slices of other pairs cross the same
+    half vector, and the factor measured at the crossings is 1: exact there; elsewhere the table
+    keeps every measured sample and stays reciprocal."""
+    ref = lobe_only(lambda h: np.stack([0.05 + np.exp(-(h[..., 0] * 0.8 + h[..., 1] * 0.6) ** 2 / 0.01),
+                                        0.2 + 3.0 * np.exp(-(h[..., 0] ** 2 / 0.02 + h[..., 1] ** 2 / 0.2))], -1))
+    m = simulate(ref)
+    rec, old = reconstruct(m).values, reconstruct(m, front_ratio=0).values
+    assert front_error(rec, ref.values, (1, 2)) < 1e-9 < 0.05 < front_error(old, ref.values, (1, 2))
+    assert np.allclose(rec, rec.transpose(2, 3, 0, 1, 4), rtol=0, atol=1e-12)
+    probe = simulate(TabulatedBRDF(UTIA_GRID, rec, channels=ref.channels))
+    assert np.allclose(probe.samples(), m.samples(), rtol=0, atol=1e-12)
+
+
+def test_front_ratio_carries_the_measured_factor_and_is_homogeneous():
+    """B = g(ωh) · F(θi, θv) with a factor the lobe reading cannot know: the ratio measured on
+    the diagonal slice (at the crossings φi = φv for the front view) restores it (2: a
+    difference, for additive terms); scaling the samples scales the reconstruction (the ratio
+    is of degree 0)."""
+    lobe = lambda h: (0.3 + np.exp(-(h[..., 0] * 0.6 - h[..., 1] * 0.8) ** 2 / 0.02))[..., None]
+    t = np.radians(UTIA_GRID.theta)
+    factor = (1.0 + 2.0 * np.sin(t)[:, None, None, None] * np.sin(t)[None, None, :, None])[..., None]
+    ref = lobe_only(lambda h: lobe(h) * factor)
+    m = simulate(ref)
+    rec = reconstruct(m).values
+    for k in (1, 2):   # the front of (θ, θ) is F(θ, θ)/F(0, 2θ) = 1 + 2 sin²θ times the source's value
+        assert front_error(rec, ref.values, (k,)) < 0.02 * ref.values[k, :, k].max()
+    assert front_error(rec, ref.values, (1, 2)) < 0.2 * front_error(reconstruct(m, front_ratio=0).values,
+                                                                    ref.values, (1, 2))
+    op = prepare(m, "halfvector")
+    assert np.allclose(op.apply(3.0 * m.samples()), 3.0 * op.apply(m.samples()), rtol=1e-10, atol=1e-13)
+    assert np.all(np.isfinite(reconstruct(m, front_ratio=2).values))

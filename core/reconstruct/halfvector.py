@@ -57,7 +57,7 @@ import numpy as np
 
 from ..brdf import to_cartesian
 from ..errors import BRDFSlicesError
-from . import linear
+from . import front, linear
 from . import neighbours as neighbours_mod
 from .geometry import TWO_PI, subspace_geometries, wrap
 from .operator import (AzimuthGrid, OrbitRows, SparseRows, blend_many, build_subspace, channel_major,
@@ -76,6 +76,17 @@ PARAMETERS = {
     "linear_ratio": (0.0, "linear rule where it predicts the subspace's left-out slices this much better (0: never)"),
     "theta_d_cos": (0.0, "difference-angle term in 1 − cos θd instead of θd (1: flat near the front view)"),
     "along_slice": (1.0, "read each neighbouring slice between its two samples nearest the point (0: nearest sample)"),
+    "front_ratio": (1.0, "lobe from the slices sweeping the point's half-vector elevation × the factor "
+                         "measured on the diagonal slice at the same φi − φv (1: ratio, 2: difference, 0: off; "
+                         "module front)"),
+    "front_ratio_band": (180.0, "where: |φi − φv| ≤ this (degrees)"),
+    "front_sigma_d": (2.0, "θd scale of that lobe reading (radians)"),
+    "front_ratio_reach": (90.0, "only where a slice turning light and view together has its half vector "
+                                "this close to the point's elevation (degrees)"),
+    "front_ratio_taper": (40.0, "the band's last degrees blend the rule into the rows (degrees)"),
+    "front_tilt_interpolate": (1.0, "read the lobe between the swept elevations below and above (0: the nearest)"),
+    "front_evidence": (1.0, "where the axial slice tells: only if it predicts it left out this much better than "
+                            "the rows (0: always)"),
 }
 
 
@@ -186,6 +197,7 @@ class HalfVectorOperator:
         self._orbit_rows = {}
         if keep:
             self.orbit_rows(frozenset())
+        self._front = front.FrontRule(self, params, rows_from, keep=keep)
 
     def _block(self, a, b):
         """(rows, sample map) of the subspace (a, b), a ≤ b, rows in (φi, φv) order."""
@@ -494,6 +506,28 @@ class HalfVectorOperator:
         samples_t = channel_major(samples, self.n_samples)
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
         chosen = self.choices(samples_t.T) if choices is None else self._checked_choices(choices)
+        size = n_p * n_p
+        rules = dict(chosen)
+        front_values = self._front.values(samples_t)
+
+        def front_into(a, b, block, start):
+            """The front rule into one subspace's block (C, n_p²), in place."""
+            rule = rules.get((a, b))
+            if rule in (None, "isotropic", "front"):   # the front rule refines the isotropic one
+                kept = self._alt_rows[rule][(a, b)] - start if rule == "front" else None   # its isotropic band
+                self._front.put(block, self._front.part((a, b), front_values, samples_t), kept)
+
+        if self.keep:  # C-contiguous (θi, φi, θv, φv, C)
+            table = self.orbit_rows(chosen).apply(np.ascontiguousarray(samples_t.T)).reshape(self.grid.shape + (n_c,))
+            for a, b, start in self.blocks:
+                if (a, b) in front_values:
+                    block = np.moveaxis(table[a, :, b, :, :], -1, 0).reshape(n_c, size)   # a copy
+                    front_into(a, b, block, start)
+                    block = np.moveaxis(block.reshape(n_c, n_p, n_p), 0, -1)
+                    table[a, :, b, :, :] = block
+                    if a != b:
+                        table[b, :, a, :, :] = block.transpose(1, 0, 2)
+            return table
         out = np.empty((n_c,) + self.grid.shape)
 
         def place(a, b, block):
@@ -502,25 +536,25 @@ class HalfVectorOperator:
             if a != b:
                 out[:, b, :, a, :] = block.transpose(0, 2, 1)
 
-        if self.keep:  # C-contiguous (θi, φi, θv, φv, C)
-            return self.orbit_rows(chosen).apply(np.ascontiguousarray(samples_t.T)).reshape(self.grid.shape + (n_c,))
-        else:  # subspace by subspace, on STREAM_THREADS threads (numpy releases the GIL)
-            rules = dict(chosen)
+        def stream(block):   # subspace by subspace, on STREAM_THREADS threads (numpy releases the GIL)
+            a, b, start = block
+            rows, sample_map = self._block(a, b)
+            values = rows.apply(samples_t[:, sample_map])
+            rule = rules.get((a, b))
+            if rule is not None:
+                where = self._alt_rows[rule][(a, b)] - start
+                idx, w = self._alternative(rule, a, b)
+                values[:, where] = SparseRows(idx[where], w[where]).apply(
+                    samples_t[:, self._geoms[(a, b)].sample_index])
+            place(a, b, values)
 
-            def stream(block):
-                a, b, start = block
-                rows, sample_map = self._block(a, b)
-                values = rows.apply(samples_t[:, sample_map])
-                rule = rules.get((a, b))
-                if rule is not None:
-                    where = self._alt_rows[rule][(a, b)] - start
-                    idx, w = self._alternative(rule, a, b)
-                    values[:, where] = SparseRows(idx[where], w[where]).apply(
-                        samples_t[:, self._geoms[(a, b)].sample_index])
-                place(a, b, values)
-
-            with ThreadPoolExecutor(STREAM_THREADS) as pool:
-                list(pool.map(stream, self.blocks))
+        with ThreadPoolExecutor(STREAM_THREADS) as pool:
+            list(pool.map(stream, self.blocks))
+        for a, b, start in self.blocks:   # the front rule in turn (its searches are then those of kept rows)
+            if (a, b) in front_values:
+                block = out[:, a, :, b, :].reshape(n_c, size)
+                front_into(a, b, block, start)
+                place(a, b, block)
         return np.moveaxis(out, 0, -1)
 
 

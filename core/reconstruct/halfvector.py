@@ -517,17 +517,31 @@ class HalfVectorOperator:
                 kept = self._alt_rows[rule][(a, b)] - start if rule == "front" else None   # its isotropic band
                 self._front.put(block, self._front.part((a, b), front_values, samples_t), kept)
 
-        if self.keep:  # C-contiguous (θi, φi, θv, φv, C)
-            table = self.orbit_rows(chosen).apply(np.ascontiguousarray(samples_t.T)).reshape(self.grid.shape + (n_c,))
+        if self.keep:  # C-contiguous (θi, φi, θv, φv, C), the front rule blended in at all its points at once
+            table = self.orbit_rows(chosen).apply(np.ascontiguousarray(samples_t.T))
+            n_t, at, mirror, mix, vals = self._t.size, [], [], [], []
             for a, b, start in self.blocks:
-                if (a, b) in front_values:
-                    block = np.moveaxis(table[a, :, b, :, :], -1, 0).reshape(n_c, size)   # a copy
-                    front_into(a, b, block, start)
-                    block = np.moveaxis(block.reshape(n_c, n_p, n_p), 0, -1)
-                    table[a, :, b, :, :] = block
-                    if a != b:
-                        table[b, :, a, :, :] = block.transpose(1, 0, 2)
-            return table
+                rule = rules.get((a, b))
+                part = self._front.part((a, b), front_values, samples_t) if rule in (None, "isotropic", "front") \
+                    else None
+                if part is not None:   # as FrontRule.put, the points of the block in the flat table
+                    where, m, v = part
+                    if rule == "front":   # its isotropic band kept
+                        use = ~np.isin(where, self._alt_rows[rule][(a, b)] - start)
+                        where, m, v = where[use], m[use], v[:, use]
+                    i, j = np.divmod(where, n_p)
+                    at.append(((a * n_p + i) * n_t + b) * n_p + j)
+                    mirror.append(((b * n_p + j) * n_t + a) * n_p + i if a != b else at[-1])
+                    mix.append(m)
+                    vals.append(v)
+            if at:
+                at, mix = np.concatenate(at), np.concatenate(mix)
+                new = mix * np.concatenate(vals, axis=1) + (1.0 - mix) * np.take(table, at, axis=0).T
+                points = table.view(np.dtype((np.void, table.itemsize * n_c))).ravel()   # a point's C values
+                new = np.ascontiguousarray(new.T).view(points.dtype).ravel()
+                np.put(points, np.concatenate(mirror), new)
+                np.put(points, at, new)
+            return table.reshape(self.grid.shape + (n_c,))
         out = np.empty((n_c,) + self.grid.shape)
 
         def place(a, b, block):

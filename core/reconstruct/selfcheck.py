@@ -90,8 +90,8 @@ SIZE_LIMIT = 4_000_000
 # WIDENING × the disagreement (benchmarks/tune_selfcheck.py --write rewrites these lines).
 # the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
 # the default method only
-CALIBRATION_OTHER = {"on-grid": {"halfvector": (4.1, 4.8)}, "off-grid": {"halfvector": (-3.0, 2.5)}}
-CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-4.6, 4.3)}
+CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.3, 4.2)}, "off-grid": {"halfvector": (-2.3, 7.4)}}
+CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-3.6, 4.7)}
 
 _rows_cache = {}
 

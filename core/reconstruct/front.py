@@ -245,9 +245,10 @@ class FrontRule:
         for lobe_rows, measured_rows in at_d:
             d, m = lobe_rows.apply(samples_t), measured_rows.apply(samples_t)
             r = np.clip((m + floor) / (d + floor), 1.0 / RATIO_LIMIT, RATIO_LIMIT) if self.mode == 1 else m - d
-            factor.append(r[:, back])
-        blend = share * factor[0] + (1.0 - share) * factor[1]
-        return lobe * blend if self.mode == 1 else lobe + blend
+            factor.append(np.take(r, back, axis=1))
+        blend = np.multiply(factor[0], share, out=factor[0])   # share · f1 + (1 − share) · f2, in place
+        blend += np.multiply(factor[1], 1.0 - share, out=factor[1])
+        return np.multiply(lobe, blend, out=lobe) if self.mode == 1 else np.add(lobe, blend, out=lobe)
 
     def values(self, samples_t):
         """{(a, b): (where, mix, (C, n) values) or None (computed in turn, streamed)} of the

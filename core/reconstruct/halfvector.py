@@ -536,9 +536,12 @@ class HalfVectorOperator:
                     vals.append(v)
             if at:
                 at, mix = np.concatenate(at), np.concatenate(mix)
-                new = mix * np.concatenate(vals, axis=1) + (1.0 - mix) * np.take(table, at, axis=0).T
+                new = np.take(table, at, axis=0)
+                blend = new.T                    # mix · front + (1 − mix) · rows, in place
+                blend *= 1.0 - mix
+                blend += np.multiply(np.concatenate(vals, axis=1), mix)
                 points = table.view(np.dtype((np.void, table.itemsize * n_c))).ravel()   # a point's C values
-                new = np.ascontiguousarray(new.T).view(points.dtype).ravel()
+                new = new.view(points.dtype).ravel()
                 np.put(points, np.concatenate(mirror), new)
                 np.put(points, at, new)
             return table.reshape(self.grid.shape + (n_c,))

@@ -76,16 +76,27 @@ def test_bootstrap_turns_the_reconstruction(fabric):
     total = np.sum(np.where(equal, (shifted + kept) / 2, shifted))
     pooled, pooled_count, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=rec)
     assert np.sum(pooled) == pytest.approx(total, rel=1e-12) and pooled_count == count * len(selfcheck_module.VARIANTS)
-    # the self-check pools R's bootstraps with those of the sharpened stand-in, half and half
-    stand_in = TabulatedBRDF(m.grid, selfcheck_module.sharpened(rec.values, m.grid), channels=m.channels)
-    sharp, _, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=stand_in)
+    # the self-check bootstraps halfvector without the front rule (BOOTSTRAP_PARAMS), pooling the
+    # bootstraps of its R with those of the sharpened stand-in, half and half
+    assert selfcheck_module.BOOTSTRAP_PARAMS["halfvector"] == {"front_ratio": 0.0}
+    base, params = selfcheck_module.stand_in(m, "halfvector", rec)
+    assert params == {"front_ratio": 0.0} and not np.array_equal(base.values, rec.values)
+    np.testing.assert_array_equal(base.values, reconstruct(m, front_ratio=0.0).values)
+    total, _, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=base, **params)
+    sharp_table = TabulatedBRDF(m.grid, selfcheck_module.sharpened(base.values, m.grid), channels=m.channels)
+    sharp, _, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=sharp_table, **params)
     peak = np.max(np.abs(m.samples()))
-    expected = 10 * np.log10(peak ** 2 / (0.5 * (total + np.sum(sharp)) / pooled_count))
+    expected = 10 * np.log10(peak ** 2 / (0.5 * (np.sum(total) + np.sum(sharp)) / pooled_count))
     check = selfcheck(m, reconstruction=rec)
     assert check["bootstrap_psnr_db"] == pytest.approx(expected, abs=0.006)
-    assert check["sharpening_db"] == pytest.approx(10 * np.log10(np.sum(sharp) / total), abs=0.006)
+    assert check["sharpening_db"] == pytest.approx(10 * np.log10(np.sum(sharp) / np.sum(total)), abs=0.006)
+    shifted, _ = selfcheck_module.bootstrap_errors(m, "halfvector", base, selfcheck_module.VARIANTS, **params)
+    kept, _ = selfcheck_module.bootstrap_errors(m, "halfvector", base, selfcheck_module.KEEP_VARIANTS, **params)
     disagreement = 10 * np.log10(shifted.sum() / np.where(equal, kept, shifted).sum())
     assert check["disagreement_db"] == pytest.approx(disagreement, abs=0.006)
+    # a method the parameters leave alone is bootstrapped on the reconstruction given
+    lin = reconstruct(m, "linear")
+    assert selfcheck_module.stand_in(m, "linear", lin) == (lin, {})
 
 
 def test_bootstrap_keeps_the_rules_chosen_on_the_data():

@@ -39,6 +39,15 @@ continuation of the measured peak, within 6 % of the truth there on that plastic
 40 % low on the cloth.  ``sharpening_db`` is the whole-table bootstrap PSNR of R less that of
 the sharpened stand-in.
 
+The front rule (:mod:`.front`) is left out of the bootstrap: ``halfvector`` is bootstrapped with
+``front_ratio`` = 0 (:data:`BOOTSTRAP_PARAMS`; R is then the former method's reconstruction, linear
+in the samples) and the offset is fitted against the truth of the method with the rule.  The rule's
+factor B(D)/L(D) is data-dependent, and its bootstrap did not follow the truth: with it the bootstrap
+PSNR moved by −3.8 to +5.5 dB on the tuning and demo sets while the true PSNR gained a steady
++2.6 ± 1.1 dB (metals' bootstraps fell, fabrics' rose more than their truth), a prediction spread of
+3.4 dB; keeping the real measurement's evidence decisions (3.4 → 4.1 dB) or leaving the diagonal
+unshifted (4.0 dB shifted alone, 5.0 dB unshifted alone) did not mend it (docs/accuracy.md).
+
 The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
 is smoother than the truth; a per-method offset measured on the tuning and demo sets
 (``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the largest
@@ -70,7 +79,7 @@ from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
 
 __all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "pooled_errors", "sharpened", "held_out_errors",
-           "CALIBRATION", "CALIBRATION_OTHER", "geometry_class", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
+           "CALIBRATION", "CALIBRATION_OTHER", "BOOTSTRAP_PARAMS", "stand_in", "bootstrap_pool", "geometry_class", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
            "WIDENING"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
@@ -80,6 +89,8 @@ VARIANTS = ((60.0, 1), (30.0, -1), (120.0, 1))
 # the same turns without the shift, pooled with them in the θi = θv subspaces (module docstring)
 KEEP_VARIANTS = tuple((rotation, 0) for rotation, _ in VARIANTS)
 WIDENING = 0.5  # the ± grows by this times |PSNR with θi = θv from VARIANTS − from KEEP_VARIANTS| (dB)
+# method -> parameters its bootstrap reconstructs with (module docstring: the front rule left out)
+BOOTSTRAP_PARAMS = {"halfvector": {"front_ratio": 0.0}}
 HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238 s at 91 801 samples)
 # table values (grid × channels); above it there is no self-check: three bootstrap reconstructions took
 # 434 s on the bench's fine grid (θ 5°, φ 1°: 91 M values; the UTIA grid has 0.25 M), and it now runs six
@@ -90,8 +101,8 @@ SIZE_LIMIT = 4_000_000
 # WIDENING × the disagreement (benchmarks/tune_selfcheck.py --write rewrites these lines).
 # the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
 # the default method only
-CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.3, 4.2)}, "off-grid": {"halfvector": (-2.3, 7.4)}}
-CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-3.6, 4.7)}
+CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.3, 4.6)}, "off-grid": {"halfvector": (-3.0, 2.8)}}
+CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-2.0, 4.1)}
 
 _rows_cache = {}
 
@@ -217,6 +228,33 @@ def pooled_errors(measurement, method="halfvector", reconstruction=None, **param
     return np.where(equal, 0.5 * (shifted + kept), shifted), count, disagreement
 
 
+def stand_in(measurement, method, reconstruction, **params):
+    """``(R, params)`` the bootstrap of ``method`` uses: the reconstruction (made if None) and the
+    parameters, or, where :data:`BOOTSTRAP_PARAMS` changes them, the reconstruction by those
+    (module docstring)."""
+    from . import reconstruct
+    boot = dict(params, **BOOTSTRAP_PARAMS.get(method, {}))
+    if boot == params and reconstruction is not None:
+        return reconstruction, params
+    with warnings.catch_warnings():  # a fine grid's fallback is the reconstruction's own warning
+        warnings.simplefilter("ignore")
+        return reconstruct(measurement, method, **boot), boot
+
+
+def bootstrap_pool(measurement, method, reconstruction, sharpen, **params):
+    """``(sse, count, disagreement dB, sharpening dB or None)``: :func:`pooled_errors` of R, with
+    ``sharpen`` (the UTIA plan) pooled half and half with those of :func:`sharpened` (R)."""
+    from ..brdf import TabulatedBRDF
+    sse, count, disagreement = pooled_errors(measurement, method, reconstruction=reconstruction, **params)
+    if not sharpen:
+        return sse, count, disagreement, None
+    table = TabulatedBRDF(measurement.grid, sharpened(reconstruction.values, measurement.grid),
+                          channels=measurement.channels)
+    sharp, _, _ = pooled_errors(measurement, method, reconstruction=table, **params)
+    both = np.sum(sse) > 0 and np.sum(sharp) > 0
+    return 0.5 * (sse + sharp), count, disagreement, float(10 * np.log10(np.sum(sharp) / np.sum(sse))) if both else 0.0
+
+
 def sharpened(values, grid):
     """The sharpened stand-in of the module docstring: a copy of the table ``values`` (θi, φi, θv,
     φv, channels) where, in every θi = θv > 0 subspace, the two azimuth lines φi − φv = 180° ± Δφ
@@ -299,23 +337,10 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         inner = [(a, b) for a in theta for b in theta if a > 0 and b > 0]
         mean_err = float(np.mean(list(errors.values())))
         held = db(sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / theta.size ** 2)
-    from . import reconstruct
-    from ..brdf import TabulatedBRDF
-    if reconstruction is None:
-        with warnings.catch_warnings():  # a fine grid's fallback is the reconstruction's own warning
-            warnings.simplefilter("ignore")
-            reconstruction = reconstruct(measurement, method, **params)
-    sse, count, disagreement = pooled_errors(measurement, method, reconstruction=reconstruction, **params)
     kind = geometry_class(measurement)
     calibrated = kind == "utia"
-    sharpening = None
-    if calibrated:  # α = β = 180°: the lines beside the mirror line are never measured
-        stand_in = TabulatedBRDF(measurement.grid, sharpened(reconstruction.values, measurement.grid),
-                                 channels=measurement.channels)
-        sharp, _, _ = pooled_errors(measurement, method, reconstruction=stand_in, **params)
-        both = np.sum(sse) > 0 and np.sum(sharp) > 0
-        sharpening = float(10 * np.log10(np.sum(sharp) / np.sum(sse))) if both else 0.0
-        sse = 0.5 * (sse + sharp)
+    base, boot_params = stand_in(measurement, method, reconstruction, **params)
+    sse, count, disagreement, sharpening = bootstrap_pool(measurement, method, base, calibrated, **boot_params)
     boot = db(float(np.sum(sse)) / count)
     offset, spread = CALIBRATION.get(method, CALIBRATION[family])
     if not calibrated:

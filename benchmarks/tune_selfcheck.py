@@ -20,6 +20,8 @@ and demo sets (``on-grid``: α = β = 90° and α = 135°, β = 45°; ``off-grid
 and reports every set there.  ``--time`` only times the default method's self-check of the demo
 fabric (UTIA plan): the first measurement of the geometry, with every cache empty, and a second
 measurement of the same geometry (another material), its reconstruction passed in as the panel does.
+``--front`` only compares, for the default method on the UTIA plan, ways to bootstrap it with its
+front rule (issue 12, third round; docs/accuracy.md); it writes nothing.
 ``--alternatives`` only compares, for the default method on the UTIA plan, the stand-ins and
 corrections tried for sampling-limited lobes in issue 12 (docs/accuracy.md); it writes nothing.
 """
@@ -104,11 +106,15 @@ def main():
                         help="rewrite the constants in selfcheck.py, docs/selfcheck-calibration.txt and docs/accuracy.md")
     parser.add_argument("--geometries", action="store_true")
     parser.add_argument("--time", action="store_true", help="only time the self-check (module docstring)")
+    parser.add_argument("--front", action="store_true",
+                        help="only compare ways to bootstrap the front rule (writes nothing)")
     parser.add_argument("--alternatives", action="store_true",
                         help="only compare the stand-ins and corrections tried in issue 12 (writes nothing)")
     args = parser.parse_args()
     if args.time:
         return timing()
+    if args.front:
+        return front_variants([w for w in args.sets.split(",") if w])
     if args.alternatives:
         return alternatives([w for w in args.sets.split(",") if w])
     methods = [m for m in args.methods.split(",") if m]
@@ -197,14 +203,56 @@ def timing():
           f"(the shifted geometries' operators prepared), the next {ms[1]:.0f} ms")
 
 
+def front_variants(names):
+    """The default method's prediction error (offset fitted on the tuning and demo sets) when its
+    bootstrap keeps the front rule (R and reconstructions with it; its shifted or unshifted
+    bootstraps alone), or leaves it out (the reconstructions without it, of R with it or of R
+    without it: the self-check's choice); and the rule's gain in true and in bootstrap PSNR."""
+    names = list(dict.fromkeys(TUNING_SETS + tuple(names)))
+    off = dict(selfcheck_module.BOOTSTRAP_PARAMS[DEFAULT_METHOD])
+    keys = ("with the rule", "with it, shifted alone", "with it, unshifted alone", "R with it, rows without",
+            "without the rule (kept)")
+    rows = {which: [] for which in names}
+    for which in names:
+        for name, ref, m in tables(which):
+            peak = float(np.max(np.abs(m.samples())))
+            db = lambda e, n: 10 * np.log10(peak ** 2 / (np.sum(e) / n))
+            rec, rec_off = reconstruct(m, DEFAULT_METHOD), reconstruct(m, DEFAULT_METHOD, **off)
+            true, true_off = metrics.psnr(ref.values, rec.values), metrics.psnr(ref.values, rec_off.values)
+            boot = {}
+            for key, table, params in ((keys[0], rec, {}), (keys[3], rec, off), (keys[4], rec_off, off)):
+                sse, n, _, _ = selfcheck_module.bootstrap_pool(m, DEFAULT_METHOD, table, True, **params)
+                boot[key] = db(sse, n)
+            for key, variants in ((keys[1], selfcheck_module.VARIANTS), (keys[2], selfcheck_module.KEEP_VARIANTS)):
+                sse, n = selfcheck_module.bootstrap_errors(m, DEFAULT_METHOD, rec, variants)
+                boot[key] = db(sse, n)
+            rows[which].append((true, true_off, boot))
+            print(f"{which:9s} {name:30s} true {true:5.1f} (without the rule {true_off:5.1f}) bootstrap "
+                  + " / ".join(f"{boot[k]:5.1f}" for k in keys), flush=True)
+    fitted = [r for which in TUNING_SETS for r in rows[which]]
+    gain = np.array([t - t0 for t, t0, _ in fitted])
+    moved = np.array([b[keys[0]] - b[keys[4]] for _, _, b in fitted])
+    print(f"\nthe front rule on {' + '.join(TUNING_SETS)}: true PSNR {gain.mean():+.1f} ± {gain.std():.1f} dB, "
+          f"bootstrap PSNR {moved.min():+.1f} to {moved.max():+.1f} dB")
+    print("| bootstrap | offset | " + " | ".join(names) + " |\n|---|---|" + "---|" * len(names))
+    for key in keys:
+        offset = float(np.mean([t - b[key] for t, _, b in fitted]))
+        cells = []
+        for which in names:
+            err = np.array([t - b[key] - offset for t, _, b in rows[which]])
+            cells.append(f"{err.mean():+.1f} / {err.std():.1f}")
+        print(f"| {key} | {offset:+.1f} | " + " | ".join(cells) + " |")
+
+
 def _stand_in(m, values):
     return TabulatedBRDF(m.grid, values, channels=m.channels)
 
 
-def _alternative_errors(m, rec):
-    """{name: pooled squared bootstrap errors per subspace (θi, θv)} of ``halfvector`` for the
-    stand-ins of :func:`alternatives`, and the retro disagreement (dB)."""
-    pooled = lambda table: selfcheck_module.pooled_errors(m, "halfvector", reconstruction=table)
+def _alternative_errors(m, rec, params):
+    """{name: pooled squared bootstrap errors per subspace (θi, θv)} of ``halfvector`` (with
+    ``params``, the self-check's :func:`stand_in`) for the stand-ins of :func:`alternatives`, and
+    the retro disagreement (dB)."""
+    pooled = lambda table: selfcheck_module.pooled_errors(m, "halfvector", reconstruction=table, **params)
     sse, count, disagreement = pooled(rec)
     R = np.asarray(rec.values, dtype=np.float64)
     out = {"R": sse, "sharpened": pooled(_stand_in(m, selfcheck_module.sharpened(R, m.grid)))[0]}
@@ -225,9 +273,9 @@ def _alternative_errors(m, rec):
     second = 0.0
     for group in (selfcheck_module.VARIANTS, selfcheck_module.KEEP_VARIANTS):
         for j, (rotation, shift) in enumerate(group):
-            _, test = selfcheck_module.bootstrap(m, "halfvector", rotation, shift, rec)
+            _, test = selfcheck_module.bootstrap(m, "halfvector", rotation, shift, rec, **params)
             turned, again = selfcheck_module.bootstrap(m, "halfvector", *group[(j + 1) % len(group)],
-                                                       _stand_in(m, test))
+                                                       _stand_in(m, test), **params)
             err = np.sum((again - turned) ** 2, axis=(1, 3, 4))
             equal = np.eye(err.shape[0], dtype=bool)
             second = second + (np.where(equal, 0.5, 1.0) * err if group is selfcheck_module.VARIANTS
@@ -247,8 +295,8 @@ def alternatives(names):
     rows = []
     for which in names:
         for name, ref, m in tables(which):
-            rec = reconstruct(m)
-            errors, count, disagreement, d1 = _alternative_errors(m, rec)
+            rec, params = selfcheck_module.stand_in(m, "halfvector", None)
+            errors, count, disagreement, d1 = _alternative_errors(m, rec, params)
             rows.append({"set": which, "true": metrics.psnr(ref.values, rec.values), "count": count,
                          "peak": float(np.max(np.abs(m.samples()))), "dis": disagreement, "d1": d1, **errors})
             print(f"  {name}", flush=True)

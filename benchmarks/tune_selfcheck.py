@@ -290,7 +290,8 @@ def _alternative_errors(m, rec, params):
 def alternatives(names):
     """The stand-ins and corrections tried for sampling-limited lobes (issue 12, round two; the
     accuracy.md table): each turns bootstrap errors into a prediction with an offset fitted on the
-    tuning and demo sets, the ± the largest error there less the retro widening."""
+    tuning and demo sets, the ± the largest error there less the retro widening.  The method is
+    round two's, without the front rule (:data:`BOOTSTRAP_PARAMS`), its truth as its bootstraps."""
     names = list(dict.fromkeys(TUNING_SETS + tuple(names)))
     rows = []
     for which in names:

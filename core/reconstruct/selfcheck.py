@@ -297,7 +297,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     the offset and ± of ``CALIBRATION_OTHER`` for its class (:func:`geometry_class`: ``on-grid``
     fitted at α = β = 90° and α = 135°/β = 45°, ``off-grid`` at 37 samples per slice), or for a
     method without one the UTIA offset with a doubled ±.  ``reconstruction`` may pass the method's result if the
-    caller has it.  Values are None when no pair with θi, θv > 0 has both slices;
+    caller has it (``halfvector`` reconstructs again without its front rule, :data:`BOOTSTRAP_PARAMS`).
+    Values are None when no pair with θi, θv > 0 has both slices;
     ``held_out_psnr_db`` is None above ``HELD_OUT_LIMIT`` samples, everything above
     ``SIZE_LIMIT`` table values (very fine grids, with a note).
     """

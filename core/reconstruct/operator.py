@@ -164,8 +164,8 @@ class OrbitRows:
     to one representative per orbit (rows equal entry by entry up to a permutation of the closed
     group; equal rows too, e.g. a subspace and its transpose), applied once to the (N, G·C) stack
     of the permuted sample vectors, and each table value is picked from its representative's
-    column block.  Found by hashing the rows and checked exactly: a row that does not match its
-    representative stays its own (same values to float64 rounding; one-entry rows exactly).
+    column block.  Found by hashing two entries a row and checked entry by entry: a row that does not
+    match its representative stays its own (same values to float64 rounding; one-entry rows exactly).
     """
 
     CHUNK = 1024   # representatives per gather (the gathered block stays in the L2 cache)
@@ -195,7 +195,8 @@ class OrbitRows:
             less = h[k] < key
             g[less], key[less] = k, h[k][less]
         order = np.argsort(key)                  # rows of equal hash together; any one of them first
-        new = np.concatenate([[True], key[order[1:]] != key[order[:-1]]])
+        new = np.ones(n_rows, dtype=bool)
+        new[1:] = key[order[1:]] != key[order[:-1]]
         first, rep = order[new], np.empty(n_rows, dtype=np.intp)
         rep[order] = np.cumsum(new) - 1
         rep_idx, rep_w = inverse[g[first][None, :], idx[:, first]], w[:, first]
@@ -237,7 +238,8 @@ class OrbitRows:
         try:
             if not mine or self._buffers[0].size != self.n_reps * stack.shape[1]:
                 buffers = (np.empty((self.n_reps, 1, stack.shape[1])),
-                           np.empty(self.CHUNK * max(g[1].shape[1] for g in self._groups) * stack.shape[1]))
+                           np.empty(self.CHUNK * max([g[1].shape[1] for g in self._groups], default=1)
+                                    * stack.shape[1]))
                 if mine:
                     self._buffers = buffers
             values, buf = self._buffers if mine else buffers

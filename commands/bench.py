@@ -3,7 +3,8 @@
 * UTIA grid (θ 0..75° step 15°, φ step 7.5°), α = β = 180°: ``prepare_ms`` is building the
   operator of each method for a new geometry (cache cleared), ``apply_ms`` applying it to one
   material's samples (the fastest of repeated runs, wall and CPU time; targets ≤ 100 ms and
-  ≤ 1 ms).
+  ≤ 1 ms); ``variants``: methods with other parameters (``VARIANTS``: ``halfvector`` without issue
+  12's front rule).
 * A fine grid (θ 0..75° step 5°, φ step 1°): one full reconstruction with the default method
   from scratch (``seconds``, target ≤ 10 s; wall and CPU time, the CPU time summing the
   threads that search subspaces) and the peak traced memory of a second one (``peak_mb``,
@@ -26,6 +27,8 @@ from ..core.slices import measurement_plan, simulate
 from .evaluate import write_json
 
 FINE_GRID = Grid.regular(5.0, 1.0, 75.0)
+# rows timed beside the methods: (label, method, parameters)
+VARIANTS = (("halfvector, front_ratio=0", "halfvector", {"front_ratio": 0.0}),)
 
 
 def add_arguments(parser):
@@ -57,15 +60,21 @@ def best_ms(fn, repeat, setup=None):
 def utia_figures(repeat):
     m = simulate(models.tabulate(models.demo_fabric()))
     samples = m.samples()
-    out = {"prepare_ms": {}, "apply_ms": {}, "prepare_cpu_ms": {}, "apply_cpu_ms": {}}
-    for method in METHODS:
+    out = {"prepare_ms": {}, "apply_ms": {}, "prepare_cpu_ms": {}, "apply_cpu_ms": {}, "variants": {}}
+    for label, method, params in [(method, method, {}) for method in METHODS] + list(VARIANTS):
+        fig = {}
         # a new geometry: the cache is cleared before each timed prepare (freeing the former
         # operator is not the new one's work)
-        out["prepare_ms"][method], out["prepare_cpu_ms"][method] = best_ms(lambda: prepare(m, method), 5, clear_cache)
-        op = prepare(m, method)
+        fig["prepare_ms"], fig["prepare_cpu_ms"] = best_ms(lambda: prepare(m, method, **params), 5, clear_cache)
+        op = prepare(m, method, **params)
         apply = (lambda: op.apply(samples, m)) if method == "auto" else (lambda: op.apply(samples))
         apply()
-        out["apply_ms"][method], out["apply_cpu_ms"][method] = best_ms(apply, repeat)
+        fig["apply_ms"], fig["apply_cpu_ms"] = best_ms(apply, repeat)
+        if params:
+            out["variants"][label] = fig
+        else:
+            for key, value in fig.items():
+                out[key][label] = value
     return out
 
 
@@ -109,10 +118,13 @@ def run(args):
     figures = {"utia": utia_figures(args.repeat), "load_average": os.getloadavg()[0]}
     u = figures["utia"]
     print(f"UTIA grid (6 × 48 × 6 × 48 × 3), α = β = 180°; wall (CPU of this process), load {os.getloadavg()[0]:.1f}")
-    print(f"{'method':<10} {'prepare ms':>18} {'apply ms':>16}")
-    for method in METHODS:
-        print(f"{method:<10} {u['prepare_ms'][method]:9.1f} ({u['prepare_cpu_ms'][method]:6.1f}) "
-              f"{u['apply_ms'][method]:8.2f} ({u['apply_cpu_ms'][method]:5.2f})")
+    rows = [(method, {key: u[key][method] for key in u if key != "variants"}) for method in METHODS]
+    rows += list(u["variants"].items())
+    width = max(10, *(len(label) for label, _ in rows))
+    print(f"{'method':<{width}} {'prepare ms':>18} {'apply ms':>16}")
+    for label, fig in rows:
+        print(f"{label:<{width}} {fig['prepare_ms']:9.1f} ({fig['prepare_cpu_ms']:6.1f}) "
+              f"{fig['apply_ms']:8.2f} ({fig['apply_cpu_ms']:5.2f})")
     if not args.no_fine:
         fine = figures["fine"] = fine_figures()
         print(f"fine grid {fine['grid']}: {fine['method']} in {fine['seconds']:.2f} s (CPU {fine['cpu_seconds']:.1f} s), "

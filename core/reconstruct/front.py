@@ -202,8 +202,6 @@ class FrontRule:
     def _group(self, g, a, b, phi_i, phi_v, sources):
         """(P rows, D rows, measured rows at D, each point's D, share of D1) of points read from
         the same source slices; the diagonal points D1, D2 (then D2 rows) once per φi − φv."""
-        op, t = self._op, self._op._t
-        labels = op._slices.labels
         u, back = np.unique(np.round(wrap(phi_i - phi_v), 9), return_inverse=True)
         back = back.ravel()
         centre = (TWO_PI + g.beta - u) / 2   # the diagonal points with P's φi − φv
@@ -283,12 +281,8 @@ class FrontRule:
         return values[key]
 
     @staticmethod
-    def put(block, part, kept=None):
-        """Blend the values of :meth:`values` of one subspace into its block (C, n_p²) in place,
-        but for the positions ``kept``."""
+    def put(block, part):
+        """Blend the values of :meth:`values` of one subspace into its block (C, n_p²) in place."""
         if part is not None:
             where, mix, vals = part
-            if kept is not None:
-                use = ~np.isin(where, kept)
-                where, mix, vals = where[use], mix[use], vals[:, use]
             block[:, where] = mix * vals + (1.0 - mix) * block[:, where]

@@ -491,6 +491,19 @@ class HalfVectorOperator:
                 self._orbit_rows.pop(next(iter(self._orbit_rows)))
         return rows
 
+    def _front_part(self, rules, front_values, samples_t, a, b, start):
+        """The front rule's (where, mix, values) in the subspace (a, b), or None: it refines the
+        isotropic rule, and a chosen ``front`` band keeps its isotropic reading."""
+        rule = rules.get((a, b))
+        if rule not in (None, "isotropic", "front"):
+            return None
+        part = self._front.part((a, b), front_values, samples_t)
+        if part is not None and rule == "front":
+            where, mix, vals = part
+            use = ~np.isin(where, self._alt_rows[rule][(a, b)] - start)
+            part = where[use], mix[use], vals[:, use]
+        return part
+
     @property
     def nbytes(self):
         return 0 if self._rows is None else self._rows.nbytes
@@ -510,25 +523,13 @@ class HalfVectorOperator:
         rules = dict(chosen)
         front_values = self._front.values(samples_t)
 
-        def front_into(a, b, block, start):
-            """The front rule into one subspace's block (C, n_p²), in place."""
-            rule = rules.get((a, b))
-            if rule in (None, "isotropic", "front"):   # the front rule refines the isotropic one
-                kept = self._alt_rows[rule][(a, b)] - start if rule == "front" else None   # its isotropic band
-                self._front.put(block, self._front.part((a, b), front_values, samples_t), kept)
-
         if self.keep:  # C-contiguous (θi, φi, θv, φv, C), the front rule blended in at all its points at once
             table = self.orbit_rows(chosen).apply(np.ascontiguousarray(samples_t.T))
             n_t, at, mirror, mix, vals = self._t.size, [], [], [], []
             for a, b, start in self.blocks:
-                rule = rules.get((a, b))
-                part = self._front.part((a, b), front_values, samples_t) if rule in (None, "isotropic", "front") \
-                    else None
+                part = self._front_part(rules, front_values, samples_t, a, b, start)
                 if part is not None:   # as FrontRule.put, the points of the block in the flat table
                     where, m, v = part
-                    if rule == "front":   # its isotropic band kept
-                        use = ~np.isin(where, self._alt_rows[rule][(a, b)] - start)
-                        where, m, v = where[use], m[use], v[:, use]
                     i, j = np.divmod(where, n_p)
                     at.append(((a * n_p + i) * n_t + b) * n_p + j)
                     mirror.append(((b * n_p + j) * n_t + a) * n_p + i if a != b else at[-1])
@@ -570,7 +571,7 @@ class HalfVectorOperator:
         for a, b, start in self.blocks:   # the front rule in turn (its searches are then those of kept rows)
             if (a, b) in front_values:
                 block = out[:, a, :, b, :].reshape(n_c, size)
-                front_into(a, b, block, start)
+                self._front.put(block, self._front_part(rules, front_values, samples_t, a, b, start))
                 place(a, b, block)
         return np.moveaxis(out, 0, -1)
 

@@ -63,7 +63,7 @@ result(R)
 
 
 def test_sigterm_cancels_the_import_and_the_preview_leaving_nothing_half_made(tmp_path):
-    data = make_data(tmp_path / "data")
+    make_data(tmp_path / "data")
     names = ["fabric_meas.csv", "fabric_full.bin", "fabric_mosaic.exr"]
     R, proc = run_script(SCRIPT, [tmp_path / "data", *names], tmp_path / "user", tmp_path / "tmp")
     imp = R["import"]

@@ -219,7 +219,7 @@ def _trial_points(points, must, n, rng):
 
 def test_killed_at_random_points_the_rerun_gives_the_clean_library(setup, tmp_path):
     rng = random.Random(13)
-    root, paths, ref = setup["root"], setup["paths"], setup["ref"]
+    paths, ref = setup["paths"], setup["ref"]
     trials = [("empty", k) for k in _trial_points(setup["empty_points"], ("half-written", "write brdf_slices_library"),
                                                    5, rng)]
     trials += [("update", k) for k in _trial_points(setup["update_points"], ("aside", "write brdf_slices_library",

@@ -33,6 +33,7 @@ measured grid points keep their sample.  The ratio makes the rule data-dependent
 import numpy as np
 
 from ..brdf import to_cartesian
+from . import neighbours
 from .geometry import TWO_PI, wrap
 from .operator import SparseRows, sample_hits
 
@@ -53,6 +54,32 @@ def first_of(back, n):
     return first
 
 
+def _share(beta, phi_i, phi_v):
+    """Share of D1 in the factor of P, (1 + cos(φh(P) − φh(D1)))/2 (φh the half-vector azimuth,
+    both elevations > 0), D1 the diagonal point with P's φi − φv."""
+    d_v = (TWO_PI + beta - np.round(wrap(phi_i - phi_v), 9)) / 2
+    mean = lambda x, y: y + wrap(x - y) / 2
+    return 0.5 * (1.0 + np.cos(mean(phi_i, phi_v) - mean(TWO_PI - d_v + beta, d_v)))
+
+
+def turns(slices, phi):
+    """(slice, position, count, samples per grid step) of every sample of the rigid slices
+    (slice −1 elsewhere), or None unless the grid's azimuths ``phi`` (degrees) are uniform and
+    each rigid slice has one sample or uniform samples, a whole number per grid step: then a
+    configuration turned by a grid step has its nearest samples on each rigid slice moved by that
+    number (D² is invariant under turns about the normal)."""
+    n_p = phi.size
+    if n_p < 2 or np.max(np.abs(np.diff(phi) - 360.0 / n_p)) > 1e-9 or abs(phi[-1] - phi[0] + 360.0 / n_p - 360.0) > 1e-9:
+        return None
+    n = slices.r_count if slices.rigid else np.zeros(0, dtype=np.intp)
+    if np.any((n > 1) & (~slices.r_uniform_arr | (n % n_p != 0))):
+        return None
+    line, pos = np.full(slices.wi.shape[0], -1), np.zeros(slices.wi.shape[0], dtype=np.intp)
+    for j, members in enumerate(slices.r_members):
+        line[members], pos[members] = j, np.arange(members.size)
+    return line, pos, n, np.where(n > 1, n // n_p, 0)
+
+
 class FrontRule:
     """Per subspace (a, b), a ≤ b: the band's points and, per point, the lobe rows at P and at
     its two diagonal points D1, D2, the measured values there and the blend share of D1; and
@@ -67,12 +94,12 @@ class FrontRule:
             return
         self._op, self._rows_from = op, rows_from
         self._reach = np.radians(float(params["front_ratio_reach"]))
-        self._shepard = (params["sigma_h"], params["sigma_e"], params["sigma_w"], params["front_sigma_d"], 1,
-                         np.inf)
+        self._shepard = (params["sigma_h"], params["sigma_e"], params["sigma_w"], params["front_sigma_d"])
         self._sigma = (float(params["sigma_e"]), float(params["front_sigma_d"]))
         self.interpolate = bool(params["front_tilt_interpolate"])
         slices = op._slices
         self._tilt = rigid_tilts(slices)
+        self._turn = turns(slices, np.asarray(op.grid.phi, dtype=np.float64))
         self._theta_d = np.array([slices.g[m[0]] for m in slices.rigid])   # constant along a rigid slice
         band = np.radians(float(params["front_ratio_band"]))
         taper = np.radians(float(params["front_ratio_taper"]))
@@ -97,14 +124,49 @@ class FrontRule:
         self._flat = self._stack(self.parts, self.evidence)
 
     def _block_parts(self, a, b):
-        """The readings of the band of the subspace (a, b) (kept, or built in turn when streamed)."""
+        """The readings of the band of the subspace (a, b) (kept, or built in turn when streamed).
+
+        The readings of a point turned about the normal are those of its configuration turned
+        (D², the sources and the diagonal points depend on φi − φv only): where the grid and the
+        rigid slices allow it (:func:`turns`) one point per φi − φv is read and the others take its
+        rows with the slice samples moved by the turn."""
         g, where, mix = self._todo[(a, b)]
-        az = self._op._az
-        parts = [(where[sel], mix[sel]) + tuple(rest)
-                 for sel, *rest in self._readings(g, a, b, az.phi_i[where], az.phi_v[where])]
+        az, n_p = self._op._az, self._op.grid.phi.size
+        if self._turn is None:
+            base, of, steps = where, np.arange(where.size), np.zeros(where.size, dtype=np.intp)
+        else:
+            i, j = np.divmod(where, n_p)
+            u, first, of = np.unique((i - j) % n_p, return_index=True, return_inverse=True)
+            of, base = of.ravel(), where[first]
+            if a == b:   # the class of −u reads the mirror of u's point: the mirror points read the same rows
+                slot = np.full(n_p, -1)
+                slot[u] = np.arange(u.size)
+                twin = slot[(-u) % n_p]
+                swap = (twin >= 0) & (u > (-u) % n_p)
+                base[swap] = (base[twin[swap]] % n_p) * n_p + base[twin[swap]] // n_p
+            steps = (j - base[of] % n_p) % n_p
+        parts = []
+        for sel, p_rows, d_rows, measured, back, _ in self._readings(g, a, b, az.phi_i[base], az.phi_v[base]):
+            slot = np.full(base.size, -1)
+            slot[sel] = np.arange(sel.size)
+            pts = np.flatnonzero(slot[of] >= 0)
+            q = slot[of[pts]]
+            p_rows = (self._turned(p_rows[0][q], steps[pts]), p_rows[1][q])
+            at = where[pts]
+            parts.append((at, mix[pts], p_rows, d_rows, measured, back[q],
+                          _share(g.beta, az.phi_i[at], az.phi_v[at])))
         if parts and not self._lazy:   # streamed (threads): built, used and dropped in turn
             self.parts[(a, b)] = parts
         return parts
+
+    def _turned(self, idx, steps):
+        """Sample numbers ``idx`` (P, K) of rigid slices, each row's slices turned by ``steps`` (P,)
+        grid azimuth steps (identity without :func:`turns`)."""
+        if self._turn is None or not steps.any():
+            return idx
+        line, pos, n, ratio = self._turn
+        j = line[idx]
+        return self._op._slices.r_pad[j, (pos[idx] + steps[:, None] * ratio[j]) % n[j]]
 
     def _stack(self, part_sets, evidence):
         """Every reading of every subspace as one set of rows, one gather per apply: the lobe
@@ -191,47 +253,60 @@ class FrontRule:
         else:
             sources, weights = picks[0][0][:, None], np.ones((phi_i.size, 1))
         usable = (sources >= 0).any(axis=1)
-        out = []
+        out, pieces = [], []
         keys = np.unique(sources[usable], axis=0)
         for key in keys:
             sel = np.flatnonzero(usable & np.all(sources == key[None, :], axis=1))
             pairs = [(j, weights[sel, k]) for k, j in enumerate(key) if j >= 0]
-            out.append((sel,) + self._group(g, a, b, phi_i[sel], phi_v[sel], pairs))
-        return out
+            out.append((sel,) + self._group(g, a, b, phi_i[sel], phi_v[sel], pairs, pieces))
+        rows = self._read(t[a], t[b], pieces)
+        return [(sel, rows(p_job), rows(d_job), *rest) for sel, p_job, d_job, *rest in out]
 
-    def _group(self, g, a, b, phi_i, phi_v, sources):
+    def _group(self, g, a, b, phi_i, phi_v, sources, pieces):
         """(P rows, D rows, measured rows at D, each point's D, share of D1) of points read from
-        the same source slices; the diagonal points D1, D2 (then D2 rows) once per φi − φv."""
+        the same source slices; the diagonal points D1, D2 (then D2 rows) once per φi − φv.  The
+        lobe rows are requested in ``pieces`` (:meth:`_request`)."""
         u, back = np.unique(np.round(wrap(phi_i - phi_v), 9), return_inverse=True)
         back = back.ravel()
         centre = (TWO_PI + g.beta - u) / 2   # the diagonal points with P's φi − φv
         d_v = np.concatenate([centre, centre + np.pi])
         d_i = TWO_PI - d_v + g.beta
         mirror = a == b   # θi = θv: every reading averaged with the mirror point's (reciprocity)
-        p_rows = self._read(g, a, b, phi_i, phi_v, [(j, s) for j, s in sources])
-        d_rows = self._read(g, a, b, d_i, d_v, [(j, np.tile(s[first_of(back, u.size)], 2)) for j, s in sources])
+        p_rows = self._request(pieces, mirror, phi_i, phi_v, sources)
+        d_rows = self._request(pieces, mirror, d_i, d_v, [(j, np.tile(s[first_of(back, u.size)], 2)) for j, s in sources])
         measured = [g.diagonal.weights(d) for d in ((d_v, d_i) if mirror else (d_v,))]  # D and its mirror
         m_idx = np.concatenate([m[0] for m in measured], axis=1)
         m_w = np.concatenate([m[1] for m in measured], axis=1) / len(measured)
-        mean = lambda x, y: y + wrap(x - y) / 2   # azimuth of the half vector (both elevations > 0)
-        share = 0.5 * (1.0 + np.cos(mean(phi_i, phi_v) - mean(d_i[back], d_v[back])))
-        return p_rows, d_rows, (g.sample_index[m_idx], m_w), back, share
+        return p_rows, d_rows, (g.sample_index[m_idx], m_w), back, _share(g.beta, phi_i, phi_v)
 
-    def _read(self, g, a, b, phi_i, phi_v, sources):
-        """Lobe rows (idx, w) at the points, summed over the source slices with their shares,
-        averaged with the mirror point's where θi = θv."""
-        op, t = self._op, self._op._t
-        orders = ((phi_i, phi_v), (phi_v, phi_i)) if a == b else ((phi_i, phi_v),)
-        idx, w = [], []
-        for j, share in sources:
-            for x, y in orders:
-                r = self._rows_from(op._slices, to_cartesian(t[a], x), to_cartesian(t[b], y), self._shepard,
-                                    exclude=np.delete(op._slices.labels, j))
-                idx.append(r[0])
-                w.append(r[1] * (np.asarray(share)[:, None] / len(orders)))
-        # weights to 12 digits: the searches of kept and streamed rows may differ in the last bits
-        # (scores shared between turned points), which the ratio would carry into the table
-        return np.concatenate(idx, axis=1), np.round(np.concatenate(w, axis=1), 12)
+    @staticmethod
+    def _request(pieces, mirror, phi_i, phi_v, sources):
+        """Ask for the lobe rows at the points from the source slices with their shares, averaged
+        with the mirror point's where θi = θv: (first, last) of the pieces added."""
+        orders = ((phi_i, phi_v), (phi_v, phi_i)) if mirror else ((phi_i, phi_v),)
+        first = len(pieces)
+        pieces += [(x, y, j, np.asarray(share) / len(orders)) for j, share in sources for x, y in orders]
+        return first, len(pieces)
+
+    def _read(self, theta_i, theta_v, pieces):
+        """Every requested lobe reading of one subspace at once (:func:`.neighbours.rigid_nearest`);
+        returns a function of a request giving its rows (idx, w), the pieces side by side."""
+        if not pieces:
+            return None
+        cat = lambda k: np.concatenate([piece[k] for piece in pieces])
+        sizes = np.cumsum([0] + [piece[0].size for piece in pieces])
+        line = np.repeat([piece[2] for piece in pieces], np.diff(sizes))
+        idx, w = neighbours.rigid_nearest(to_cartesian(theta_i, cat(0)), to_cartesian(theta_v, cat(1)),
+                                          self._op._slices, line, *self._shepard)
+        w *= cat(3)[:, None]
+
+        def rows(job):
+            cut = [slice(sizes[k], sizes[k + 1]) for k in range(*job)]
+            # weights to 12 digits: the searches of kept and streamed rows may differ in the last
+            # bits, which the ratio would carry into the table
+            return (np.concatenate([idx[c] for c in cut], axis=1),
+                    np.round(np.concatenate([w[c] for c in cut], axis=1), 12))
+        return rows
 
     def _compute(self, flat, samples_t):
         """(C, n) values of every reading of ``flat``: L(P) · r, r = (B(D) + floor)/(L(D) + floor)

@@ -361,6 +361,51 @@ def exact_d2(p, s, idx, swapped, sig):
 
 
 
+def rigid_nearest(wi_p, wv_p, s, line, sigma_h, sigma_e, sigma_w, sigma_d, along=True):
+    """(idx, w) (P, 2): :func:`nearest` with one neighbour from one rigid slice per point (``line``
+    (P,), numbers of ``s.rigid``), the closed form point by point (no scores of other slices)."""
+    sig = (sigma_h, sigma_e, sigma_d, sigma_w)
+    h_p = half_vectors(wi_p, wv_p)
+    g_p = theta_d_feature(wi_p, h_p, "angle")
+    e_p = elevations(wi_p), elevations(wv_p)
+    ch, cw, cd = 2.0 / sigma_h ** 2, 2.0 / sigma_w ** 2, 1.0 / sigma_d ** 2
+    h0, g0 = s.ref_h[line], s.ref_g[line]
+    cplx = lambda w: w[:, 0] + 1j * w[:, 1]
+    d2, z, k = [], [], []
+    for a0, b0 in ((s.ref_i[line], s.ref_v[line]), (s.ref_v[line], s.ref_i[line])):   # direct, swapped order
+        de = (elevations(a0) - e_p[0]) ** 2 + (elevations(b0) - e_p[1]) ** 2
+        z.append(ch * np.conj(cplx(h_p)) * cplx(h0) + cw * (np.conj(cplx(wi_p)) * cplx(a0)
+                                                          + np.conj(cplx(wv_p)) * cplx(b0)))
+        k.append(ch + 2 * cw + de / sigma_e ** 2 + cd * (g_p - g0) ** 2
+                 - ch * h_p[:, 2] * h0[:, 2] - cw * (wi_p[:, 2] * a0[:, 2] + wv_p[:, 2] * b0[:, 2]))
+    n = s.r_count[line]
+    pos, r_star = [], []
+    for zz, kk in zip(z, k):   # D²(r) = K − Re(Z e^{ir}), least at r* = −arg Z; the sample nearest r*
+        rs = np.mod(np.arctan2(-zz.imag, zz.real), 2 * np.pi)
+        q = np.rint(rs * (n / (2 * np.pi))).astype(np.intp) % n
+        for p in np.flatnonzero(~s.r_uniform_arr[line]):
+            r = s.r_angles[line[p]]
+            hi = np.searchsorted(r, rs[p]) % r.size
+            lo = (hi - 1) % r.size
+            dist = lambda x: abs(np.mod(rs[p] - r[x] + np.pi, 2 * np.pi) - np.pi)
+            q[p] = lo if dist(lo) <= dist(hi) else hi
+        d2.append(kk - (zz * np.exp(1j * s.r_angles_pad[line, q])).real)
+        pos.append(q)
+        r_star.append(rs)
+    better = d2[1] < d2[0] - TIE * (1.0 + np.abs(d2[0]))
+    pick = lambda x: np.where(better, x[1], x[0])
+    pos, r_star = pick(pos), pick(r_star)
+    off = np.mod(r_star - s.r_angles_pad[line, pos] + np.pi, 2 * np.pi) - np.pi
+    near = s.r_pad[line, pos]
+    step_to = (pos + np.where(off >= 0, 1, -1)) % n
+    gap = np.abs(np.mod(s.r_angles_pad[line, step_to] - s.r_angles_pad[line, pos] + np.pi, 2 * np.pi) - np.pi)
+    f = np.where(gap > 0, np.abs(off) / np.where(gap > 0, gap, 1.0), 0.0)
+    share = np.where(n > 1, np.clip(f, 0.0, 1.0), 0.0)
+    dk = exact_d2((h_p, wi_p, wv_p, g_p, (e_p[0][0], e_p[1][0])), s, near[:, None], better[:, None], sig)[:, 0]
+    share = np.where((share < SNAP) | (dk < EXACT) | (not along), 0.0, share)
+    return np.stack([near, s.r_pad[line, step_to]], axis=1), np.stack([1.0 - share, share], axis=1)
+
+
 def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius, feature="angle",
             exclude=None, along=True, exclude_points=None):
     """(idx, w) (P, 2K) Shepard rows of points (``wi_p``, ``wv_p``) of one elevation pair from the

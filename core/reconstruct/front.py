@@ -35,7 +35,7 @@ import numpy as np
 from ..brdf import to_cartesian
 from . import neighbours
 from .geometry import TWO_PI, wrap
-from .operator import SparseRows, sample_hits
+from .operator import rows_into, sample_hits
 
 RATIO_FLOOR = 1e-3   # of the largest sample per channel, added to both sides of a ratio
 RATIO_LIMIT = 8.0    # the factor is kept within [1/limit, limit]
@@ -45,13 +45,6 @@ def rigid_tilts(slices):
     """Half-vector elevation of every slice where light and view turn together (constant along
     it): the elevations at which the lobe is read along the whole azimuth."""
     return np.array([np.arccos(np.clip(slices.h[m[0], 2], -1.0, 1.0)) for m in slices.rigid])
-
-
-def first_of(back, n):
-    """For each of n distinct values, the first position where ``back`` names it."""
-    first = np.empty(n, dtype=np.intp)
-    first[back[::-1]] = np.arange(back.size)[::-1]
-    return first
 
 
 def _share(beta, phi_i, phi_v):
@@ -80,16 +73,111 @@ def turns(slices, phi):
     return line, pos, n, np.where(n > 1, n // n_p, 0)
 
 
+class Readings:
+    """The rule's readings of a set of points by class: a class is one configuration (its base
+    point) and its turns about the normal by 0, 1, …, ``steps`` − 1 grid steps (:func:`turns`;
+    one step: the point itself).
+
+    ``lobe`` (idx, w) (n, E): the lobe rows at the base points (sample numbers of rigid slices,
+    turned with the class); ``at_d``: per diagonal point D1, D2 of the base (P turned about the
+    normal onto the diagonal slice, the same for every turn of it) (lobe idx, lobe w, measured
+    idx, measured w); ``share`` (n, steps): the share of D1 at each point; ``points`` (n, steps):
+    the point (local grid number, or the number of an evidence sample), −1 for none; ``mix``
+    (n, steps): the rule's share against the half-vector rows."""
+
+    def __init__(self, lobe, at_d, share, points, mix):
+        self.lobe, self.at_d, self.share, self.points, self.mix = lobe, at_d, share, points, mix
+
+
+class Stack:
+    """The readings of several subspaces (same steps) applied together: per apply one gather of
+    the turned rigid samples (steps > 1), one of the lobe rows (grouped by their number of
+    entries), one per D row kind, and the factor blended in place."""
+
+    def __init__(self, parts, turned):
+        keys = [key for key, r in parts]
+        self.keys = keys
+        self.key_of = np.concatenate([np.full(r.share.shape[0], k) for k, (_, r) in enumerate(parts)])
+        cat = lambda get: np.concatenate([get(r) for _, r in parts])
+        idx, w = _padded_rows([r.lobe for _, r in parts])
+        # nonzero entries first; classes ordered by their count (contiguous groups of one width)
+        first = np.argsort(w == 0, axis=1, kind="stable")
+        idx, w = np.take_along_axis(idx, first, 1), np.take_along_axis(w, first, 1)
+        nnz = np.count_nonzero(w, axis=1)
+        order = np.argsort(nnz, kind="stable")
+        self.key_of, idx, w, nnz = self.key_of[order], idx[order], w[order], nnz[order]
+        self.share, self.points, self.mix = (cat(lambda r: getattr(r, name))[order]
+                                             for name in ("share", "points", "mix"))
+        # the D rows, one set: lobe at D1, at D2, measured at D1, at D2
+        d_idx, d_w = _padded_rows([r.at_d[k][j:j + 2] for j in (0, 2) for k in (0, 1) for _, r in parts])
+        n = order.size
+        perm = np.concatenate([order + k * n for k in range(4)])
+        self.at_d = (d_idx[perm], d_w[perm][:, None, :])
+        self.steps = self.share.shape[1]
+        self.windows = None
+        if self.steps > 1:   # the rows read the turned samples: one row of them per sample used
+            used, idx = np.unique(idx, return_inverse=True)
+            idx = idx.reshape(w.shape)
+            self.windows = turned(np.repeat(used, self.steps)[:, None],
+                                  np.tile(np.arange(self.steps), used.size)).reshape(used.size, self.steps)
+        bounds = np.flatnonzero(np.diff(np.concatenate([[-1], nnz, [-1]])))
+        self.groups = [(c0, c1, np.ascontiguousarray(idx[c0:c1, :nnz[c0]]),
+                        np.ascontiguousarray(w[c0:c1, None, :nnz[c0]])) for c0, c1 in zip(bounds[:-1], bounds[1:])
+                       if nnz[c0] > 0]
+
+    def values(self, samples, mode, floor):
+        """(n, steps, C) values: L(P) · (r2 + s · (r1 − r2)), r_k = (B(D_k) + floor)/(L(D_k) + floor)
+        clipped (1: ratio), or L(P) + (B − L)(D2) + s · ((B − L)(D1) − (B − L)(D2)) (2: difference)."""
+        n, n_c = self.share.shape[0], samples.shape[1]
+        x = samples if self.windows is None else np.take(samples, self.windows, axis=0).reshape(-1, self.steps * n_c)
+        lobe = np.zeros((n, 1, self.steps * n_c))
+        for c0, c1, idx, w in self.groups:
+            apply_rows(x, idx, w, lobe[c0:c1])
+        lobe = lobe.reshape(n, self.steps, n_c)
+        d = apply_rows(samples, *self.at_d, np.empty((4 * n, 1, n_c)))[:, 0].reshape(2, 2, n, n_c)
+        r = np.clip((d[1] + floor) / (d[0] + floor), 1.0 / RATIO_LIMIT, RATIO_LIMIT) if mode == 1 else d[1] - d[0]
+        step = r[0] - r[1]
+        for c in range(n_c):   # channel by channel: (n, steps) operands, no broadcast over a short last axis
+            blend = np.multiply(self.share, step[:, c, None])
+            blend += r[1][:, c, None]
+            if mode == 1:
+                lobe[:, :, c] *= blend
+            else:
+                lobe[:, :, c] += blend
+        return lobe
+
+
+def _padded_rows(rows):
+    """(idx, w) of several row sets one after another, padded with zero weights to the widest."""
+    width = max(i.shape[1] for i, _ in rows)
+    n = sum(i.shape[0] for i, _ in rows)
+    idx, w = np.zeros((n, width), dtype=np.intp), np.zeros((n, width))
+    start = 0
+    for i, ww in rows:
+        idx[start:start + i.shape[0], :i.shape[1]] = i
+        w[start:start + i.shape[0], :ww.shape[1]] = ww
+        start += i.shape[0]
+    return idx, w
+
+
+def apply_rows(x, idx, w, out):
+    """out (n, 1, width) = Σ_k w[r, 0, k] · x[idx[r, k]] over the rows of ``x`` (·, width), in
+    chunks of about 64 K values (:func:`.operator.rows_into`)."""
+    if idx.shape[0]:
+        chunk = max(64, (1 << 16) // (idx.shape[1] * x.shape[1]))
+        rows_into(out, x, idx, w, np.empty(min(chunk, idx.shape[0]) * idx.shape[1] * x.shape[1]), chunk)
+    return out
+
+
 class FrontRule:
-    """Per subspace (a, b), a ≤ b: the band's points and, per point, the lobe rows at P and at
-    its two diagonal points D1, D2, the measured values there and the blend share of D1; and
-    the same readings at the samples of its axial slice with the half-vector rows predicting
-    them without it, the evidence (``front_evidence``)."""
+    """Per subspace (a, b), a ≤ b: the band's points, read by class (:class:`Readings`), and the
+    same readings at the samples of its axial slice with the half-vector rows predicting them
+    without it, the evidence (``front_evidence``)."""
 
     def __init__(self, op, params, rows_from, keep=True):
         self.mode = int(params["front_ratio"])
         self.evidence_ratio = float(params["front_evidence"])
-        self.parts, self.evidence, self._flat, self._todo, self._lazy = {}, {}, None, {}, not keep
+        self._todo, self._kept, self._evidence_stack, self._selections = {}, None, None, {}
         if self.mode not in (1, 2):
             return
         self._op, self._rows_from = op, rows_from
@@ -104,6 +192,7 @@ class FrontRule:
         band = np.radians(float(params["front_ratio_band"]))
         taper = np.radians(float(params["front_ratio_taper"]))
         az, t = op._az, op._t
+        kept, evidence = [], []
         for a, b, _ in op.blocks:
             g = op._geoms.get((a, b))
             if g is None or t[a] == 0.0 or t[b] == 0.0 or g.diagonal is None or not self._tilt.size:
@@ -113,51 +202,77 @@ class FrontRule:
             room = band - np.abs(wrap(az.phi_i - az.phi_v))
             for line in g.extra:
                 room = np.minimum(room, np.abs(wrap(az.phi_i - line.phi_i(az.phi_v))))
-            where = np.flatnonzero(room >= -1e-9)
-            where = np.setdiff1d(where, np.concatenate([rows for rows, _ in sample_hits(g, az)]))
-            mix = np.clip(room[where] / taper, 0.0, 1.0) if taper > 0 else np.ones(where.size)
-            self._todo[(a, b)] = (g, where, mix)
+            inside = room >= -1e-9
+            for rows, _ in sample_hits(g, az):   # measured grid points keep their sample
+                inside[rows] = False
+            where = np.flatnonzero(inside)
+            self._todo[(a, b)] = (g, where, np.clip(room / taper, 0.0, 1.0) if taper > 0 else np.ones(room.size))
             if keep:
-                self._block_parts(a, b)
+                readings = self._block_readings(a, b)
+                if readings is not None:
+                    kept.append(((a, b), readings))
             if self.evidence_ratio > 0 and g.axial is not None:
-                self._evidence(g, a, b, params)
-        self._flat = self._stack(self.parts, self.evidence)
+                found = self._evidence(g, a, b, params)
+                if found is not None:
+                    evidence.append(((a, b), found))
+        if kept:
+            self._kept = Stack(kept, self._turned)
+            n_t, n_p = t.size, op.grid.phi.size
+            a, b = (np.array([key[k] for key in self._kept.keys])[self._kept.key_of] for k in (0, 1))
+            cls, step = np.nonzero(self._kept.points >= 0)
+            i, j = np.divmod(self._kept.points[cls, step], n_p)
+            a, b = a[cls], b[cls]
+            # per point read: its value, subspace, local number, share, place in the table and its
+            # mirror's (itself where θi = θv: the mirror point has its own reading)
+            self._entries = (cls * self._kept.steps + step, self._kept.key_of[cls], self._kept.points[cls, step],
+                             self._kept.mix[cls, step], ((a * n_p + i) * n_t + b) * n_p + j,
+                             np.where(a == b, ((a * n_p + i) * n_t + b) * n_p + j, ((b * n_p + j) * n_t + a) * n_p + i))
+        if evidence:   # per sample predicted: its reading, its subspace; the rows' rows
+            self._evidence_stack = stack = Stack([(key, r) for key, (r, _, _) in evidence], self._turned)
+            cls, step = np.nonzero(stack.points >= 0)
+            key_of = np.concatenate([np.full(truth.size, k) for k, (_, (_, truth, _)) in enumerate(evidence)])
+            idx, w = _padded_rows([own for _, (_, _, own) in evidence])
+            self._evidence_rows = ((cls * stack.steps + step, stack.points[cls, step], stack.key_of[cls]),
+                                   (idx, w[:, None, :], np.concatenate([truth for _, (_, truth, _) in evidence]), key_of))
 
-    def _block_parts(self, a, b):
-        """The readings of the band of the subspace (a, b) (kept, or built in turn when streamed).
+    def _block_readings(self, a, b):
+        """The :class:`Readings` of the band of the subspace (a, b) (kept, or built in turn when
+        streamed), or None.
 
         The readings of a point turned about the normal are those of its configuration turned
         (D², the sources and the diagonal points depend on φi − φv only): where the grid and the
         rigid slices allow it (:func:`turns`) one point per φi − φv is read and the others take its
         rows with the slice samples moved by the turn."""
         g, where, mix = self._todo[(a, b)]
+        if not where.size:
+            return None
         az, n_p = self._op._az, self._op.grid.phi.size
         if self._turn is None:
-            base, of, steps = where, np.arange(where.size), np.zeros(where.size, dtype=np.intp)
+            base, points, steps = where, where[:, None], 1
         else:
             i, j = np.divmod(where, n_p)
-            u, first, of = np.unique((i - j) % n_p, return_index=True, return_inverse=True)
-            of, base = of.ravel(), where[first]
+            u, first = np.unique((i - j) % n_p, return_index=True)
+            base = where[first]
             if a == b:   # the class of −u reads the mirror of u's point: the mirror points read the same rows
                 slot = np.full(n_p, -1)
                 slot[u] = np.arange(u.size)
                 twin = slot[(-u) % n_p]
                 swap = (twin >= 0) & (u > (-u) % n_p)
                 base[swap] = (base[twin[swap]] % n_p) * n_p + base[twin[swap]] // n_p
-            steps = (j - base[of] % n_p) % n_p
-        parts = []
-        for sel, p_rows, d_rows, measured, back, _ in self._readings(g, a, b, az.phi_i[base], az.phi_v[base]):
-            slot = np.full(base.size, -1)
-            slot[sel] = np.arange(sel.size)
-            pts = np.flatnonzero(slot[of] >= 0)
-            q = slot[of[pts]]
-            p_rows = (self._turned(p_rows[0][q], steps[pts]), p_rows[1][q])
-            at = where[pts]
-            parts.append((at, mix[pts], p_rows, d_rows, measured, back[q],
-                          _share(g.beta, az.phi_i[at], az.phi_v[at])))
-        if parts and not self._lazy:   # streamed (threads): built, used and dropped in turn
-            self.parts[(a, b)] = parts
-        return parts
+            k = np.arange(n_p)
+            bi, bj = np.divmod(base, n_p)
+            points = ((bi[:, None] + k) % n_p) * n_p + (bj[:, None] + k) % n_p
+            inside = np.zeros(n_p * n_p, dtype=bool)
+            inside[where] = True
+            points = np.where(inside[points], points, -1)
+            steps = n_p
+        usable, lobe, at_d = self._classes(g, a, b, az.phi_i[base], az.phi_v[base])
+        if not usable.any():
+            return None
+        points = points[usable]
+        at = np.maximum(points, 0)
+        return Readings(lobe, at_d, _share(g.beta, az.phi_i[at], az.phi_v[at]), points,
+                        np.where(points >= 0, mix[at], 0.0))
 
     def _turned(self, idx, steps):
         """Sample numbers ``idx`` (P, K) of rigid slices, each row's slices turned by ``steps`` (P,)
@@ -168,59 +283,39 @@ class FrontRule:
         j = line[idx]
         return self._op._slices.r_pad[j, (pos[idx] + steps[:, None] * ratio[j]) % n[j]]
 
-    def _stack(self, part_sets, evidence):
-        """Every reading of every subspace as one set of rows, one gather per apply: the lobe
-        at the points P, and at their diagonal points D1, D2 (shared by the points with the same
-        φi − φv) with the measured values there."""
-        keys, groups = [], []
-        for key, parts in part_sets.items():
-            keys += [key] * len(parts)
-            groups += parts
-        for key, (truth, own, readings) in evidence.items():
-            keys += [("evidence", key)] * len(readings)
-            groups += [(target, np.ones(target.size)) + tuple(rest) for target, *rest in readings]
-        if not groups:
-            return None
-        pad = lambda x, k: np.pad(x, ((0, 0), (0, k - x.shape[1])))
-        half = lambda x, j: x[j * (x.shape[0] // 2):(j + 1) * (x.shape[0] // 2)]
-
-        def rows(pieces):
-            k = max(i.shape[1] for i, _ in pieces)
-            return SparseRows(np.concatenate([pad(i, k) for i, _ in pieces]),
-                              np.concatenate([pad(w, k) for _, w in pieces]))
-
-        at_p = rows([gr[2] for gr in groups])
-        offsets = np.cumsum([0] + [gr[5].max() + 1 for gr in groups])
-        back = np.concatenate([gr[5] + o for gr, o in zip(groups, offsets[:-1])])
-        at_d = [(rows([tuple(half(x, j) for x in gr[3]) for gr in groups]),
-                 rows([tuple(half(x, j) for x in gr[4]) for gr in groups])) for j in (0, 1)]
-        sizes = np.cumsum([0] + [gr[0].size for gr in groups])
-        ranges = {}
-        for key, c0, c1, gr in zip(keys, sizes[:-1], sizes[1:], groups):
-            lo, hi, where, mix = ranges.get(key, (c0, c1, [], []))
-            ranges[key] = (min(lo, c0), max(hi, c1), where + [gr[0]], mix + [gr[1]])
-        ranges = {k: (lo, hi, np.concatenate(wh), np.concatenate(mx)) for k, (lo, hi, wh, mx) in ranges.items()}
-        return at_p, at_d, back, np.concatenate([gr[6] for gr in groups]), ranges
-
     def _evidence(self, g, a, b, params):
-        """The axial slice predicted without it by this rule and by the half-vector rows."""
+        """The axial slice predicted without it by this rule and by the half-vector rows:
+        (readings, the samples, the rows' idx and w), or None."""
         op, t = self._op, self._op._t
         from .halfvector import shepard_parameters   # noqa: E402 (halfvector imports this module)
         phi_v = g.axial.phi_v
         phi_i = g.axial_phi_i(phi_v)
         truth = g.sample_index[g.axial.index]
         if np.ptp(op._slices.h[truth, 2]) < 1e-9 and op._slices.h[truth[0], 2] > 1 - 1e-9:
-            return   # ωh = normal along the whole slice (θi = θv, α = 180°): no evidence
-        readings = self._readings(g, a, b, phi_i, phi_v)
-        if not readings or sum(r[0].size for r in readings) < phi_v.size:
-            return
+            return None   # ωh = normal along the whole slice (θi = θv, α = 180°): no evidence
         label = op._group[truth[0]]
         own = self._rows_from(op._slices, to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v),
                               shepard_parameters(params), exclude=[label], **op._options)
-        self.evidence[(a, b)] = (truth, own, [(truth[sel],) + tuple(rest) for sel, *rest in readings])
+        n_p = op.grid.phi.size
+        steps = np.mod(phi_v - phi_v[0], TWO_PI) * (n_p / TWO_PI)
+        k = np.rint(steps).astype(np.intp) % n_p
+        if self._turn is not None and np.max(np.abs(steps - np.rint(steps))) < 1e-6 and np.unique(k).size == k.size:
+            # the samples are turns of the first by whole grid steps (one φi − φv): one class
+            points = np.full((1, n_p), -1)
+            points[0, k] = truth
+            turn = np.arange(n_p) * (TWO_PI / n_p)
+            share = _share(g.beta, phi_i[0] + turn, phi_v[0] + turn)[None, :]
+            phi_i, phi_v = phi_i[:1], phi_v[:1]
+        else:
+            points, share = truth[:, None], _share(g.beta, phi_i, phi_v)[:, None]
+        usable, lobe, at_d = self._classes(g, a, b, phi_i, phi_v)
+        if not usable.all():
+            return None
+        return Readings(lobe, at_d, share, points, (points >= 0).astype(float)), truth, own
 
-    def _readings(self, g, a, b, phi_i, phi_v):
-        """[(selection of the points, idx, w, measured idx, measured w, share)], one per source slice."""
+    def _sources(self, g, a, b, phi_i, phi_v):
+        """(sources, weights) (P, S): per point the rigid slices the lobe is read from and their
+        shares (−1, 0 for none)."""
         op, t, slices = self._op, self._op._t, self._op._slices
         n_rigid = len(slices.rigid)
         own = np.isin(slices.labels[:n_rigid], [op._group[g.sample_index[line.samples.index[0]]]
@@ -244,120 +339,106 @@ class FrontRule:
             src = masked.argmin(axis=1)
             ok = np.isfinite(masked[np.arange(phi_i.size), src]) & (level <= self._reach + 1e-9)
             picks.append((np.where(ok, src, -1), np.where(ok, level, np.inf)))
-        if len(picks) == 2:   # between two swept elevations: linear in the elevation
-            (lo, g_lo), (hi, g_hi) = picks
-            both = (lo >= 0) & (hi >= 0) & (lo != hi)
-            w_lo = np.where(both, g_hi / np.where(both, g_lo + g_hi, 1.0), (lo >= 0).astype(float))
-            hi = np.where(both | (lo < 0), hi, -1)
-            sources, weights = np.stack([lo, hi], 1), np.stack([w_lo, 1.0 - w_lo], 1)
-        else:
-            sources, weights = picks[0][0][:, None], np.ones((phi_i.size, 1))
+        if len(picks) == 1:
+            return picks[0][0][:, None], (picks[0][0] >= 0)[:, None].astype(float)
+        (lo, g_lo), (hi, g_hi) = picks   # between two swept elevations: linear in the elevation
+        both = (lo >= 0) & (hi >= 0) & (lo != hi)
+        w_lo = np.where(both, g_hi / np.where(both, g_lo + g_hi, 1.0), (lo >= 0).astype(float))
+        hi = np.where(both | (lo < 0), hi, -1)
+        return np.stack([lo, hi], 1), np.where(np.stack([lo, hi], 1) >= 0, np.stack([w_lo, 1.0 - w_lo], 1), 0.0)
+
+    def _classes(self, g, a, b, phi_i, phi_v):
+        """(usable, lobe rows, D rows) of points (P,): the lobe rows at the points and at their
+        diagonal points D1, D2, each averaged with the mirror point's where θi = θv
+        (reciprocity), all read by one :func:`.neighbours.rigid_nearest` call; the measured rows
+        at D1, D2 (and their mirrors)."""
+        sources, weights = self._sources(g, a, b, phi_i, phi_v)
         usable = (sources >= 0).any(axis=1)
-        out, pieces = [], []
-        keys = np.unique(sources[usable], axis=0)
-        for key in keys:
-            sel = np.flatnonzero(usable & np.all(sources == key[None, :], axis=1))
-            pairs = [(j, weights[sel, k]) for k, j in enumerate(key) if j >= 0]
-            out.append((sel,) + self._group(g, a, b, phi_i[sel], phi_v[sel], pairs, pieces))
-        rows = self._read(t[a], t[b], pieces)
-        return [(sel, rows(p_job), rows(d_job), *rest) for sel, p_job, d_job, *rest in out]
-
-    def _group(self, g, a, b, phi_i, phi_v, sources, pieces):
-        """(P rows, D rows, measured rows at D, each point's D, share of D1) of points read from
-        the same source slices; the diagonal points D1, D2 (then D2 rows) once per φi − φv.  The
-        lobe rows are requested in ``pieces`` (:meth:`_request`)."""
-        u, back = np.unique(np.round(wrap(phi_i - phi_v), 9), return_inverse=True)
-        back = back.ravel()
-        centre = (TWO_PI + g.beta - u) / 2   # the diagonal points with P's φi − φv
-        d_v = np.concatenate([centre, centre + np.pi])
-        d_i = TWO_PI - d_v + g.beta
-        mirror = a == b   # θi = θv: every reading averaged with the mirror point's (reciprocity)
-        p_rows = self._request(pieces, mirror, phi_i, phi_v, sources)
-        d_rows = self._request(pieces, mirror, d_i, d_v, [(j, np.tile(s[first_of(back, u.size)], 2)) for j, s in sources])
-        measured = [g.diagonal.weights(d) for d in ((d_v, d_i) if mirror else (d_v,))]  # D and its mirror
-        m_idx = np.concatenate([m[0] for m in measured], axis=1)
-        m_w = np.concatenate([m[1] for m in measured], axis=1) / len(measured)
-        return p_rows, d_rows, (g.sample_index[m_idx], m_w), back, _share(g.beta, phi_i, phi_v)
-
-    @staticmethod
-    def _request(pieces, mirror, phi_i, phi_v, sources):
-        """Ask for the lobe rows at the points from the source slices with their shares, averaged
-        with the mirror point's where θi = θv: (first, last) of the pieces added."""
-        orders = ((phi_i, phi_v), (phi_v, phi_i)) if mirror else ((phi_i, phi_v),)
-        first = len(pieces)
-        pieces += [(x, y, j, np.asarray(share) / len(orders)) for j, share in sources for x, y in orders]
-        return first, len(pieces)
-
-    def _read(self, theta_i, theta_v, pieces):
-        """Every requested lobe reading of one subspace at once (:func:`.neighbours.rigid_nearest`);
-        returns a function of a request giving its rows (idx, w), the pieces side by side."""
-        if not pieces:
-            return None
+        sources, weights, phi_i, phi_v = sources[usable], weights[usable], phi_i[usable], phi_v[usable]
+        d_v = (TWO_PI + g.beta - np.round(wrap(phi_i - phi_v), 9)) / 2   # D1: the diagonal point with P's φi − φv
+        d_v = (d_v, d_v + np.pi)
+        d_i = tuple(TWO_PI - d + g.beta for d in d_v)
+        mirror = a == b
+        pieces = [(x, y, sources[:, k], weights[:, k] / (1 + mirror))
+                  for p_i, p_v in ((phi_i, phi_v), (d_i[0], d_v[0]), (d_i[1], d_v[1]))
+                  for k in range(sources.shape[1]) for x, y in (((p_i, p_v), (p_v, p_i)) if mirror else ((p_i, p_v),))]
         cat = lambda k: np.concatenate([piece[k] for piece in pieces])
-        sizes = np.cumsum([0] + [piece[0].size for piece in pieces])
-        line = np.repeat([piece[2] for piece in pieces], np.diff(sizes))
-        idx, w = neighbours.rigid_nearest(to_cartesian(theta_i, cat(0)), to_cartesian(theta_v, cat(1)),
-                                          self._op._slices, line, *self._shepard)
+        t = self._op._t
+        idx, w = neighbours.rigid_nearest(to_cartesian(t[a], cat(0)), to_cartesian(t[b], cat(1)), self._op._slices,
+                                          np.maximum(cat(2), 0), *self._shepard)
         w *= cat(3)[:, None]
+        n, per = phi_i.size, len(pieces) // 3
+        # (point set, piece, point, 2) -> per point set (point, pieces side by side); weights to 12
+        # digits: kept and streamed readings may differ in the last bits, which the ratio would carry
+        side = lambda x: x.reshape(3, per, n, 2).transpose(0, 2, 1, 3).reshape(3, n, 2 * per)
+        idx, w = side(idx), np.round(side(w), 12)
+        at_d = []
+        for k in (0, 1):
+            measured = [g.diagonal.weights(d) for d in ((d_v[k], d_i[k]) if mirror else (d_v[k],))]  # D and its mirror
+            at_d.append((idx[1 + k], w[1 + k], g.sample_index[np.concatenate([m[0] for m in measured], axis=1)],
+                         np.concatenate([m[1] for m in measured], axis=1) / len(measured)))
+        return usable, (idx[0], w[0]), at_d
 
-        def rows(job):
-            cut = [slice(sizes[k], sizes[k + 1]) for k in range(*job)]
-            # weights to 12 digits: the searches of kept and streamed rows may differ in the last
-            # bits, which the ratio would carry into the table
-            return (np.concatenate([idx[c] for c in cut], axis=1),
-                    np.round(np.concatenate([w[c] for c in cut], axis=1), 12))
-        return rows
+    def accepted(self, samples):
+        """The subspaces the rule reads for these (N, C) samples: those without evidence and those
+        whose left-out axial slice it predicts at least as well as the half-vector rows
+        (``front_evidence``)."""
+        keys = set(self._todo)
+        if self._evidence_stack is not None:
+            stack = self._evidence_stack
+            (src, truth, key_of), (h_idx, h_w, h_truth, h_key) = self._evidence_rows
+            floor = RATIO_FLOOR * np.abs(samples).max(axis=0)
+            mine = np.take(stack.values(samples, self.mode, floor).reshape(-1, samples.shape[1]), src, axis=0)
+            own = apply_rows(samples, h_idx, h_w, np.empty((h_idx.shape[0], 1, samples.shape[1])))[:, 0]
+            n = len(stack.keys)
+            mine = np.bincount(key_of, ((mine - samples[truth]) ** 2).sum(axis=1), n)
+            own = np.bincount(h_key, ((own - samples[h_truth]) ** 2).sum(axis=1), n)
+            keys -= {key for key, e, e_own in zip(stack.keys, mine, own) if e > self.evidence_ratio * e_own}
+        return keys
 
-    def _compute(self, flat, samples_t):
-        """(C, n) values of every reading of ``flat``: L(P) · r, r = (B(D) + floor)/(L(D) + floor)
-        blended between D1 and D2 (1: ratio), or L(P) + B(D) − L(D) (2: difference)."""
-        at_p, at_d, back, share, _ = flat
-        lobe = at_p.apply(samples_t)
-        floor = RATIO_FLOOR * np.abs(samples_t).max(axis=1)[:, None]
-        factor = []
-        for lobe_rows, measured_rows in at_d:
-            d, m = lobe_rows.apply(samples_t), measured_rows.apply(samples_t)
-            r = np.clip((m + floor) / (d + floor), 1.0 / RATIO_LIMIT, RATIO_LIMIT) if self.mode == 1 else m - d
-            factor.append(np.take(r, back, axis=1))
-        blend = np.multiply(factor[0], share, out=factor[0])   # share · f1 + (1 − share) · f2, in place
-        blend += np.multiply(factor[1], 1.0 - share, out=factor[1])
-        return np.multiply(lobe, blend, out=lobe) if self.mode == 1 else np.add(lobe, blend, out=lobe)
+    def blend_into(self, table, samples, keys, exclude):
+        """Blend the rule into the kept table (points, C) in place: in the subspaces ``keys``, but
+        not at the local points ``exclude[key]`` (boolean masks)."""
+        if self._kept is None:
+            return
+        choice = (frozenset(keys), frozenset(exclude))
+        sel = self._selections.get(choice)
+        if sel is None:
+            src, key_of, local, mix, at, mirror = self._entries
+            use = np.array([key in keys for key in self._kept.keys])[key_of]
+            for k, key in enumerate(self._kept.keys):
+                if key in exclude:
+                    mine = key_of == k
+                    use[mine] &= ~exclude[key][local[mine]]
+            pick = np.flatnonzero(use)
+            taper = np.flatnonzero(mix[pick] < 1.0)
+            sel = self._selections[choice] = (src[pick], at[pick], mirror[pick], taper, mix[pick][taper, None])
+            while len(self._selections) > 16:
+                self._selections.pop(next(iter(self._selections)))
+        src, at, mirror, taper, mix = sel
+        floor = RATIO_FLOOR * np.abs(samples).max(axis=0)
+        new = np.take(self._kept.values(samples, self.mode, floor).reshape(-1, samples.shape[1]), src, axis=0)
+        if taper.size:   # mix · rule + (1 − mix) · rows
+            new[taper] = np.take(table, at[taper], axis=0) * (1.0 - mix) + new[taper] * mix
+        points = table.view(np.dtype((np.void, table.itemsize * table.shape[1]))).ravel()   # a point's C values
+        new = new.view(points.dtype).ravel()
+        np.put(points, mirror, new)
+        np.put(points, at, new)
 
-    def values(self, samples_t):
-        """{(a, b): (where, mix, (C, n) values) or None (computed in turn, streamed)} of the
-        subspaces the rule reads: those without evidence and those whose left-out axial slice
-        it predicts at least as well as the half-vector rows (``front_evidence``)."""
-        parts = {key: None for key in self._todo} if self._lazy else {}
-        if self._flat is None:
-            return parts
-        out = self._compute(self._flat, samples_t)
-        ranges = self._flat[4]
-        parts.update({key: (where, mix, out[:, c0:c1]) for key, (c0, c1, where, mix) in ranges.items()
-                      if key[0] != "evidence"})
-        for key, (truth, (h_idx, h_w), _) in self.evidence.items():
-            c0, c1, where, _ = ranges[("evidence", key)]
-            mine = np.sum((out[:, c0:c1] - samples_t[:, where]) ** 2)   # this rule on the left-out axial slice
-            own = np.sum((np.einsum("pk,cpk->cp", h_w, samples_t[:, h_idx]) - samples_t[:, truth]) ** 2)
-            if mine > self.evidence_ratio * own:   # the half-vector rows predict it better
-                parts.pop(key, None)
-        return parts
-
-    def part(self, key, values, samples_t):
-        """The values of the subspace ``key`` from :meth:`values`, built now when streamed."""
-        if key not in values:
+    def part(self, key, samples):
+        """(where, mix, (C, n) values) of the subspace ``key`` (streamed: read now), or None."""
+        readings = self._block_readings(*key)
+        if readings is None:
             return None
-        if values[key] is None:
-            parts = self._block_parts(*key)
-            flat = self._stack({key: parts}, {}) if parts else None
-            if flat is None:
-                return None
-            c0, c1, where, mix = flat[4][key]
-            return where, mix, self._compute(flat, samples_t)[:, c0:c1]
-        return values[key]
+        stack = Stack([(key, readings)], self._turned)
+        floor = RATIO_FLOOR * np.abs(samples).max(axis=0)
+        values = stack.values(samples, self.mode, floor).reshape(-1, samples.shape[1])
+        cls, step = np.nonzero(stack.points >= 0)
+        return stack.points[cls, step], stack.mix[cls, step], values[cls * stack.steps + step].T
 
     @staticmethod
     def put(block, part):
-        """Blend the values of :meth:`values` of one subspace into its block (C, n_p²) in place."""
+        """Blend :meth:`part` into its block (C, n_p²) in place."""
         if part is not None:
             where, mix, vals = part
             block[:, where] = mix * vals + (1.0 - mix) * block[:, where]

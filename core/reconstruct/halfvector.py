@@ -491,18 +491,17 @@ class HalfVectorOperator:
                 self._orbit_rows.pop(next(iter(self._orbit_rows)))
         return rows
 
-    def _front_part(self, rules, front_values, samples_t, a, b, start):
-        """The front rule's (where, mix, values) in the subspace (a, b), or None: it refines the
+    def _front_choice(self, rules, accepted):
+        """(subspaces the front rule reads, {subspace: local points it leaves}): it refines the
         isotropic rule, and a chosen ``front`` band keeps its isotropic reading."""
-        rule = rules.get((a, b))
-        if rule not in (None, "isotropic", "front"):
-            return None
-        part = self._front.part((a, b), front_values, samples_t)
-        if part is not None and rule == "front":
-            where, mix, vals = part
-            use = ~np.isin(where, self._alt_rows[rule][(a, b)] - start)
-            part = where[use], mix[use], vals[:, use]
-        return part
+        keys = {key for key in accepted if rules.get(key) in (None, "isotropic", "front")}
+        starts = {(a, b): start for a, b, start in self.blocks}
+        exclude = {}
+        for key in keys:
+            if rules.get(key) == "front":
+                exclude[key] = np.zeros(self.grid.phi.size ** 2, dtype=bool)
+                exclude[key][self._alt_rows["front"][key] - starts[key]] = True
+        return keys, exclude
 
     @property
     def nbytes(self):
@@ -521,30 +520,12 @@ class HalfVectorOperator:
         chosen = self.choices(samples_t.T) if choices is None else self._checked_choices(choices)
         size = n_p * n_p
         rules = dict(chosen)
-        front_values = self._front.values(samples_t)
+        samples_c = np.ascontiguousarray(samples_t.T)
+        keys, exclude = self._front_choice(rules, self._front.accepted(samples_c))
 
         if self.keep:  # C-contiguous (θi, φi, θv, φv, C), the front rule blended in at all its points at once
-            table = self.orbit_rows(chosen).apply(np.ascontiguousarray(samples_t.T))
-            n_t, at, mirror, mix, vals = self._t.size, [], [], [], []
-            for a, b, start in self.blocks:
-                part = self._front_part(rules, front_values, samples_t, a, b, start)
-                if part is not None:   # as FrontRule.put, the points of the block in the flat table
-                    where, m, v = part
-                    i, j = np.divmod(where, n_p)
-                    at.append(((a * n_p + i) * n_t + b) * n_p + j)
-                    mirror.append(((b * n_p + j) * n_t + a) * n_p + i if a != b else at[-1])
-                    mix.append(m)
-                    vals.append(v)
-            if at:
-                at, mix = np.concatenate(at), np.concatenate(mix)
-                new = np.take(table, at, axis=0)
-                blend = new.T                    # mix · front + (1 − mix) · rows, in place
-                blend *= 1.0 - mix
-                blend += np.multiply(np.concatenate(vals, axis=1), mix)
-                points = table.view(np.dtype((np.void, table.itemsize * n_c))).ravel()   # a point's C values
-                new = new.view(points.dtype).ravel()
-                np.put(points, np.concatenate(mirror), new)
-                np.put(points, at, new)
+            table = self.orbit_rows(chosen).apply(samples_c)
+            self._front.blend_into(table, samples_c, keys, exclude)
             return table.reshape(self.grid.shape + (n_c,))
         out = np.empty((n_c,) + self.grid.shape)
 
@@ -569,9 +550,14 @@ class HalfVectorOperator:
         with ThreadPoolExecutor(STREAM_THREADS) as pool:
             list(pool.map(stream, self.blocks))
         for a, b, start in self.blocks:   # the front rule in turn (its searches are then those of kept rows)
-            if (a, b) in front_values:
+            if (a, b) in keys:
+                part = self._front.part((a, b), samples_c)
+                if part is not None and (a, b) in exclude:
+                    where, mix, vals = part
+                    use = ~exclude[(a, b)][where]
+                    part = where[use], mix[use], vals[:, use]
                 block = out[:, a, :, b, :].reshape(n_c, size)
-                self._front.put(block, self._front_part(rules, front_values, samples_t, a, b, start))
+                self._front.put(block, part)
                 place(a, b, block)
         return np.moveaxis(out, 0, -1)
 

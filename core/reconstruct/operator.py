@@ -244,14 +244,14 @@ class OrbitRows:
                     self._buffers = buffers
             values, buf = self._buffers if mine else buffers
             for start, idx, w in self._groups:
-                _rows_into(values[start:start + idx.shape[0]], stack, idx, w, buf, self.CHUNK)
+                rows_into(values[start:start + idx.shape[0]], stack, idx, w, buf, self.CHUNK)
             return np.take(values.reshape(-1, n_c), self._source, axis=0)
         finally:
             if mine:
                 self._lock.release()
 
 
-def _rows_into(out, x, idx, w, buf, chunk):
+def rows_into(out, x, idx, w, buf, chunk):
     """out[r] = Σ_k w[r, k] · x[idx[r, k]] over rows of ``x`` (w None: copies of x[idx[r, 0]]),
     ``chunk`` rows at a time (the gathered block stays in the cache)."""
     if w is None:

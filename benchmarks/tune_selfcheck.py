@@ -1,18 +1,20 @@
 """Calibrate the self-check: true raw PSNR − bootstrap PSNR per method (core/reconstruct/selfcheck.py).
 
 Run: ``nice .venv/bin/python benchmarks/tune_selfcheck.py --write --geometries`` rewrites everything
-the calibration feeds: the ``CALIBRATION`` and ``CALIBRATION_OTHER`` lines of selfcheck.py,
-``docs/selfcheck-calibration.txt`` (this script's whole output) and the generated tables of
+the calibration feeds: the ``CALIBRATION``, ``CALIBRATION_OTHER`` (and
+``CALIBRATION_UNRULED``), ``docs/selfcheck-calibration.txt`` (this script's whole output) and the generated tables of
 docs/accuracy.md's "Self-check" section (between its ``<!-- selfcheck:NAME -->`` markers).
 ``--methods halfvector --sets tuning,demo`` is the quick mode for trying changes (nothing is
 written unless ``--write``; a partial run writes only the constants it fitted, never the docs).
 
 The offset of each method is the mean of (true − bootstrap) over the tuning and demo sets, its
-± the largest prediction error there less ``WIDENING`` × the material's bootstrap disagreement
-(the self-check adds that back per measurement).  The generality families
+± the largest prediction error there less ``WIDENING`` × (the material's bootstrap disagreement +
+the front rule's room; the self-check adds that back per measurement).  The room needs
+``CALIBRATION_UNRULED``, fitted first: the mean of (true PSNR of the method without its rule −
+bootstrap) on the same sets.  The generality families
 (:func:`core.models.generality_families`) are only reported, never fitted; ``EXAMINED`` names
-those whose results were looked at while the self-check was designed, the others were added
-unseen and are reported as such.
+those whose results were looked at while the self-check was designed (since round four all of
+them), any others are reported as unseen.
 Prints per set the prediction error's mean (bias), standard deviation (spread) and how many
 materials fall inside the ±, a per-material table of the default method and the constants.
 ``--geometries`` fits the default method's ``CALIBRATION_OTHER`` per geometry class on the tuning
@@ -22,6 +24,10 @@ fabric (UTIA plan): the first measurement of the geometry, with every cache empt
 measurement of the same geometry (another material), its reconstruction passed in as the panel does.
 ``--front`` only compares, for the default method on the UTIA plan, ways to bootstrap it with its
 front rule (issue 12, third round; docs/accuracy.md); it writes nothing.
+``--round4`` only prints the fourth round's study (issue 12; docs/accuracy.md): for the default method
+on the UTIA plan, where the true error of the isotropic subspaces and of the grazing θi = θv subspace
+lies against their bootstrap, the front rule's gain against its change of the table, and the
+designs compared.
 ``--alternatives`` only compares, for the default method on the UTIA plan, the stand-ins and
 corrections tried for sampling-limited lobes in issue 12 (docs/accuracy.md); it writes nothing.
 """
@@ -48,9 +54,10 @@ SELFCHECK = os.path.realpath(selfcheck_module.__file__)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TEXT = os.path.join(ROOT, "docs", "selfcheck-calibration.txt")
 ACCURACY = os.path.join(ROOT, "docs", "accuracy.md")
-# generality families whose self-check results were looked at while designing it (issue 12, two rounds);
-# the others (kajiya, lafortune) were added with the design frozen and evaluated once
-EXAMINED = ("fibre", "retro", "paint", "woven", "velvet", "ggx")
+# generality families whose self-check results were looked at while designing it (issue 12): the first
+# six in rounds one to three; kajiya and lafortune, added unseen in round two, were looked at in round
+# four (docs/accuracy.md).  None is fitted on.
+EXAMINED = ("fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune")
 GEOMETRIES = {"α = β = 90°": ("on-grid", {"alpha": 90.0, "beta": 90.0}),
               "α = 135°, β = 45°": ("on-grid", {"alpha": 135.0, "beta": 45.0}),
               "off-grid (37 samples from 3.3°, α = 150°, β = 200°)": (
@@ -64,7 +71,8 @@ def tag(which):
 
 
 def figures(items, methods, **simulate_options):
-    """{method: [(name, true dB, bootstrap dB, disagreement dB, sharpening dB or None)]}."""
+    """{method: [(name, true dB, bootstrap dB, disagreement dB, sharpening dB or None, rule change dB
+    or None, true dB without the rule or None)]}; :func:`with_rooms` turns them into fitted rows."""
     out = {m: [] for m in methods}
     for name, ref, m in items:
         if simulate_options:
@@ -72,23 +80,45 @@ def figures(items, methods, **simulate_options):
         for method in methods:
             rec = reconstruct(m, method)
             check = selfcheck(m, method, reconstruction=rec)
+            unruled = None
+            if check["rule_change_db"] is not None:
+                bare = reconstruct(m, method, **selfcheck_module.BOOTSTRAP_PARAMS[method])
+                unruled = metrics.psnr(ref.values, bare.values)
             out[method].append((name, metrics.psnr(ref.values, rec.values), check["bootstrap_psnr_db"],
-                                check["disagreement_db"], check["sharpening_db"]))
+                                check["disagreement_db"], check["sharpening_db"], check["rule_change_db"], unruled))
     return out
+
+
+def fit_unruled(rows):
+    """The offset of the reconstruction without the rule (true − bootstrap, mean, 0.1 dB), or None."""
+    pairs = [(u, b) for _, _, b, _, _, change, u in rows if change is not None]
+    return round(float(np.mean([u - b for u, b in pairs])), 1) if pairs else None
+
+
+def with_rooms(rows, unruled):
+    """Rows (name, true, bootstrap, disagreement, sharpening, rule room dB) with the rule's room of
+    :func:`selfcheck.rule_room` at the fitted offset ``unruled`` (0 where there is no rule)."""
+    return [(name, t, b, d, sharp, 0.0 if change is None else selfcheck_module.rule_room(b, change, unruled))
+            for name, t, b, d, sharp, change, _ in rows]
+
+
+def widening(row):
+    """What the self-check adds to the ± of one row: WIDENING × (|disagreement| + rule room)."""
+    return selfcheck_module.WIDENING * (abs(row[3]) + row[5])
 
 
 def fit(rows):
     """(offset, ±) of rows fitted on: the mean error (to 0.1 dB) and the largest error about that
     rounded offset less the widening, 0.1 dB up (so every fitted material lies inside its ±)."""
-    offset = round(float(np.mean([t - b for _, t, b, *_ in rows])), 1)
-    band = max(abs(t - b - offset) - selfcheck_module.WIDENING * abs(d) for _, t, b, d, _ in rows)
+    offset = round(float(np.mean([r[1] - r[2] for r in rows])), 1)
+    band = max(abs(r[1] - r[2] - offset) - widening(r) for r in rows)
     return offset, math.ceil(10 * band - 1e-9) / 10
 
 
 def stats(rows, offset, band):
     """(bias, spread, max |error|, inside the band, count) of the prediction error true − predicted."""
-    err = np.array([t - (b + offset) for _, t, b, *_ in rows])
-    width = np.array([band + selfcheck_module.WIDENING * abs(d) for _, _, _, d, _ in rows])
+    err = np.array([r[1] - (r[2] + offset) for r in rows])
+    width = np.array([band + widening(r) for r in rows])
     return err.mean(), err.std(), np.abs(err).max(), int(np.sum(np.abs(err) <= width + 1e-9)), err.size
 
 
@@ -108,6 +138,8 @@ def main():
     parser.add_argument("--time", action="store_true", help="only time the self-check (module docstring)")
     parser.add_argument("--front", action="store_true",
                         help="only compare ways to bootstrap the front rule (writes nothing)")
+    parser.add_argument("--round4", action="store_true",
+                        help="only the fourth round's study: isotropic subspaces, the rule's gain (writes nothing)")
     parser.add_argument("--alternatives", action="store_true",
                         help="only compare the stand-ins and corrections tried in issue 12 (writes nothing)")
     args = parser.parse_args()
@@ -115,6 +147,8 @@ def main():
         return timing()
     if args.front:
         return front_variants([w for w in args.sets.split(",") if w])
+    if args.round4:
+        return round_four([w for w in args.sets.split(",") if w])
     if args.alternatives:
         return alternatives([w for w in args.sets.split(",") if w])
     methods = [m for m in args.methods.split(",") if m]
@@ -127,12 +161,20 @@ def main():
         out.append(text)
 
     sets = {which: tables(which) for which in names}
-    data = {which: figures(items, methods) for which, items in sets.items()}
+    raw = {which: figures(items, methods) for which, items in sets.items()}
     calib = dict(selfcheck_module.CALIBRATION)
+    unruled = dict(selfcheck_module.CALIBRATION_UNRULED)
+    for method in methods:
+        offset = fit_unruled([r for which in TUNING_SETS for r in raw[which][method]])
+        if offset is not None:
+            unruled[method] = offset
+    data = {which: {method: with_rooms(raw[which][method], unruled.get(method)) for method in methods}
+            for which in sets}
     for method in methods:
         calib[method] = fit([r for which in TUNING_SETS for r in data[which][method]])
+        rule = (f"; without the rule: bootstrap {unruled[method]:+.1f} dB" if method in unruled else "")
         say(f"\n{method}: offset {calib[method][0]:+.1f} dB, ± {calib[method][1]:.1f} dB + "
-            f"{selfcheck_module.WIDENING:g} × |disagreement| (fitted on {' + '.join(TUNING_SETS)})")
+            f"{selfcheck_module.WIDENING:g} × (|disagreement| + rule room) (fitted on {' + '.join(TUNING_SETS)}{rule})")
         for which in sets:
             say(f"  {which:7s} ({tag(which):20s}): {summary(data[which][method], *calib[method])}")
     tables_md = {}
@@ -146,24 +188,26 @@ def main():
     tables_md["methods"] = lines
     if DEFAULT_METHOD in methods:
         offset, band = calib[DEFAULT_METHOD]
-        lines = ["| material | set | true | predicted | bootstrap | disagreement | sharpening | error |",
-                 "|---|---|---|---|---|---|---|---|"]
+        lines = ["| material | set | true | predicted | bootstrap | disagreement | sharpening | rule room | error |",
+                 "|---|---|---|---|---|---|---|---|---|"]
         for which in sets:
-            for name, t, b, d, sharp in data[which][DEFAULT_METHOD]:
-                width = band + selfcheck_module.WIDENING * abs(d)
+            for row in data[which][DEFAULT_METHOD]:
+                name, t, b, d, sharp, room = row
                 sharp = "–" if sharp is None else f"{sharp:+.1f}"
-                lines.append(f"| {name} | {which} | {t:.1f} | {b + offset:.1f} ± {width:.1f} | {b:.1f} | {d:+.1f} | "
-                             f"{sharp} | {t - b - offset:+.1f} |")
+                lines.append(f"| {name} | {which} | {t:.1f} | {b + offset:.1f} ± {band + widening(row):.1f} | {b:.1f} | "
+                             f"{d:+.1f} | {sharp} | {room:.1f} | {t - b - offset:+.1f} |")
         tables_md["materials"] = lines
     for text in tables_md.values():
         say()
         for line in text:
             say(line)
-    constants = {"CALIBRATION": "CALIBRATION = {" + ", ".join(f'"{m}": ({o}, {u})' for m, (o, u) in calib.items()) + "}"}
+    constants = {"CALIBRATION": "CALIBRATION = {" + ", ".join(f'"{m}": ({o}, {u})' for m, (o, u) in calib.items()) + "}",
+                 "CALIBRATION_UNRULED": "CALIBRATION_UNRULED = {" + ", ".join(f'"{m}": {o}' for m, o in unruled.items()) + "}"}
     say("\n" + constants["CALIBRATION"])
+    say(constants["CALIBRATION_UNRULED"])
     if args.geometries and DEFAULT_METHOD in methods:
         # other plans: per geometry class, fitted on the tuning and demo sets at its geometries
-        other = {label: (kind, {which: figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD]
+        other = {label: (kind, {which: with_rooms(figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD], None)
                                 for which in sets}) for label, (kind, options) in GEOMETRIES.items()}
         fitted = {}
         for kind in dict.fromkeys(k for k, _ in other.values()):
@@ -244,6 +288,78 @@ def front_variants(names):
         print(f"| {key} | {offset:+.1f} | " + " | ".join(cells) + " |")
 
 
+def round_four(names):
+    """The fourth round's study (module docstring): per family, the isotropic subspaces' true
+    error against the bootstrap of R with and without those choices, and the grazing subspace's;
+    per material the rule's true gain against its change q; the designs, fitted on tuning + demo."""
+    from brdf_slices.core.reconstruct import prepare
+    names = list(dict.fromkeys(TUNING_SETS + tuple(names)))
+    boot_params = selfcheck_module.BOOTSTRAP_PARAMS[DEFAULT_METHOD]
+    rows, iso = [], {which: [] for which in names}
+    print("| material | set | true gain of the rule | 10 log10 q | room |\n|---|---|---|---|---|")
+    for which in names:
+        for name, ref, m in tables(which):
+            peak = float(np.max(np.abs(m.samples())))
+            db = lambda mse: float(10 * np.log10(peak ** 2 / mse))
+            rec = reconstruct(m, DEFAULT_METHOD)
+            bare = reconstruct(m, DEFAULT_METHOD, **boot_params)
+            without, _ = selfcheck_module.stand_in(m, DEFAULT_METHOD, None)
+            pools = {key: selfcheck_module.bootstrap_pool(m, DEFAULT_METHOD, table, True, **boot_params)
+                     for key, table in (("R", bare), ("R'", without))}
+            truth = np.asarray(ref.values)
+            row = {"set": which, "true": metrics.psnr(truth, rec.values), "bare": metrics.psnr(truth, bare.values),
+                   "dis": pools["R'"][2], "change": db(np.mean((rec.values - bare.values) ** 2)),
+                   **{key: db(np.sum(p[0]) / p[1]) for key, p in pools.items()}}
+            # the grazing θi = θv subspace: its share of the true error, true over bootstrap error there
+            true_sub = np.sum((rec.values - truth) ** 2, axis=(1, 3, 4))
+            top = truth.shape[0] - 1
+            row["grazing"] = (true_sub[top, top] / true_sub.sum(), 10 * np.log10(
+                true_sub[top, top] / truth[0, :, 0].size / (pools["R'"][0][top, top] / (pools["R'"][1] / truth.shape[0] ** 2))))
+            rows.append(row)
+            chosen = [key for key, rule in prepare(m, DEFAULT_METHOD, **boot_params).choices(m.samples()) if rule == "isotropic"]
+            if chosen:   # per value, channels summed: the true error and the two bootstraps' there
+                at = lambda e: np.sum([e[a, b] for a, b in chosen])
+                true_e = at(np.sum((bare.values - truth) ** 2, axis=(1, 3, 4))) / (truth[0, :, 0].size * len(chosen))
+                per = [at(p[0]) / (p[1] / truth.shape[0] ** 2 * len(chosen)) for p in (pools["R"], pools["R'"])]
+                iso[which].append((len(chosen), 10 * np.log10(true_e / per[0]), 10 * np.log10(true_e / per[1])))
+            unruled = selfcheck_module.CALIBRATION_UNRULED[DEFAULT_METHOD]   # as committed
+            row["q"] = row["R'"] + unruled - row["change"]
+            room = selfcheck_module.rule_room(row["R'"], row["change"], unruled)
+            print(f"| {name} | {which} | {row['true'] - row['bare']:+.1f} | {row['q']:+.1f} | {room:.1f} |", flush=True)
+    print("\nisotropic subspaces (halfvector without the rule): true over bootstrap error there, dB")
+    print("| set | materials with some | subspaces | R (with the choices) | R' (without them) |\n|---|---|---|---|---|")
+    for which, entries in iso.items():
+        if entries:
+            e = np.array(entries)
+            print(f"| {which} | {len(entries)} | {int(e[:, 0].sum())} | {e[:, 1].mean():+.1f} | {e[:, 2].mean():+.1f} |")
+    sets = np.array([r["set"] for r in rows])
+    fitted = np.isin(sets, TUNING_SETS)
+    print("\nthe grazing subspace θi = θv = 75° (halfvector, R'): share of the true error, true over bootstrap error")
+    print("| set | share | true / bootstrap |\n|---|---|---|")
+    for which in dict.fromkeys(sets):
+        g = np.array([r["grazing"] for r in rows if r["set"] == which])
+        print(f"| {which} | {100 * g[:, 0].mean():.0f} % | {g[:, 1].mean():+.1f} dB |")
+    gain = np.array([r["true"] - r["bare"] for r in rows])
+    q = np.array([r["q"] for r in rows])
+    print(f"correlation of the rule's true gain with q (dB): {np.corrcoef(q[fitted], gain[fitted])[0, 1]:+.2f} on "
+          f"{' + '.join(TUNING_SETS)}, {np.corrcoef(q, gain)[0, 1]:+.2f} on all")
+    unruled = round(float(np.mean([r["bare"] - r["R'"] for r, f in zip(rows, fitted) if f])), 1)
+    designs = {"round three (R with the isotropic choices)": ("R", False),
+               "R' (without them)": ("R'", False), "R' and the rule's room (kept)": ("R'", True)}
+    families = list(dict.fromkeys(sets))
+    print("\n| design | offset | band | " + " | ".join(families) + " | all inside |\n|---|---|---|" + "---|" * len(families) + "---|")
+    for label, (key, room) in designs.items():
+        table = [(None, r["true"], r[key], r["dis"], None,
+                  selfcheck_module.rule_room(r[key], r["change"], unruled) if room else 0.0) for r in rows]
+        offset, band = fit([t for t, f in zip(table, fitted) if f])
+        cells, total = [], 0
+        for which in families:
+            bias, spread, _, inside, n = stats([t for t, s in zip(table, sets) if s == which], offset, band)
+            cells.append(f"{bias:+.1f} / {spread:.1f} / {inside}")
+            total += inside
+        print(f"| {label} | {offset:+.1f} | {band:.1f} | " + " | ".join(cells) + f" | {total}/{len(table)} |")
+
+
 def _stand_in(m, values):
     return TabulatedBRDF(m.grid, values, channels=m.channels)
 
@@ -296,7 +412,8 @@ def alternatives(names):
     rows = []
     for which in names:
         for name, ref, m in tables(which):
-            rec, params = selfcheck_module.stand_in(m, "halfvector", None)
+            params = selfcheck_module.BOOTSTRAP_PARAMS["halfvector"]   # round two's R (with the isotropic choices)
+            rec = reconstruct(m, "halfvector", **params)
             errors, count, disagreement, d1 = _alternative_errors(m, rec, params)
             rows.append({"set": which, "true": metrics.psnr(ref.values, rec.values), "count": count,
                          "peak": float(np.max(np.abs(m.samples()))), "dis": disagreement, "d1": d1, **errors})

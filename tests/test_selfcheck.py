@@ -30,7 +30,9 @@ def test_prediction_within_its_band(fabric):
             assert abs(check["predicted_psnr_db"] - true) <= check["uncertainty_db"], (ref.name, method, check)
             offset, band = selfcheck_module.CALIBRATION[method]
             assert check["predicted_psnr_db"] == pytest.approx(check["bootstrap_psnr_db"] + offset, abs=0.011)
-            widened = band + selfcheck_module.WIDENING * abs(check["disagreement_db"])
+            room = check["rule_room_db"] or 0.0
+            assert (room > 0) == (method == "halfvector")  # the front rule's room (halfvector only)
+            widened = band + selfcheck_module.WIDENING * (abs(check["disagreement_db"]) + room)
             assert check["uncertainty_db"] == pytest.approx(widened, abs=0.011)
 
 
@@ -38,7 +40,8 @@ def test_result_shape_and_json(fabric):
     _, m = fabric
     check = selfcheck(m)
     assert set(check) == {"method", "calibrated", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-                          "disagreement_db", "sharpening_db", "held_out_psnr_db", "relative_rms", "per_class",
+                          "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "held_out_psnr_db",
+                          "relative_rms", "per_class",
                           "worst_pair", "note"}
     assert set(check["per_class"]) <= {0.0, 15.0, 30.0, 45.0, 60.0} and check["per_class"]
     assert all(np.isfinite(v) for v in check["per_class"].values())
@@ -76,12 +79,13 @@ def test_bootstrap_turns_the_reconstruction(fabric):
     total = np.sum(np.where(equal, (shifted + kept) / 2, shifted))
     pooled, pooled_count, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=rec)
     assert np.sum(pooled) == pytest.approx(total, rel=1e-12) and pooled_count == count * len(selfcheck_module.VARIANTS)
-    # the self-check bootstraps halfvector without the front rule (BOOTSTRAP_PARAMS), pooling the
-    # bootstraps of its R with those of the sharpened stand-in, half and half
+    # the self-check bootstraps halfvector without the front rule (BOOTSTRAP_PARAMS) on R made without
+    # the isotropic choices either (STAND_IN_PARAMS), pooling the bootstraps of R with those of the
+    # sharpened stand-in, half and half
     assert selfcheck_module.BOOTSTRAP_PARAMS["halfvector"] == {"front_ratio": 0.0}
     base, params = selfcheck_module.stand_in(m, "halfvector", rec)
     assert params == {"front_ratio": 0.0} and not np.array_equal(base.values, rec.values)
-    np.testing.assert_array_equal(base.values, reconstruct(m, front_ratio=0.0).values)
+    np.testing.assert_array_equal(base.values, reconstruct(m, front_ratio=0.0, isotropic_ratio=0.0).values)
     total, _, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=base, **params)
     sharp_table = TabulatedBRDF(m.grid, selfcheck_module.sharpened(base.values, m.grid), channels=m.channels)
     sharp, _, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=sharp_table, **params)
@@ -122,16 +126,60 @@ def test_bootstrap_keeps_the_rules_chosen_on_the_data():
 
 def test_retro_peak_widens_the_band():
     """A retro-reflector peaks at ωi = ωv, which the real diagonal slices measure where θi = θv
-    and the shifted bootstraps miss: the two bootstraps disagree and the ± widens by half of it;
-    a material without such a peak (the demo fabric) hardly disagrees."""
+    and the shifted bootstraps miss: on R with its isotropic choices the two bootstraps disagree
+    by several dB (on the self-check's stand-in the isotropic subspaces' errors outweigh it); the ±
+    widens by half the disagreement and the rule's room; the demo fabric hardly disagrees."""
     ref = models.tabulate(models.RetroReflector(rho_d=0.2, rho_retro=0.5, width_u=0.1, width_v=0.15, rotation=20.0))
     m = simulate(ref)
+    params = selfcheck_module.BOOTSTRAP_PARAMS["halfvector"]
+    _, _, disagreement = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=reconstruct(m, **params), **params)
+    assert disagreement > 3
     check = selfcheck(m)
     band = selfcheck_module.CALIBRATION["halfvector"][1]
-    assert check["disagreement_db"] > 3 and check["uncertainty_db"] == pytest.approx(
-        band + selfcheck_module.WIDENING * check["disagreement_db"], abs=0.011)
+    assert check["uncertainty_db"] == pytest.approx(
+        band + selfcheck_module.WIDENING * (abs(check["disagreement_db"]) + check["rule_room_db"]), abs=0.011)
     fabric = selfcheck(simulate(models.tabulate(models.demo_fabric())))
     assert abs(fabric["disagreement_db"]) < 1
+
+
+def test_isotropic_subspaces_are_tested_on_a_stand_in_without_them():
+    """A woven cloth read by the isotropic rule in several subspaces: R is made without those
+    choices (the rows' reading differs there, equal elsewhere), the bootstrap still applies them,
+    and the bootstrap is worse than that of R with them (which is blind to their anisotropy)."""
+    from brdf_slices.core.reconstruct import prepare
+    ref = models.tabulate(models.generality_families()["woven"]["woven_polyester_twill_100"])
+    m = simulate(ref)
+    chosen = dict(prepare(m, front_ratio=0.0).choices(m.samples()))
+    iso = [key for key, rule in chosen.items() if rule == "isotropic"]
+    assert len(iso) >= 3
+    base, params = selfcheck_module.stand_in(m, "halfvector", None)
+    with_them = reconstruct(m, **params)
+    changed = np.any(base.values != with_them.values, axis=(1, 3, 4))
+    assert all(changed[a, b] for a, b in iso) and not changed[0, :].any()
+    assert set(zip(*np.nonzero(np.triu(changed)))) <= set(chosen)   # only where a rule was chosen
+    sse, count, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=base, **params)
+    blind, _, _ = selfcheck_module.pooled_errors(m, "halfvector", reconstruction=with_them, **params)
+    assert 10 * np.log10(np.sum(sse) / np.sum(blind)) > 2
+
+
+def test_front_rule_room():
+    """The ± widens by half the rule's room −10 log10(1 − q), q = (rule change)/(expected error
+    without the rule), capped: large on a velvet, where the rule changes the table by as much as that
+    error, small on the demo fabric; the change is the mean squared difference of the two tables."""
+    room = selfcheck_module.rule_room
+    assert room(40.0, 60.0, 0.0) == pytest.approx(-10 * np.log10(1 - 0.01))
+    assert room(40.0, 30.0, 0.0) == pytest.approx(-10 * np.log10(1 - selfcheck_module.RULE_CAP))
+    assert room(40.0, np.inf, -4.0) == 0.0
+    ref = models.tabulate(models.generality_families()["velvet"]["velvet_microfibre_grey_125"])
+    m = simulate(ref)
+    rec = reconstruct(m)
+    check = selfcheck(m, reconstruction=rec)
+    diff = np.mean((rec.values - reconstruct(m, front_ratio=0.0).values) ** 2)
+    assert check["rule_change_db"] == pytest.approx(10 * np.log10(np.max(np.abs(m.samples())) ** 2 / diff), abs=0.006)
+    assert check["rule_room_db"] == pytest.approx(room(check["bootstrap_psnr_db"], check["rule_change_db"],
+                                                       selfcheck_module.CALIBRATION_UNRULED["halfvector"]), abs=0.02)
+    assert check["rule_room_db"] > 5 and selfcheck(simulate(models.tabulate(models.demo_fabric())))["rule_room_db"] < 3
+    assert selfcheck(m, "linear")["rule_room_db"] is None
 
 
 def test_sharpened_stand_in():
@@ -198,6 +246,7 @@ def test_other_geometries_use_their_own_calibration(fabric, monkeypatch):
     assert selfcheck_module.geometry_class(simulate(ref, n_samples=37, phi_offset=3.3)) == "off-grid"
     offset, band = selfcheck_module.CALIBRATION_OTHER["on-grid"]["halfvector"]
     widening = selfcheck_module.WIDENING * abs(check["disagreement_db"])
+    assert check["rule_room_db"] is None   # the rule's room: UTIA plan only
     assert not check["calibrated"] and check["uncertainty_db"] == pytest.approx(band + widening, abs=0.011)
     assert check["predicted_psnr_db"] == pytest.approx(check["bootstrap_psnr_db"] + offset, abs=0.011)
     assert "on-grid plan" in check["note"]

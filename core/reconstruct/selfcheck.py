@@ -48,6 +48,25 @@ PSNR moved by −3.8 to +5.5 dB on the tuning and demo sets while the true PSNR 
 3.4 dB; keeping the real measurement's evidence decisions (3.4 → 4.1 dB) or leaving the diagonal
 unshifted (4.0 dB shifted alone, 5.0 dB unshifted alone) did not mend it (docs/accuracy.md).
 
+Two blind spots of that design (issue 12, fourth round):
+
+* Subspaces read by the isotropic rule (:meth:`.halfvector.HalfVectorOperator.choices`, kept in the
+  bootstrap) are isotropic in R by construction, so a turned R is R again there and only the shifted
+  diagonal is tested (a half-step interpolation error, ~1/16 of the slices' squared second
+  differences) — blind to anisotropy the axial slice does not show (the woven cloths: 5–8 dB
+  optimistic).  So R is reconstructed without the isotropic choices (:data:`STAND_IN_PARAMS`: the
+  rows read those subspaces from their neighbours, with the anisotropy the neighbours show), and the
+  bootstrap still reconstructs with the choices made on the real data.
+* The front rule's gain is carried by the offset as its mean on the tuning and demo sets.  How much
+  the rule changes this table is measured: d, the mean squared difference between the method's
+  reconstruction and R0, the one without the rule (``rule_change_db`` = peak²/d in dB).  If the
+  rule's change were orthogonal to the error it leaves, the error without the rule would be the
+  error with it plus d, so the rule could gain up to −10 log10(1 − q), q = d / (the predicted
+  error of R0: bootstrap PSNR + :data:`CALIBRATION_UNRULED`), capped at q = :data:`RULE_CAP`; the
+  stated ± widens by ``WIDENING`` × that room (``rule_room_db``; UTIA plan only).  On the velvets
+  the rule changes the table by as much as R0's expected error (q ≈ 1, gain 4–14 dB), on the
+  tuning set by a fifth of it (q ≈ 0.2).
+
 The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
 is smoother than the truth; a per-method offset measured on the tuning and demo sets
 (``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the largest
@@ -79,7 +98,8 @@ from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
 
 __all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "pooled_errors", "sharpened", "held_out_errors",
-           "CALIBRATION", "CALIBRATION_OTHER", "BOOTSTRAP_PARAMS", "stand_in", "bootstrap_pool", "geometry_class", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
+           "CALIBRATION", "CALIBRATION_OTHER", "CALIBRATION_UNRULED", "BOOTSTRAP_PARAMS", "STAND_IN_PARAMS",
+           "RULE_CAP", "rule_room", "stand_in", "bootstrap_pool", "geometry_class", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
            "WIDENING"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
@@ -91,6 +111,9 @@ KEEP_VARIANTS = tuple((rotation, 0) for rotation, _ in VARIANTS)
 WIDENING = 0.5  # the ± grows by this times |PSNR with θi = θv from VARIANTS − from KEEP_VARIANTS| (dB)
 # method -> parameters its bootstrap reconstructs with (module docstring: the front rule left out)
 BOOTSTRAP_PARAMS = {"halfvector": {"front_ratio": 0.0}}
+# method -> parameters its stand-in R is reconstructed with (module docstring: nor the isotropic choices)
+STAND_IN_PARAMS = {"halfvector": {"front_ratio": 0.0, "isotropic_ratio": 0.0}}
+RULE_CAP = 0.9  # the rule's room −10 log10(1 − q) is taken at q ≤ this (10 dB; module docstring)
 HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238 s at 91 801 samples)
 # table values (grid × channels); above it there is no self-check: three bootstrap reconstructions took
 # 434 s on the bench's fine grid (θ 5°, φ 1°: 91 M values; the UTIA grid has 0.25 M), and it now runs six
@@ -101,8 +124,11 @@ SIZE_LIMIT = 4_000_000
 # WIDENING × the disagreement (benchmarks/tune_selfcheck.py --write rewrites these lines).
 # the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
 # the default method only
-CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.3, 4.6)}, "off-grid": {"halfvector": (-3.0, 2.8)}}
-CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-2.0, 4.1)}
+CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.5, 6.2)}, "off-grid": {"halfvector": (-3.0, 2.8)}}
+# method -> offset of its reconstruction without the rules left out (BOOTSTRAP_PARAMS): true PSNR of
+# that reconstruction − bootstrap PSNR, mean over the tuning and demo sets (UTIA plan)
+CALIBRATION_UNRULED = {"halfvector": -4.2}
+CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-1.6, 4.9)}
 
 _rows_cache = {}
 
@@ -230,15 +256,22 @@ def pooled_errors(measurement, method="halfvector", reconstruction=None, **param
 
 def stand_in(measurement, method, reconstruction, **params):
     """``(R, params)`` the bootstrap of ``method`` uses: the reconstruction (made if None) and the
-    parameters, or, where :data:`BOOTSTRAP_PARAMS` changes them, the reconstruction by those
-    (module docstring)."""
+    parameters, or, where :data:`BOOTSTRAP_PARAMS` changes them, those parameters and R made by
+    :data:`STAND_IN_PARAMS` (module docstring)."""
     from . import reconstruct
     boot = dict(params, **BOOTSTRAP_PARAMS.get(method, {}))
     if boot == params and reconstruction is not None:
         return reconstruction, params
     with warnings.catch_warnings():  # a fine grid's fallback is the reconstruction's own warning
         warnings.simplefilter("ignore")
-        return reconstruct(measurement, method, **boot), boot
+        return reconstruct(measurement, method, **dict(boot, **STAND_IN_PARAMS.get(method, {}))), boot
+
+
+def rule_room(bootstrap_db, rule_change_db, unruled_offset):
+    """The front rule's room (dB, module docstring): −10 log10(1 − q), q = d / the predicted
+    error without the rule, = 10^((bootstrap + offset − rule change)/10), capped at RULE_CAP."""
+    q = min(10 ** ((bootstrap_db + unruled_offset - rule_change_db) / 10), RULE_CAP)
+    return float(-10 * np.log10(1 - q))
 
 
 def bootstrap_pool(measurement, method, reconstruction, sharpen, **params):
@@ -287,11 +320,12 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     """A reference-free estimate of the reconstruction's quality.
 
     Returns ``{"method", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-    "disagreement_db", "sharpening_db", "held_out_psnr_db", "relative_rms", "per_class": {|Δθ| degrees: bootstrap dB},
+    "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "held_out_psnr_db", "relative_rms",
+    "per_class": {|Δθ| degrees: bootstrap dB},
     "worst_pair": [θi, θv], "calibrated", "note"}``: the raw PSNR (dB, as
     :func:`core.metrics.psnr`) the reconstruction is expected to reach, ± ``uncertainty_db``
     (the band held every tuning and demo material, widened by :data:`WIDENING` ×
-    ``disagreement_db``, module docstring); ``relative_rms`` =
+    ``disagreement_db`` and ``rule_room_db``, module docstring); ``relative_rms`` =
     10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
     False for geometries other than the UTIA one (α = β = 180°, grid-aligned samples): then
     the offset and ± of ``CALIBRATION_OTHER`` for its class (:func:`geometry_class`: ``on-grid``
@@ -312,7 +346,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     else:
         family, held_params = method, params
     result = {"method": method, "calibrated": False, "predicted_psnr_db": None, "uncertainty_db": None,
-              "bootstrap_psnr_db": None, "disagreement_db": None, "sharpening_db": None, "held_out_psnr_db": None,
+              "bootstrap_psnr_db": None, "disagreement_db": None, "sharpening_db": None, "rule_change_db": None,
+              "rule_room_db": None, "held_out_psnr_db": None,
               "relative_rms": None,
               "per_class": {}, "worst_pair": None}
     kinds = {}
@@ -348,7 +383,16 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         other = CALIBRATION_OTHER.get(kind, {})
         offset, spread = other.get(method, other.get(family, (offset, 2.0 * spread)))
     predicted = boot + offset
-    spread = spread + WIDENING * abs(disagreement)
+    change = room = None
+    if calibrated and method in CALIBRATION_UNRULED:   # the rule's change (module docstring)
+        from . import reconstruct
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            rec = reconstruction if reconstruction is not None else reconstruct(measurement, method, **params)
+            unruled = reconstruct(measurement, method, **boot_params)
+        change = db(float(np.mean((np.asarray(rec.values, dtype=np.float64) - unruled.values) ** 2)))
+        room = rule_room(boot, change, CALIBRATION_UNRULED[method])
+    spread = spread + WIDENING * (abs(disagreement) + (room or 0.0))
     worst = np.unravel_index(np.argmax(sse), sse.shape)
     per_value = count / sse.size  # values per subspace (all variants)
     delta = np.round(np.abs(theta[:, None] - theta[None, :]), 6)
@@ -358,6 +402,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         "predicted_psnr_db": round(predicted, 2), "uncertainty_db": round(spread, 2),
         "bootstrap_psnr_db": round(boot, 2), "disagreement_db": round(disagreement, 2),
         "sharpening_db": None if sharpening is None else round(sharpening, 2),
+        "rule_change_db": None if change is None else round(change, 2),
+        "rule_room_db": None if room is None else round(room, 2),
         "held_out_psnr_db": None if held is None else round(held, 2),
         "relative_rms": float(10 ** (-predicted / 20)),
         "per_class": {float(k): round(float(v) + offset, 2) for k, v in classes.items() if np.isfinite(v)},

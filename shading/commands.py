@@ -395,13 +395,16 @@ def build_demo_scene(path, hdri="sunrise", size=(320, 240), samples=64):
 
 def demo_scene_stage(out_dir, reference_path, measurement_path=None, samples=64):  # noqa: ARG001
     """``demo``: the demo fabric on a draped cloth beside a ball, lit by a bundled HDRI world and a
-    sun with shadows (the node group, Cycles): ``scene.png`` (and ``scene.blend``) in ``out_dir``."""
+    sun with shadows (Cycles; the node group, or OSL before Blender 5.1, whose node group has no
+    shadows, facts §7): ``scene.png`` (and ``scene.blend``) in ``out_dir``."""
     from ..core import io
+    from . import nodes
     blend = build_demo_scene(os.path.join(out_dir, "scene.blend"), samples=samples)
     brdf = io.read_brdf(reference_path)
+    shader = "nodes" if nodes.has_raycast() else "osl"
     work = tempfile.mkdtemp(prefix="brdfslices-demo-")
     try:
-        pixels = render_in_scene(brdf, os.path.join(work, "scene.exr"), blend, "Cloth", shader="nodes",
+        pixels = render_in_scene(brdf, os.path.join(work, "scene.exr"), blend, "Cloth", shader=shader,
                                  samples=samples, work_dir=work)
     finally:
         shutil.rmtree(work, ignore_errors=True)

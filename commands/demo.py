@@ -50,8 +50,14 @@ def run(args):
         with open(tmp, "w", encoding="utf-8") as f:
             f.write(table + "\n")
     write_json(os.path.join(out, "psnr.json"), report)
-    plot_report(report, os.path.join(out, "psnr.png"))
-    say(f"table, JSON and chart in {out}")
+    try:
+        import matplotlib  # noqa: F401 (only whether it is there: the chart is the one optional output)
+    except ImportError:
+        say(f"table and JSON in {out}; no chart psnr.png: matplotlib is not installed in this Python "
+            f"(pip install matplotlib)")
+    else:
+        plot_report(report, os.path.join(out, "psnr.png"))
+        say(f"table, JSON and chart in {out}")
     if not args.core_only:
         for module_name, function in STAGES:
             try:

@@ -53,8 +53,8 @@ Two blind spots of that design (issue 12, fourth round):
 * Subspaces read by the isotropic rule (:meth:`.halfvector.HalfVectorOperator.choices`, kept in the
   bootstrap) are isotropic in R by construction, so a turned R is R again there and only the shifted
   diagonal is tested (a half-step interpolation error, ~1/16 of the slices' squared second
-  differences) — blind to anisotropy the axial slice does not show (the woven cloths: 5–8 dB
-  optimistic).  So R is reconstructed without the isotropic choices (:data:`STAND_IN_PARAMS`: the
+  differences) — blind to anisotropy the axial slice does not show (the woven cloths were 5–9 dB
+  optimistic, now 3–7 dB).  So R is reconstructed without the isotropic choices (:data:`STAND_IN_PARAMS`: the
   rows read those subspaces from their neighbours, with the anisotropy the neighbours show), and the
   bootstrap still reconstructs with the choices made on the real data.
 * The front rule's gain is carried by the offset as its mean on the tuning and demo sets.  How much
@@ -65,7 +65,8 @@ Two blind spots of that design (issue 12, fourth round):
   error of R0: bootstrap PSNR + :data:`CALIBRATION_UNRULED`), capped at q = :data:`RULE_CAP`; the
   stated ± widens by ``WIDENING`` × that room (``rule_room_db``; UTIA plan only).  On the velvets
   the rule changes the table by as much as R0's expected error (q ≈ 1, gain 4–14 dB), on the
-  tuning set by a fifth of it (q ≈ 0.2).
+  tuning set by a fifth of it (q ≈ 0.2); the gain itself is not predicted (on the tuning set it
+  does not follow q), so the velvets stay 2–10 dB pessimistic, inside the widened ± but one.
 
 The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
 is smoother than the truth; a per-method offset measured on the tuning and demo sets
@@ -74,7 +75,7 @@ prediction error there (less the widening) is the stated ±.
 
 Blind spot: errors the method makes consistently, on R as on the truth, are invisible to the
 bootstrap (R is consistent with its own interpolation).  On the woven cloths the prediction stays
-5–8 dB optimistic (docs/accuracy.md).
+3–7 dB optimistic, most of it in the grazing subspace θi = θv = 75° (docs/accuracy.md).
 
 The older leave-one-slice-out figure is still reported as ``held_out_psnr_db`` (often below the
 truth, not always: docs/accuracy.md; slices predicted from the rest with the method's own rule):

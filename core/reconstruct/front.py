@@ -294,8 +294,12 @@ class FrontRule:
         if np.ptp(op._slices.h[truth, 2]) < 1e-9 and op._slices.h[truth[0], 2] > 1 - 1e-9:
             return None   # ωh = normal along the whole slice (θi = θv, α = 180°): no evidence
         label = op._group[truth[0]]
-        own = self._rows_from(op._slices, to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v),
-                              shepard_parameters(params), exclude=[label], **op._options)
+        known = op._loo_axial.get((a, b))   # the rows' own leave-one-slice-out search, if it ran
+        if known is not None and np.array_equal(known[0], truth):
+            own = known[1]
+        else:
+            own = self._rows_from(op._slices, to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v),
+                                  shepard_parameters(params), exclude=[label], **op._options)
         n_p = op.grid.phi.size
         steps = np.mod(phi_v - phi_v[0], TWO_PI) * (n_p / TWO_PI)
         k = np.rint(steps).astype(np.intp) % n_p

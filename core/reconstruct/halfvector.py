@@ -328,6 +328,7 @@ class HalfVectorOperator:
         self.ratios = {rule: float(params[f"{rule}_ratio"]) for rule in RULES}
         self._alternatives, self._combined, self._stacked = {}, {}, None
         self._segments = []      # (key, rule or None for the half-vector rows, left, idx, w)
+        self._loo_axial = {}     # (a, b): (samples, (idx, w)) of the axial slice predicted without it
         self._alt_rows = {}
         self.front_band = np.radians(float(params["front_band"]))
         self._checked = set()
@@ -343,6 +344,8 @@ class HalfVectorOperator:
                 phi_v = line.samples.phi_v
                 phi_i = line.phi_i(phi_v)
                 self._segments.append(((a, b), None, left, h_idx, h_w))
+                if line.samples is g.axial:   # the front rule's evidence reads the same prediction
+                    self._loo_axial[(a, b)] = (left, (h_idx, h_w))
                 if self.ratios["linear"] > 0:
                     idx, w = blend_many([project(o, phi_i, phi_v) for j, o in enumerate(lines) if j != k])
                     self._segments.append(((a, b), "linear", left, g.sample_index[idx], w))

@@ -383,12 +383,13 @@ def rigid_nearest(wi_p, wv_p, s, line, sigma_h, sigma_e, sigma_w, sigma_d, along
     for zz, kk in zip(z, k):   # D²(r) = K − Re(Z e^{ir}), least at r* = −arg Z; the sample nearest r*
         rs = np.mod(np.arctan2(-zz.imag, zz.real), 2 * np.pi)
         q = np.rint(rs * (n / (2 * np.pi))).astype(np.intp) % n
-        for p in np.flatnonzero(~s.r_uniform_arr[line]):
-            r = s.r_angles[line[p]]
-            hi = np.searchsorted(r, rs[p]) % r.size
+        for j in np.unique(line[~s.r_uniform_arr[line] & (n > 1)]):   # other slices one by one
+            at = np.flatnonzero(line == j)
+            r = s.r_angles[j]
+            hi = np.searchsorted(r, rs[at]) % r.size
             lo = (hi - 1) % r.size
-            dist = lambda x: abs(np.mod(rs[p] - r[x] + np.pi, 2 * np.pi) - np.pi)
-            q[p] = lo if dist(lo) <= dist(hi) else hi
+            dist = lambda x: np.abs(np.mod(rs[at] - r[x] + np.pi, 2 * np.pi) - np.pi)
+            q[at] = np.where(dist(lo) <= dist(hi), lo, hi)
         d2.append(kk - (zz * np.exp(1j * s.r_angles_pad[line, q])).real)
         pos.append(q)
         r_star.append(rs)

@@ -112,7 +112,12 @@ class Stack:
         d_idx, d_w = _padded_rows([r.at_d[k][j:j + 2] for j in (0, 2) for k in (0, 1) for _, r in parts])
         n = order.size
         perm = np.concatenate([order + k * n for k in range(4)])
-        self.at_d = (d_idx[perm], d_w[perm][:, None, :])
+        d_idx, d_w = d_idx[perm], d_w[perm]
+        first = np.argsort(d_w == 0, axis=1, kind="stable")
+        d_idx, d_w = np.take_along_axis(d_idx, first, 1), np.take_along_axis(d_w, first, 1)
+        d_nnz = np.count_nonzero(d_w, axis=1)
+        by_count = np.argsort(d_nnz, kind="stable")   # runs of one width; read back in row order
+        self.at_d = (_width_groups(d_idx[by_count], d_w[by_count], d_nnz[by_count]), np.argsort(by_count))
         self.steps = self.share.shape[1]
         self.windows = None
         if self.steps > 1:   # the rows read the turned samples: one row of them per sample used
@@ -120,31 +125,38 @@ class Stack:
             idx = idx.reshape(w.shape)
             self.windows = turned(np.repeat(used, self.steps)[:, None],
                                   np.tile(np.arange(self.steps), used.size)).reshape(used.size, self.steps)
-        bounds = np.flatnonzero(np.diff(np.concatenate([[-1], nnz, [-1]])))
-        self.groups = [(c0, c1, np.ascontiguousarray(idx[c0:c1, :nnz[c0]]),
-                        np.ascontiguousarray(w[c0:c1, None, :nnz[c0]])) for c0, c1 in zip(bounds[:-1], bounds[1:])
-                       if nnz[c0] > 0]
+        self.empty = np.flatnonzero(nnz == 0)   # (no lobe rows: none, as every class has a source)
+        self.groups = _width_groups(idx, w, nnz)
+        # [share, 1] per point: the factor share · (r1 − r2) + r2 as one batched product
+        self.share2 = np.ascontiguousarray(np.stack([self.share, np.ones_like(self.share)], axis=2))
 
-    def values(self, samples, mode, floor):
+    def values(self, samples, mode, floor, out=None):
         """(n, steps, C) values: L(P) · (r2 + s · (r1 − r2)), r_k = (B(D_k) + floor)/(L(D_k) + floor)
         clipped (1: ratio), or L(P) + (B − L)(D2) + s · ((B − L)(D1) − (B − L)(D2)) (2: difference)."""
         n, n_c = self.share.shape[0], samples.shape[1]
         x = samples if self.windows is None else np.take(samples, self.windows, axis=0).reshape(-1, self.steps * n_c)
-        lobe = np.zeros((n, 1, self.steps * n_c))
+        lobe = np.zeros((n, 1, self.steps * n_c)) if out is None else out.reshape(n, 1, self.steps * n_c)
+        if out is not None and self.empty.size:
+            lobe[self.empty] = 0.0
         for c0, c1, idx, w in self.groups:
             apply_rows(x, idx, w, lobe[c0:c1])
         lobe = lobe.reshape(n, self.steps, n_c)
-        d = apply_rows(samples, *self.at_d, np.empty((4 * n, 1, n_c)))[:, 0].reshape(2, 2, n, n_c)
+        groups, back = self.at_d
+        d = np.zeros((4 * n, 1, n_c))
+        for c0, c1, idx, w in groups:
+            apply_rows(samples, idx, w, d[c0:c1])
+        d = np.take(d[:, 0], back, axis=0).reshape(2, 2, n, n_c)
         r = np.clip((d[1] + floor) / (d[0] + floor), 1.0 / RATIO_LIMIT, RATIO_LIMIT) if mode == 1 else d[1] - d[0]
-        step = r[0] - r[1]
-        for c in range(n_c):   # channel by channel: (n, steps) operands, no broadcast over a short last axis
-            blend = np.multiply(self.share, step[:, c, None])
-            blend += r[1][:, c, None]
-            if mode == 1:
-                lobe[:, :, c] *= blend
-            else:
-                lobe[:, :, c] += blend
-        return lobe
+        factor = np.matmul(self.share2, np.stack([r[0] - r[1], r[1]], axis=1))
+        return np.multiply(lobe, factor, out=lobe) if mode == 1 else np.add(lobe, factor, out=lobe)
+
+
+def _width_groups(idx, w, nnz):
+    """[(first, last, idx, w (n, 1, k))] of rows (n, K) whose entries are nonzero first, in contiguous
+    runs of equal count k (``nnz``; rows with none are left out): each run gathered at its width."""
+    bounds = np.flatnonzero(np.diff(np.concatenate([[-1], nnz, [-1]])))
+    return [(c0, c1, np.ascontiguousarray(idx[c0:c1, :nnz[c0]]), np.ascontiguousarray(w[c0:c1, None, :nnz[c0]]))
+            for c0, c1 in zip(bounds[:-1], bounds[1:]) if nnz[c0] > 0]
 
 
 def _padded_rows(rows):
@@ -400,11 +412,19 @@ class FrontRule:
             keys -= {key for key, e, e_own in zip(stack.keys, mine, own) if e > self.evidence_ratio * e_own}
         return keys
 
-    def blend_into(self, table, samples, keys, exclude):
-        """Blend the rule into the kept table (points, C) in place: in the subspaces ``keys``, but
-        not at the local points ``exclude[key]`` (boolean masks)."""
-        if self._kept is None:
-            return
+    @property
+    def n_values(self):
+        """Rows of :meth:`values_into` (kept readings: classes × steps)."""
+        return 0 if self._kept is None else self._kept.share.size
+
+    def values_into(self, samples, out):
+        """The kept readings' values (classes · steps, C) into ``out``."""
+        self._kept.values(samples, self.mode, RATIO_FLOOR * np.abs(samples).max(axis=0), out)
+
+    def selection(self, keys, exclude):
+        """(row of :meth:`values_into`, table point, its mirror, mix) of every kept reading the rule
+        writes in the subspaces ``keys``, except at the local points ``exclude[key]`` (boolean
+        masks); cached per choice."""
         choice = (frozenset(keys), frozenset(exclude))
         sel = self._selections.get(choice)
         if sel is None:
@@ -415,19 +435,10 @@ class FrontRule:
                     mine = key_of == k
                     use[mine] &= ~exclude[key][local[mine]]
             pick = np.flatnonzero(use)
-            taper = np.flatnonzero(mix[pick] < 1.0)
-            sel = self._selections[choice] = (src[pick], at[pick], mirror[pick], taper, mix[pick][taper, None])
+            sel = self._selections[choice] = (src[pick], at[pick], mirror[pick], mix[pick])
             while len(self._selections) > 16:
                 self._selections.pop(next(iter(self._selections)))
-        src, at, mirror, taper, mix = sel
-        floor = RATIO_FLOOR * np.abs(samples).max(axis=0)
-        new = np.take(self._kept.values(samples, self.mode, floor).reshape(-1, samples.shape[1]), src, axis=0)
-        if taper.size:   # mix · rule + (1 − mix) · rows
-            new[taper] = np.take(table, at[taper], axis=0) * (1.0 - mix) + new[taper] * mix
-        points = table.view(np.dtype((np.void, table.itemsize * table.shape[1]))).ravel()   # a point's C values
-        new = new.view(points.dtype).ravel()
-        np.put(points, mirror, new)
-        np.put(points, at, new)
+        return sel
 
     def part(self, key, samples):
         """(where, mix, (C, n) values) of the subspace ``key`` (streamed: read now), or None."""

@@ -194,7 +194,7 @@ class HalfVectorOperator:
             maps = [np.arange(start, start + n_p * n_p) for _, _, start in self.blocks]
             self._rows = SparseRows.concatenate(parts, maps, len(self.blocks) * n_p * n_p)
         self._evidence_setup(geoms, group_s, az, t, params)
-        self._orbit_rows = {}
+        self._orbit_rows, self._plans = {}, {}
         if keep:
             self.orbit_rows(frozenset())
         self._front = front.FrontRule(self, params, rows_from, keep=keep)
@@ -506,6 +506,29 @@ class HalfVectorOperator:
                 exclude[key][self._alt_rows["front"][key] - starts[key]] = True
         return keys, exclude
 
+    def _apply_plan(self, chosen, orbit, keys, exclude):
+        """How the kept apply reads the table for these choices (cached): the representatives of
+        the rows still read (:meth:`.operator.OrbitRows.restrict`: not those of points the front
+        rule replaces whole), their count of value rows, each table point's row of the values
+        (rows, then the rule's readings, then the blends) and the blends' (row, reading, mix)."""
+        key = (chosen, frozenset(keys), frozenset(exclude))
+        plan = self._plans.get(key)
+        if plan is None:
+            src, at, mirror, mix = self._front.selection(keys, exclude)
+            whole = mix >= 1.0
+            needed = np.ones(orbit._source.size, dtype=bool)
+            needed[at[whole]] = needed[mirror[whole]] = False
+            groups, n_reps, source = orbit.restrict(needed)
+            n_rows = n_reps * orbit.perms.shape[0]
+            part = ~whole
+            taper = (source[at[part]], n_rows + src[part], mix[part, None])
+            source[at[whole]] = source[mirror[whole]] = n_rows + src[whole]
+            source[at[part]] = source[mirror[part]] = n_rows + self._front.n_values + np.arange(part.sum())
+            plan = self._plans[key] = (groups, n_rows, source, taper)
+            while len(self._plans) > 16:
+                self._plans.pop(next(iter(self._plans)))
+        return plan
+
     @property
     def nbytes(self):
         return 0 if self._rows is None else self._rows.nbytes
@@ -527,9 +550,18 @@ class HalfVectorOperator:
         keys, exclude = self._front_choice(rules, self._front.accepted(samples_c))
 
         if self.keep:  # C-contiguous (θi, φi, θv, φv, C), the front rule blended in at all its points at once
-            table = self.orbit_rows(chosen).apply(samples_c)
-            self._front.blend_into(table, samples_c, keys, exclude)
-            return table.reshape(self.grid.shape + (n_c,))
+            orbit = self.orbit_rows(chosen)
+            if not self._front.n_values:
+                return orbit.apply(samples_c).reshape(self.grid.shape + (n_c,))
+            groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude)
+            values = np.empty((n_rows + self._front.n_values + taper[0].size, n_c))   # rows | rule | blends
+            orbit.values(samples_c, values[:n_rows], groups)
+            self._front.values_into(samples_c, values[n_rows:n_rows + self._front.n_values])
+            if taper[0].size:   # mix · rule + (1 − mix) · rows
+                blend = values[n_rows + self._front.n_values:]
+                np.multiply(np.take(values, taper[0], axis=0), 1.0 - taper[2], out=blend)
+                blend += np.take(values, taper[1], axis=0) * taper[2]
+            return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
         out = np.empty((n_c,) + self.grid.shape)
 
         def place(a, b, block):

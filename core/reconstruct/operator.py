@@ -232,20 +232,40 @@ class OrbitRows:
 
     def apply(self, samples):
         """(N, C) samples (C-contiguous float64) -> (table points, C) values, C-contiguous."""
-        n_c = samples.shape[1]
+        values = np.empty((self.n_reps * self.perms.shape[0], samples.shape[1]))
+        return np.take(self.values(samples, values), self._source, axis=0)
+
+    def restrict(self, needed):
+        """(groups, representatives, source) that compute only the representatives the table points
+        ``needed`` (boolean) read: ``source`` is those points' rows of :meth:`values`, −1 elsewhere."""
+        n_g, src = self.perms.shape[0], self._source
+        ranks = np.unique(src[needed] // n_g)
+        pos = np.full(self.n_reps, -1)
+        pos[ranks] = np.arange(ranks.size)
+        groups = []
+        for start, idx, w in self._groups:
+            mine = ranks[(ranks >= start) & (ranks < start + idx.shape[0])] - start
+            if mine.size:
+                groups.append((int(pos[start + mine[0]]), idx[mine], None if w is None else w[mine]))
+        return groups, ranks.size, np.where(needed, pos[src // n_g] * n_g + src % n_g, -1)
+
+    def values(self, samples, out, groups=None):
+        """The representatives' values for every permutation into ``out`` (representatives · G, C)
+        (all, or the ``groups`` of :meth:`restrict`)."""
         stack = np.take(samples, self.perms.T, axis=0).reshape(samples.shape[0], -1)   # permuted sample vectors
-        mine = self._lock.acquire(blocking=False)   # work buffers kept between calls (fresh pages cost)
+        values = out.reshape(-1, 1, stack.shape[1])
+        groups = self._groups if groups is None else groups
+        size = self.CHUNK * max([g[1].shape[1] for g in groups], default=1) * stack.shape[1]
+        mine = self._lock.acquire(blocking=False)   # the work buffer kept between calls (fresh pages cost)
         try:
-            if not mine or self._buffers[0].size != self.n_reps * stack.shape[1]:
-                buffers = (np.empty((self.n_reps, 1, stack.shape[1])),
-                           np.empty(self.CHUNK * max([g[1].shape[1] for g in self._groups], default=1)
-                                    * stack.shape[1]))
+            if not mine or self._buffers[0].size < size:
+                buf = np.empty(size)
                 if mine:
-                    self._buffers = buffers
-            values, buf = self._buffers if mine else buffers
-            for start, idx, w in self._groups:
+                    self._buffers = (buf, None)
+            buf = self._buffers[0] if mine else buf
+            for start, idx, w in groups:
                 rows_into(values[start:start + idx.shape[0]], stack, idx, w, buf, self.CHUNK)
-            return np.take(values.reshape(-1, n_c), self._source, axis=0)
+            return out
         finally:
             if mine:
                 self._lock.release()

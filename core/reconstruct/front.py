@@ -190,6 +190,7 @@ class FrontRule:
         self.mode = int(params["front_ratio"])
         self.evidence_ratio = float(params["front_evidence"])
         self._todo, self._kept, self._evidence_stack, self._selections = {}, None, None, {}
+        self._evidence_rows, self.n_taper = None, 0
         if self.mode not in (1, 2):
             return
         self._op, self._rows_from = op, rows_from
@@ -227,24 +228,36 @@ class FrontRule:
                 found = self._evidence(g, a, b, params)
                 if found is not None:
                     evidence.append(((a, b), found))
+        # the evidence's readings ride with the kept ones where both are read by the same turns
+        together = bool(kept) and all(r.share.shape[1] == kept[0][1].share.shape[1] for _, (r, _, _) in evidence)
         if kept:
-            self._kept = Stack(kept, self._turned)
+            self._kept = stack = Stack(kept + [(("evidence", key), r) for key, (r, _, _) in evidence if together],
+                                       self._turned)
             n_t, n_p = t.size, op.grid.phi.size
-            a, b = (np.array([key[k] for key in self._kept.keys])[self._kept.key_of] for k in (0, 1))
-            cls, step = np.nonzero(self._kept.points >= 0)
-            i, j = np.divmod(self._kept.points[cls, step], n_p)
+            grid = np.array([key[0] != "evidence" for key in stack.keys])[stack.key_of]
+            a, b = (np.array([key[k] if key[0] != "evidence" else 0 for key in stack.keys])[stack.key_of]
+                    for k in (0, 1))
+            cls, step = np.nonzero((stack.points >= 0) & grid[:, None])
+            i, j = np.divmod(stack.points[cls, step], n_p)
             a, b = a[cls], b[cls]
             # per point read: its value, subspace, local number, share, place in the table and its
             # mirror's (itself where θi = θv: the mirror point has its own reading)
-            self._entries = (cls * self._kept.steps + step, self._kept.key_of[cls], self._kept.points[cls, step],
-                             self._kept.mix[cls, step], ((a * n_p + i) * n_t + b) * n_p + j,
+            self._entries = (cls * stack.steps + step, stack.key_of[cls], stack.points[cls, step],
+                             stack.mix[cls, step], ((a * n_p + i) * n_t + b) * n_p + j,
                              np.where(a == b, ((a * n_p + i) * n_t + b) * n_p + j, ((b * n_p + j) * n_t + a) * n_p + i))
-        if evidence:   # per sample predicted: its reading, its subspace; the rows' rows
-            self._evidence_stack = stack = Stack([(key, r) for key, (r, _, _) in evidence], self._turned)
-            cls, step = np.nonzero(stack.points >= 0)
+            self.n_taper = int(np.count_nonzero(self._entries[3] < 1.0))
+        if evidence:   # per sample predicted: its reading's row, the sample, its subspace; the rows' rows
+            stack = self._kept if together else Stack([(key, r) for key, (r, _, _) in evidence], self._turned)
+            self._evidence_keys = [key for key, _ in evidence]
+            number = {key: k for k, key in enumerate(self._evidence_keys)}
+            slot = np.array([number.get(key[1] if key[0] == "evidence" else key, -1) if together else number[key]
+                             for key in stack.keys])
+            slot = np.where(np.array([key[0] == "evidence" or not together for key in stack.keys]), slot, -1)
+            cls, step = np.nonzero((stack.points >= 0) & (slot[stack.key_of] >= 0)[:, None])
             key_of = np.concatenate([np.full(truth.size, k) for k, (_, (_, truth, _)) in enumerate(evidence)])
             idx, w = _padded_rows([own for _, (_, _, own) in evidence])
-            self._evidence_rows = ((cls * stack.steps + step, stack.points[cls, step], stack.key_of[cls]),
+            self._evidence_stack = None if together else stack
+            self._evidence_rows = ((cls * stack.steps + step, stack.points[cls, step], slot[stack.key_of[cls]]),
                                    (idx, w[:, None, :], np.concatenate([truth for _, (_, truth, _) in evidence]), key_of))
 
     def _block_readings(self, a, b):
@@ -395,21 +408,25 @@ class FrontRule:
                          np.concatenate([m[1] for m in measured], axis=1) / len(measured)))
         return usable, (idx[0], w[0]), at_d
 
-    def accepted(self, samples):
+    def accepted(self, samples, values=None):
         """The subspaces the rule reads for these (N, C) samples: those without evidence and those
         whose left-out axial slice it predicts at least as well as the half-vector rows
-        (``front_evidence``)."""
+        (``front_evidence``).  ``values``: :meth:`values_into`'s, where the evidence rides along."""
         keys = set(self._todo)
-        if self._evidence_stack is not None:
-            stack = self._evidence_stack
+        if self._evidence_rows is not None:
             (src, truth, key_of), (h_idx, h_w, h_truth, h_key) = self._evidence_rows
-            floor = RATIO_FLOOR * np.abs(samples).max(axis=0)
-            mine = np.take(stack.values(samples, self.mode, floor).reshape(-1, samples.shape[1]), src, axis=0)
+            if self._evidence_stack is not None:
+                floor = RATIO_FLOOR * np.abs(samples).max(axis=0)
+                values = self._evidence_stack.values(samples, self.mode, floor).reshape(-1, samples.shape[1])
+            elif values is None:
+                values = np.empty((self.n_values, samples.shape[1]))
+                self.values_into(samples, values)
+            mine = np.take(values, src, axis=0)
             own = apply_rows(samples, h_idx, h_w, np.empty((h_idx.shape[0], 1, samples.shape[1])))[:, 0]
-            n = len(stack.keys)
+            n = len(self._evidence_keys)
             mine = np.bincount(key_of, ((mine - samples[truth]) ** 2).sum(axis=1), n)
             own = np.bincount(h_key, ((own - samples[h_truth]) ** 2).sum(axis=1), n)
-            keys -= {key for key, e, e_own in zip(stack.keys, mine, own) if e > self.evidence_ratio * e_own}
+            keys -= {key for key, e, e_own in zip(self._evidence_keys, mine, own) if e > self.evidence_ratio * e_own}
         return keys
 
     @property

@@ -510,7 +510,7 @@ class HalfVectorOperator:
         """How the kept apply reads the table for these choices (cached): the representatives of
         the rows still read (:meth:`.operator.OrbitRows.restrict`: not those of points the front
         rule replaces whole), their count of value rows, each table point's row of the values
-        (rows, then the rule's readings, then the blends) and the blends' (row, reading, mix)."""
+        (the rule's readings, then the rows, then the blends) and the blends' (row, reading, mix)."""
         key = (chosen, frozenset(keys), frozenset(exclude))
         plan = self._plans.get(key)
         if plan is None:
@@ -519,11 +519,12 @@ class HalfVectorOperator:
             needed = np.ones(orbit._source.size, dtype=bool)
             needed[at[whole]] = needed[mirror[whole]] = False
             groups, n_reps, source = orbit.restrict(needed)
-            n_rows = n_reps * orbit.perms.shape[0]
+            n_rows, n_v = n_reps * orbit.perms.shape[0], self._front.n_values
+            source += n_v
             part = ~whole
-            taper = (source[at[part]], n_rows + src[part], mix[part, None])
-            source[at[whole]] = source[mirror[whole]] = n_rows + src[whole]
-            source[at[part]] = source[mirror[part]] = n_rows + self._front.n_values + np.arange(part.sum())
+            taper = (source[at[part]], src[part], mix[part, None])
+            source[at[whole]] = source[mirror[whole]] = src[whole]
+            source[at[part]] = source[mirror[part]] = n_v + n_rows + np.arange(part.sum())
             plan = self._plans[key] = (groups, n_rows, source, taper)
             while len(self._plans) > 16:
                 self._plans.pop(next(iter(self._plans)))
@@ -547,21 +548,22 @@ class HalfVectorOperator:
         size = n_p * n_p
         rules = dict(chosen)
         samples_c = np.ascontiguousarray(samples_t.T)
-        keys, exclude = self._front_choice(rules, self._front.accepted(samples_c))
 
-        if self.keep:  # C-contiguous (θi, φi, θv, φv, C), the front rule blended in at all its points at once
-            orbit = self.orbit_rows(chosen)
-            if not self._front.n_values:
+        if self.keep:  # C-contiguous (θi, φi, θv, φv, C): one gather from [rule | rows | blends]
+            orbit, n_v = self.orbit_rows(chosen), self._front.n_values
+            if not n_v:
                 return orbit.apply(samples_c).reshape(self.grid.shape + (n_c,))
+            values = np.empty((n_v + orbit.n_reps * orbit.perms.shape[0] + self._front.n_taper, n_c))
+            self._front.values_into(samples_c, values[:n_v])
+            keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, values[:n_v]))
             groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude)
-            values = np.empty((n_rows + self._front.n_values + taper[0].size, n_c))   # rows | rule | blends
-            orbit.values(samples_c, values[:n_rows], groups)
-            self._front.values_into(samples_c, values[n_rows:n_rows + self._front.n_values])
+            orbit.values(samples_c, values[n_v:n_v + n_rows], groups)
             if taper[0].size:   # mix · rule + (1 − mix) · rows
-                blend = values[n_rows + self._front.n_values:]
+                blend = values[n_v + n_rows:n_v + n_rows + taper[0].size]
                 np.multiply(np.take(values, taper[0], axis=0), 1.0 - taper[2], out=blend)
                 blend += np.take(values, taper[1], axis=0) * taper[2]
             return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
+        keys, exclude = self._front_choice(rules, self._front.accepted(samples_c))
         out = np.empty((n_c,) + self.grid.shape)
 
         def place(a, b, block):

@@ -304,19 +304,23 @@ def round_four(names):
             rec = reconstruct(m, DEFAULT_METHOD)
             bare = reconstruct(m, DEFAULT_METHOD, **boot_params)
             without, _ = selfcheck_module.stand_in(m, DEFAULT_METHOD, None)
-            pools = {key: selfcheck_module.bootstrap_pool(m, DEFAULT_METHOD, table, True, **boot_params)
-                     for key, table in (("R", bare), ("R'", without))}
+            chosen = [key for key, rule in prepare(m, DEFAULT_METHOD, **boot_params).choices(m.samples()) if rule == "isotropic"]
+            stand_ins = (("R", bare, boot_params), ("R'", without, boot_params), ("R's", _scaled(m, bare, without, chosen),
+                         boot_params), ("R0 with the rule", bare, {}), ("R1", rec, boot_params), ("R1 with the rule", rec, {}))
+            pools = {key: selfcheck_module.bootstrap_pool(m, DEFAULT_METHOD, table, True, **params)
+                     for key, table, params in stand_ins}
             truth = np.asarray(ref.values)
             row = {"set": which, "true": metrics.psnr(truth, rec.values), "bare": metrics.psnr(truth, bare.values),
-                   "dis": pools["R'"][2], "change": db(np.mean((rec.values - bare.values) ** 2)),
-                   **{key: db(np.sum(p[0]) / p[1]) for key, p in pools.items()}}
+                   "change": db(np.mean((rec.values - bare.values) ** 2)),
+                   **{key: db(np.sum(p[0]) / p[1]) for key, p in pools.items()},
+                   **{"dis " + key: p[2] for key, p in pools.items()},
+                   "R and R' pooled": db(0.5 * (np.sum(pools["R"][0]) + np.sum(pools["R'"][0])) / pools["R"][1])}
             # the grazing θi = θv subspace: its share of the true error, true over bootstrap error there
             true_sub = np.sum((rec.values - truth) ** 2, axis=(1, 3, 4))
             top = truth.shape[0] - 1
             row["grazing"] = (true_sub[top, top] / true_sub.sum(), 10 * np.log10(
                 true_sub[top, top] / truth[0, :, 0].size / (pools["R'"][0][top, top] / (pools["R'"][1] / truth.shape[0] ** 2))))
             rows.append(row)
-            chosen = [key for key, rule in prepare(m, DEFAULT_METHOD, **boot_params).choices(m.samples()) if rule == "isotropic"]
             if chosen:   # per value, channels summed: the true error and the two bootstraps' there
                 at = lambda e: np.sum([e[a, b] for a, b in chosen])
                 true_e = at(np.sum((bare.values - truth) ** 2, axis=(1, 3, 4))) / (truth[0, :, 0].size * len(chosen))
@@ -343,21 +347,54 @@ def round_four(names):
     q = np.array([r["q"] for r in rows])
     print(f"correlation of the rule's true gain with q (dB): {np.corrcoef(q[fitted], gain[fitted])[0, 1]:+.2f} on "
           f"{' + '.join(TUNING_SETS)}, {np.corrcoef(q, gain)[0, 1]:+.2f} on all")
-    unruled = round(float(np.mean([r["bare"] - r["R'"] for r, f in zip(rows, fitted) if f])), 1)
-    designs = {"round three (R with the isotropic choices)": ("R", False),
-               "R' (without them)": ("R'", False), "R' and the rule's room (kept)": ("R'", True)}
+    # the designs: (stand-in's bootstrap, its disagreement, a shift of the prediction, the rule's room)
+    g = lambda r, stand_in: r[stand_in + " with the rule"] - r[stand_in]   # the rule's gain bootstrapped
+    designs = {"round three (R with the isotropic choices)": ("R", "R", lambda r: 0.0, False),
+               "round three's R and the rule's room": ("R", "R", lambda r: 0.0, True),
+               "R and R' pooled half and half": ("R and R' pooled", "R'", lambda r: 0.0, False),
+               "R' in part, scaled by the isotropic evidence, and the room": ("R's", "R's", lambda r: 0.0, True),
+               "R' (without them)": ("R'", "R'", lambda r: 0.0, False),
+               "R' and ½ g(R1)": ("R'", "R'", lambda r: 0.5 * g(r, "R1"), False),
+               "R', ¼ (g(R0) + g(R1)) and the room": ("R'", "R'", lambda r: 0.25 * (g(r, "R0") + g(r, "R1")), True),
+               "R' and the rule's room (kept)": ("R'", "R'", lambda r: 0.0, True)}
+    for r in rows:
+        r["R0"] = r["R"]
     families = list(dict.fromkeys(sets))
     print("\n| design | offset | band | " + " | ".join(families) + " | all inside |\n|---|---|---|" + "---|" * len(families) + "---|")
-    for label, (key, room) in designs.items():
-        table = [(None, r["true"], r[key], r["dis"], None,
+    for label, (key, dis, shift, room) in designs.items():
+        unruled = round(float(np.mean([r["bare"] - r[key] for r, f in zip(rows, fitted) if f])), 1)
+        table = [(None, r["true"], r[key] + shift(r), r["dis " + dis], None,
                   selfcheck_module.rule_room(r[key], r["change"], unruled) if room else 0.0) for r in rows]
         offset, band = fit([t for t, f in zip(table, fitted) if f])
         cells, total = [], 0
         for which in families:
             bias, spread, _, inside, n = stats([t for t, s in zip(table, sets) if s == which], offset, band)
-            cells.append(f"{bias:+.1f} / {spread:.1f} / {inside}")
+            cells.append(f"{bias:+.1f} / {spread:.2f} / {inside}")
             total += inside
         print(f"| {label} | {offset:+.1f} | {band:.1f} | " + " | ".join(cells) + f" | {total}/{len(table)} |")
+
+
+def _scaled(m, bare, without, chosen):
+    """R + s (R' − R) in each isotropic subspace, s = √(ratio / 0.1), 1 at most: ratio = the
+    isotropic rule's over the half-vector rows' mean squared error on the left-out axial slice."""
+    from brdf_slices.core.reconstruct import method_parameters
+    from brdf_slices.core.reconstruct.geometry import subspace_geometries
+    from brdf_slices.core.reconstruct.halfvector import isotropic_rows
+    values, out = m.samples(), np.array(bare.values, dtype=np.float64)
+    geoms, theta = subspace_geometries(m), m.grid.theta
+    held = selfcheck_module._held_out_rows(m, DEFAULT_METHOD, method_parameters(
+        DEFAULT_METHOD, selfcheck_module.BOOTSTRAP_PARAMS[DEFAULT_METHOD]))
+    for a, b in chosen:
+        geom = geoms[(theta[a], theta[b])]
+        left = geom.sample_index[geom.axial.index]
+        idx, w = isotropic_rows(geom, geom.axial_phi_i(geom.axial.phi_v), geom.axial.phi_v)
+        e_iso = np.mean((np.einsum("pk,pkc->pc", w, values[geom.sample_index[idx]]) - values[left]) ** 2)
+        e_rows = [np.mean((np.einsum("pk,pkc->pc", hw, values[hi]) - values[hl]) ** 2)
+                  for _, hl, hi, hw in held if np.array_equal(np.sort(hl), np.sort(left))]
+        s = min(1.0, np.sqrt(e_iso / e_rows[0] / 0.1)) if e_rows and e_rows[0] > 0 else 1.0
+        for i, j in {(a, b), (b, a)}:
+            out[i, :, j] += s * (np.asarray(without.values)[i, :, j] - out[i, :, j])
+    return TabulatedBRDF(m.grid, out, channels=m.channels)
 
 
 def _stand_in(m, values):

@@ -169,7 +169,8 @@ def test_front_rule_room():
     room = selfcheck_module.rule_room
     assert room(40.0, 60.0, 0.0) == pytest.approx(-10 * np.log10(1 - 0.01))
     assert room(40.0, 30.0, 0.0) == pytest.approx(-10 * np.log10(1 - selfcheck_module.RULE_CAP))
-    assert room(40.0, np.inf, -4.0) == 0.0
+    assert room(40.0, np.inf, -4.0) == 0.0 and room(np.inf, np.inf, -4.0) == 0.0
+    assert room(np.inf, 50.0, -4.0) == room(40.0, 20.0, 0.0) == pytest.approx(-10 * np.log10(1 - selfcheck_module.RULE_CAP))
     ref = models.tabulate(models.generality_families()["velvet"]["velvet_microfibre_grey_125"])
     m = simulate(ref)
     rec = reconstruct(m)
@@ -223,6 +224,7 @@ def test_a_lambertian_is_exact():
     ref = models.tabulate(models.Ward(rho_d=(0.5, 0.4, 0.3), rho_s=0.0))
     check = selfcheck(simulate(ref))
     assert check["bootstrap_psnr_db"] > 100 and check["predicted_psnr_db"] > 100
+    assert np.isfinite(check["uncertainty_db"]) and np.isfinite(check["rule_room_db"])
 
 
 def test_prediction_follows_the_truth():

@@ -271,8 +271,10 @@ def stand_in(measurement, method, reconstruction, **params):
 def rule_room(bootstrap_db, rule_change_db, unruled_offset):
     """The front rule's room (dB, module docstring): −10 log10(1 − q), q = d / the predicted
     error without the rule, = 10^((bootstrap + offset − rule change)/10), capped at RULE_CAP."""
-    q = min(10 ** ((bootstrap_db + unruled_offset - rule_change_db) / 10), RULE_CAP)
-    return float(-10 * np.log10(1 - q))
+    if not np.isfinite(rule_change_db):   # the rule changed nothing
+        return 0.0
+    excess = min(bootstrap_db + unruled_offset - rule_change_db, 0.0)   # 10 log10 q, at most 0 (q ≤ 1)
+    return float(-10 * np.log10(1 - min(10 ** (excess / 10), RULE_CAP)))
 
 
 def bootstrap_pool(measurement, method, reconstruction, sharpen, **params):

@@ -4,6 +4,12 @@ Blender writes user resources, caches and temporary files into $HOME and /tmp un
 BLENDER_USER_RESOURCES, XDG_CACHE_HOME and TMPDIR say otherwise (facts §7).  ``./brdfslices test``
 sets them to folders under .venv; when pytest is started some other way they are set here, at
 import, to a session folder removed at exit - before any test module can import bpy.
+
+EEVEE on llvmpipe spends most of its first render compiling shaders (facts §7); Mesa keeps the
+compiled shaders in $MESA_SHADER_CACHE_DIR/mesa_shader_cache (checksummed, safe for concurrent
+processes).  Tests give their Blender subprocesses fresh user and cache folders, so the Mesa cache
+is pointed at the session's cache folder once here: every EEVEE subprocess after the first reuses
+its shaders (a render is the same; ~18 CPU-s less per process).
 """
 
 import atexit
@@ -31,8 +37,13 @@ def _isolate_blender():
     tempfile.tempdir = None  # gettempdir() reads TMPDIR again
 
 
+def _share_shader_cache():
+    os.environ.setdefault("MESA_SHADER_CACHE_DIR", os.environ["XDG_CACHE_HOME"])
+
+
 assert "bpy" not in sys.modules, "bpy was imported before tests/conftest.py set Blender's folders"
 _isolate_blender()
+_share_shader_cache()
 
 
 def pytest_report_header(config):

@@ -101,6 +101,10 @@ def test_bootstrap_turns_the_reconstruction(fabric):
     # a method the parameters leave alone is bootstrapped on the reconstruction given
     lin = reconstruct(m, "linear")
     assert selfcheck_module.stand_in(m, "linear", lin) == (lin, {})
+    # halfvector asked for without its rule still gets R without the isotropic choices
+    again, again_params = selfcheck_module.stand_in(m, "halfvector", base, front_ratio=0.0)
+    assert again_params == {"front_ratio": 0.0} and again is not base
+    np.testing.assert_array_equal(again.values, base.values)
 
 
 def test_bootstrap_keeps_the_rules_chosen_on_the_data():

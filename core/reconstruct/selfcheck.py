@@ -261,11 +261,12 @@ def stand_in(measurement, method, reconstruction, **params):
     :data:`STAND_IN_PARAMS` (module docstring)."""
     from . import reconstruct
     boot = dict(params, **BOOTSTRAP_PARAMS.get(method, {}))
-    if boot == params and reconstruction is not None:
+    stand = dict(boot, **STAND_IN_PARAMS.get(method, {}))
+    if stand == params and reconstruction is not None:
         return reconstruction, params
     with warnings.catch_warnings():  # a fine grid's fallback is the reconstruction's own warning
         warnings.simplefilter("ignore")
-        return reconstruct(measurement, method, **dict(boot, **STAND_IN_PARAMS.get(method, {}))), boot
+        return reconstruct(measurement, method, **stand), boot
 
 
 def rule_room(bootstrap_db, rule_change_db, unruled_offset):

@@ -333,3 +333,60 @@ def test_front_ratio_carries_the_measured_factor_and_is_homogeneous():
     op = prepare(m, "halfvector")
     assert np.allclose(op.apply(3.0 * m.samples()), 3.0 * op.apply(m.samples()), rtol=1e-10, atol=1e-13)
     assert np.all(np.isfinite(reconstruct(m, front_ratio=2).values))
+
+
+def test_front_rule_read_by_turned_classes_equals_point_by_point_and_streamed(materials, monkeypatch):
+    """The front rule reads one configuration per φi − φv and subspace and turns its rows to the
+    other points (front.turns); the same table (to float rounding) as reading every point
+    (turns off) and as the streamed apply, on plans with and without whole-step turns, and the
+    kept apply's plan (rows still read, the rule's readings, the blends) for alternative choices;
+    weights are rounded to 12 digits, so tables agree to about 1e-12 of the peak."""
+    from brdf_slices.core.brdf import Grid
+    from brdf_slices.core.reconstruct import clear_cache, front
+    ref = materials["fabric_twill_red"]
+    rng = np.random.default_rng(11)
+    plans = [simulate(ref), simulate(ref, alpha=135.0, beta=45.0),
+             simulate(models.tabulate(models.demo_fabric(), grid=Grid.regular(30.0, 5.0, 60.0)))]
+    for m in plans:
+        samples = rng.uniform(0.5, 1.0, (m.n_samples, 2))
+        op = prepare(m, "halfvector")
+        assert op._front._turn is not None and op._front._kept.steps == m.grid.phi.size
+        kept = op.apply(samples)
+        peak = np.abs(kept).max()
+        streamed = prepare(m, "halfvector", keep=False).apply(samples)
+        assert np.max(np.abs(streamed - kept)) < 1e-9 * peak
+        for chosen in (frozenset(), frozenset((k, "isotropic") for k in list(op._alt_rows.get("isotropic", {}))[:3])):
+            assert np.max(np.abs(op.apply(samples, choices=chosen)
+                                 - prepare(m, "halfvector", keep=False).apply(samples, choices=chosen))) < 1e-9 * peak
+        clear_cache()
+        with monkeypatch.context() as patch:
+            patch.setattr(front, "turns", lambda slices, phi: None)
+            each = prepare(m, "halfvector")
+            assert each._front._turn is None and each._front._kept.steps == 1
+            assert np.max(np.abs(each.apply(samples) - kept)) < 1e-9 * peak
+        clear_cache()
+    off = simulate(ref, alpha=150.0, beta=200.0, n_samples=37, phi_offset=3.3)   # 37 samples: no whole-step turns
+    assert front.turns(prepare(off, "halfvector")._slices, off.grid.phi) is None
+
+
+def test_rigid_nearest_is_the_search_of_one_rigid_slice():
+    """neighbours.rigid_nearest (the front rule's lobe readings, closed form point by point) reads
+    what neighbours.nearest reads with one neighbour from that slice alone."""
+    from brdf_slices.core.reconstruct import neighbours as nb
+    rng = np.random.default_rng(2)
+    n = 24
+    phi_s = np.arange(n) * 2 * np.pi / n
+    wi = np.concatenate([to_cartesian(np.radians(t), phi_s + np.pi) for t in (30.0, 0.0, 60.0)])
+    wv = np.concatenate([to_cartesian(np.radians(t), phi_s) for t in (40.0, 45.0, 50.0)])
+    wi = np.concatenate([wi, to_cartesian(np.radians(20.0), rng.uniform(0, 2 * np.pi, 5))])   # uneven
+    wv = np.concatenate([wv, to_cartesian(np.radians(20.0), rng.uniform(0, 2 * np.pi, 5) + 1.0)])
+    s = nb.SampleSlices(wi, wv, np.repeat(np.arange(4), [n, n, n, 5]))
+    assert len(s.rigid) == 3
+    wi_p, wv_p = to_cartesian(np.radians(35.0), rng.uniform(0, 7, 50)), to_cartesian(np.radians(45.0), rng.uniform(0, 7, 50))
+    sig = (0.05, 0.5, 2.0, 2.0)
+    for j in range(3):
+        idx, w = nb.rigid_nearest(wi_p, wv_p, s, np.full(50, j), *sig)
+        ref_idx, ref_w = nb.nearest(wi_p, wv_p, s, *sig, 1, np.inf, exclude=np.delete(s.labels, j))
+        value = lambda i, ww: (ww * s.h[i, 0]).sum(axis=1)
+        assert np.allclose(value(idx, w), value(ref_idx, ref_w), rtol=0, atol=1e-12)
+        assert np.all(np.isin(idx, s.rigid[j])) and np.allclose(w.sum(axis=1), 1.0)

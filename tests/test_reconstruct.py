@@ -292,6 +292,11 @@ def test_orbit_rows_equal_the_rows_they_reduce(monkeypatch):
     assert orbit.perms.shape[0] == 8 and orbit.n_reps < 2.5 * 30
     got = orbit.apply(samples)
     assert got.flags.c_contiguous and np.allclose(got, plain, rtol=1e-14, atol=0)
+    needed = rng.uniform(size=table.size) < 0.3                          # only the representatives these read
+    groups, n_reps, source = orbit.restrict(needed)
+    part = orbit.values(samples, np.empty((n_reps * orbit.perms.shape[0], 3)), groups)
+    assert n_reps < orbit.n_reps and np.all(source[~needed] == -1)
+    assert np.array_equal(part[source[needed]], got[needed])
     one = np.isin(table % 30, np.arange(1, 30, 7))
     assert np.array_equal(got[one], plain[one])
     wide = operator.OrbitRows(rows, n, [rng.permutation(n), turn], table)   # a large group, cut

@@ -545,7 +545,6 @@ class HalfVectorOperator:
         samples_t = channel_major(samples, self.n_samples)
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
         chosen = self.choices(samples_t.T) if choices is None else self._checked_choices(choices)
-        size = n_p * n_p
         rules = dict(chosen)
         samples_c = np.ascontiguousarray(samples_t.T)
 
@@ -582,20 +581,17 @@ class HalfVectorOperator:
                 idx, w = self._alternative(rule, a, b)
                 values[:, where] = SparseRows(idx[where], w[where]).apply(
                     samples_t[:, self._geoms[(a, b)].sample_index])
-            place(a, b, values)
-
-        with ThreadPoolExecutor(STREAM_THREADS) as pool:
-            list(pool.map(stream, self.blocks))
-        for a, b, start in self.blocks:   # the front rule in turn (its searches are then those of kept rows)
-            if (a, b) in keys:
+            if (a, b) in keys:   # the front rule (its readings are closed forms: any thread, any order)
                 part = self._front.part((a, b), samples_c)
                 if part is not None and (a, b) in exclude:
                     where, mix, vals = part
                     use = ~exclude[(a, b)][where]
                     part = where[use], mix[use], vals[:, use]
-                block = out[:, a, :, b, :].reshape(n_c, size)
-                self._front.put(block, part)
-                place(a, b, block)
+                self._front.put(values, part)
+            place(a, b, values)
+
+        with ThreadPoolExecutor(STREAM_THREADS) as pool:
+            list(pool.map(stream, self.blocks))
         return np.moveaxis(out, 0, -1)
 
 

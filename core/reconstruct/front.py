@@ -221,13 +221,12 @@ class FrontRule:
             where = np.flatnonzero(inside)
             self._todo[(a, b)] = (g, where, np.clip(room / taper, 0.0, 1.0) if taper > 0 else np.ones(room.size))
             if keep:
-                readings = self._block_readings(a, b)
-                if readings is not None:
-                    kept.append(((a, b), readings))
+                kept.append(((a, b), self._block_readings(a, b)))
             if self.evidence_ratio > 0 and g.axial is not None:
-                found = self._evidence(g, a, b, params)
-                if found is not None:
-                    evidence.append(((a, b), found))
+                evidence.append(((a, b), self._evidence(g, a, b, params)))
+        found = self._run([gen for _, gen in kept + evidence])   # every lobe reading in one call
+        kept, evidence = ([(key, r) for (key, _), r in zip(part, found[start:]) if r is not None]
+                          for part, start in ((kept, 0), (evidence, len(kept))))
         # the evidence's readings ride with the kept ones where both are read by the same turns
         together = bool(kept) and all(r.share.shape[1] == kept[0][1].share.shape[1] for _, (r, _, _) in evidence)
         if kept:
@@ -260,6 +259,28 @@ class FrontRule:
             self._evidence_rows = ((cls * stack.steps + step, stack.points[cls, step], slot[stack.key_of[cls]]),
                                    (idx, w[:, None, :], np.concatenate([truth for _, (_, truth, _) in evidence]), key_of))
 
+    def _run(self, generators):
+        """The return values of generators of :meth:`_classes`'s requests, all read by one
+        :func:`.neighbours.rigid_nearest` call."""
+        out, pending = [None] * len(generators), []
+        for k, gen in enumerate(generators):
+            try:
+                pending.append((k, gen, next(gen)))
+            except StopIteration as stop:
+                out[k] = stop.value
+        if pending:
+            cat = lambda j: np.concatenate([request[j] for _, _, request in pending])
+            idx, w = neighbours.rigid_nearest(cat(0), cat(1), self._op._slices, cat(2), *self._shepard)
+            start = 0
+            for k, gen, request in pending:
+                n = request[2].size
+                try:
+                    gen.send((idx[start:start + n], w[start:start + n]))
+                except StopIteration as stop:
+                    out[k] = stop.value
+                start += n
+        return out
+
     def _block_readings(self, a, b):
         """The :class:`Readings` of the band of the subspace (a, b) (kept, or built in turn when
         streamed), or None.
@@ -291,7 +312,7 @@ class FrontRule:
             inside[where] = True
             points = np.where(inside[points], points, -1)
             steps = n_p
-        usable, lobe, at_d = self._classes(g, a, b, az.phi_i[base], az.phi_v[base])
+        usable, lobe, at_d = yield from self._classes(g, a, b, az.phi_i[base], az.phi_v[base])
         if not usable.any():
             return None
         points = points[usable]
@@ -337,7 +358,7 @@ class FrontRule:
             phi_i, phi_v = phi_i[:1], phi_v[:1]
         else:
             points, share = truth[:, None], _share(g.beta, phi_i, phi_v)[:, None]
-        usable, lobe, at_d = self._classes(g, a, b, phi_i, phi_v)
+        usable, lobe, at_d = yield from self._classes(g, a, b, phi_i, phi_v)
         if not usable.all():
             return None
         return Readings(lobe, at_d, share, points, (points >= 0).astype(float)), truth, own
@@ -379,8 +400,9 @@ class FrontRule:
     def _classes(self, g, a, b, phi_i, phi_v):
         """(usable, lobe rows, D rows) of points (P,): the lobe rows at the points and at their
         diagonal points D1, D2, each averaged with the mirror point's where θi = θv
-        (reciprocity), all read by one :func:`.neighbours.rigid_nearest` call; the measured rows
-        at D1, D2 (and their mirrors)."""
+        (reciprocity), all read by :func:`.neighbours.rigid_nearest` (a generator: it yields its
+        request (ωi, ωv, slice) and is sent the rows, :func:`read_all`); the measured rows at D1,
+        D2 (and their mirrors)."""
         sources, weights = self._sources(g, a, b, phi_i, phi_v)
         usable = (sources >= 0).any(axis=1)
         sources, weights, phi_i, phi_v = sources[usable], weights[usable], phi_i[usable], phi_v[usable]
@@ -393,9 +415,8 @@ class FrontRule:
                   for k in range(sources.shape[1]) for x, y in (((p_i, p_v), (p_v, p_i)) if mirror else ((p_i, p_v),))]
         cat = lambda k: np.concatenate([piece[k] for piece in pieces])
         t = self._op._t
-        idx, w = neighbours.rigid_nearest(to_cartesian(t[a], cat(0)), to_cartesian(t[b], cat(1)), self._op._slices,
-                                          np.maximum(cat(2), 0), *self._shepard)
-        w *= cat(3)[:, None]
+        idx, w = yield to_cartesian(t[a], cat(0)), to_cartesian(t[b], cat(1)), np.maximum(cat(2), 0)
+        w = w * cat(3)[:, None]
         n, per = phi_i.size, len(pieces) // 3
         # (point set, piece, point, 2) -> per point set (point, pieces side by side); weights to 12
         # digits: kept and streamed readings may differ in the last bits, which the ratio would carry
@@ -459,7 +480,7 @@ class FrontRule:
 
     def part(self, key, samples):
         """(where, mix, (C, n) values) of the subspace ``key`` (streamed: read now), or None."""
-        readings = self._block_readings(*key)
+        readings = self._run([self._block_readings(*key)])[0]
         if readings is None:
             return None
         stack = Stack([(key, readings)], self._turned)

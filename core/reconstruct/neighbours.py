@@ -346,7 +346,8 @@ def _general_samples(s, rows, table, points, cols, swapped):
 
 
 def exact_d2(p, s, idx, swapped, sig):
-    """D² (float64) of points (P,) against samples ``idx`` (P, K) in the given order."""
+    """D² (float64) of points (P,) against samples ``idx`` (P, K) in the given order (``e_p``: the
+    points' elevations, scalars or (P, 1))."""
     h_p, wi_p, wv_p, g_p, e_p = p
     sh, se, sd, sw = sig
     wi, wv, ti, tv = s.wi[idx], s.wv[idx], s.ti[idx], s.tv[idx]
@@ -363,7 +364,8 @@ def exact_d2(p, s, idx, swapped, sig):
 
 def rigid_nearest(wi_p, wv_p, s, line, sigma_h, sigma_e, sigma_w, sigma_d, along=True):
     """(idx, w) (P, 2): :func:`nearest` with one neighbour from one rigid slice per point (``line``
-    (P,), numbers of ``s.rigid``), the closed form point by point (no scores of other slices)."""
+    (P,), numbers of ``s.rigid``), the closed form point by point (no scores of other slices; the
+    points may have any elevations)."""
     sig = (sigma_h, sigma_e, sigma_d, sigma_w)
     h_p = half_vectors(wi_p, wv_p)
     g_p = theta_d_feature(wi_p, h_p, "angle")
@@ -402,7 +404,8 @@ def rigid_nearest(wi_p, wv_p, s, line, sigma_h, sigma_e, sigma_w, sigma_d, along
     gap = np.abs(np.mod(s.r_angles_pad[line, step_to] - s.r_angles_pad[line, pos] + np.pi, 2 * np.pi) - np.pi)
     f = np.where(gap > 0, np.abs(off) / np.where(gap > 0, gap, 1.0), 0.0)
     share = np.where(n > 1, np.clip(f, 0.0, 1.0), 0.0)
-    dk = exact_d2((h_p, wi_p, wv_p, g_p, (e_p[0][0], e_p[1][0])), s, near[:, None], better[:, None], sig)[:, 0]
+    dk = exact_d2((h_p, wi_p, wv_p, g_p, (e_p[0][:, None], e_p[1][:, None])), s, near[:, None], better[:, None],
+                  sig)[:, 0]
     share = np.where((share < SNAP) | (dk < EXACT) | (not along), 0.0, share)
     return np.stack([near, s.r_pad[line, step_to]], axis=1), np.stack([1.0 - share, share], axis=1)
 

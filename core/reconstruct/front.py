@@ -26,8 +26,11 @@ degrees (the rows read the axial samples next to them better) and as near a thir
 axial slice, left out, the rule predicts worse than the half-vector rows keeps the rows.  For
 θi = θv every reading is averaged with the mirror point's, so the table stays reciprocal;
 measured grid points keep their sample.  The ratio makes the rule data-dependent
-(homogeneous of degree 1), so it is applied in ``apply``, every subspace with one gather
-(streamed subspace by subspace where the rows are not kept).
+(homogeneous of degree 1), so it is applied in ``apply``; everything else is prepared: the
+readings depend on φi − φv and turn with the point (D² is invariant under turns about the
+normal), so one point per φi − φv and subspace is read and the others take its rows turned
+(:class:`Readings`, :class:`Stack`: a few gathers per apply for all subspaces; streamed
+subspace by subspace where the rows are not kept).
 """
 
 import numpy as np
@@ -99,12 +102,8 @@ class Stack:
         self.keys = keys
         self.key_of = np.concatenate([np.full(r.share.shape[0], k) for k, (_, r) in enumerate(parts)])
         cat = lambda get: np.concatenate([get(r) for _, r in parts])
-        idx, w = _padded_rows([r.lobe for _, r in parts])
-        # nonzero entries first; classes ordered by their count (contiguous groups of one width)
-        first = np.argsort(w == 0, axis=1, kind="stable")
-        idx, w = np.take_along_axis(idx, first, 1), np.take_along_axis(w, first, 1)
-        nnz = np.count_nonzero(w, axis=1)
-        order = np.argsort(nnz, kind="stable")
+        idx, w, nnz = _nonzero_first(*_padded_rows([r.lobe for _, r in parts]))
+        order = np.argsort(nnz, kind="stable")   # classes by their count of entries (runs of one width)
         self.key_of, idx, w, nnz = self.key_of[order], idx[order], w[order], nnz[order]
         self.share, self.points, self.mix = (cat(lambda r: getattr(r, name))[order]
                                              for name in ("share", "points", "mix"))
@@ -112,10 +111,7 @@ class Stack:
         d_idx, d_w = _padded_rows([r.at_d[k][j:j + 2] for j in (0, 2) for k in (0, 1) for _, r in parts])
         n = order.size
         perm = np.concatenate([order + k * n for k in range(4)])
-        d_idx, d_w = d_idx[perm], d_w[perm]
-        first = np.argsort(d_w == 0, axis=1, kind="stable")
-        d_idx, d_w = np.take_along_axis(d_idx, first, 1), np.take_along_axis(d_w, first, 1)
-        d_nnz = np.count_nonzero(d_w, axis=1)
+        d_idx, d_w, d_nnz = _nonzero_first(d_idx[perm], d_w[perm])
         by_count = np.argsort(d_nnz, kind="stable")   # runs of one width; read back in row order
         self.at_d = (_width_groups(d_idx[by_count], d_w[by_count], d_nnz[by_count]), np.argsort(by_count))
         self.steps = self.share.shape[1]
@@ -149,6 +145,13 @@ class Stack:
         r = np.clip((d[1] + floor) / (d[0] + floor), 1.0 / RATIO_LIMIT, RATIO_LIMIT) if mode == 1 else d[1] - d[0]
         factor = np.matmul(self.share2, np.stack([r[0] - r[1], r[1]], axis=1))
         return np.multiply(lobe, factor, out=lobe) if mode == 1 else np.add(lobe, factor, out=lobe)
+
+
+def _nonzero_first(idx, w):
+    """Rows (n, K) with their nonzero entries first, and their counts."""
+    first = np.argsort(w == 0, axis=1, kind="stable")
+    idx, w = np.take_along_axis(idx, first, 1), np.take_along_axis(w, first, 1)
+    return idx, w, np.count_nonzero(w, axis=1)
 
 
 def _width_groups(idx, w, nnz):

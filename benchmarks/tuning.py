@@ -4,7 +4,8 @@ Defaults of the reconstruction methods are chosen on the tuning materials (``tun
 then reported on :func:`core.models.demo_materials` as well, so no default is tuned on the
 evaluation set alone.  Parameters span narrower and wider lobes, other axis angles, more and
 less sheen.  The families of :func:`core.models.generality_families` (``fibre``, ``retro``,
-``paint``, ``woven``, ``velvet``, ``ggx``, ``kajiya``, ``lafortune``) are for reporting only: nothing may be tuned on them.
+``paint``, ``woven``, ``velvet``, ``ggx``, ``kajiya``, ``lafortune``, ``principled``, ``sheen``) are for reporting
+only: nothing may be tuned on them.
 """
 
 from brdf_slices.core import models

@@ -52,8 +52,8 @@ from .brdf import UTIA_GRID, TabulatedBRDF, to_cartesian
 from .errors import BRDFSlicesError
 
 __all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "LayeredPaint", "WovenCloth", "Velvet",
-           "GGX", "KajiyaKay", "Lafortune", "tabulate", "directional_albedo", "demo_materials", "demo_fabric",
-           "model_parameters", "generality_families"]
+           "GGX", "KajiyaKay", "Lafortune", "Principled", "Sheen", "tabulate", "directional_albedo", "demo_materials",
+           "demo_fabric", "model_parameters", "generality_families"]
 
 CHANNELS = ("R", "G", "B")
 
@@ -755,6 +755,203 @@ class Lafortune:
                         (self.rho_2, self.lobe(wi, wv, self.c_2, self.exponent_2)))
 
 
+def _smith_g(x, y, z, alpha_x, alpha_y, rotation):
+    """Burley's separable Smith GGX term G1(ω) / (2 cos θ) = 1 / (ωz + √((αx ωu)² + (αy ωv)² + ωz²))
+    (Burley 2012, appendix: ``smithG_GGX_aniso``; the product over ωi and ωv carries 1/(4 cos θi cos θv))."""
+    u, v = _rotate(x, y, rotation)
+    return 1.0 / (z + np.sqrt((alpha_x * u) ** 2 + (alpha_y * v) ** 2 + z * z))
+
+
+def _unit_interval(obj, names):
+    """Burley's parameters: numbers within [0, 1]; an error names the class and the field."""
+    for name in names:
+        value = _finite(getattr(obj, name), f"{type(obj).__name__} {name}")
+        if not 0.0 <= value <= 1.0:
+            raise BRDFSlicesError(f"{type(obj).__name__} {name} must lie within [0, 1], got {value!r}")
+        _set(obj, name, value)
+
+
+# incidence directions of Principled's albedo estimate: θi 0°–89° at 0°, 45° and 90° from the axis
+_ALBEDO_DIRECTIONS = np.radians([0.0, 45.0, 70.0, 85.0, 89.0])
+
+
+def _estimated_max_albedo(model):
+    """The largest directional albedo of ``model`` (all channels) at θi 0°, 45°, 70°, 85°, 89° and
+    φi 0°, 45°, 90° from its axis, by :func:`directional_albedo` with 48 × 96 half vectors (within
+    0.4 % of 128 × 256 on the models here); cached per parameter set."""
+    key = tuple(sorted(model_parameters(model).items()))
+    if key not in _ALBEDO_CACHE:
+        phi = np.radians(model.rotation + np.array([0.0, 45.0, 90.0]))
+        wi = to_cartesian(_ALBEDO_DIRECTIONS[:, None], phi[None, :]).reshape(-1, 3)
+        _ALBEDO_CACHE[key] = float(directional_albedo(model, wi, 48, 96).max())
+    return _ALBEDO_CACHE[key]
+
+
+_ALBEDO_CACHE = {}
+
+
+@dataclass(frozen=True)
+class Principled:
+    """Burley's anisotropic "principled" BRDF (B. Burley, "Physically-based shading at Disney",
+    SIGGRAPH 2012 course, §5 and the appendix's ``disney.brdf``), without the subsurface term.
+
+    With C the base colour, Ctint = C / (0.3 R + 0.6 G + 0.1 B), the Schlick weights
+    FL = (1 − cos θi)⁵, FV = (1 − cos θv)⁵, FH = (1 − cos θd)⁵ (cos θd = h·ωi) and r the roughness:
+
+        diffuse  = C/π (1 + (Fd90 − 1) FL)(1 + (Fd90 − 1) FV),   Fd90 = 0.5 + 2 r cos²θd     (§5.3)
+        sheen    = s · mix(1, Ctint, sheen_tint) · FH                                          (§5.7)
+        specular = Ds Gs F:  Ds = 1 / (π αx αy (hu²/αx² + hv²/αy² + hz²)²)  (GTR2, §5.4, app. B),
+                   αx = max(0.001, r²/a), αy = max(0.001, r² a), a = √(1 − 0.9 anisotropic),
+                   Gs = G(ωi) G(ωv) (:func:`_smith_g`, §5.6), F = mix(Cspec0, 1, FH) (§5.5),
+                   Cspec0 = mix(0.08 specular · mix(1, Ctint, specular_tint), C, metallic)
+        coat     = 0.25 c · GTR1(h·n; mix(0.1, 0.001, gloss)) · mix(0.04, 1, FH) · Gr,
+                   GTR1(x; α) = (α² − 1) / (π ln α² (1 + (α² − 1) x²)), Gr as Gs with α = 0.25
+        f = (1 − metallic)(diffuse + sheen) + specular + coat
+
+    Reciprocal (every factor is symmetric in ωi, ωv).  Not energy-conserving by construction
+    (Burley's diffuse rises above Lambert at grazing light and adds to the specular's Fresnel
+    there): the constructor estimates the albedo (:func:`_estimated_max_albedo`) and rejects
+    parameters where it exceeds 1.  The axis u is at ``rotation`` from the tangent.
+    """
+
+    base_color: tuple = (0.5, 0.5, 0.5)
+    metallic: float = 0.0
+    specular: float = 0.5
+    specular_tint: float = 0.0
+    roughness: float = 0.5
+    anisotropic: float = 0.0
+    sheen: float = 0.0
+    sheen_tint: float = 0.5
+    clearcoat: float = 0.0
+    clearcoat_gloss: float = 1.0
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        _fields(self, rgb=("base_color",), finite=("rotation",))
+        if max(self.base_color) > 1:
+            raise BRDFSlicesError(f"Principled base_color must lie within [0, 1], got {self.base_color!r}")
+        _unit_interval(self, ("metallic", "specular", "specular_tint", "roughness", "anisotropic", "sheen",
+                              "sheen_tint", "clearcoat", "clearcoat_gloss"))
+        albedo = _estimated_max_albedo(self)
+        if albedo > 1.0 + 1e-3:
+            raise BRDFSlicesError(f"Principled: the directional albedo reaches {albedo:.4f} (estimated at grazing "
+                                  "light); lower base_color, roughness, sheen or specular so it stays at most 1")
+
+    def alphas(self):
+        """(αx, αy) of the specular lobe (Burley 2012, appendix)."""
+        aspect = math.sqrt(1 - 0.9 * self.anisotropic)
+        r2 = self.roughness ** 2
+        return max(0.001, r2 / aspect), max(0.001, r2 * aspect)
+
+    def colours(self):
+        """(C, Csheen, Cspec0) RGB arrays (Burley 2012, appendix)."""
+        c = np.asarray(self.base_color)
+        lum = 0.3 * c[0] + 0.6 * c[1] + 0.1 * c[2]
+        tint = c / lum if lum > 0 else np.ones(3)
+        sheen = self.sheen * (1 + self.sheen_tint * (tint - 1))
+        spec0 = 0.08 * self.specular * (1 + self.specular_tint * (tint - 1))
+        return c, sheen, spec0 + self.metallic * (c - spec0)
+
+    def evaluate(self, wi, wv):
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        iz, vz = np.where(above, iz, 1.0), np.where(above, vz, 1.0)
+        hx, hy, hz = ix + vx, iy + vy, iz + vz
+        norm = np.sqrt(hx * hx + hy * hy + hz * hz)
+        hx, hy, hz = hx / norm, hy / norm, hz / norm
+        cos_d = 0.5 * norm  # h·ωi = |ωi + ωv| / 2
+        fh = _pow5(1 - cos_d)
+        fd90_1 = 2 * self.roughness * cos_d * cos_d - 0.5  # Fd90 − 1
+        diffuse = (1 + fd90_1 * _pow5(1 - iz)) * (1 + fd90_1 * _pow5(1 - vz)) / math.pi
+        ax, ay = self.alphas()
+        hu, hv = _rotate(hx, hy, self.rotation)
+        ds = 1.0 / (math.pi * ax * ay * ((hu / ax) ** 2 + (hv / ay) ** 2 + hz * hz) ** 2)
+        lobe = ds * _smith_g(ix, iy, iz, ax, ay, self.rotation) * _smith_g(vx, vy, vz, ax, ay, self.rotation)
+        a2 = (0.1 + (0.001 - 0.1) * self.clearcoat_gloss) ** 2
+        dr = (a2 - 1) / (math.pi * math.log(a2) * (1 + (a2 - 1) * hz * hz))
+        coat = (0.25 * self.clearcoat * dr * (0.04 + 0.96 * fh) * _smith_g(ix, iy, iz, 0.25, 0.25, 0.0)
+                * _smith_g(vx, vy, vz, 0.25, 0.25, 0.0))
+        c, sheen, spec0 = self.colours()
+        keep = 1 - self.metallic
+        return _combine(above, (0.0, 0.0, 0.0), (keep * c, diffuse), (keep * sheen, fh), (spec0, lobe),
+                        (1 - spec0, lobe * fh), ((1.0, 1.0, 1.0), coat))
+
+
+def _charlie(hz, roughness):
+    """Estevez & Kulla's "Charlie" sheen distribution D(θh) = (2 + 1/r) sin^(1/r) θh / (2π) of the
+    unit half vector's hz; ∫ D cos θh dωh = 1."""
+    k = 1.0 / roughness
+    return (2 + k) / (2 * math.pi) * _power(1 - hz * hz, 0.5 * k)
+
+
+def _sheen_lobe(wi, wv, roughness):
+    """D(θh) / (4 (cos θi + cos θv − cos θi cos θv)): the Charlie sheen with Ashikhmin's velvet
+    visibility (Estevez & Kulla 2017, §3; 0 below the horizon), shape (...)."""
+    ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+    hx, hy, hz, _ = _half_vector(ix, iy, iz, vx, vy, vz, above)
+    visibility = 1.0 / (4 * np.where(above, iz + vz - iz * vz, 1.0))
+    return np.where(above, _charlie(hz, roughness) * visibility, 0.0)
+
+
+_SHEEN_ALBEDO = {}
+
+
+def _sheen_albedo(roughness):
+    """A(r): the directional albedo of :func:`_sheen_lobe` at θi = 89.999°, its supremum (it is
+    isotropic and rises monotonically towards grazing light: 0.64 at r = 1, 0.75 at r = 0.5, 1.35 at
+    r = 0.1), by :func:`directional_albedo` with 48 × 96 half vectors (within 0.05 % of 256 × 512);
+    cached per roughness."""
+    if roughness not in _SHEEN_ALBEDO:
+        lobe = type("SheenLobe", (), {"evaluate": staticmethod(lambda a, b: _sheen_lobe(a, b, roughness)[..., None])})
+        _SHEEN_ALBEDO[roughness] = float(directional_albedo(lobe, to_cartesian(math.radians(89.999), 0.0), 48, 96)[0])
+    return _SHEEN_ALBEDO[roughness]
+
+
+@dataclass(frozen=True)
+class Sheen:
+    """A sheen cloth: Estevez & Kulla's microfacet sheen (A. Estevez, C. Kulla, "Production
+    friendly microfacet sheen BRDF", Sony Pictures Imageworks 2017) over a Lambertian base, with
+    an anisotropic GGX lobe along the fibres (:class:`GGX`, αx ≠ αy, at ``rotation``):
+
+        D(θh) = (2 + 1/r) sin^(1/r) θh / (2π)                (the "Charlie" distribution, r in (0, 1])
+        f = ρd/π + ρsheen D(θh) / (4 (cos θi + cos θv − cos θi cos θv)) + GGX(ρs, F0, αx, αy)
+
+    with Ashikhmin's velvet visibility in place of a shadowing term.  Reciprocal (every term is
+    symmetric).  Unlike :class:`Velvet` the sheen is about the normal (isotropic) and has no
+    1/(h·ωi): the anisotropy is the fibre highlight's.  Bounded: the GGX lobe's albedo is at most
+    ρs, the sheen's at most A(r) (:func:`_sheen_albedo`: 0.64 at r = 1, 0.75 at r = 0.5), so each channel
+    needs ρd + A(r) ρsheen + ρs ≤ 1.
+    """
+
+    rho_d: tuple = (0.3, 0.1, 0.1)
+    rho_sheen: tuple = (0.5, 0.4, 0.4)
+    sheen_roughness: float = 0.5
+    rho_s: tuple = (0.1, 0.1, 0.1)
+    f0: tuple = (0.04, 0.04, 0.04)
+    alpha_x: float = 0.1
+    alpha_y: float = 0.4
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        _fields(self, rgb=("rho_d", "rho_sheen", "rho_s", "f0"), positive=("sheen_roughness", "alpha_x", "alpha_y"),
+                finite=("rotation",))
+        if self.sheen_roughness > 1:
+            raise BRDFSlicesError(f"Sheen sheen_roughness must lie within (0, 1], got {self.sheen_roughness!r}")
+        if max(self.f0) > 1:
+            raise BRDFSlicesError(f"Sheen f0 must lie within [0, 1], got {self.f0!r}")
+        _check_energy("Sheen", self.rho_d, self.rho_s, _sheen_albedo(self.sheen_roughness) * np.asarray(self.rho_sheen))
+
+    def fibre(self):
+        """The fibre highlight: a :class:`GGX` lobe without diffuse part."""
+        return GGX(rho_d=0.0, rho_s=self.rho_s, f0=self.f0, alpha_x=self.alpha_x, alpha_y=self.alpha_y,
+                   rotation=self.rotation)
+
+    def evaluate(self, wi, wv):
+        above = _directions(wi, wv)[-1]
+        sheen = _sheen_lobe(wi, wv, self.sheen_roughness)
+        base = _combine(above, np.asarray(self.rho_d) / math.pi, (self.rho_sheen, sheen))
+        return base + self.fibre().evaluate(wi, wv)
+
+
 def model_parameters(model):
     """``{"model": class name, parameter: value, ...}`` (for reports, JSON and metadata)."""
     params = {"model": type(model).__name__}
@@ -855,10 +1052,14 @@ def generality_families():
     upright or tilted pile; ``ggx``: heavy-tailed GGX microfacet metals and plastics;
     ``kajiya``: Kajiya–Kay hair, fur and brushed cones with Scheuermann's shifted lobes;
     ``lafortune``: generalised cosine lobes (anisotropic, off-specular, retro-reflective).
+    ``principled``: Burley's anisotropic Disney BRDF (sheen, clear coat, metals and dielectrics);
+    ``sheen``: Estevez–Kulla microfacet sheen cloths with an anisotropic GGX fibre highlight.
     ``kajiya`` and ``lafortune`` were added after the self-check's second design round was
-    frozen and never looked at before its calibration ran (docs/accuracy.md).
-    Reported apart from the demo and tuning sets (benchmarks/tuning.py)."""
+    frozen and never looked at before its calibration ran (docs/accuracy.md); ``principled`` and
+    ``sheen`` were added in round 5 with the design of the method and the self-check frozen, never
+    tuned on.  Reported apart from the demo and tuning sets (benchmarks/tuning.py)."""
     Fi, R, P, Wo, V, G, K, L = Fibre, RetroReflector, LayeredPaint, WovenCloth, Velvet, GGX, KajiyaKay, Lafortune
+    Pr, S = Principled, Sheen
     return {
         "fibre": {
             "fibre_hair_brown_0": Fi(rho_d=(0.02, 0.015, 0.01), rho_r=(0.12, 0.12, 0.12), rho_tt=(0.45, 0.25, 0.12),
@@ -974,5 +1175,31 @@ def generality_families():
             "lafortune_satin_gold_175": L(rho_d=(0.05, 0.04, 0.01), rho_1=(0.70, 0.52, 0.20), c_1=(-1.0, -0.6, 0.95),
                                           exponent_1=40.0, rho_2=(0.15, 0.11, 0.04), c_2=(-0.5, -1.0, 1.0),
                                           exponent_2=80.0, rotation=175.0),
+        },
+        "principled": {
+            "principled_satin_sheen_10": Pr(base_color=(0.45, 0.08, 0.12), specular=0.4, roughness=0.45,
+                                            anisotropic=0.8, sheen=1.0, sheen_tint=0.5, rotation=10.0),
+            "principled_brushed_aluminium_35": Pr(base_color=(0.91, 0.92, 0.92), metallic=1.0, roughness=0.35,
+                                                  anisotropic=0.9, rotation=35.0),
+            "principled_car_paint_70": Pr(base_color=(0.05, 0.12, 0.45), metallic=0.6, roughness=0.4, anisotropic=0.3,
+                                          clearcoat=1.0, clearcoat_gloss=0.9, rotation=70.0),
+            "principled_rough_rubber_115": Pr(base_color=(0.08, 0.08, 0.09), specular=0.3, roughness=0.9,
+                                              anisotropic=0.2, sheen=0.2, rotation=115.0),
+            "principled_plastic_green_150": Pr(base_color=(0.10, 0.45, 0.15), specular=0.5, specular_tint=0.3,
+                                               roughness=0.3, anisotropic=0.7, clearcoat=0.3, clearcoat_gloss=0.5,
+                                               rotation=150.0),
+        },
+        "sheen": {
+            "sheen_wool_red_5": S(rho_d=(0.35, 0.06, 0.05), rho_sheen=(0.45, 0.30, 0.28), sheen_roughness=0.6,
+                                  rho_s=0.05, f0=0.04, alpha_x=0.3, alpha_y=0.6, rotation=5.0),
+            "sheen_cotton_jersey_40": S(rho_d=(0.40, 0.40, 0.42), rho_sheen=0.25, sheen_roughness=0.8, rho_s=0.10,
+                                        f0=0.04, alpha_x=0.15, alpha_y=0.5, rotation=40.0),
+            "sheen_satin_backed_velvet_85": S(rho_d=(0.05, 0.02, 0.15), rho_sheen=(0.55, 0.35, 0.65),
+                                              sheen_roughness=0.3, rho_s=0.2, f0=0.05, alpha_x=0.05, alpha_y=0.25,
+                                              rotation=85.0),
+            "sheen_microfibre_grey_130": S(rho_d=0.25, rho_sheen=0.4, sheen_roughness=0.2, rho_s=0.1, f0=0.04,
+                                           alpha_x=0.2, alpha_y=0.35, rotation=130.0),
+            "sheen_felt_green_170": S(rho_d=(0.10, 0.30, 0.12), rho_sheen=(0.20, 0.35, 0.20), sheen_roughness=1.0,
+                                      rho_s=0.03, f0=0.04, alpha_x=0.4, alpha_y=0.7, rotation=170.0),
         },
     }

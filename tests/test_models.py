@@ -10,14 +10,14 @@ from brdf_slices.core import models
 from brdf_slices.core.brdf import UTIA_GRID, Grid, to_cartesian
 from brdf_slices.core.errors import BRDFSlicesError
 from brdf_slices.core.models import (GGX, AshikhminShirley, Fabric, Fibre, KajiyaKay, Lafortune, LayeredPaint,
-                                     RetroReflector, Velvet, Ward, WovenCloth)
+                                     Principled, RetroReflector, Sheen, Velvet, Ward, WovenCloth)
 
 DEMO = models.demo_materials()
 FAMILIES = models.generality_families()
 ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_default=AshikhminShirley(),
            fabric_default=Fabric(), fibre_default=Fibre(), retro_default=RetroReflector(), paint_default=LayeredPaint(),
            woven_default=WovenCloth(), velvet_default=Velvet(), ggx_default=GGX(), kajiya_default=KajiyaKay(),
-           lafortune_default=Lafortune(),
+           lafortune_default=Lafortune(), principled_default=Principled(), sheen_default=Sheen(),
            **{name: m for family in FAMILIES.values() for name, m in family.items()})
 
 
@@ -115,6 +115,12 @@ def test_albedo_vectorised_over_directions():
     Lafortune(rho_d=0, rho_1=1, c_1=(-1, -1, 1), exponent_1=0.2),
     Lafortune(rho_d=0, rho_1=0.5, c_1=(-3, 0.1, 0.2), exponent_1=1, rho_2=0.5, c_2=(1, 1, 1), exponent_2=0.5),
     Lafortune(rho_d=0, rho_1=1, c_1=(-1, -0.05, 1), exponent_1=500, rotation=70),
+    Principled(base_color=0.5, roughness=1.0, anisotropic=1.0, sheen=1.0, sheen_tint=0.0),
+    Principled(base_color=1.0, metallic=1.0, roughness=0.15, anisotropic=1.0, rotation=60),
+    Principled(base_color=0.4, specular=1.0, roughness=0.6, clearcoat=1.0, clearcoat_gloss=1.0),
+    Sheen(rho_d=0, rho_sheen=1 / models._sheen_albedo(1.0), sheen_roughness=1.0, rho_s=0),
+    Sheen(rho_d=0, rho_sheen=0.7, sheen_roughness=0.1, rho_s=0.05),
+    Sheen(rho_d=0, rho_sheen=0, rho_s=1, f0=1, alpha_x=0.02, alpha_y=1.0, rotation=20),
 ], ids=repr)
 def test_energy_bound_extreme_parameters(model):
     albedo_within_bound(model, to_cartesian(np.radians([0, 45, 75, 89]), 0.4))
@@ -249,6 +255,99 @@ def test_ggx_hand_value_and_tails():
     assert bare.evaluate(n, far)[0] / bare.evaluate(n, n)[0] > 100 * ward.evaluate(n, far)[0] / ward.evaluate(n, n)[0]
 
 
+def test_principled_hand_values():
+    """Burley 2012 (appendix) by hand: at normal light and view FL = FV = FH = 0, so f = (1 − m) C/π
+    + Cspec0 / (4π αx αy) + 0.25 c · 0.04 GTR1(1) / 4; in the mirror configuration at 60° along the
+    axis (h = n, cos θd = ½) every Schlick weight is 1/32; at retro-reflection cos θd = 1 and
+    Fd90 = 0.5 + 2r."""
+    p = Principled(base_color=(0.5, 0.2, 0.1), metallic=0.3, specular=0.6, specular_tint=0.4, roughness=0.5,
+                   anisotropic=0.6, sheen=0.8, sheen_tint=0.7, clearcoat=0.5, clearcoat_gloss=0.4, rotation=25.0)
+    c = np.array(p.base_color)
+    tint = c / (0.3 * 0.5 + 0.6 * 0.2 + 0.1 * 0.1)
+    spec0 = 0.7 * 0.08 * 0.6 * (0.6 + 0.4 * tint) + 0.3 * c
+    aspect = math.sqrt(1 - 0.9 * 0.6)
+    ax, ay = 0.25 / aspect, 0.25 * aspect
+    a2 = (0.1 - 0.099 * 0.4) ** 2
+    gtr1 = lambda x: (a2 - 1) / (math.pi * math.log(a2) * (1 + (a2 - 1) * x * x))
+    n = np.array([0.0, 0.0, 1.0])
+    expected = 0.7 * c / np.pi + spec0 / (4 * np.pi * ax * ay) + 0.25 * 0.5 * 0.04 * gtr1(1.0) / 4
+    np.testing.assert_allclose(p.evaluate(n, n), expected, rtol=1e-13)
+    s60, w = math.sin(math.radians(60)), 1 / 32
+    wi, wv = to_cartesian(math.radians(60), math.radians(25)), to_cartesian(math.radians(60), math.radians(205))
+    g = lambda a_u, a_v, u, v: 1 / (0.5 + math.sqrt((a_u * u) ** 2 + (a_v * v) ** 2 + 0.25))  # cos θ = ½
+    diffuse = c / np.pi * (1 + (2 * 0.5 * 0.25 - 0.5) * w) ** 2
+    sheen = 0.8 * (0.3 + 0.7 * tint) * w
+    spec = g(ax, ay, s60, 0) ** 2 / (np.pi * ax * ay) * (spec0 + (1 - spec0) * w)
+    coat = 0.25 * 0.5 * gtr1(1.0) * (0.04 + 0.96 * w) * g(0.25, 0.25, s60, 0) ** 2
+    np.testing.assert_allclose(p.evaluate(wi, wv), 0.7 * (diffuse + sheen) + spec + coat, rtol=1e-13)
+    diffuse = c / np.pi * (1 + (0.5 + 2 * 0.5 - 1) * w) ** 2
+    spec = g(ax, ay, s60, 0) ** 2 / (np.pi * ax * ay * (s60 ** 2 / ax ** 2 + 0.25) ** 2) * spec0
+    coat = 0.25 * 0.5 * gtr1(0.5) * 0.04 * g(0.25, 0.25, s60, 0) ** 2
+    np.testing.assert_allclose(p.evaluate(wi, wi), 0.7 * diffuse + spec + coat, rtol=1e-13)
+
+
+def test_principled_anisotropy_and_rotation():
+    """anisotropic = 0 is isotropic; otherwise the highlight is longer along the axis (αx > αy), and
+    the rotation turns the material."""
+    rng = np.random.default_rng(7)
+    wi, wv = random_directions(rng, 1000), random_directions(rng, 1000)
+    iso = Principled(base_color=0.3, roughness=0.4, clearcoat=0.5, rotation=30.0)
+    np.testing.assert_allclose(iso.evaluate(rotate_z(wi, 50), rotate_z(wv, 50)), iso.evaluate(wi, wv), rtol=1e-12)
+    brushed = Principled(base_color=0.9, metallic=1.0, roughness=0.3, anisotropic=0.9, rotation=30.0)
+    n, tilt = np.array([0.0, 0.0, 1.0]), lambda deg: to_cartesian(math.radians(30), math.radians(deg))
+    assert brushed.evaluate(n, tilt(30))[0] > 10 * brushed.evaluate(n, tilt(120))[0]
+    turned = Principled(**{**vars(brushed), "rotation": 65.0})
+    np.testing.assert_allclose(turned.evaluate(rotate_z(wi, 35), rotate_z(wv, 35)), brushed.evaluate(wi, wv),
+                               rtol=1e-12)
+
+
+def test_principled_albedo_estimate():
+    """The constructor's estimate is the albedo at its directions and rejects Burley's diffuse where
+    it gains energy (white, rough); the estimate is at least the albedo at the energy test's directions."""
+    with pytest.raises(BRDFSlicesError, match="albedo reaches"):
+        Principled(base_color=1.0, roughness=1.0)
+    for model in FAMILIES["principled"].values():
+        albedo = models.directional_albedo(model, ENERGY_DIRECTIONS, *COARSE)
+        assert albedo.max() <= models._estimated_max_albedo(model) + 1e-3 <= 1.0 + 2e-3
+
+
+def test_sheen_hand_value_and_charlie_normalised():
+    """Estevez & Kulla: ∫ D cos θh dωh = 1; at retro-reflection 60° along the fibres h = ωi, so
+    D = (2 + 1/r) sin^(1/r) 60° / (2π), the visibility is 1/(4 (½ + ½ − ¼)) = 1/3, and the GGX lobe
+    has F = F0 and G2 = 1/(1 + 2Λ)."""
+    h, weights = hemisphere_quadrature()
+    for r in (0.1, 0.5, 1.0):
+        assert np.sum(models._charlie(h[..., 2], r) * h[..., 2] * weights) == pytest.approx(1.0, rel=1e-9)
+    s = Sheen(rho_d=(0.2, 0.1, 0.0), rho_sheen=(0.4, 0.3, 0.2), sheen_roughness=0.4, rho_s=(0.1, 0.2, 0.1),
+              f0=(0.05, 0.5, 1.0), alpha_x=0.2, alpha_y=0.5, rotation=15.0)
+    w = to_cartesian(math.radians(60), math.radians(15))
+    s60, t60 = math.sin(math.radians(60)), math.tan(math.radians(60))
+    sheen = (2 + 2.5) / (2 * math.pi) * s60 ** 2.5 / 3
+    d = 1 / (math.pi * 0.2 * 0.5 * (s60 ** 2 / 0.04 + 0.25) ** 2)
+    g2 = 1 / (1 + (math.sqrt(1 + 0.04 * t60 ** 2) - 1))
+    expected = np.array(s.rho_d) / np.pi + np.array(s.rho_sheen) * sheen + np.array(s.rho_s) * np.array(s.f0) * d * g2
+    np.testing.assert_allclose(s.evaluate(w, w), expected, rtol=1e-13)
+    assert s.evaluate(np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]))[0] == pytest.approx(
+        0.2 / np.pi + 0.1 * 0.05 / (4 * np.pi * 0.2 * 0.5), rel=1e-13)  # h = n: no sheen
+
+
+def test_sheen_albedo_bound_is_the_supremum():
+    """A(r) (the sheen's albedo at grazing light) bounds the albedo at every incidence (it rises
+    towards grazing) and agrees with finer quadrature."""
+    lobe = type("Lobe", (), {"evaluate": staticmethod(lambda a, b: models._sheen_lobe(a, b, 0.3)[..., None])})
+    albedo = models.directional_albedo(lobe, to_cartesian(np.radians([0, 30, 60, 80, 89, 89.9]), 0.0), *COARSE)[:, 0]
+    assert np.all(np.diff(albedo) > 0) and albedo[-1] <= models._sheen_albedo(0.3)
+    grazing = models.directional_albedo(lobe, to_cartesian(math.radians(89.999), 0.0), *FINE)[0]
+    assert models._sheen_albedo(0.3) == pytest.approx(grazing, rel=2e-3)
+    model = Sheen(rho_d=0.3, rho_sheen=0.5, sheen_roughness=0.3, rho_s=0.2, alpha_x=0.1, alpha_y=0.3, rotation=90)
+    swapped = Sheen(rho_d=0.3, rho_sheen=0.5, sheen_roughness=0.3, rho_s=0.2, alpha_x=0.3, alpha_y=0.1)
+    rng = np.random.default_rng(8)
+    wi, wv = random_directions(rng, 500), random_directions(rng, 500)
+    np.testing.assert_allclose(model.evaluate(wi, wv), swapped.evaluate(wi, wv), rtol=1e-12)
+    with pytest.raises(BRDFSlicesError, match="Sheen: the reflectances sum"):
+        Sheen(rho_d=0.3, rho_sheen=0.6, sheen_roughness=0.3, rho_s=0.2)
+
+
 def test_ward_hand_values():
     ward = Ward(rho_d=(0.2, 0.1, 0.05), rho_s=(0.3, 0.4, 0.5), alpha_x=0.15, alpha_y=0.4, rotation=23)
     n = np.array([0.0, 0.0, 1.0])
@@ -341,7 +440,8 @@ def test_layered_paint_hand_value_at_normal():
 
 
 def test_generality_families():
-    assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune"}
+    assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune", "principled",
+                             "sheen"}
     names = [n for family in FAMILIES.values() for n in family]
     assert len(names) == len(set(names)) >= 10 and not set(names) & set(DEMO)
     assert all(len(family) >= 4 for family in FAMILIES.values())
@@ -353,6 +453,8 @@ def test_generality_families():
     assert {type(m) for m in FAMILIES["ggx"].values()} == {GGX}
     assert {type(m) for m in FAMILIES["kajiya"].values()} == {KajiyaKay}
     assert {type(m) for m in FAMILIES["lafortune"].values()} == {Lafortune}
+    assert {type(m) for m in FAMILIES["principled"].values()} == {Principled}
+    assert {type(m) for m in FAMILIES["sheen"].values()} == {Sheen}
     assert models.generality_families() == FAMILIES
 
 
@@ -504,6 +606,16 @@ def test_demo_materials():
     lambda: Lafortune(c_1=(-1, -1, 0)),
     lambda: Lafortune(c_2=(1, 1)),
     lambda: Lafortune(exponent_1=-2),
+    lambda: Principled(base_color=1.2),
+    lambda: Principled(metallic=1.5),
+    lambda: Principled(roughness=float("nan")),
+    lambda: Principled(anisotropic=-0.1),
+    lambda: Principled(rotation=float("inf")),
+    lambda: Sheen(rho_d=0.5, rho_sheen=0.5, rho_s=0.2),
+    lambda: Sheen(sheen_roughness=0),
+    lambda: Sheen(sheen_roughness=1.5),
+    lambda: Sheen(f0=1.2),
+    lambda: Sheen(alpha_y=0),
 ])
 def test_bad_parameters(make):
     with pytest.raises(BRDFSlicesError):

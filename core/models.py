@@ -9,7 +9,8 @@ the model's anisotropy axis about the normal, counter-clockwise from the tangent
 
 All models are reciprocal, f(wi, wv) = f(wv, wi), and energy bounded: the directional
 albedo ∫ f(wi, wv) cos θv dωv is at most 1 for every wi (checked by
-:func:`directional_albedo` in the tests).
+:func:`directional_albedo` in the tests).  :class:`Principled` is not bounded by construction
+(Burley's diffuse gains energy at grazing light): its constructor estimates the albedo.
 
 :func:`tabulate` evaluates a model on a :class:`~.brdf.Grid`; :func:`demo_materials` is the
 varied, deterministic set used for evaluation and tuning; :func:`demo_fabric` the default
@@ -41,6 +42,13 @@ References
   and shading", GDC 2004: :class:`KajiyaKay`.
 - E. P. F. Lafortune, S.-C. Foo, K. E. Torrance, D. P. Greenberg, "Non-linear approximation of
   reflectance functions", SIGGRAPH 1997 (generalised cosine lobes): :class:`Lafortune`.
+- B. Burley, "Physically-based shading at Disney", SIGGRAPH 2012 course "Practical physically
+  based shading in film and game production", §5 and the appendix (the ``disney.brdf`` of the
+  BRDF Explorer): :class:`Principled`.
+- Estevez & Kulla (above) for the "Charlie" distribution about the normal, with the velvet
+  visibility 1/(4 (cos θi + cos θv − cos θi cos θv)) after Ashikhmin as used by D. Neubelt and
+  M. Pettineo, "Crafting a next-gen material pipeline for The Order: 1886", SIGGRAPH 2013 course:
+  :class:`Sheen`.
 """
 
 import math
@@ -771,23 +779,19 @@ def _unit_interval(obj, names):
         _set(obj, name, value)
 
 
-# incidence directions of Principled's albedo estimate: θi 0°–89° at 0°, 45° and 90° from the axis
-_ALBEDO_DIRECTIONS = np.radians([0.0, 45.0, 70.0, 85.0, 89.0])
+_ALBEDO_CACHE = {}
 
 
 def _estimated_max_albedo(model):
     """The largest directional albedo of ``model`` (all channels) at θi 0°, 45°, 70°, 85°, 89° and
     φi 0°, 45°, 90° from its axis, by :func:`directional_albedo` with 48 × 96 half vectors (within
-    0.4 % of 128 × 256 on the models here); cached per parameter set."""
-    key = tuple(sorted(model_parameters(model).items()))
-    if key not in _ALBEDO_CACHE:
+    0.4 % of 128 × 256 on the models here); cached per parameter set (the frozen model)."""
+    if model not in _ALBEDO_CACHE:
+        theta = np.radians([0.0, 45.0, 70.0, 85.0, 89.0])
         phi = np.radians(model.rotation + np.array([0.0, 45.0, 90.0]))
-        wi = to_cartesian(_ALBEDO_DIRECTIONS[:, None], phi[None, :]).reshape(-1, 3)
-        _ALBEDO_CACHE[key] = float(directional_albedo(model, wi, 48, 96).max())
-    return _ALBEDO_CACHE[key]
-
-
-_ALBEDO_CACHE = {}
+        wi = to_cartesian(theta[:, None], phi[None, :]).reshape(-1, 3)
+        _ALBEDO_CACHE[model] = float(directional_albedo(model, wi, 48, 96).max())
+    return _ALBEDO_CACHE[model]
 
 
 @dataclass(frozen=True)
@@ -798,11 +802,11 @@ class Principled:
     With C the base colour, Ctint = C / (0.3 R + 0.6 G + 0.1 B), the Schlick weights
     FL = (1 − cos θi)⁵, FV = (1 − cos θv)⁵, FH = (1 − cos θd)⁵ (cos θd = h·ωi) and r the roughness:
 
-        diffuse  = C/π (1 + (Fd90 − 1) FL)(1 + (Fd90 − 1) FV),   Fd90 = 0.5 + 2 r cos²θd     (§5.3)
-        sheen    = s · mix(1, Ctint, sheen_tint) · FH                                          (§5.7)
-        specular = Ds Gs F:  Ds = 1 / (π αx αy (hu²/αx² + hv²/αy² + hz²)²)  (GTR2, §5.4, app. B),
+        diffuse  = C/π (1 + (Fd90 − 1) FL)(1 + (Fd90 − 1) FV),   Fd90 = 0.5 + 2 r cos²θd
+        sheen    = s · mix(1, Ctint, sheen_tint) · FH
+        specular = Ds Gs F:  Ds = 1 / (π αx αy (hu²/αx² + hv²/αy² + hz²)²)  (GTR2),
                    αx = max(0.001, r²/a), αy = max(0.001, r² a), a = √(1 − 0.9 anisotropic),
-                   Gs = G(ωi) G(ωv) (:func:`_smith_g`, §5.6), F = mix(Cspec0, 1, FH) (§5.5),
+                   Gs = G(ωi) G(ωv) (:func:`_smith_g`), F = mix(Cspec0, 1, FH),
                    Cspec0 = mix(0.08 specular · mix(1, Ctint, specular_tint), C, metallic)
         coat     = 0.25 c · GTR1(h·n; mix(0.1, 0.001, gloss)) · mix(0.04, 1, FH) · Gr,
                    GTR1(x; α) = (α² − 1) / (π ln α² (1 + (α² − 1) x²)), Gr as Gs with α = 0.25
@@ -892,6 +896,16 @@ def _sheen_lobe(wi, wv, roughness):
     return np.where(above, _charlie(hz, roughness) * visibility, 0.0)
 
 
+@dataclass(frozen=True)
+class _SheenLobe:
+    """:func:`_sheen_lobe` alone as a one-channel model (for :func:`directional_albedo`)."""
+
+    roughness: float
+
+    def evaluate(self, wi, wv):
+        return _sheen_lobe(wi, wv, self.roughness)[..., None]
+
+
 _SHEEN_ALBEDO = {}
 
 
@@ -901,8 +915,8 @@ def _sheen_albedo(roughness):
     r = 0.1), by :func:`directional_albedo` with 48 × 96 half vectors (within 0.05 % of 256 × 512);
     cached per roughness."""
     if roughness not in _SHEEN_ALBEDO:
-        lobe = type("SheenLobe", (), {"evaluate": staticmethod(lambda a, b: _sheen_lobe(a, b, roughness)[..., None])})
-        _SHEEN_ALBEDO[roughness] = float(directional_albedo(lobe, to_cartesian(math.radians(89.999), 0.0), 48, 96)[0])
+        grazing = to_cartesian(math.radians(89.999), 0.0)
+        _SHEEN_ALBEDO[roughness] = float(directional_albedo(_SheenLobe(roughness), grazing, 48, 96)[0])
     return _SHEEN_ALBEDO[roughness]
 
 

@@ -334,7 +334,7 @@ def test_sheen_hand_value_and_charlie_normalised():
 def test_sheen_albedo_bound_is_the_supremum():
     """A(r) (the sheen's albedo at grazing light) bounds the albedo at every incidence (it rises
     towards grazing) and agrees with finer quadrature."""
-    lobe = type("Lobe", (), {"evaluate": staticmethod(lambda a, b: models._sheen_lobe(a, b, 0.3)[..., None])})
+    lobe = models._SheenLobe(0.3)
     albedo = models.directional_albedo(lobe, to_cartesian(np.radians([0, 30, 60, 80, 89, 89.9]), 0.0), *COARSE)[:, 0]
     assert np.all(np.diff(albedo) > 0) and albedo[-1] <= models._sheen_albedo(0.3)
     grazing = models.directional_albedo(lobe, to_cartesian(math.radians(89.999), 0.0), *FINE)[0]

@@ -256,7 +256,7 @@ class HalfVectorOperator:
         """
         # (at θi = 0 or θv = 0 a configuration may be its own reflection under another grid φ:
         # its tied samples would swap, so no reflection there)
-        turned, back, searched, via, again, images = self._orbits(equal is not None, theta_i > 0 and theta_v > 0)
+        searched = self._orbits(equal is not None, theta_i > 0 and theta_v > 0)[2]
         phi_i, phi_v, skip = az.phi_i[searched], az.phi_v[searched], np.full(searched.size, -1)
         if loo is not None:  # the leave-one-slice-out points ride along (same elevations)
             phi_i, phi_v, skip = (np.concatenate([x, y]) for x, y in zip((phi_i, phi_v, skip), loo[:3]))
@@ -266,21 +266,40 @@ class HalfVectorOperator:
         if loo is not None:
             key = (int(np.argmin(np.abs(self._t - theta_i))), int(np.argmin(np.abs(self._t - theta_v))))
             self._loo[key] = self._split_loo(*key, loo[3], idx[searched.size:], w[searched.size:])
-        if images:  # own point q reads searched point again[q]: one gather for both steps
-            idx, w = idx[again[back]], w[again[back]]
-            for k, samples in enumerate(images, start=1):
-                moved = (via == k)[back]
-                idx[moved] = samples[idx[moved]]
-        else:
-            idx, w = idx[back], w[back]
-        if turned is not None:
-            idx[turned] = self._half_turn[0][idx[turned]]
+        # point p reads searched point src[p] through the sample map maps[code[p]] (its reflection
+        # image, then the half turn): one gather of the rows, one of their sample numbers
+        # (in the (K, points) layout SparseRows keeps: no transposes of the whole subspace)
+        src, code, maps = self._orbit_maps(equal is not None, theta_i > 0 and theta_v > 0)
+        w = np.take(np.ascontiguousarray(w[:searched.size].T), src, axis=1).T
+        idx = np.take(np.ascontiguousarray(idx[:searched.size].T), src, axis=1)
+        if maps is not None:
+            idx += code * self.n_samples
+            idx = np.take(maps, idx)
+        idx = idx.T
         if geom is not None:  # measured samples read themselves (long slices are searched at a stride)
             key = geom.key(False)
             if key not in self._hits:
                 self._hits[key] = sample_hits(geom, az)
             idx, w = exact_samples(geom, az, idx, w, geom.sample_index, self._hits[key])
         return idx, w
+
+    def _orbit_maps(self, mirror, reflect):
+        """(src, code, maps) of :meth:`_orbits`, cached: grid point p reads searched row src[p]
+        through the sample map maps[code[p] · N:(code[p] + 1) · N] (None: all the identity)."""
+        key = ("maps", mirror, reflect)
+        if key not in self._orbit_cache:
+            turned, back, searched, via, again, images = self._orbits(mirror, reflect)
+            src = again[back] if images else back
+            first = np.zeros(back.size, dtype=np.intp) if not images else via[back]
+            turn = np.zeros(back.size, dtype=bool) if turned is None else turned
+            ident = np.arange(self.n_samples)
+            table = [ident] + list(images)
+            if turned is not None:
+                table += [self._half_turn[0][m] for m in table]
+            code = first + turn * (len(images) + 1)
+            maps = None if len(table) == 1 else np.concatenate(table)
+            self._orbit_cache[key] = (src, code, maps)
+        return self._orbit_cache[key]
 
     def _orbits(self, mirror, reflect):
         """How :meth:`_block_rows` reads a subspace from the points it searches (the same for

@@ -3,7 +3,10 @@
 The seeded mutation loop of ``fuzz_harness.py`` runs in subprocesses (two at a time, one target
 each) with an address-space limit, so a crash, a hang or an allocation sized by a hostile header
 shows up as a failure of that target instead of taking pytest down.  BRDF_SLICES_FUZZ_N sets the
-inputs per target (default 5,000; ``benchmarks/fuzz.py`` runs longer campaigns).
+inputs per target (default 5,000; ``benchmarks/fuzz.py`` runs longer campaigns).  On numpy 1 (the
+Blender 4.5 compatibility run, there for numpy 1.26) the default is the first 1,000 of the same
+seeded inputs: every target and mutation again under numpy 1's casting and overflow rules, at a
+fifth of the cost (~40 CPU-s less).
 
 Failures located in files of other owners are listed in KNOWN_ELSEWHERE (reported, with
 reproducers, in docs/robustness.md): a target whose only failures are there is marked xfail with
@@ -30,7 +33,8 @@ from brdf_slices.core.formats import exr, measurement_io, utia  # noqa: E402
 from brdf_slices.core.errors import BRDFSlicesError  # noqa: E402
 from brdf_slices.operators import storage  # noqa: E402
 
-N_INPUTS = int(os.environ.get("BRDF_SLICES_FUZZ_N", "5000"))
+NUMPY_1 = np.lib.NumpyVersion(np.__version__) < "2.0.0"
+N_INPUTS = int(os.environ.get("BRDF_SLICES_FUZZ_N", "1000" if NUMPY_1 else "5000"))
 MEMORY_MB = 400           # address space allowed above a worker's start-up size (per input: bounded memory)
 TIME_LIMIT = 2.0          # seconds per input
 WORKERS = 2

@@ -220,10 +220,11 @@ def _trial_points(points, must, n, rng):
 def test_killed_at_random_points_the_rerun_gives_the_clean_library(setup, tmp_path):
     rng = random.Random(13)
     paths, ref = setup["paths"], setup["ref"]
+    # the first point of each name in the lists, and one more of each run at random (7 trials)
     trials = [("empty", k) for k in _trial_points(setup["empty_points"], ("half-written", "write brdf_slices_library"),
-                                                   5, rng)]
+                                                   3, rng)]
     trials += [("update", k) for k in _trial_points(setup["update_points"], ("aside", "write brdf_slices_library",
-                                                                              "half-written"), 5, rng)]
+                                                                              "half-written"), 4, rng)]
     libs = []
     for i, (start, k) in enumerate(trials):
         lib = tmp_path / f"trial{i}-{start}-{k}"

@@ -525,12 +525,13 @@ class HalfVectorOperator:
                 exclude[key][self._alt_rows["front"][key] - starts[key]] = True
         return keys, exclude
 
-    def _apply_plan(self, chosen, orbit, keys, exclude):
+    def _apply_plan(self, chosen, orbit, keys, exclude, n_c):
         """How the kept apply reads the table for these choices (cached): the representatives of
         the rows still read (:meth:`.operator.OrbitRows.restrict`: not those of points the front
         rule replaces whole), their count of value rows, each table point's row of the values
-        (the rule's readings, then the rows, then the blends) and the blends' (row, reading, mix)."""
-        key = (chosen, frozenset(keys), frozenset(exclude))
+        (the rule's readings, then the rows, then the blends) and the blends' (row, reading, mix,
+        1 − mix), the shares per channel (``n_c``)."""
+        key = (chosen, frozenset(keys), frozenset(exclude), n_c)
         plan = self._plans.get(key)
         if plan is None:
             src, at, mirror, mix = self._front.selection(keys, exclude)
@@ -541,7 +542,8 @@ class HalfVectorOperator:
             n_rows, n_v = n_reps * orbit.perms.shape[0], self._front.n_values
             source += n_v
             part = ~whole
-            taper = (source[at[part]], src[part], mix[part, None])
+            share = np.repeat(mix[part, None], n_c, axis=1)   # per value (no broadcast over a short axis)
+            taper = (source[at[part]], src[part], share, 1.0 - share)
             source[at[whole]] = source[mirror[whole]] = src[whole]
             source[at[part]] = source[mirror[part]] = n_v + n_rows + np.arange(part.sum())
             plan = self._plans[key] = (groups, n_rows, source, taper)
@@ -574,12 +576,15 @@ class HalfVectorOperator:
             values = np.empty((n_v + orbit.n_reps * orbit.perms.shape[0] + self._front.n_taper, n_c))
             self._front.values_into(samples_c, values[:n_v])
             keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, values[:n_v]))
-            groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude)
+            groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude, n_c)
             orbit.values(samples_c, values[n_v:n_v + n_rows], groups)
             if taper[0].size:   # mix · rule + (1 − mix) · rows
                 blend = values[n_v + n_rows:n_v + n_rows + taper[0].size]
-                np.multiply(np.take(values, taper[0], axis=0), 1.0 - taper[2], out=blend)
-                blend += np.take(values, taper[1], axis=0) * taper[2]
+                np.take(values, taper[0], axis=0, out=blend)
+                blend *= taper[3]
+                rule = np.take(values, taper[1], axis=0)
+                rule *= taper[2]
+                blend += rule
             return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
         keys, exclude = self._front_choice(rules, self._front.accepted(samples_c))
         out = np.empty((n_c,) + self.grid.shape)

@@ -2,9 +2,9 @@
 
 * UTIA grid (θ 0..75° step 15°, φ step 7.5°), α = β = 180°: ``prepare_ms`` is building the
   operator of each method for a new geometry (cache cleared), ``apply_ms`` applying it to one
-  material's samples (the fastest of repeated runs, wall and CPU time; targets ≤ 100 ms and
-  ≤ 1 ms); ``variants``: methods with other parameters (``VARIANTS``: ``halfvector`` without issue
-  12's front rule).
+  material's samples (the fastest of ``PREPARE_REPEAT`` (fewer for a small ``--repeat``) and of
+  ``--repeat`` runs, wall and CPU time; targets ≤ 100 ms and ≤ 1 ms); ``variants``: methods with
+  other parameters (``VARIANTS``: ``halfvector`` without issue 12's front rule).
 * A fine grid (θ 0..75° step 5°, φ step 1°): one full reconstruction with the default method
   from scratch (``seconds``, target ≤ 10 s; wall and CPU time, the CPU time summing the
   threads that search subspaces) and the peak traced memory of a second one (``peak_mb``,
@@ -27,6 +27,7 @@ from ..core.slices import measurement_plan, simulate
 from .evaluate import write_json
 
 FINE_GRID = Grid.regular(5.0, 1.0, 75.0)
+PREPARE_REPEAT = 10   # prepares timed per method at the default --repeat (the fastest counts)
 # rows timed beside the methods: (label, method, parameters)
 VARIANTS = (("halfvector, front_ratio=0", "halfvector", {"front_ratio": 0.0}),)
 
@@ -65,7 +66,8 @@ def utia_figures(repeat):
         fig = {}
         # a new geometry: the cache is cleared before each timed prepare (freeing the former
         # operator is not the new one's work)
-        fig["prepare_ms"], fig["prepare_cpu_ms"] = best_ms(lambda: prepare(m, method, **params), 5, clear_cache)
+        fig["prepare_ms"], fig["prepare_cpu_ms"] = best_ms(lambda: prepare(m, method, **params),
+                                                           max(3, min(PREPARE_REPEAT, repeat // 5)), clear_cache)
         op = prepare(m, method, **params)
         apply = (lambda: op.apply(samples, m)) if method == "auto" else (lambda: op.apply(samples))
         apply()

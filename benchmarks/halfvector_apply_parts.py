@@ -1,0 +1,90 @@
+"""Where the default method's time goes on the UTIA plan (α = β = 180°, the bench's demo fabric):
+prepare with and without issue 12's front rule, and the kept apply step by step, the fastest of
+``--repeat`` runs each (milliseconds, wall and CPU; the cores are shared, so the fastest run is
+the one the other jobs disturbed least; the steps in wall time).
+
+Run: ``nice .venv/bin/python benchmarks/halfvector_apply_parts.py [--repeat 300]`` (about 20 s).
+The steps are those of ``HalfVectorOperator.apply`` with kept rows, in order: choosing the rules,
+the front rule's readings (one gather of the turned rigid samples, the lobe rows, the D rows, the
+factor), its evidence, the rows' representatives still read, the taper blends and the table gather.
+"""
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+from brdf_slices.core import models
+from brdf_slices.core.reconstruct import clear_cache, prepare
+from brdf_slices.core.reconstruct.operator import channel_major
+from brdf_slices.core.slices import simulate
+
+
+def fastest(fn, repeat, setup=None):
+    """Wall and CPU milliseconds of the fastest of ``repeat`` calls."""
+    times = []
+    for _ in range(repeat):
+        if setup is not None:
+            setup()
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        times.append((time.perf_counter() - t0, time.process_time() - c0))
+    return tuple(1e3 * np.min(times, axis=0))
+
+
+def apply_steps(op, samples):
+    """Milliseconds of each step of one kept apply (the operator's own code, step by step)."""
+    marks = [time.perf_counter()]
+    samples_t = channel_major(samples, op.n_samples)
+    chosen = op.choices(samples_t.T)
+    rules, samples_c, n_c = dict(chosen), np.ascontiguousarray(samples_t.T), samples_t.shape[0]
+    marks.append(time.perf_counter())
+    orbit, n_v = op.orbit_rows(chosen), op._front.n_values
+    values = np.empty((n_v + orbit.n_reps * orbit.perms.shape[0] + op._front.n_taper, n_c))
+    op._front.values_into(samples_c, values[:n_v])
+    marks.append(time.perf_counter())
+    keys, exclude = op._front_choice(rules, op._front.accepted(samples_c, values[:n_v]))
+    groups, n_rows, source, taper = op._apply_plan(chosen, orbit, keys, exclude, n_c)
+    marks.append(time.perf_counter())
+    orbit.values(samples_c, values[n_v:n_v + n_rows], groups)
+    marks.append(time.perf_counter())
+    blend = values[n_v + n_rows:n_v + n_rows + taper[0].size]
+    np.take(values, taper[0], axis=0, out=blend)
+    blend *= taper[3]
+    rule = np.take(values, taper[1], axis=0)
+    rule *= taper[2]
+    blend += rule
+    marks.append(time.perf_counter())
+    np.take(values, source, axis=0)
+    marks.append(time.perf_counter())
+    return 1e3 * np.diff(marks), n_rows // orbit.perms.shape[0], orbit.n_reps
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeat", type=int, default=300)
+    args = parser.parse_args()
+    m = simulate(models.tabulate(models.demo_fabric()))
+    samples = m.samples()
+    print(f"UTIA plan, demo fabric, load {os.getloadavg()[0]:.1f}; fastest of {args.repeat} (prepare: of 10), "
+          "ms wall (CPU)")
+    for label, params in (("halfvector", {}), ("halfvector, front_ratio=0", {"front_ratio": 0.0})):
+        made = fastest(lambda: prepare(m, "halfvector", **params), 10, clear_cache)
+        op = prepare(m, "halfvector", **params)
+        op.apply(samples)
+        used = fastest(lambda: op.apply(samples), args.repeat)
+        print(f"{label:28s} prepare {made[0]:6.1f} ({made[1]:6.1f})   apply {used[0]:6.3f} ({used[1]:6.3f})")
+    op = prepare(m, "halfvector")
+    op.apply(samples)
+    runs = [apply_steps(op, samples) for _ in range(args.repeat)]
+    steps = np.min([r[0] for r in runs], axis=0)
+    names = ("rules chosen", "front rule readings", "its evidence", "rows' representatives",
+             "taper blends", "table gather")
+    for name, ms in zip(names, steps):
+        print(f"  {name:24s} {ms:6.3f}")
+    print(f"  {'sum of the fastest':24s} {steps.sum():6.3f}   (representatives read: {runs[0][1]} of {runs[0][2]})")
+
+
+if __name__ == "__main__":
+    main()

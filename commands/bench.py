@@ -3,8 +3,9 @@
 * UTIA grid (θ 0..75° step 15°, φ step 7.5°), α = β = 180°: ``prepare_ms`` is building the
   operator of each method for a new geometry (cache cleared), ``apply_ms`` applying it to one
   material's samples (the fastest of ``PREPARE_REPEAT`` (fewer for a small ``--repeat``) and of
-  ``--repeat`` runs, wall and CPU time; targets ≤ 100 ms and ≤ 1 ms); ``variants``: methods with
-  other parameters (``VARIANTS``: ``halfvector`` without issue 12's front rule).
+  ``--repeat`` runs, and of ``UTIA_ROUNDS`` rounds of all methods, wall and CPU time; targets
+  ≤ 100 ms and ≤ 1 ms); ``variants``: methods with other parameters (``VARIANTS``:
+  ``halfvector`` without issue 12's front rule).
 * A fine grid (θ 0..75° step 5°, φ step 1°): one full reconstruction with the default method
   from scratch (``seconds``, target ≤ 10 s; wall and CPU time, the CPU time summing the
   threads that search subspaces) and the peak traced memory of a second one (``peak_mb``,
@@ -28,6 +29,7 @@ from .evaluate import write_json
 
 FINE_GRID = Grid.regular(5.0, 1.0, 75.0)
 PREPARE_REPEAT = 10   # prepares timed per method at the default --repeat (the fastest counts)
+UTIA_ROUNDS = 2       # rounds of all methods; each figure the fastest of them
 # rows timed beside the methods: (label, method, parameters)
 VARIANTS = (("halfvector, front_ratio=0", "halfvector", {"front_ratio": 0.0}),)
 
@@ -116,8 +118,17 @@ def fine_figures():
             "grid": repr(FINE_GRID), "samples": m.n_samples}
 
 
+def fastest_rounds(rounds):
+    """Per figure the least of several rounds of :func:`utia_figures` (a burst of the other jobs on
+    the shared cores can slow every one of a method's runs in one round)."""
+    if isinstance(rounds[0], dict):
+        return {key: fastest_rounds([r[key] for r in rounds]) for key in rounds[0]}
+    return min(rounds)
+
+
 def run(args):
-    figures = {"utia": utia_figures(args.repeat), "load_average": os.getloadavg()[0]}
+    figures = {"utia": fastest_rounds([utia_figures(args.repeat) for _ in range(UTIA_ROUNDS)]),
+               "load_average": os.getloadavg()[0]}
     u = figures["utia"]
     print(f"UTIA grid (6 × 48 × 6 × 48 × 3), α = β = 180°; wall (CPU of this process), load {os.getloadavg()[0]:.1f}")
     rows = [(method, {key: u[key][method] for key in u if key != "variants"}) for method in METHODS]

@@ -255,9 +255,8 @@ def test_dask_scheduler_address_runs_the_batch_on_its_workers(lib, tmp_path):
         p = cli([lib["inputs"] / "fabric_meas.exr", lib["inputs"] / "text.exr", "-o", out,
                  "--scheduler", f"tcp://127.0.0.1:{port}"], tmp_path, "remote")
     finally:
-        for proc in reversed(procs):
+        for proc in reversed(procs):  # the worker first, while its scheduler answers (both at once: ~9 s)
             proc.terminate()
-        for proc in procs:
             try:
                 proc.wait(timeout=20)
             except subprocess.TimeoutExpired:

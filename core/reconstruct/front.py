@@ -251,10 +251,8 @@ class FrontRule:
         if evidence:   # per sample predicted: its reading's row, the sample, its subspace; the rows' rows
             stack = self._kept if together else Stack([(key, r) for key, (r, _, _) in evidence], self._turned)
             self._evidence_keys = [key for key, _ in evidence]
-            number = {key: k for k, key in enumerate(self._evidence_keys)}
-            slot = np.array([number.get(key[1] if key[0] == "evidence" else key, -1) if together else number[key]
-                             for key in stack.keys])
-            slot = np.where(np.array([key[0] == "evidence" or not together for key in stack.keys]), slot, -1)
+            number = {("evidence", key) if together else key: k for k, key in enumerate(self._evidence_keys)}
+            slot = np.array([number.get(key, -1) for key in stack.keys])   # evidence subspace of each stack key
             cls, step = np.nonzero((stack.points >= 0) & (slot[stack.key_of] >= 0)[:, None])
             key_of = np.concatenate([np.full(truth.size, k) for k, (_, (_, truth, _)) in enumerate(evidence)])
             idx, w = _padded_rows([own for _, (_, _, own) in evidence])
@@ -297,7 +295,7 @@ class FrontRule:
             return None
         az, n_p = self._op._az, self._op.grid.phi.size
         if self._turn is None:
-            base, points, steps = where, where[:, None], 1
+            base, points = where, where[:, None]
         else:
             i, j = np.divmod(where, n_p)
             u, first = np.unique((i - j) % n_p, return_index=True)
@@ -314,7 +312,6 @@ class FrontRule:
             inside = np.zeros(n_p * n_p, dtype=bool)
             inside[where] = True
             points = np.where(inside[points], points, -1)
-            steps = n_p
         usable, lobe, at_d = yield from self._classes(g, a, b, az.phi_i[base], az.phi_v[base])
         if not usable.any():
             return None

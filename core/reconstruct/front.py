@@ -209,13 +209,14 @@ class FrontRule:
         taper = np.radians(float(params["front_ratio_taper"]))
         az, t = op._az, op._t
         kept, evidence = [], []
+        room_axial = band - np.abs(wrap(az.phi_i - az.phi_v))   # (the same in every subspace)
         for a, b, _ in op.blocks:
             g = op._geoms.get((a, b))
             if g is None or t[a] == 0.0 or t[b] == 0.0 or g.diagonal is None or not self._tilt.size:
                 continue
             # the distance to the measured slices the rows read better nearby: the axial slice
             # (|φi − φv| up to the band) and any third family (e.g. the retro slice φi = φv)
-            room = band - np.abs(wrap(az.phi_i - az.phi_v))
+            room = room_axial
             for line in g.extra:
                 room = np.minimum(room, np.abs(wrap(az.phi_i - line.phi_i(az.phi_v))))
             inside = room >= -1e-9

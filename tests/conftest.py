@@ -57,6 +57,14 @@ def repo_root():
 
 
 @pytest.fixture(scope="session")
+def eevee_jobs(tmp_path_factory):
+    """The EEVEE jobs the imported test modules registered, rendered in one subprocess:
+    name -> (its output folder, its error or None) (extension_harness.run_eevee_jobs)."""
+    from extension_harness import run_eevee_jobs
+    return run_eevee_jobs(tmp_path_factory.mktemp("eevee"))
+
+
+@pytest.fixture(scope="session")
 def shared_envmaps():
     """``../shared/envmaps`` beside the repository (facts §8), or skip the test when it is absent."""
     path = REPO_ROOT.parent / "shared" / "envmaps"

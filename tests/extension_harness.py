@@ -1,11 +1,13 @@
 """Helpers for the extension tests (not a test module): build the zip once per session, make
-test data with the core, run Blender scripts in subprocesses with their own user folders."""
+test data with the core, run Blender scripts in subprocesses with their own user folders, and
+the EEVEE scenarios of the test modules in one subprocess per session."""
 
 import json
 import os
 import subprocess
 import sys
 import textwrap
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -69,6 +71,13 @@ def blender_env(user_dir, tmp_dir):
     return env
 
 
+def two_at_a_time(calls):
+    """Call the zero-argument ``calls`` (each runs one process and waits for it) two at a time, one
+    per core of the 2-core machine; returns their results in order."""
+    with ThreadPoolExecutor(2) as pool:
+        return list(pool.map(lambda call: call(), calls))
+
+
 def run_script(code, args, user_dir, tmp_dir, timeout=300):
     """Run Python ``code`` (which may import bpy) in a fresh process; it reports with
     ``result(dict)``; returns ``(dict, completed process)``."""
@@ -88,3 +97,62 @@ def run_script(code, args, user_dir, tmp_dir, timeout=300):
         raise AssertionError(f"script gave no result (exit {proc.returncode}):\n{proc.stdout[-4000:]}\n"
                              f"{proc.stderr[-4000:]}")
     return json.loads(lines[-1][len("RESULT "):]), proc
+
+
+EEVEE_JOBS = {}  # name -> (code, prepare, installs), registered by the test modules when imported
+
+EEVEE_RUNNER = r"""
+import json, sys, traceback
+import bpy
+jobs, errors = json.load(open(sys.argv[1])), {}
+for name, (code, folder, given) in jobs.items():
+    def result(d, folder=folder):
+        with open(folder + "/result.json", "w") as f:
+            json.dump(d, f, default=str)
+    try:
+        bpy.ops.wm.read_factory_settings()  # each job starts as in a fresh process
+        exec(compile(code, "<EEVEE job " + name + ">", "exec"),
+             {"__name__": "__eevee_job__", "folder": folder, "result": result, **given})
+        errors[name] = None
+    except BaseException:
+        errors[name] = traceback.format_exc()
+json.dump(errors, open(sys.argv[2], "w"))
+"""
+
+
+def eevee_job(name, code, prepare=None, installs=False):
+    """Register ``code`` to run in the session's one EEVEE process (``run_eevee_jobs``).  Its globals:
+    ``folder`` (its own, for what it writes), ``result(dict)`` (saved as ``folder/result.json``) and
+    the strings ``prepare(folder)`` returns (called in the test process just before).  A job that
+    ``installs`` the extension runs after the others (the add-on's handlers stay registered)."""
+    EEVEE_JOBS[name] = (textwrap.dedent(code), prepare, installs)
+
+
+def run_eevee_jobs(root, timeout=900):
+    """Every registered job in one subprocess with its own Blender folders: EEVEE aborts a process
+    without EGL (facts §7), and its start-up (bpy, EGL, the shaders) is paid once.  Returns
+    name -> (folder, error): the job's traceback, or why the process gave no answer, or None."""
+    root = Path(root)
+    names = sorted(EEVEE_JOBS, key=lambda name: EEVEE_JOBS[name][2])  # stable: registration order otherwise
+    folders = {name: root / name for name in names}
+    jobs = {}
+    for name in names:
+        code, prepare, _ = EEVEE_JOBS[name]
+        folders[name].mkdir(parents=True)
+        jobs[name] = (code, str(folders[name]), prepare(folders[name]) if prepare else {})
+    (root / "jobs.json").write_text(json.dumps(jobs))
+    errors = root / "errors.json"
+    (root / "tmp").mkdir()
+    proc = subprocess.run([sys.executable, "-c", EEVEE_RUNNER, str(root / "jobs.json"), str(errors)],
+                          capture_output=True, text=True, env=blender_env(root / "user", root / "tmp"),
+                          timeout=timeout, cwd=str(root / "tmp"))
+    found = json.loads(errors.read_text()) if errors.is_file() else {}
+    missing = f"the EEVEE process gave no answer (exit {proc.returncode}): {proc.stderr[-2000:]}"
+    return {name: (folders[name], found.get(name, missing)) for name in names}
+
+
+def job_result(jobs, name):
+    """The ``result`` dict of EEVEE job ``name`` (of ``run_eevee_jobs``), after asserting it ran."""
+    folder, error = jobs[name]
+    assert error is None, error
+    return json.loads((folder / "result.json").read_text())

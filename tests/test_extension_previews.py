@@ -2,12 +2,13 @@
 installed offline with ``package_install_files``, a measurement imported, and its OSL and EEVEE
 previews compared with its Cycles node-group preview (issue 10: >= 40 dB and >= 30 dB).
 
-One Blender subprocess (EEVEE aborts the process without EGL, facts §7); the tests read its result.
+Run in the session's EEVEE subprocess, after its other jobs (conftest.eevee_jobs; EEVEE aborts a
+process without EGL, facts §7); the tests read its result.
 """
 
 import pytest
 
-from extension_harness import ADDON, built_zip, make_data, run_script
+from extension_harness import ADDON, built_zip, eevee_job, job_result, make_data
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
 
@@ -15,7 +16,6 @@ SCENARIO = r"""
 import importlib, os, sys
 import numpy as np
 import bpy
-zip_path, meas_path = sys.argv[1:3]
 R = {"version": bpy.app.version_string}
 bpy.ops.wm.read_factory_settings(use_empty=True)
 R["install"] = sorted(bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
@@ -47,14 +47,18 @@ result(R)
 """.replace("ADDON", ADDON)
 
 
+def _inputs(folder):
+    return {"zip_path": built_zip(folder / "dist"), "meas_path": make_data(folder / "data")["meas_exr"]}
+
+
+eevee_job("previews", SCENARIO, prepare=_inputs, installs=True)
+
+
 @pytest.fixture(scope="module")
-def previews(tmp_path_factory):
-    root = tmp_path_factory.mktemp("previews")
-    data = make_data(root / "data")
-    R, proc = run_script(SCENARIO, [built_zip(root / "dist"), data["meas_exr"]], root / "user", root / "tmp",
-                         timeout=600)
-    assert R["install"] == ["FINISHED"], proc.stderr[-2000:]
-    assert "error" not in R, f"Blender {R['version']}: {R['error']}\n{proc.stderr[-2000:]}"
+def previews(eevee_jobs):
+    R = job_result(eevee_jobs, "previews")
+    assert R["install"] == ["FINISHED"], R
+    assert "error" not in R, f"Blender {R['version']}: {R['error']}"
     return R
 
 

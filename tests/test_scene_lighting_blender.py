@@ -6,6 +6,7 @@ Diffuse BSDF under the same light; the test scene of core/scene_render.py (a pla
 ball, sun, point light, environment) against its exact direct lighting.
 """
 
+import functools
 import math
 import os
 import subprocess
@@ -17,6 +18,7 @@ import pytest
 
 from brdf_slices.core import envmap, lut, models, scene_render as sr
 from brdf_slices.core.formats.exr import read_exr
+from extension_harness import eevee_job, two_at_a_time
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
 bpy = pytest.importorskip("bpy")
@@ -362,12 +364,9 @@ def test_operators_give_scene_lighting_and_handlers_follow(tmp_path):
 
 
 EEVEE_SCRIPT = r"""
-import sys
-import numpy as np
-import bpy
 from brdf_slices.core import envmap, lut, models, scene_render as sr
 from brdf_slices.shading import material, nodes, sync, test_scene
-folder, out = sys.argv[1:3]
+out = folder + "/eevee.exr"
 ts = sr.TestScene(size=24).with_env(envmap.load_envmap("forest").downsample(64), 0.3)
 brdf = models.tabulate(models.demo_materials()["metal_brushed_steel"], name="steel")
 lut.write_lut(folder + "/lut.exr", brdf)
@@ -378,14 +377,18 @@ test_scene.render_test_scene(scene, out, engine="eevee", samples=16)
 """
 
 
+if nodes.has_raycast():
+    eevee_job("scene_lighting", EEVEE_SCRIPT)
+
+
 @needs_raycast
-def test_eevee_against_the_scene_reference_in_subprocess(tmp_path):
+def test_eevee_against_the_scene_reference_in_subprocess(eevee_jobs):
     """EEVEE (screen-space Raycast shadows), 16 samples: the test scene with every light; the
-    estimate converges (set_engine keeps EEVEE's sub-pixel jitter, so the random numbers change)."""
-    out = tmp_path / "eevee.exr"
-    proc = subprocess.run([sys.executable, "-c", EEVEE_SCRIPT, str(tmp_path), str(out)], capture_output=True,
-                          text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    estimate converges (set_engine keeps EEVEE's sub-pixel jitter, so the random numbers change).
+    Rendered in the session's EEVEE subprocess (conftest.eevee_jobs)."""
+    folder, error = eevee_jobs["scene_lighting"]
+    assert error is None, error
+    out = folder / "eevee.exr"
     ts = sr.TestScene(size=24).with_env(envmap.load_envmap("forest").downsample(64), 0.3)
     ref, masks = sr.render_scene(models.tabulate(models.demo_materials()["metal_brushed_steel"]), ts)
     got, plane = read(out), masks["plane"]
@@ -547,18 +550,22 @@ def test_cli_render_in_a_scene_file(lambert_image, tmp_path):
     code = ("import sys; from brdf_slices import cli; sys.exit(cli.main(sys.argv[1:]))")
 
     def run(*args):
-        return subprocess.run([sys.executable, "-c", code, "render", str(src), *map(str, args)], capture_output=True,
-                              text=True, timeout=300)
+        return functools.partial(subprocess.run, [sys.executable, "-c", code, "render", str(src), *map(str, args)],
+                                 capture_output=True, text=True, timeout=300)
 
-    proc = run("-o", tmp_path / "lit.exr", "--scene", blend, "--object", "CLI Plane", "--samples", "2")
+    lit, dark, missing = two_at_a_time([  # independent processes
+        run("-o", tmp_path / "lit.exr", "--scene", blend, "--object", "CLI Plane", "--samples", "2"),
+        run("-o", tmp_path / "dark.exr", "--scene", blend_dark, "--object", "CLI Plane"),
+        run("-o", tmp_path / "x.exr", "--scene", blend, "--object", "Nothing")])
+    proc = lit
     assert proc.returncode == 0, proc.stderr[-2000:]
     np.testing.assert_allclose(read(tmp_path / "lit.exr"), 3.0 * RHO / math.pi, rtol=1e-4)
     assert ("no Raycast shader node" in proc.stderr) == (not nodes.has_raycast()), proc.stderr[-2000:]
-    proc = run("-o", tmp_path / "dark.exr", "--scene", blend_dark, "--object", "CLI Plane")
+    proc = dark
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert not read(tmp_path / "dark.exr").any()
     assert "no lights and no (or a black) world" in proc.stderr
-    proc = run("-o", tmp_path / "x.exr", "--scene", blend, "--object", "Nothing")
+    proc = missing
     assert proc.returncode == 1 and "no mesh object 'Nothing'" in proc.stderr and "CLI Plane" in proc.stderr
     assert "Traceback" not in proc.stderr and not (tmp_path / "x.exr").exists()
 

@@ -7,8 +7,6 @@ pixels within radius 0.96 (core.render.psnr).
 
 import math
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,6 +15,7 @@ from brdf_slices import cli
 from brdf_slices.core import envmap, lut, render
 from brdf_slices.core.formats.exr import read_exr
 
+from extension_harness import eevee_job
 from test_lut import ward_table
 
 pytestmark = [pytest.mark.blender, pytest.mark.compat]
@@ -55,11 +54,13 @@ def env(shared_envmaps_or_none):
     return shared_envmaps_or_none
 
 
+GRACE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared", "envmaps",
+                     "grace.hdr")
+
+
 @pytest.fixture(scope="module")
 def shared_envmaps_or_none():
-    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared", "envmaps",
-                        "grace.hdr")
-    return envmap.load_envmap(path if os.path.isfile(path) else "forest")
+    return envmap.load_envmap(GRACE if os.path.isfile(GRACE) else "forest")
 
 
 def read(path):
@@ -167,20 +168,27 @@ def test_cli_bake_render_and_reference(brdf, tmp_path):
     assert cli.main(["render", str(src), "-o", str(tmp_path / "x.exr"), "--engine", "eevee", "--shader", "osl"]) == 1
 
 
-def test_eevee_nodes_in_subprocess(brdf, env, tmp_path):
+eevee_job("shading", f"""
+    import os
+    from brdf_slices import cli
+    from brdf_slices.core import envmap, io, models
+    src = os.path.join(folder, "fabric.bin")
+    io.write_brdf(src, models.tabulate(models.demo_fabric(), name="demo_fabric"))
+    env = envmap.load_envmap({GRACE!r} if os.path.isfile({GRACE!r}) else "forest").source
+    renders = {{"front": ["--light", "front"], "left": ["--light", "left"], "env": ["--env", env, "--size", "64"]}}
+    for name, args in renders.items():
+        argv = ["render", src, "-o", os.path.join(folder, "eevee_" + name + ".exr"), "--engine", "eevee", *args]
+        assert cli.main(argv) == 0, argv
+""")
+
+
+def test_eevee_nodes_in_subprocess(brdf, env, eevee_jobs):
     """EEVEE (node group, closest filtering): suns at 128² and the environment (32 median-cut
-    lights, near EEVEE's 64 KiB uniform limit) at 64², through the CLI in a subprocess."""
-    from brdf_slices.core import io
-    src = tmp_path / "fabric.bin"
-    io.write_brdf(src, brdf)
-    outs = {light: tmp_path / f"eevee_{light}.exr" for light in ("front", "left", "env")}
-    code = ("import sys; from brdf_slices import cli; src, a, b, c, env = sys.argv[1:6]; "
-            "sys.exit(cli.main(['render', src, '-o', a, '--engine', 'eevee', '--light', 'front']) or "
-            "cli.main(['render', src, '-o', b, '--engine', 'eevee', '--light', 'left']) or "
-            "cli.main(['render', src, '-o', c, '--engine', 'eevee', '--env', env, '--size', '64']))")
-    proc = subprocess.run([sys.executable, "-c", code, str(src), *map(str, outs.values()), env.source],
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    lights, near EEVEE's 64 KiB uniform limit) at 64², through the CLI in the session's EEVEE
+    subprocess (conftest.eevee_jobs)."""
+    folder, error = eevee_jobs["shading"]
+    assert error is None, error
+    outs = {light: folder / f"eevee_{light}.exr" for light in ("front", "left", "env")}
     for light in ("front", "left"):
         value = render.psnr(read(outs[light]), render.render_preview(brdf, light=light, size=128))
         assert value >= 35.0, f"EEVEE {light}: {value:.1f} dB"

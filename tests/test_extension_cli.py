@@ -3,14 +3,14 @@
 rendered in a fresh Blender process and compared with the numpy reference renderer.  The commands
 are independent processes: a module fixture runs them two at a time and the tests read their results."""
 
+import functools
 import os
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from extension_harness import REPO, blender_env, make_data, run_script
+from extension_harness import REPO, blender_env, make_data, run_script, two_at_a_time
 
 pytestmark = pytest.mark.blender
 
@@ -112,8 +112,7 @@ def runs(data, tmp_path_factory):
     """Every command of this module, two processes at a time (each is one core's work): name -> its
     result dict (``proc``, ``out`` and for the material its LUT files and render ``R``)."""
     folders = {name: tmp_path_factory.mktemp(name) for name in JOBS}
-    with ThreadPoolExecutor(2) as pool:
-        return dict(zip(JOBS, pool.map(lambda name: JOBS[name](data, folders[name]), JOBS)))
+    return dict(zip(JOBS, two_at_a_time([functools.partial(job, data, folders[name]) for name, job in JOBS.items()])))
 
 
 def test_material_command_writes_a_blend_that_renders_like_the_reference(runs):

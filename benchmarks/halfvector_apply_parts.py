@@ -17,6 +17,7 @@ import numpy as np
 
 from brdf_slices.core import models
 from brdf_slices.core.reconstruct import clear_cache, prepare
+from brdf_slices.core.reconstruct.halfvector import blend_taper
 from brdf_slices.core.reconstruct.operator import channel_major
 from brdf_slices.core.slices import simulate
 
@@ -49,12 +50,7 @@ def apply_steps(op, samples):
     marks.append(time.perf_counter())
     orbit.values(samples_c, values[n_v:n_v + n_rows], groups)
     marks.append(time.perf_counter())
-    blend = values[n_v + n_rows:n_v + n_rows + taper[0].size]
-    np.take(values, taper[0], axis=0, out=blend)
-    blend *= taper[3]
-    rule = np.take(values, taper[1], axis=0)
-    rule *= taper[2]
-    blend += rule
+    blend_taper(values, n_v + n_rows, taper)
     marks.append(time.perf_counter())
     np.take(values, source, axis=0)
     marks.append(time.perf_counter())

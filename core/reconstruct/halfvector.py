@@ -578,13 +578,7 @@ class HalfVectorOperator:
             keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, values[:n_v]))
             groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude, n_c)
             orbit.values(samples_c, values[n_v:n_v + n_rows], groups)
-            if taper[0].size:   # mix · rule + (1 − mix) · rows
-                blend = values[n_v + n_rows:n_v + n_rows + taper[0].size]
-                np.take(values, taper[0], axis=0, out=blend)
-                blend *= taper[3]
-                rule = np.take(values, taper[1], axis=0)
-                rule *= taper[2]
-                blend += rule
+            blend_taper(values, n_v + n_rows, taper)
             return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
         keys, exclude = self._front_choice(rules, self._front.accepted(samples_c))
         out = np.empty((n_c,) + self.grid.shape)
@@ -617,6 +611,18 @@ class HalfVectorOperator:
         with ThreadPoolExecutor(STREAM_THREADS) as pool:
             list(pool.map(stream, self.blocks))
         return np.moveaxis(out, 0, -1)
+
+
+def blend_taper(values, start, taper):
+    """values[start:start + n] = mix · rule + (1 − mix) · rows at the taper points, ``taper`` of
+    :meth:`HalfVectorOperator._apply_plan` (their rows, rule readings, mix and 1 − mix)."""
+    if taper[0].size:
+        blend = values[start:start + taper[0].size]
+        np.take(values, taper[0], axis=0, out=blend)
+        blend *= taper[3]
+        rule = np.take(values, taper[1], axis=0)
+        rule *= taper[2]
+        blend += rule
 
 
 def half_turn(measurement):

@@ -262,26 +262,33 @@ class FrontRule:
                                    (idx, w[:, None, :], np.concatenate([truth for _, (_, truth, _) in evidence]), key_of))
 
     def _run(self, generators):
-        """The return values of generators of :meth:`_classes`'s requests, all read by one
-        :func:`.neighbours.rigid_nearest` call."""
-        out, pending = [None] * len(generators), []
-        for k, gen in enumerate(generators):
-            try:
-                pending.append((k, gen, next(gen)))
-            except StopIteration as stop:
-                out[k] = stop.value
-        if pending:
-            cat = lambda j: np.concatenate([request[j] for _, _, request in pending])
-            idx, w = neighbours.rigid_nearest(cat(0), cat(1), self._op._slices, cat(2), *self._shepard)
-            start = 0
-            for k, gen, request in pending:
-                n = request[2].size
+        """The return values of generators of :meth:`_classes`'s requests, each kind of request
+        (the sources of the points, their lobe readings by :func:`.neighbours.rigid_nearest`)
+        answered for all of them at once."""
+        out, pending = [None] * len(generators), [(k, gen, None) for k, gen in enumerate(generators)]
+        while pending:
+            waiting = []
+            for k, gen, answer in pending:
                 try:
-                    gen.send((idx[start:start + n], w[start:start + n]))
+                    waiting.append((k, gen, gen.send(answer)))
                 except StopIteration as stop:
                     out[k] = stop.value
-                start += n
+            pending = []
+            for kind in dict.fromkeys(request[0] for _, _, request in waiting):
+                asking = [(k, gen, request) for k, gen, (of, request) in waiting if of == kind]
+                pending += [(k, gen, answer) for (k, gen, _), answer in
+                            zip(asking, self._answer(kind, [request for _, _, request in asking]))]
         return out
+
+    def _answer(self, kind, requests):
+        """Answers to requests of one kind, computed together and split back."""
+        sizes = np.cumsum([0] + [request[0].shape[0] for request in requests])
+        cat = lambda j: np.concatenate([request[j] for request in requests])
+        if kind == "sources":
+            result = self._sources(*(cat(j) for j in range(5)))
+        else:
+            result = neighbours.rigid_nearest(cat(0), cat(1), self._op._slices, cat(2), *self._shepard)
+        return [tuple(x[c0:c1] for x in result) for c0, c1 in zip(sizes[:-1], sizes[1:])]
 
     def _block_readings(self, a, b):
         """The :class:`Readings` of the band of the subspace (a, b) (kept, or built in turn when
@@ -364,19 +371,23 @@ class FrontRule:
             return None
         return Readings(lobe, at_d, share, points, (points >= 0).astype(float)), truth, own
 
-    def _sources(self, g, a, b, phi_i, phi_v):
-        """(sources, weights) (P, S): per point the rigid slices the lobe is read from and their
-        shares (−1, 0 for none)."""
-        op, t, slices = self._op, self._op._t, self._op._slices
+    def _own(self, g):
+        """Which rigid slices are the subspace's own (not read as sources)."""
+        op = self._op
+        return np.isin(op._slices.labels[:len(op._slices.rigid)],
+                       [op._group[g.sample_index[line.samples.index[0]]] for line in g.slices])
+
+    def _sources(self, theta_i, theta_v, phi_i, phi_v, own):
+        """(sources, weights) (P, S): per point (elevations, azimuths (P,), its subspace's own rigid
+        slices (P, R)) the rigid slices the lobe is read from and their shares (−1, 0 for none)."""
+        slices = self._op._slices
         n_rigid = len(slices.rigid)
-        own = np.isin(slices.labels[:n_rigid], [op._group[g.sample_index[line.samples.index[0]]]
-                                                for line in g.slices])
-        wi, wv = to_cartesian(t[a], phi_i), to_cartesian(t[b], phi_v)
+        wi, wv = to_cartesian(theta_i, phi_i), to_cartesian(theta_v, phi_v)
         h = wi + wv
         p_tilt = np.arctan2(np.hypot(h[:, 0], h[:, 1]), h[:, 2])
         p_d = np.arccos(np.clip((wi * h).sum(-1) / np.linalg.norm(h, axis=-1), -1.0, 1.0))
-        de = np.minimum((slices.slice_ti[:n_rigid] - t[a]) ** 2 + (slices.slice_tv[:n_rigid] - t[b]) ** 2,
-                        (slices.slice_tv[:n_rigid] - t[a]) ** 2 + (slices.slice_ti[:n_rigid] - t[b]) ** 2)
+        ti, tv, a, b = slices.slice_ti[None, :n_rigid], slices.slice_tv[None, :n_rigid], theta_i[:, None], theta_v[:, None]
+        de = np.minimum((ti - a) ** 2 + (tv - b) ** 2, (tv - a) ** 2 + (ti - b) ** 2)
         score = de / self._sigma[0] ** 2 + (self._theta_d[None, :] - p_d[:, None]) ** 2 / self._sigma[1] ** 2
         diff = self._tilt[None, :] - p_tilt[:, None]
         # per point and side (swept elevation below, above) the one slice at the nearest swept
@@ -384,7 +395,7 @@ class FrontRule:
         # diagonal points D1, D2, which share φi − φv
         picks = []
         for side in ((diff <= 1e-9), (diff >= -1e-9)) if self.interpolate else (np.ones(diff.shape, bool),):
-            gap = np.where(side & ~own[None, :], np.abs(diff), np.inf)
+            gap = np.where(side & ~own, np.abs(diff), np.inf)
             level = gap.min(axis=1)
             masked = np.where(gap <= level[:, None] + 1e-6, score, np.inf)
             src = masked.argmin(axis=1)
@@ -401,10 +412,12 @@ class FrontRule:
     def _classes(self, g, a, b, phi_i, phi_v):
         """(usable, lobe rows, D rows) of points (P,): the lobe rows at the points and at their
         diagonal points D1, D2, each averaged with the mirror point's where θi = θv
-        (reciprocity), all read by :func:`.neighbours.rigid_nearest` (a generator: it yields its
-        request (ωi, ωv, slice) and is sent the rows, :func:`read_all`); the measured rows at D1,
-        D2 (and their mirrors)."""
-        sources, weights = self._sources(g, a, b, phi_i, phi_v)
+        (reciprocity), all read by :func:`.neighbours.rigid_nearest`; the measured rows at D1, D2
+        (and their mirrors).  A generator: it asks for the points' sources, then for the lobe
+        readings, and :meth:`_run` answers every subspace's requests of a kind together."""
+        t = self._op._t
+        sources, weights = yield "sources", (np.full(phi_i.size, t[a]), np.full(phi_i.size, t[b]), phi_i, phi_v,
+                                             np.broadcast_to(self._own(g), (phi_i.size, len(self._op._slices.rigid))))
         usable = (sources >= 0).any(axis=1)
         sources, weights, phi_i, phi_v = sources[usable], weights[usable], phi_i[usable], phi_v[usable]
         d_v = (TWO_PI + g.beta - np.round(wrap(phi_i - phi_v), 9)) / 2   # D1: the diagonal point with P's φi − φv
@@ -415,8 +428,7 @@ class FrontRule:
                   for p_i, p_v in ((phi_i, phi_v), (d_i[0], d_v[0]), (d_i[1], d_v[1]))
                   for k in range(sources.shape[1]) for x, y in (((p_i, p_v), (p_v, p_i)) if mirror else ((p_i, p_v),))]
         cat = lambda k: np.concatenate([piece[k] for piece in pieces])
-        t = self._op._t
-        idx, w = yield to_cartesian(t[a], cat(0)), to_cartesian(t[b], cat(1)), np.maximum(cat(2), 0)
+        idx, w = yield "lobe", (to_cartesian(t[a], cat(0)), to_cartesian(t[b], cat(1)), np.maximum(cat(2), 0))
         w = w * cat(3)[:, None]
         n, per = phi_i.size, len(pieces) // 3
         # (point set, piece, point, 2) -> per point set (point, pieces side by side); weights to 12

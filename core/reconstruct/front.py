@@ -220,7 +220,10 @@ class FrontRule:
             for line in g.extra:
                 room = np.minimum(room, np.abs(wrap(az.phi_i - line.phi_i(az.phi_v))))
             inside = room >= -1e-9
-            for rows, _ in sample_hits(g, az):   # measured grid points keep their sample
+            key = g.key(False)   # (the grid points that are samples depend on the slices' azimuths only)
+            if key not in op._hits:
+                op._hits[key] = sample_hits(g, az)
+            for rows, _ in op._hits[key]:   # measured grid points keep their sample
                 inside[rows] = False
             where = np.flatnonzero(inside)
             self._todo[(a, b)] = (g, where, np.clip(room / taper, 0.0, 1.0) if taper > 0 else np.ones(room.size))

@@ -288,7 +288,7 @@ class HalfVectorOperator:
         through the sample map maps[code[p] · N:(code[p] + 1) · N] (None: all the identity)."""
         key = ("maps", mirror, reflect)
         if key not in self._orbit_cache:
-            turned, back, searched, via, again, images = self._orbits(mirror, reflect)
+            turned, back, _, via, again, images = self._orbits(mirror, reflect)
             src = again[back] if images else back
             first = np.zeros(back.size, dtype=np.intp) if not images else via[back]
             turn = np.zeros(back.size, dtype=bool) if turned is None else turned

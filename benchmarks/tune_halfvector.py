@@ -12,6 +12,16 @@ front_band=0``, no front rule, ``isotropic_ratio=0.1``).
 ``--front`` is the grid the front rule's defaults were chosen on: band × taper (the isotropic
 rule at its former defaults); the best mean table PSNR on the tuning set among the settings that
 leave no tuning or demo material below the former defaults.
+
+``--evidence`` is the grid of the rule's guard (issue 12, "never lose to linear" at other α, β):
+``front_evidence`` ∈ {0, 1, 2}; table PSNR at α = β = 180°, 90°/90° and 135°/45°, with
+off-grid samples and device mode (as ``accuracy_tables.py``) and the renders at 180° on the tuning
+and demo sets; rule: the best tuning mean over the geometries among the settings that beat
+``linear`` on every tuning and demo material in every geometry and leave none below the former
+defaults at 180°, and no render minimum (front, left, grace) below 30 dB or below the former
+guard's (``FORMER_GUARDS``).  The
+generality families' losses against ``linear`` at 90°/90° and 135°/45° are printed after the
+choice (reported, never chosen on).
 """
 
 import argparse
@@ -40,7 +50,11 @@ VARIANTS = ({}, {"along_slice": 1.0}, FORMER,
             dict(FORMER, front_ratio=1.0, front_ratio_band=30.0, front_ratio_taper=0.0),
             dict(FORMER, front_ratio=1.0, front_ratio_band=120.0, front_ratio_taper=0.0),
             NOW, dict(NOW, isotropic_ratio=0.0), dict(NOW, front_band=0.0), dict(NOW, front_ratio=2.0),
-            dict(NOW, front_evidence=0.0), dict(NOW, front_tilt_interpolate=0.0))
+            dict(NOW, front_evidence=0.0), dict(NOW, front_evidence=1.0), dict(NOW, front_tilt_interpolate=0.0))
+EVIDENCE_GRID = [{"front_evidence": e} for e in (0.0, 1.0, 2.0)]
+PLANS = ((180.0, 180.0), (90.0, 90.0), (135.0, 45.0), "off-grid", "device")
+PLAN_OPTIONS = {"off-grid": {"alpha": 150.0, "beta": 200.0, "n_samples": 37, "phi_offset": 3.3}}   # as accuracy_tables
+FORMER_GUARDS = {"front_evidence": 1.0}   # before this grid
 FRONT_GRID = {"front_ratio_band": (30.0, 90.0, 120.0, 150.0, 180.0),
               "front_ratio_taper": (0.0, 15.0, 30.0, 40.0, 45.0, 50.0, 60.0)}
 # printed beside the grid, not chosen: the isotropic rule and its front-view votes off (the
@@ -102,6 +116,68 @@ def front_grid():
           f"worst {best[2][0]:+.2f} ({best[2][1]})")
 
 
+def evidence_grid():
+    """The guards of the front rule, chosen on the tuning set (:data:`EVIDENCE_GRID`, module docstring)."""
+    from accuracy_tables import DEVICE_PAIRS
+    from brdf_slices.core import models, render
+    from brdf_slices.core.brdf import UTIA_GRID
+    from brdf_slices.core.envmap import load_envmap
+    from brdf_slices.core.slices import measurement_plan, simulate
+    from tuning import REPORT_SETS, materials
+    setups = [("front", {"light": "front"}), ("left", {"light": "left"})]
+    if os.path.exists(GRACE):
+        setups.append(("grace", {"env": load_envmap(GRACE), "env_lights": 256}))
+    options = {p: ({"alpha": p[0], "beta": p[1]} if isinstance(p, tuple) else PLAN_OPTIONS.get(p)
+                   or {"plan": measurement_plan(UTIA_GRID, pairs=DEVICE_PAIRS)}) for p in PLANS}
+    label = lambda p: f"{p[0]:g}/{p[1]:g}" if isinstance(p, tuple) else p
+    refs = {w: {n: models.tabulate(mod, name=n) for n, mod in materials(w).items()} for w in ("tuning", "demo")}
+    plans = {p: {w: [(n, ref, simulate(ref, **options[p])) for n, ref in r.items()] for w, r in refs.items()}
+             for p in PLANS}
+    linear = {(p, n): metrics.psnr(ref.values, reconstruct(m, "linear").values)
+              for p, sets in plans.items() for items in sets.values() for n, ref, m in items}
+    images = {n: [render.render_preview(ref, size=64, **kw) for _, kw in setups] for r in refs.values()
+              for n, ref in r.items()}
+    former = {n: metrics.psnr(ref.values, reconstruct(m, "halfvector", front_ratio=0.0).values)
+              for items in plans[PLANS[0]].values() for n, ref, m in items}
+    rows = []
+    for params in EVIDENCE_GRID:
+        table = {(p, w): {n: metrics.psnr(ref.values, reconstruct(m, "halfvector", **params).values)
+                          for n, ref, m in items} for p, sets in plans.items() for w, items in sets.items()}
+        shot = lambda m, kw: render.render_preview(reconstruct(m, "halfvector", **params), size=64, **kw)
+        shots = np.array([[render.psnr(shot(m, kw), img) for (_, kw), img in zip(setups, images[n])]
+                          for items in plans[PLANS[0]].values() for n, _, m in items])
+        worst = min(table[(PLANS[0], w)][n] - former[n] for w in refs for n in refs[w])
+        margin = min(x - linear[(p, n)] for (p, w), t in table.items() for n, x in t.items())
+        score = np.mean([np.mean(list(table[(p, "tuning")].values())) for p in PLANS])
+        rows.append((params, score, margin, worst, shots.min(0)))
+        print(" ".join(f"{k}={v:g}" for k, v in params.items()), "| table "
+              + " ".join(f"{label(p)} {w} {np.mean(list(table[(p, w)].values())):.3f}" for p in PLANS for w in refs)
+              + f" | over linear min {margin:+.2f} | renders (180°) mean "
+              + " ".join(f"{x:.2f}" for x in shots.mean(0))
+              + " min " + " ".join(f"{x:.2f}" for x in shots.min(0)) + f" | worst against former {worst:+.2f}",
+              flush=True)
+    base = next(r for r in rows if r[0] == FORMER_GUARDS)[4]   # the renders may not get worse than 30 dB or than before
+    ok = [r for r in rows if r[2] > 0.0 and r[3] >= 0.0 and np.all(r[4] >= np.minimum(base, 30.0) - 0.05)]
+    best = max(ok, key=lambda r: r[1])
+    print("best tuning mean over the plans, every tuning and demo material above linear in every plan, none"
+          " below the former defaults at 180°, no render minimum below 30 dB or below the former guards':",
+          best[0], f"{best[1]:.3f}")
+    print("generality families (reported, never chosen on): losses against linear (worst margin)")
+    for params in EVIDENCE_GRID:
+        cells = []
+        for p in PLANS[1:3]:
+            lost, margin = 0, np.inf
+            for which in REPORT_SETS:
+                for n, mod in materials(which).items():
+                    ref = models.tabulate(mod, name=n)
+                    m = simulate(ref, **options[p])
+                    d = (metrics.psnr(ref.values, reconstruct(m, "halfvector", **params).values)
+                         - metrics.psnr(ref.values, reconstruct(m, "linear").values))
+                    lost, margin = lost + (d <= 0), min(margin, d)
+            cells.append(f"{label(p)}: {lost} lost ({margin:+.2f})")
+        print(" ".join(f"{k}={v:g}" for k, v in params.items()), "|", " | ".join(cells), flush=True)
+
+
 def gains(sets, params, base):
     out = {}
     for which, items in sets.items():
@@ -115,11 +191,14 @@ def main(argv=None):
     parser.add_argument("--json")
     parser.add_argument("--variants", action="store_true", help="compare the issue-12 options instead")
     parser.add_argument("--front", action="store_true", help="the front rule's grid instead")
+    parser.add_argument("--evidence", action="store_true", help="the front rule's guards instead")
     args = parser.parse_args(argv)
     if args.variants:
         return variants()
     if args.front:
         return front_grid()
+    if args.evidence:
+        return evidence_grid()
     sets = {"tuning": tables("tuning"), "demo": tables("demo")}
     base = {name: metrics.psnr(ref.values, reconstruct(m, "linear").values)
             for items in sets.values() for name, ref, m in items}

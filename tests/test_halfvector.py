@@ -390,3 +390,23 @@ def test_rigid_nearest_is_the_search_of_one_rigid_slice():
         value = lambda i, ww: (ww * s.h[i, 0]).sum(axis=1)
         assert np.allclose(value(idx, w), value(ref_idx, ref_w), rtol=0, atol=1e-12)
         assert np.all(np.isin(idx, s.rigid[j])) and np.allclose(w.sum(axis=1), 1.0)
+
+
+def test_front_evidence_weights_the_rule_and_the_rows_by_their_left_out_errors(materials):
+    """front_evidence = 2: in a subspace whose axial slice tells, the rule and the half-vector
+    rows are blended by the inverse of their errors on it, left out (weight e'/(e + e')); the hard
+    test (1) keeps the rule exactly where that weight is ≥ ½; kept and streamed rows agree."""
+    m = simulate(materials["fabric_twill_red"], alpha=135.0, beta=45.0)
+    samples = m.samples()
+    weights = prepare(m, "halfvector")._front.accepted(samples)
+    tested = {key: w for key, w in weights.items() if w < 1.0}
+    assert len(tested) > 5 and all(0.0 < w < 1.0 for w in tested.values())
+    hard = prepare(m, "halfvector", front_evidence=1)._front.accepted(samples)
+    assert set(hard) == {key for key, w in weights.items() if w >= 0.5} != set(weights)
+    rows, rule = reconstruct(m, front_ratio=0).values, reconstruct(m, front_evidence=0).values
+    soft = reconstruct(m).values
+    for (a, b), w in tested.items():   # the rule's share (taper and all) scaled by w
+        for x, y in ((a, b), (b, a)):
+            assert np.allclose(soft[x, :, y], w * rule[x, :, y] + (1 - w) * rows[x, :, y], rtol=0, atol=1e-12)
+    assert not np.allclose(soft, rule) and not np.allclose(soft, rows)
+    assert np.allclose(reconstruct(m, keep=False).values, soft, rtol=0, atol=1e-12)

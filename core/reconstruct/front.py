@@ -22,8 +22,11 @@ For B = lobe(ωh) · F(θi, θv, θd) at a swept elevation the rule is exact (te
 It reads |φi − φv| ≤ ``front_ratio_band`` of every measured subspace with θi, θv > 0, a
 diagonal slice, blended into the half-vector rows over the band's last ``front_ratio_taper``
 degrees (the rows read the axial samples next to them better) and as near a third slice family
-(e.g. a measured retro slice φi = φv).  Evidence (``front_evidence``): a subspace whose
-axial slice, left out, the rule predicts worse than the half-vector rows keeps the rows.  For
+(e.g. a measured retro slice φi = φv).  Evidence (``front_evidence`` = 2): where a subspace's
+axial slice, left out, is predicted by the rule with squared error e and by the half-vector rows
+with e', the two are blended there with the rule's share e'/(e + e') (two predictions weighted
+by the inverse of their measured errors; 1: the rows wherever e > e', the former hard test;
+chosen on the tuning set, docs/accuracy.md).  For
 θi = θv every reading is averaged with the mirror point's, so the table stays reciprocal;
 measured grid points keep their sample.  The ratio makes the rule data-dependent
 (homogeneous of degree 1), so it is applied in ``apply``; everything else is prepared: the
@@ -191,7 +194,7 @@ class FrontRule:
 
     def __init__(self, op, params, rows_from, keep=True):
         self.mode = int(params["front_ratio"])
-        self.evidence_ratio = float(params["front_evidence"])
+        self.evidence_mode = int(params["front_evidence"])
         self._todo, self._kept, self._evidence_stack, self._selections = {}, None, None, {}
         self._evidence_rows, self.n_taper = None, 0
         if self.mode not in (1, 2):
@@ -226,7 +229,7 @@ class FrontRule:
             self._todo[(a, b)] = (g, where, np.clip(room / taper, 0.0, 1.0) if taper > 0 else np.ones(room.size))
             if keep:
                 kept.append(((a, b), self._block_readings(a, b)))
-            if self.evidence_ratio > 0 and g.axial is not None:
+            if self.evidence_mode in (1, 2) and g.axial is not None:
                 evidence.append(((a, b), self._evidence(g, a, b, params)))
         found = self._run([gen for _, gen in kept + evidence])   # every lobe reading in one call
         kept, evidence = ([(key, r) for (key, _), r in zip(part, found[start:]) if r is not None]
@@ -248,7 +251,9 @@ class FrontRule:
             self._entries = (cls * stack.steps + step, stack.key_of[cls], stack.points[cls, step],
                              stack.mix[cls, step], ((a * n_p + i) * n_t + b) * n_p + j,
                              np.where(a == b, ((a * n_p + i) * n_t + b) * n_p + j, ((b * n_p + j) * n_t + a) * n_p + i))
-            self.n_taper = int(np.count_nonzero(self._entries[3] < 1.0))
+            # the points blended with the rows: the taper's, and with weighted evidence any of them
+            blended = self._entries[3] < 1.0 if self.evidence_mode != 2 else self._entries[3] >= 0.0
+            self.n_taper = int(np.count_nonzero(blended))
         if evidence:   # per sample predicted: its reading's row, the sample, its subspace; the rows' rows
             stack = self._kept if together else Stack([(key, r) for key, (r, _, _) in evidence], self._turned)
             self._evidence_keys = [key for key, _ in evidence]
@@ -431,10 +436,12 @@ class FrontRule:
         return usable, (idx[0], w[0]), at_d
 
     def accepted(self, samples, values=None):
-        """The subspaces the rule reads for these (N, C) samples: those without evidence and those
-        whose left-out axial slice it predicts at least as well as the half-vector rows
-        (``front_evidence``).  ``values``: :meth:`values_into`'s, where the evidence rides along."""
-        keys = set(self._todo)
+        """{subspace: the rule's weight} for these (N, C) samples, the subspaces the rule reads:
+        those without evidence (weight 1) and, by the left-out axial slice's squared errors e of
+        the rule and e' of the half-vector rows, ``front_evidence`` = 1: those with e ≤ e'
+        (weight 1); 2: every one, weighted e'/(e + e') (the two predictions by the inverse of
+        their errors).  ``values``: :meth:`values_into`'s, where the evidence rides along."""
+        keys = dict.fromkeys(self._todo, 1.0)
         if self._evidence_rows is not None:
             (src, truth, key_of), (h_idx, h_w, h_truth, h_key) = self._evidence_rows
             if self._evidence_stack is not None:
@@ -448,7 +455,11 @@ class FrontRule:
             n = len(self._evidence_keys)
             mine = np.bincount(key_of, ((mine - samples[truth]) ** 2).sum(axis=1), n)
             own = np.bincount(h_key, ((own - samples[h_truth]) ** 2).sum(axis=1), n)
-            keys -= {key for key, e, e_own in zip(self._evidence_keys, mine, own) if e > self.evidence_ratio * e_own}
+            for key, e, e_own in zip(self._evidence_keys, mine, own):
+                if self.evidence_mode == 2:
+                    keys[key] = e_own / (e + e_own) if e + e_own > 0 else 1.0
+                elif e > e_own:
+                    del keys[key]
         return keys
 
     @property
@@ -461,9 +472,9 @@ class FrontRule:
         self._kept.values(samples, self.mode, RATIO_FLOOR * np.abs(samples).max(axis=0), out)
 
     def selection(self, keys, exclude):
-        """(row of :meth:`values_into`, table point, its mirror, mix) of every kept reading the rule
-        writes in the subspaces ``keys``, except at the local points ``exclude[key]`` (boolean
-        masks); cached per choice."""
+        """(row of :meth:`values_into`, table point, its mirror, mix, subspace number in
+        ``kept_keys``) of every kept reading the rule writes in the subspaces ``keys``, except at
+        the local points ``exclude[key]`` (boolean masks); cached per choice."""
         choice = (frozenset(keys), frozenset(exclude))
         sel = self._selections.get(choice)
         if sel is None:
@@ -474,13 +485,19 @@ class FrontRule:
                     mine = key_of == k
                     use[mine] &= ~exclude[key][local[mine]]
             pick = np.flatnonzero(use)
-            sel = self._selections[choice] = (src[pick], at[pick], mirror[pick], mix[pick])
+            sel = self._selections[choice] = (src[pick], at[pick], mirror[pick], mix[pick], key_of[pick])
             while len(self._selections) > 16:
                 self._selections.pop(next(iter(self._selections)))
         return sel
 
-    def part(self, key, samples):
-        """(where, mix, (C, n) values) of the subspace ``key`` (streamed: read now), or None."""
+    @property
+    def kept_keys(self):
+        """The subspaces of the kept readings, in :meth:`selection`'s numbering."""
+        return [] if self._kept is None else self._kept.keys
+
+    def part(self, key, samples, weight=1.0):
+        """(where, mix, (C, n) values) of the subspace ``key`` (streamed: read now), or None;
+        ``weight``: the evidence's (:meth:`accepted`)."""
         readings = self._run([self._block_readings(*key)])[0]
         if readings is None:
             return None
@@ -488,7 +505,7 @@ class FrontRule:
         floor = RATIO_FLOOR * np.abs(samples).max(axis=0)
         values = stack.values(samples, self.mode, floor).reshape(-1, samples.shape[1])
         cls, step = np.nonzero(stack.points >= 0)
-        return stack.points[cls, step], stack.mix[cls, step], values[cls * stack.steps + step].T
+        return stack.points[cls, step], stack.mix[cls, step] * weight, values[cls * stack.steps + step].T
 
     @staticmethod
     def put(block, part):

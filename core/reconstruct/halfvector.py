@@ -85,8 +85,9 @@ PARAMETERS = {
                                 "this close to the point's elevation (degrees)"),
     "front_ratio_taper": (40.0, "the band's last degrees blend the rule into the rows (degrees)"),
     "front_tilt_interpolate": (1.0, "read the lobe between the swept elevations below and above (0: the nearest)"),
-    "front_evidence": (1.0, "where the axial slice tells: only if it predicts it left out this much better than "
-                            "the rows (0: always)"),
+    "front_evidence": (2.0, "where the axial slice tells, by how well the rule and the rows predict it left out: "
+                            "1 the rule only if not worse, 2 both weighted by the inverse of their errors "
+                            "(0: the rule always)"),
 }
 
 
@@ -514,9 +515,9 @@ class HalfVectorOperator:
         return rows
 
     def _front_choice(self, rules, accepted):
-        """(subspaces the front rule reads, {subspace: local points it leaves}): it refines the
-        isotropic rule, and a chosen ``front`` band keeps its isotropic reading."""
-        keys = {key for key in accepted if rules.get(key) in (None, "isotropic", "front")}
+        """({subspace the front rule reads: its weight}, {subspace: local points it leaves}): it
+        refines the isotropic rule, and a chosen ``front`` band keeps its isotropic reading."""
+        keys = {key: w for key, w in accepted.items() if rules.get(key) in (None, "isotropic", "front")}
         starts = {(a, b): start for a, b, start in self.blocks}
         exclude = {}
         for key in keys:
@@ -531,11 +532,13 @@ class HalfVectorOperator:
         rule replaces whole), their count of value rows, each table point's row of the values
         (the rule's readings, then the rows, then the blends) and the blends' (row, reading, mix,
         1 − mix), the shares per channel (``n_c``)."""
-        key = (chosen, frozenset(keys), frozenset(exclude), n_c)
+        weighted = frozenset(k for k, w in keys.items() if w < 1.0)   # the evidence's weights: blended points
+        key = (chosen, frozenset(keys), frozenset(exclude), weighted, n_c)
         plan = self._plans.get(key)
         if plan is None:
-            src, at, mirror, mix = self._front.selection(keys, exclude)
-            whole = mix >= 1.0
+            src, at, mirror, mix, owner = self._front.selection(keys, exclude)
+            weighted_owner = [k for k, sub in enumerate(self._front.kept_keys) if sub in weighted]
+            whole = (mix >= 1.0) & ~np.isin(owner, weighted_owner)
             needed = np.ones(orbit._source.size, dtype=bool)
             needed[at[whole]] = needed[mirror[whole]] = False
             groups, n_reps, source = orbit.restrict(needed)
@@ -543,7 +546,7 @@ class HalfVectorOperator:
             source += n_v
             part = ~whole
             share = np.repeat(mix[part, None], n_c, axis=1)   # per value (no broadcast over a short axis)
-            taper = (source[at[part]], src[part], share, 1.0 - share)
+            taper = (source[at[part]], src[part], share, 1.0 - share, owner[part])
             source[at[whole]] = source[mirror[whole]] = src[whole]
             source[at[part]] = source[mirror[part]] = n_v + n_rows + np.arange(part.sum())
             plan = self._plans[key] = (groups, n_rows, source, taper)
@@ -578,7 +581,8 @@ class HalfVectorOperator:
             keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, values[:n_v]))
             groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude, n_c)
             orbit.values(samples_c, values[n_v:n_v + n_rows], groups)
-            blend_taper(values, n_v + n_rows, taper)
+            weight = np.array([keys.get(sub, 1.0) for sub in self._front.kept_keys])[taper[4]]
+            blend_taper(values, n_v + n_rows, taper, weight if (weight < 1.0).any() else None)
             return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
         keys, exclude = self._front_choice(rules, self._front.accepted(samples_c))
         out = np.empty((n_c,) + self.grid.shape)
@@ -600,7 +604,7 @@ class HalfVectorOperator:
                 values[:, where] = SparseRows(idx[where], w[where]).apply(
                     samples_t[:, self._geoms[(a, b)].sample_index])
             if (a, b) in keys:   # the front rule (its readings are closed forms: any thread, any order)
-                part = self._front.part((a, b), samples_c)
+                part = self._front.part((a, b), samples_c, keys[(a, b)])
                 if part is not None and (a, b) in exclude:
                     where, mix, vals = part
                     use = ~exclude[(a, b)][where]
@@ -613,15 +617,20 @@ class HalfVectorOperator:
         return np.moveaxis(out, 0, -1)
 
 
-def blend_taper(values, start, taper):
+def blend_taper(values, start, taper, weight=None):
     """values[start:start + n] = mix · rule + (1 − mix) · rows at the taper points, ``taper`` of
-    :meth:`HalfVectorOperator._apply_plan` (their rows, rule readings, mix and 1 − mix)."""
+    :meth:`HalfVectorOperator._apply_plan` (their rows, rule readings, mix and 1 − mix), mix
+    times the evidence's ``weight`` (n,) where given."""
     if taper[0].size:
+        share, rest = taper[2], taper[3]
+        if weight is not None:
+            share = share * weight[:, None]
+            rest = 1.0 - share
         blend = values[start:start + taper[0].size]
         np.take(values, taper[0], axis=0, out=blend)
-        blend *= taper[3]
+        blend *= rest
         rule = np.take(values, taper[1], axis=0)
-        rule *= taper[2]
+        rule *= share
         blend += rule
 
 

@@ -50,7 +50,7 @@ def apply_steps(op, samples):
     marks.append(time.perf_counter())
     orbit.values(samples_c, values[n_v:n_v + n_rows], groups)
     marks.append(time.perf_counter())
-    blend_taper(values, n_v + n_rows, taper)
+    blend_taper(values, n_v + n_rows, taper, np.array([keys.get(sub, 1.0) for sub in op._front.kept_keys]))
     marks.append(time.perf_counter())
     np.take(values, source, axis=0)
     marks.append(time.perf_counter())

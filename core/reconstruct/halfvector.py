@@ -531,7 +531,7 @@ class HalfVectorOperator:
         the rows still read (:meth:`.operator.OrbitRows.restrict`: not those of points the front
         rule replaces whole), their count of value rows, each table point's row of the values
         (the rule's readings, then the rows, then the blends) and the blends' (row, reading, mix,
-        1 − mix), the shares per channel (``n_c``)."""
+        subspace in ``kept_keys``), mix and subspace per channel (``n_c``)."""
         weighted = frozenset(k for k, w in keys.items() if w < 1.0)   # the evidence's weights: blended points
         key = (chosen, frozenset(keys), frozenset(exclude), weighted, n_c)
         plan = self._plans.get(key)
@@ -546,7 +546,7 @@ class HalfVectorOperator:
             source += n_v
             part = ~whole
             share = np.repeat(mix[part, None], n_c, axis=1)   # per value (no broadcast over a short axis)
-            taper = (source[at[part]], src[part], share, 1.0 - share, owner[part])
+            taper = (source[at[part]], src[part], share, np.repeat(owner[part, None], n_c, axis=1))
             source[at[whole]] = source[mirror[whole]] = src[whole]
             source[at[part]] = source[mirror[part]] = n_v + n_rows + np.arange(part.sum())
             plan = self._plans[key] = (groups, n_rows, source, taper)
@@ -581,8 +581,7 @@ class HalfVectorOperator:
             keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, values[:n_v]))
             groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude, n_c)
             orbit.values(samples_c, values[n_v:n_v + n_rows], groups)
-            weight = np.array([keys.get(sub, 1.0) for sub in self._front.kept_keys])[taper[4]]
-            blend_taper(values, n_v + n_rows, taper, weight if (weight < 1.0).any() else None)
+            blend_taper(values, n_v + n_rows, taper, np.array([keys.get(sub, 1.0) for sub in self._front.kept_keys]))
             return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
         keys, exclude = self._front_choice(rules, self._front.accepted(samples_c))
         out = np.empty((n_c,) + self.grid.shape)
@@ -617,21 +616,22 @@ class HalfVectorOperator:
         return np.moveaxis(out, 0, -1)
 
 
-def blend_taper(values, start, taper, weight=None):
-    """values[start:start + n] = mix · rule + (1 − mix) · rows at the taper points, ``taper`` of
-    :meth:`HalfVectorOperator._apply_plan` (their rows, rule readings, mix and 1 − mix), mix
-    times the evidence's ``weight`` (n,) where given."""
+def blend_taper(values, start, taper, weights=None):
+    """values[start:start + n] = rows + mix · w · (rule − rows) at the taper points, ``taper`` of
+    :meth:`HalfVectorOperator._apply_plan` (their rows, rule readings, mix, subspace), w the
+    evidence's ``weights`` per kept subspace (1 where not given)."""
     if taper[0].size:
-        share, rest = taper[2], taper[3]
-        if weight is not None:
-            share = share * weight[:, None]
-            rest = 1.0 - share
         blend = values[start:start + taper[0].size]
-        np.take(values, taper[0], axis=0, out=blend)
-        blend *= rest
-        rule = np.take(values, taper[1], axis=0)
-        rule *= share
-        blend += rule
+        np.take(values, taper[0], axis=0, out=blend, mode="clip")   # (indices in range: no buffering)
+        diff = np.take(values, taper[1], axis=0)
+        diff -= blend
+        if weights is not None and (weights < 1.0).any():
+            share = np.take(weights, taper[3])
+            share *= taper[2]
+            diff *= share
+        else:
+            diff *= taper[2]
+        blend += diff
 
 
 def half_turn(measurement):

@@ -125,11 +125,11 @@ SIZE_LIMIT = 4_000_000
 # WIDENING × the disagreement (benchmarks/tune_selfcheck.py --write rewrites these lines).
 # the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
 # the default method only
-CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.5, 6.2)}, "off-grid": {"halfvector": (-3.0, 2.8)}}
+CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.5, 6.2)}, "off-grid": {"halfvector": (-2.8, 2.6)}}
 # method -> offset of its reconstruction without the rules left out (BOOTSTRAP_PARAMS): true PSNR of
 # that reconstruction − bootstrap PSNR, mean over the tuning and demo sets (UTIA plan)
 CALIBRATION_UNRULED = {"halfvector": -4.2}
-CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-1.6, 4.9)}
+CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-1.6, 4.8)}
 
 _rows_cache = {}
 

@@ -47,6 +47,12 @@ RATIO_FLOOR = 1e-3   # of the largest sample per channel, added to both sides of
 RATIO_LIMIT = 8.0    # the factor is kept within [1/limit, limit]
 
 
+def ratio_floor(samples):
+    """RATIO_FLOOR of the largest |sample| per channel of (N, C) samples (reduced along the
+    contiguous axis: several times faster than along N with C = 3)."""
+    return RATIO_FLOOR * np.abs(np.ascontiguousarray(samples.T)).max(axis=1)
+
+
 def rigid_tilts(slices):
     """Half-vector elevation of every slice where light and view turn together (constant along
     it): the elevations at which the lobe is read along the whole azimuth."""
@@ -460,7 +466,7 @@ class FrontRule:
         if self._evidence_rows is not None:
             (src, truth, key_of), (h_idx, h_w, h_truth, h_key) = self._evidence_rows
             if self._evidence_stack is not None:
-                floor = RATIO_FLOOR * np.abs(samples).max(axis=0)
+                floor = ratio_floor(samples)
                 values = self._evidence_stack.values(samples, self.mode, floor).reshape(-1, samples.shape[1])
             elif values is None:
                 values = np.empty((self.n_values, samples.shape[1]))
@@ -484,7 +490,7 @@ class FrontRule:
 
     def values_into(self, samples, out):
         """The kept readings' values (classes · steps, C) into ``out``."""
-        self._kept.values(samples, self.mode, RATIO_FLOOR * np.abs(samples).max(axis=0), out)
+        self._kept.values(samples, self.mode, ratio_floor(samples), out)
 
     def selection(self, keys, exclude):
         """(row of :meth:`values_into`, table point, its mirror, mix, subspace number in
@@ -517,7 +523,7 @@ class FrontRule:
         if readings is None:
             return None
         stack = Stack([(key, readings)], self._turned)
-        floor = RATIO_FLOOR * np.abs(samples).max(axis=0)
+        floor = ratio_floor(samples)
         values = stack.values(samples, self.mode, floor).reshape(-1, samples.shape[1])
         cls, step = np.nonzero(stack.points >= 0)
         return stack.points[cls, step], stack.mix[cls, step] * weight, values[cls * stack.steps + step].T

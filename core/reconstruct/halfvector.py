@@ -530,8 +530,8 @@ class HalfVectorOperator:
         """How the kept apply reads the table for these choices (cached): the representatives of
         the rows still read (:meth:`.operator.OrbitRows.restrict`: not those of points the front
         rule replaces whole), their count of value rows, each table point's row of the values
-        (the rule's readings, then the rows, then the blends) and the blends' (row, reading, mix,
-        subspace in ``kept_keys``), mix and subspace per channel (``n_c``)."""
+        (the rule's readings, then the rows, then the blends) and the blends' (row, reading, mix
+        per channel (``n_c``), values per subspace of ``kept_keys``: the blends run by subspace)."""
         weighted = frozenset(k for k, w in keys.items() if w < 1.0)   # the evidence's weights: blended points
         key = (chosen, frozenset(keys), frozenset(exclude), weighted, n_c)
         plan = self._plans.get(key)
@@ -544,11 +544,13 @@ class HalfVectorOperator:
             groups, n_reps, source = orbit.restrict(needed)
             n_rows, n_v = n_reps * orbit.perms.shape[0], self._front.n_values
             source += n_v
-            part = ~whole
+            part = np.flatnonzero(~whole)
+            part = part[np.argsort(owner[part], kind="stable")]   # by subspace: its weight repeated over a run
             share = np.repeat(mix[part, None], n_c, axis=1)   # per value (no broadcast over a short axis)
-            taper = (source[at[part]], src[part], share, np.repeat(owner[part, None], n_c, axis=1))
+            runs = n_c * np.bincount(owner[part], minlength=len(self._front.kept_keys))
+            taper = (source[at[part]], src[part], share, runs)
             source[at[whole]] = source[mirror[whole]] = src[whole]
-            source[at[part]] = source[mirror[part]] = n_v + n_rows + np.arange(part.sum())
+            source[at[part]] = source[mirror[part]] = n_v + n_rows + np.arange(part.size)
             plan = self._plans[key] = (groups, n_rows, source, taper)
             while len(self._plans) > 16:
                 self._plans.pop(next(iter(self._plans)))
@@ -618,7 +620,7 @@ class HalfVectorOperator:
 
 def blend_taper(values, start, taper, weights=None):
     """values[start:start + n] = rows + mix · w · (rule − rows) at the taper points, ``taper`` of
-    :meth:`HalfVectorOperator._apply_plan` (their rows, rule readings, mix, subspace), w the
+    :meth:`HalfVectorOperator._apply_plan` (their rows, rule readings, mix, run lengths), w the
     evidence's ``weights`` per kept subspace (1 where not given)."""
     if taper[0].size:
         blend = values[start:start + taper[0].size]
@@ -626,7 +628,7 @@ def blend_taper(values, start, taper, weights=None):
         diff = np.take(values, taper[1], axis=0)
         diff -= blend
         if weights is not None and (weights < 1.0).any():
-            share = np.take(weights, taper[3])
+            share = np.repeat(weights, taper[3]).reshape(taper[2].shape)
             share *= taper[2]
             diff *= share
         else:

@@ -308,9 +308,9 @@ def _wait_for_assets(lib, n, proc, timeout=180):
 
 def test_cli_two_at_once_ctrl_c_sigkill_and_an_immediate_rerun(tmp_path):
     """With worker processes (--jobs 2): a second export of the same folder refuses while the
-    first runs; Ctrl-C (SIGINT to the process group, as a terminal sends it) ends the workers,
-    keeps what finished and says how to resume; SIGKILL of the whole group after the next asset,
-    then a re-run at once: it takes the lock, and the library holds each material once."""
+    first runs (paused meanwhile); Ctrl-C (SIGINT to the process group, as a terminal sends it)
+    ends the workers, keeps what finished and says how to resume; SIGKILL of the whole group after
+    the next asset, then a re-run at once: it takes the lock, and the library holds each material once."""
     data = make_data(tmp_path / "data")
     inputs = tmp_path / "inputs"
     inputs.mkdir()
@@ -320,10 +320,16 @@ def test_cli_two_at_once_ctrl_c_sigkill_and_an_immediate_rerun(tmp_path):
     env = blender_env(tmp_path / "user", tmp_path / "tmp")
     first = _cli([inputs, "-o", lib, "--jobs", "2"], env)
     assert _wait_for_assets(lib, 1, first), first.communicate()
-    second = _cli([inputs, "-o", lib], env)
-    out, err = second.communicate(timeout=120)
+    # paused (holding its lock) while the second export starts and refuses: on a fast machine the
+    # first would otherwise finish all six before the Ctrl-C
+    os.killpg(first.pid, signal.SIGSTOP)
+    try:
+        second = _cli([inputs, "-o", lib], env)
+        out, err = second.communicate(timeout=120)
+    finally:
+        os.killpg(first.pid, signal.SIGINT)  # pending until it runs on: it meets the Ctrl-C mid-run
+        os.killpg(first.pid, signal.SIGCONT)
     assert second.returncode == 1 and "another export is writing this library" in err and str(lib) in err, (out, err)
-    os.killpg(first.pid, signal.SIGINT)
     out, err = first.communicate(timeout=60)
     assert first.returncode == 130, (out, err[-3000:])
     assert "interrupted: the " in out and "are kept" in out and "Run the same command again to resume" in out, out

@@ -9,7 +9,9 @@ inherit its environment.  Dask is imported inside the functions only (``./brdfsl
 stays fast and the package works without it).
 
 A task whose worker process dies is retried by Dask on another worker; when it keeps killing
-workers (``KilledWorker``) it fails alone.
+workers (``KilledWorker``) it fails alone: a LocalCluster gives each worker one task at a time, so
+no good task waits on the worker a crash takes down (a scheduler elsewhere should be started with
+``distributed.scheduler.worker-saturation: 1.0`` for the same).
 """
 
 import logging
@@ -34,8 +36,13 @@ def client_for(scheduler="local", n_workers=2):
         raise BRDFSlicesError("Dask distributed is not installed (pip install 'dask[distributed]'; "
                               "requirements.txt pins it)") from None
     if scheduler in (None, "", "local"):
-        cluster = LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+        import dask
+        # One task per worker thread at a time (Dask's default saturation 1.1 rounds up to two): a task
+        # queued on a worker that another task's crash kills would count that death against itself
+        # too, and fail as KilledWorker beside the crashing one.
+        with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+            cluster = LocalCluster(n_workers=int(n_workers), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
         return Client(cluster), cluster
     try:
         return Client(scheduler, timeout="20s"), None

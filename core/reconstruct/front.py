@@ -122,10 +122,13 @@ class Stack:
         d_idx, d_w = _padded_rows([r.at_d[k][j:j + 2] for j in (0, 2) for k in (0, 1) for _, r in parts])
         n = order.size
         perm = np.concatenate([order + k * n for k in range(4)])
-        d_idx, d_w, _ = _nonzero_first(d_idx[perm], d_w[perm])
-        # one padded set read channel-major (3 values a row: one einsum beats width groups of
-        # batched products); pads read the row's first sample with weight 0, as OrbitRows
-        self.at_d = (np.where(d_w == 0, d_idx[:, :1], d_idx), d_w)
+        d_idx, d_w, d_nnz = _nonzero_first(d_idx[perm], d_w[perm])
+        # read channel-major by width (3 values a row: an einsum a width beats batched products),
+        # then put back in order (D1, D2 lobe, D1, D2 measured)
+        d_order = np.argsort(d_nnz, kind="stable")
+        self.at_d = [(c0, c1, idx, w[:, 0]) for c0, c1, idx, w in
+                     _width_groups(d_idx[d_order], d_w[d_order], d_nnz[d_order])]
+        self.d_back = np.argsort(d_order)
         self.steps = self.share.shape[1]
         self.windows = None
         if self.steps > 1:   # the rows read the turned samples: one row of them per sample used
@@ -149,10 +152,18 @@ class Stack:
         for c0, c1, idx, w in self.groups:
             apply_rows(x, idx, w, lobe[c0:c1])
         lobe = lobe.reshape(n, self.steps, n_c)
-        d_idx, d_w = self.at_d
-        d = np.einsum("pk,cpk->pc", d_w, np.take(np.ascontiguousarray(samples.T), d_idx, axis=1)).reshape(2, 2, n, n_c)
-        r = np.clip((d[1] + floor) / (d[0] + floor), 1.0 / RATIO_LIMIT, RATIO_LIMIT) if mode == 1 else d[1] - d[0]
-        factor = np.matmul(self.share2, np.stack([r[0] - r[1], r[1]], axis=1))
+        samples_t = np.ascontiguousarray(samples.T)
+        d = np.zeros((n_c, self.d_back.size))   # channel-major: long inner loops
+        for c0, c1, idx, w in self.at_d:
+            np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1), out=d[:, c0:c1])
+        d = np.take(d, self.d_back, axis=1).reshape(n_c, 2, 2, n)
+        if mode == 1:
+            d += floor[:, None, None, None]
+            r = np.clip(np.divide(d[:, 1], d[:, 0], out=d[:, 1]), 1.0 / RATIO_LIMIT, RATIO_LIMIT)
+        else:
+            r = d[:, 1] - d[:, 0]
+        # (n, 2, C) contiguous: [r1 − r2, r2] per class for one batched product with [share, 1]
+        factor = np.matmul(self.share2, np.ascontiguousarray(np.stack([r[:, 0] - r[:, 1], r[:, 1]]).transpose(2, 0, 1)))
         return np.multiply(lobe, factor, out=lobe) if mode == 1 else np.add(lobe, factor, out=lobe)
 
 

@@ -11,7 +11,7 @@ All models are reciprocal, f(wi, wv) = f(wv, wi), and energy bounded: the direct
 albedo ∫ f(wi, wv) cos θv dωv is at most 1 for every wi (checked by
 :func:`directional_albedo` in the tests).  :class:`Principled` is not bounded by construction
 (Burley's diffuse gains energy at grazing light): its constructor estimates the albedo, as does
-:class:`MicrocylinderCloth`'s.
+:class:`MicrocylinderCloth`'s and :class:`MicroflakeVolume`'s.
 
 :func:`tabulate` evaluates a model on a :class:`~.brdf.Grid`; :func:`demo_materials` is the
 varied, deterministic set used for evaluation and tuning; :func:`demo_fabric` the default
@@ -57,6 +57,15 @@ References
   cylinders or grooves, a Phong-lit profile integrated over its lit and seen part), with the
   energy-conserving Phong lobe of R. R. Lewis, "Making shaders more physically plausible",
   Computer Graphics Forum 13(2), 1994: :class:`PoulinFournier`.
+- E. Heitz, J. Dupuy, C. Crassin, C. Dachsbacher, "The SGGX microflake distribution", ACM TOG 34(4),
+  2015 (the fibre-like D and the projected area σ(ω)); W. Jakob, A. Arbree, J. T. Moon, K. Bala,
+  S. Marschner, "A radiative transfer framework for rendering materials with anisotropic structure",
+  SIGGRAPH 2010 (direction-dependent extinction, the specular microflake phase function); P. Hanrahan
+  and W. Krueger, "Reflection from layered surfaces due to subsurface scattering", SIGGRAPH 1993 (the
+  single-scattering slab): :class:`MicroflakeVolume`.
+- L. Belcour and P. Barla, "A practical extension to microfacet theory for the modeling of varying
+  iridescence", ACM TOG 36(4), 2017 (a thin film's Airy reflectance in place of the microfacet
+  Fresnel; M. Born and E. Wolf, "Principles of Optics", for the film): :class:`ThinFilmGGX`.
 """
 
 import math
@@ -68,9 +77,9 @@ from .brdf import UTIA_GRID, TabulatedBRDF, to_cartesian
 from .errors import BRDFSlicesError
 
 __all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "LayeredPaint", "WovenCloth", "Velvet",
-           "GGX", "KajiyaKay", "Lafortune", "Principled", "Sheen", "MicrocylinderCloth", "PoulinFournier", "tabulate",
-           "directional_albedo", "demo_materials", "demo_fabric", "model_parameters", "generality_families",
-           "fresh_families"]
+           "GGX", "KajiyaKay", "Lafortune", "Principled", "Sheen", "MicrocylinderCloth", "PoulinFournier",
+           "MicroflakeVolume", "ThinFilmGGX", "tabulate", "directional_albedo", "demo_materials", "demo_fabric",
+           "model_parameters", "generality_families", "fresh_families"]
 
 CHANNELS = ("R", "G", "B")
 
@@ -1245,6 +1254,193 @@ class PoulinFournier:
         return _combine(above, (0.0, 0.0, 0.0), (self.rho_d, diffuse), (self.rho_s, specular))
 
 
+@dataclass(frozen=True)
+class MicroflakeVolume:
+    """A layer of fibres seen as a volume: single scattering in an SGGX fibre medium over a diffuse base
+    (velvet and carpet pile, felt, fur, fibre mats).
+
+    The fibres run along the unit t, tilted by ``fibre_tilt`` (degrees) from the normal towards the
+    azimuth ``rotation``; their microflake normals follow Heitz, Dupuy, Crassin & Dachsbacher's fibre-like
+    SGGX distribution ("The SGGX microflake distribution", SIGGRAPH 2015), S = σ² t tᵀ + (I − t tᵀ),
+    σ = ``roughness`` (thin fibres as σ → 0, spheres at σ = 1):
+
+        D(m) = 1 / (π σ (1 + (1/σ² − 1)(m·t)²)²),   σ(ω) = √(1 − (1 − σ²)(ω·t)²)
+
+    σ(ω) = ∫ (ω·m)⁺ D(m) dm is the projected area seen along ω, so the extinction depends on the direction
+    (Jakob, Arbree, Moon, Bala & Marschner, "A radiative transfer framework for rendering materials with
+    anisotropic structure", SIGGRAPH 2010), and specular flakes scatter with the phase function
+    D(h) / (4 σ(ωi)).  Integrating the once-scattered light over a slab of optical depth τ
+    (``optical_depth``, along the normal for σ = 1), as Hanrahan & Krueger's first-order term
+    ("Reflection from layered surfaces due to subsurface scattering", SIGGRAPH 1993) with σ(ω) in the
+    attenuation, and adding the base seen through the layer:
+
+        Ti = exp(−τ σ(ωi)/cos θi),  Tv = exp(−τ σ(ωv)/cos θv),  T = Ti Tv
+        f = α D(h) (1 − T) / (4 (σ(ωi) cos θv + σ(ωv) cos θi)) + ρms (1 − Ti)(1 − Tv)/π + ρbase T/π
+
+    (α = ``albedo``, the fibres' single-scattering albedo).  Light scattered more than once is a
+    diffuse stand-in, ρms = ``rho_multiple`` times the share that meets the fibres on the way in and on
+    the way out: upright specular fibres send once-scattered light from above down into the layer, so
+    without it a pile is black but at grazing angles.  Reciprocal (every factor is symmetric in ωi,
+    ωv).  The single-scattering and base terms are bounded by construction (of the light that enters,
+    the share 1 − Ti meets a fibre and at most α of it leaves, the rest reaches the base and at most
+    ρbase of it leaves); twice-scattered light has met the albedo twice, so ρms ≤ α² per channel, and
+    the constructor estimates the whole albedo (:func:`_estimated_max_albedo`) and rejects parameters
+    where it exceeds 1.
+    """
+
+    albedo: tuple = (0.8, 0.8, 0.8)
+    rho_base: tuple = (0.1, 0.1, 0.1)
+    rho_multiple: tuple = (0.3, 0.3, 0.3)
+    optical_depth: float = 4.0
+    roughness: float = 0.3
+    fibre_tilt: float = 30.0
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        label = "MicroflakeVolume"
+        _fields(self, rgb=("albedo", "rho_base", "rho_multiple"), positive=("optical_depth", "roughness"),
+                finite=("fibre_tilt", "rotation"))
+        for name in ("albedo", "rho_base"):
+            if max(getattr(self, name)) > 1.0:
+                raise BRDFSlicesError(f"{label} {name} must lie within [0, 1] per channel, got {getattr(self, name)!r}")
+        if self.roughness > 1.0:
+            raise BRDFSlicesError(f"{label} roughness must lie within (0, 1] (1: spherical flakes), "
+                                  f"got {self.roughness!r}")
+        if not 0.0 <= self.fibre_tilt <= 90.0:
+            raise BRDFSlicesError(f"{label} fibre_tilt must lie within [0, 90] degrees, got {self.fibre_tilt!r}")
+        if any(m > a * a + 1e-12 for m, a in zip(self.rho_multiple, self.albedo)):
+            raise BRDFSlicesError(f"{label} rho_multiple {self.rho_multiple!r} must be at most albedo² "
+                                  f"{tuple(round(a * a, 4) for a in self.albedo)} per channel")
+        albedo = _estimated_max_albedo(self)
+        if not albedo <= 1.0 + 1e-3:
+            raise BRDFSlicesError(f"{label}: the directional albedo reaches {albedo:.4f} (estimated); lower "
+                                  "albedo, rho_multiple or rho_base so it stays at most 1")
+
+    def fibre(self):
+        """The unit fibre direction t."""
+        t, r = math.radians(self.fibre_tilt), math.radians(self.rotation)
+        return np.array([math.sin(t) * math.cos(r), math.sin(t) * math.sin(r), math.cos(t)])
+
+    def distribution(self, mx, my, mz):
+        """D(m) of the fibre-like SGGX for unit normal components."""
+        tx, ty, tz = self.fibre()
+        s = self.roughness
+        mt = mx * tx + my * ty + mz * tz
+        return 1.0 / (math.pi * s * (1 + (1 / (s * s) - 1) * mt * mt) ** 2)
+
+    def projected_area(self, x, y, z):
+        """σ(ω) = √(ωᵀ S ω) for unit direction components."""
+        tx, ty, tz = self.fibre()
+        wt = x * tx + y * ty + z * tz
+        return np.sqrt(np.clip(1 - (1 - self.roughness ** 2) * wt * wt, 0, None))
+
+    def evaluate(self, wi, wv):
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        hx, hy, hz, _ = _half_vector(ix, iy, iz, vx, vy, vz, above)
+        si, sv = self.projected_area(ix, iy, iz), self.projected_area(vx, vy, vz)
+        iz, vz = np.where(above, iz, 1.0), np.where(above, vz, 1.0)  # σ(ω) ≥ σ > 0 for unit ω
+        depth_i, depth_v = self.optical_depth * si / iz, self.optical_depth * sv / vz
+        denominator = np.where(above, 4 * (si * vz + sv * iz), 1.0)
+        single = self.distribution(hx, hy, hz) * -np.expm1(-(depth_i + depth_v)) / denominator
+        multiple = np.expm1(-depth_i) * np.expm1(-depth_v) / math.pi
+        return _combine(above, (0.0, 0.0, 0.0), (self.albedo, single), (self.rho_multiple, multiple),
+                        (self.rho_base, np.exp(-(depth_i + depth_v)) / math.pi))
+
+
+_BANDS = ((600.0, 700.0), (500.0, 600.0), (400.0, 500.0))  # nm: the R, G, B box filters of ThinFilmGGX
+_BAND_NODES = 8  # Gauss–Legendre wavelengths per band
+_MAX_OPTICAL_THICKNESS = 1000.0  # nm, η d: thicker films alias at 8 wavelengths per band
+
+
+def _airy_reflectance(c1, eta_film, n_base, thickness, wavelengths, weights):
+    """Σ_k weights_k R(λ_k): the unpolarised reflectance of a film (real index ``eta_film`` ≥ 1, ``thickness``
+    nm) on a base of complex index ``n_base``, from air at cos θ = ``c1``, by the Airy sum of the film's
+    multiple reflections r = (r12 + r23 e^{iΦ}) / (1 + r12 r23 e^{iΦ}), Φ = 4π η d cos θ2 / λ, per
+    polarisation (s, p) with the Fresnel amplitudes of each interface (Born & Wolf, the homogeneous film)."""
+    c1 = np.clip(c1, 1e-150, 1.0)  # grazing: R → 1 without 0/0 when η = 1
+    c2 = np.sqrt(eta_film * eta_film - 1 + c1 * c1) / eta_film  # Snell: η sin θ2 = sin θ1
+    n3c3 = np.sqrt(n_base * n_base - 1 + c1 * c1 + 0j)  # n3 cos θ3, Im ≥ 0 (a decaying wave in a metal)
+    e2c2 = eta_film * c2
+    pairs = (((c1 - e2c2) / (c1 + e2c2), (e2c2 - n3c3) / (e2c2 + n3c3)),  # s: r12, r23
+             ((eta_film * c1 - c2) / (eta_film * c1 + c2),  # p
+              (n_base * n_base * c2 - eta_film * n3c3) / (n_base * n_base * c2 + eta_film * n3c3)))
+    total = 0.0
+    for wavelength, weight in zip(wavelengths, weights):
+        z = np.exp(1j * (4 * math.pi * thickness / wavelength) * e2c2)
+        for r12, r23 in pairs:
+            r = (r12 + r23 * z) / (1 + r12 * r23 * z)
+            total = total + (0.5 * weight) * (r.real ** 2 + r.imag ** 2)
+    return total
+
+
+@dataclass(frozen=True)
+class ThinFilmGGX:
+    """An iridescent brushed surface: a thin transparent film on a metal or dielectric base, its
+    microfacets an anisotropic GGX (:class:`GGX`), after Belcour & Barla ("A practical extension to
+    microfacet theory for the modeling of varying iridescence", ACM TOG 36(4), 2017), who replace the
+    Fresnel factor of the microfacet BRDF by the film's Airy reflectance:
+
+        f = ρd/π + ρs D(h) G2(ωi, ωv) R(h·ωi) / (4 cos θi cos θv)
+
+    R is the film's reflectance (:func:`_airy_reflectance`: index η = ``film_ior``, thickness d =
+    ``film_thickness`` nm, over the base's complex index ``base_ior`` + i ``base_k``, RGB), averaged over
+    8 wavelengths of each channel's box filter (R 600–700 nm, G 500–600, B 400–500, at the Gauss–Legendre
+    nodes; the base's index is constant within a band, the film's is not dispersive).  Colours change
+    with h·ωi as the film's interference orders pass — unlike a Schlick or plain Fresnel factor.
+    Belcour & Barla integrate the spectrum analytically to avoid aliasing; 8 samples per band follow
+    the band mean closely for thin films away from grazing h·ωi (the family's materials: within 1e-4
+    of 96 samples for h·ωi ≥ 0.1) but alias where the film's resonances sharpen (near grazing, thick
+    films on metals), so the optical thickness η d is limited to 1 µm.  d = 0 (or η = 1) gives the
+    bare base's Fresnel reflectance.  Reciprocal (D, G2 and h·ωi = h·ωv are
+    symmetric); R ≤ 1, so the specular albedo is at most ρs as for :class:`GGX`: each channel needs
+    ρd + ρs ≤ 1.
+    """
+
+    rho_d: tuple = (0.0, 0.0, 0.0)
+    rho_s: tuple = (1.0, 1.0, 1.0)
+    film_ior: float = 2.4
+    film_thickness: float = 60.0
+    base_ior: tuple = (2.74, 2.54, 2.20)
+    base_k: tuple = (3.81, 3.43, 3.04)
+    alpha_x: float = 0.08
+    alpha_y: float = 0.25
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        label = "ThinFilmGGX"
+        _fields(self, rgb=("rho_d", "rho_s", "base_k"), positive=("alpha_x", "alpha_y", "film_ior"),
+                finite=("film_thickness", "rotation"))
+        _set(self, "base_ior", _rgb(self.base_ior, f"{label} base_ior"))
+        if min(self.base_ior) <= 0:
+            raise BRDFSlicesError(f"{label} base_ior must be positive, got {self.base_ior!r}")
+        if self.film_ior < 1.0:
+            raise BRDFSlicesError(f"{label} film_ior must be at least 1, got {self.film_ior!r}")
+        if not 0.0 <= self.film_thickness * self.film_ior <= _MAX_OPTICAL_THICKNESS:
+            raise BRDFSlicesError(f"{label} film_thickness must be at least 0 and film_ior × film_thickness at most "
+                                  f"{_MAX_OPTICAL_THICKNESS:g} nm (the band quadrature), got {self.film_thickness!r} "
+                                  f"nm at film_ior {self.film_ior!r}")
+        _check_energy(label, self.rho_d, self.rho_s)
+
+    def reflectance(self, c):
+        """[R, G, B] band means of the film's reflectance at cos θ = ``c`` (arrays like ``c``)."""
+        x, w = np.polynomial.legendre.leggauss(_BAND_NODES)
+        out = []
+        for (lo, hi), eta, k in zip(_BANDS, self.base_ior, self.base_k):
+            wavelengths = 0.5 * (lo + hi) + 0.5 * (hi - lo) * x
+            out.append(_airy_reflectance(c, self.film_ior, complex(eta, k), self.film_thickness, wavelengths, w / 2))
+        return out
+
+    def evaluate(self, wi, wv):
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        lobe = GGX(rho_d=0.0, rho_s=1.0, f0=1.0, alpha_x=self.alpha_x, alpha_y=self.alpha_y,
+                   rotation=self.rotation).evaluate(wi, wv)[..., 0]  # D G2 / (4 cos θi cos θv)
+        hi = 0.5 * np.sqrt((ix + vx) ** 2 + (iy + vy) ** 2 + (iz + vz) ** 2)  # h·ωi = |ωi + ωv| / 2
+        red, green, blue = self.reflectance(hi)
+        r, g, b = self.rho_s
+        return _combine(above, np.asarray(self.rho_d) / math.pi, ((r, 0.0, 0.0), lobe * red),
+                        ((0.0, g, 0.0), lobe * green), ((0.0, 0.0, b), lobe * blue))
+
+
 def model_parameters(model):
     """``{"model": class name, parameter: value, ...}`` (for reports, JSON and metadata)."""
     params = {"model": type(model).__name__}
@@ -1352,7 +1548,8 @@ def generality_families():
     ``sheen`` were added in round 5 with the design of the method and the self-check frozen, never
     tuned on (round 5 of the self-check then examined them); :func:`fresh_families`
     (``microcylinder``, ``grooves``) were added in round 6 the same way and joined the reports after
-    the self-check's fifth design was frozen.  Reported apart from the demo and tuning sets
+    the self-check's fifth design was frozen; :func:`fresh_families` (``microflake``, ``thinfilm``) in
+    round 7, unseen by the method and the self-check.  Reported apart from the demo and tuning sets
     (benchmarks/tuning.py)."""
     Fi, R, P, Wo, V, G, K, L = Fibre, RetroReflector, LayeredPaint, WovenCloth, Velvet, GGX, KajiyaKay, Lafortune
     Pr, S = Principled, Sheen
@@ -1498,13 +1695,13 @@ def generality_families():
             "sheen_felt_green_170": S(rho_d=(0.10, 0.30, 0.12), rho_sheen=(0.20, 0.35, 0.20), sheen_roughness=1.0,
                                       rho_s=0.03, f0=0.04, alpha_x=0.4, alpha_y=0.7, rotation=170.0),
         },
-    } | fresh_families()
+    } | _round_six_families() | fresh_families()
 
 
-def fresh_families():
-    """Two more families for checking generality, ``{family: {name: model}}``, added in round 6 with the
-    design of the method and the self-check frozen, never tuned on; part of
-    :func:`generality_families` since the self-check's fifth design was frozen.  ``microcylinder``: Sadeghi et al.'s
+def _round_six_families():
+    """The two families added in round 6, ``{family: {name: model}}``, with the design of the method and
+    the self-check frozen, never tuned on; part of :func:`generality_families` since the self-check's
+    fifth design was frozen (and :func:`fresh_families` until round 7).  ``microcylinder``: Sadeghi et al.'s
     microcylinder cloths (plain, crêpe, satin, twill-like and shot weaves; tangent offsets and
     widths after the paper's table II, colours chosen here, nothing fitted); ``grooves``:
     Poulin–Fournier cylinders and grooves (brushed aluminium, grooved plastic, lacquered wood, satin
@@ -1547,5 +1744,50 @@ def fresh_families():
                                           height=1.0, spacing=2.2, rotation=120.0),
             "grooves_vinyl_record_165": PF(rho_d=0.02, rho_s=0.12, exponent=200.0, shape="grooves", height=1.0,
                                            spacing=2.1, rotation=165.0),
+        },
+    }
+
+
+def fresh_families():
+    """Two families for checking generality that nobody has run a reconstruction on, ``{family: {name:
+    model}}``, added in round 7 (issue 12) with the design of the method and the self-check frozen;
+    reported with :func:`generality_families`.  ``microflake``: fibre layers as SGGX volumes
+    (:class:`MicroflakeVolume`: a velvet and a carpet pile, felt, an aligned fibre mat, combed fur);
+    ``thinfilm``: iridescent films on brushed metals and glass (:class:`ThinFilmGGX`: anodised titanium,
+    temper-blued steel, oil on steel, a dichroic coating on black glass, oxidised copper).  Optical
+    constants are rounded textbook values at 650, 550 and 450 nm (titanium, iron, copper, TiO2,
+    Fe2O3/Fe3O4, Cu2O, oil, glass); film thicknesses give the colours of the real finishes; nothing fitted."""
+    MV, T = MicroflakeVolume, ThinFilmGGX
+    steel = dict(base_ior=(2.87, 2.92, 2.65), base_k=(3.10, 2.93, 2.80))
+    return {
+        "microflake": {
+            "microflake_velvet_pile_red_0": MV(albedo=(0.85, 0.15, 0.15), rho_multiple=(0.45, 0.015, 0.015),
+                                               rho_base=(0.12, 0.01, 0.02), optical_depth=3.0, roughness=0.25,
+                                               fibre_tilt=15.0, rotation=0.0),
+            "microflake_felt_grey_40": MV(albedo=0.75, rho_multiple=0.4, rho_base=0.35, optical_depth=6.0,
+                                          roughness=0.6, fibre_tilt=70.0, rotation=40.0),
+            "microflake_fibre_mat_white_85": MV(albedo=0.95, rho_multiple=0.5, rho_base=0.2, optical_depth=2.0,
+                                                roughness=0.12, fibre_tilt=90.0, rotation=85.0),
+            "microflake_carpet_blue_125": MV(albedo=(0.15, 0.25, 0.70), rho_multiple=(0.02, 0.05, 0.35),
+                                             rho_base=(0.02, 0.03, 0.10), optical_depth=8.0, roughness=0.3,
+                                             fibre_tilt=25.0, rotation=125.0),
+            "microflake_fur_brown_160": MV(albedo=(0.60, 0.40, 0.22), rho_multiple=(0.25, 0.12, 0.04),
+                                           rho_base=(0.08, 0.05, 0.03), optical_depth=4.0, roughness=0.08,
+                                           fibre_tilt=65.0, rotation=160.0),
+        },
+        "thinfilm": {
+            "thinfilm_anodised_titanium_blue_0": T(rho_d=0.0, rho_s=1.0, film_ior=2.4, film_thickness=55.0,
+                                                   base_ior=(2.74, 2.54, 2.20), base_k=(3.81, 3.43, 3.04),
+                                                   alpha_x=0.06, alpha_y=0.25, rotation=0.0),
+            "thinfilm_temper_blue_steel_35": T(rho_d=0.0, rho_s=1.0, film_ior=2.6, film_thickness=70.0, **steel,
+                                               alpha_x=0.10, alpha_y=0.30, rotation=35.0),
+            "thinfilm_oil_on_steel_80": T(rho_d=0.0, rho_s=1.0, film_ior=1.47, film_thickness=300.0, **steel,
+                                          alpha_x=0.05, alpha_y=0.20, rotation=80.0),
+            "thinfilm_dichroic_black_glass_120": T(rho_d=0.01, rho_s=0.99, film_ior=2.3, film_thickness=250.0,
+                                                   base_ior=1.52, base_k=0.0, alpha_x=0.04, alpha_y=0.12,
+                                                   rotation=120.0),
+            "thinfilm_oxidised_copper_160": T(rho_d=0.0, rho_s=1.0, film_ior=2.9, film_thickness=45.0,
+                                              base_ior=(0.21, 0.92, 1.10), base_k=(3.90, 2.45, 2.14),
+                                              alpha_x=0.15, alpha_y=0.35, rotation=160.0),
         },
     }

@@ -10,8 +10,8 @@ from brdf_slices.core import models
 from brdf_slices.core.brdf import UTIA_GRID, Grid, to_cartesian
 from brdf_slices.core.errors import BRDFSlicesError
 from brdf_slices.core.models import (GGX, AshikhminShirley, Fabric, Fibre, KajiyaKay, Lafortune, LayeredPaint,
-                                     MicrocylinderCloth, PoulinFournier, Principled, RetroReflector, Sheen, Velvet, Ward,
-                                     WovenCloth)
+                                     MicrocylinderCloth, MicroflakeVolume, PoulinFournier, Principled, RetroReflector,
+                                     Sheen, ThinFilmGGX, Velvet, Ward, WovenCloth)
 
 DEMO = models.demo_materials()
 FAMILIES = models.generality_families()
@@ -21,6 +21,7 @@ ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_defau
            woven_default=WovenCloth(), velvet_default=Velvet(), ggx_default=GGX(), kajiya_default=KajiyaKay(),
            lafortune_default=Lafortune(), principled_default=Principled(), sheen_default=Sheen(),
            microcylinder_default=MicrocylinderCloth(), poulin_fournier_default=PoulinFournier(),
+           microflake_default=MicroflakeVolume(), thin_film_default=ThinFilmGGX(),
            **{name: m for family in FAMILIES.values() for name, m in family.items()})  # FRESH included
 
 
@@ -129,6 +130,12 @@ def test_albedo_vectorised_over_directions():
     PoulinFournier(rho_d=0, rho_s=1, exponent=1, height=1, spacing=2),
     PoulinFournier(rho_d=1, rho_s=0, height=0.5, spacing=1.8, rotation=30, quadrature=6),  # a smooth integrand
     PoulinFournier(rho_d=0, rho_s=1, exponent=3, shape="grooves", height=0.2, spacing=1.2, rotation=60),
+    MicroflakeVolume(albedo=1, rho_multiple=0, rho_base=1, optical_depth=0.01, roughness=1.0),
+    MicroflakeVolume(albedo=1, rho_multiple=0, rho_base=0, optical_depth=50, roughness=0.02, fibre_tilt=90),
+    MicroflakeVolume(albedo=1, rho_multiple=0.6, rho_base=1, optical_depth=0.5, roughness=0.05, fibre_tilt=90),
+    ThinFilmGGX(rho_d=0, rho_s=1, film_thickness=0, base_ior=0.05, base_k=20, alpha_x=0.03, alpha_y=0.03),
+    ThinFilmGGX(rho_d=0, rho_s=1, film_ior=2.4, film_thickness=400, base_ior=0.2, base_k=4, alpha_x=0.02,
+                alpha_y=1.0, rotation=40),
 ], ids=repr)
 def test_energy_bound_extreme_parameters(model):
     albedo_within_bound(model, to_cartesian(np.radians([0, 45, 75, 89]), 0.4))
@@ -449,7 +456,7 @@ def test_layered_paint_hand_value_at_normal():
 
 def test_generality_families():
     assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune", "principled",
-                             "sheen", "microcylinder", "grooves"}
+                             "sheen", "microcylinder", "grooves", "microflake", "thinfilm"}
     names = [n for family in FAMILIES.values() for n in family]
     assert len(names) == len(set(names)) >= 10 and not set(names) & set(DEMO)
     assert all(len(family) >= 4 for family in FAMILIES.values())
@@ -463,6 +470,8 @@ def test_generality_families():
     assert {type(m) for m in FAMILIES["lafortune"].values()} == {Lafortune}
     assert {type(m) for m in FAMILIES["principled"].values()} == {Principled}
     assert {type(m) for m in FAMILIES["sheen"].values()} == {Sheen}
+    assert {type(m) for m in FAMILIES["microcylinder"].values()} == {MicrocylinderCloth}
+    assert {type(m) for m in FAMILIES["grooves"].values()} == {PoulinFournier}
     assert models.generality_families() == FAMILIES
 
 
@@ -643,6 +652,23 @@ def test_demo_materials():
     lambda: PoulinFournier(exponent=float("nan")),
     lambda: PoulinFournier(quadrature=1),
     lambda: PoulinFournier(quadrature=16.5),
+    lambda: MicroflakeVolume(albedo=1.2),
+    lambda: MicroflakeVolume(rho_base=(0.1, 0.2)),
+    lambda: MicroflakeVolume(albedo=0.8, rho_multiple=0.7),  # more than albedo² = 0.64
+    lambda: MicroflakeVolume(albedo=1, rho_multiple=1, rho_base=1, optical_depth=1, roughness=0.5),  # albedo 1.16
+    lambda: MicroflakeVolume(optical_depth=0),
+    lambda: MicroflakeVolume(roughness=0),
+    lambda: MicroflakeVolume(roughness=1.5),
+    lambda: MicroflakeVolume(fibre_tilt=95),
+    lambda: MicroflakeVolume(rotation=float("nan")),
+    lambda: ThinFilmGGX(rho_d=0.2, rho_s=0.9),
+    lambda: ThinFilmGGX(film_ior=0.9),
+    lambda: ThinFilmGGX(film_thickness=-1),
+    lambda: ThinFilmGGX(film_ior=2.4, film_thickness=500),  # optical thickness 1200 nm
+    lambda: ThinFilmGGX(film_thickness=float("nan")),
+    lambda: ThinFilmGGX(base_ior=0),
+    lambda: ThinFilmGGX(base_k=(1, -1, 1)),
+    lambda: ThinFilmGGX(alpha_y=0),
 ])
 def test_bad_parameters(make):
     with pytest.raises(BRDFSlicesError):
@@ -698,7 +724,9 @@ def test_microcylinder_fresnel_and_lobes():
 
 
 @pytest.mark.parametrize("model", [MicrocylinderCloth(rotation=20.0, offsets_2=(-10.0, 30.0)),
-                                   PoulinFournier(shape="grooves", height=0.6, spacing=1.9, rotation=20.0)], ids=repr)
+                                   PoulinFournier(shape="grooves", height=0.6, spacing=1.9, rotation=20.0),
+                                   MicroflakeVolume(fibre_tilt=50.0, rotation=20.0), ThinFilmGGX(rotation=20.0)],
+                         ids=repr)
 def test_fresh_models_rotation_turns_the_material(model):
     rng = np.random.default_rng(8)
     wi, wv = random_directions(rng, 1000), random_directions(rng, 1000)
@@ -748,7 +776,7 @@ def test_poulin_fournier_highlight_across_the_cylinders():
     n = np.array([0.0, 0.0, 1.0])
     across, along = to_cartesian(math.radians(40), math.radians(120)), to_cartesian(math.radians(40), math.radians(30))
     assert model.evaluate(n, across)[0] > 1e4 * model.evaluate(n, along)[0]
-    vinyl = FRESH["grooves"]["grooves_vinyl_record_165"]
+    vinyl = FAMILIES["grooves"]["grooves_vinyl_record_165"]
     rng = np.random.default_rng(10)
     wi, wv = random_directions(rng, 3000), random_directions(rng, 3000)
     fine = PoulinFournier(**{**vars(vinyl), "quadrature": 64}).evaluate(wi, wv)
@@ -756,17 +784,133 @@ def test_poulin_fournier_highlight_across_the_cylinders():
 
 
 def test_fresh_families():
-    """Two families nobody tuned on, reported with the generality families."""
-    assert set(FRESH) == {"microcylinder", "grooves"} and all(FAMILIES[k] == FRESH[k] for k in FRESH)
-    assert {type(m) for m in FRESH["microcylinder"].values()} == {MicrocylinderCloth}
-    assert {type(m) for m in FRESH["grooves"].values()} == {PoulinFournier}
+    """Two families nobody has run a reconstruction on (round 7), reported with the generality families;
+    they tabulate on the UTIA grid without NaN or negatives (nothing more is looked at here)."""
+    assert set(FRESH) == {"microflake", "thinfilm"} and all(FAMILIES[k] == FRESH[k] for k in FRESH)
+    assert {type(m) for m in FRESH["microflake"].values()} == {MicroflakeVolume}
+    assert {type(m) for m in FRESH["thinfilm"].values()} == {ThinFilmGGX}
     names = [n for family in FRESH.values() for n in family]
     old = {n for k, family in FAMILIES.items() if k not in FRESH for n in family} | set(DEMO)
     assert len(names) == len(set(names)) == 10 and not set(names) & old
     for family in FRESH.values():
         assert len({m.rotation for m in family.values()}) == 5
-    assert {m.shape for m in FRESH["grooves"].values()} == {"cylinders", "grooves"}
+    assert {m.fibre_tilt for m in FRESH["microflake"].values()} >= {15.0, 90.0}  # upright piles and lying fibres
+    assert min(m.base_k[0] for m in FRESH["thinfilm"].values()) == 0.0  # a dielectric base among the metals
     assert models.fresh_families() == FRESH
-    for name, model in FRESH["grooves"].items():  # cheap to tabulate: the other family's cost is its lobes
+    for name, model in (m for family in FRESH.values() for m in family.items()):
         params = models.model_parameters(model)
-        assert params["model"] == "PoulinFournier" and params["shape"] == model.shape
+        assert params["model"] == type(model).__name__ and "rotation" in params
+        values = models.tabulate(model, name=name).values
+        assert values.shape == UTIA_GRID.shape + (3,) and np.all(np.isfinite(values)) and np.all(values >= 0), name
+
+
+def sggx_matrix(tilt, rotation, roughness):
+    """S = σ² t tᵀ + (I − t tᵀ) of a fibre tilted by ``tilt`` from the normal towards ``rotation`` (degrees)."""
+    t = to_cartesian(math.radians(tilt), math.radians(rotation))
+    return roughness ** 2 * np.outer(t, t) + np.eye(3) - np.outer(t, t)
+
+
+def microflake_by_hand(model, wi, wv):
+    """The class formula from the SGGX matrix itself (det S, S⁻¹), not from the closed forms in t."""
+    S = sggx_matrix(model.fibre_tilt, model.rotation, model.roughness)
+    h = (wi + wv) / np.linalg.norm(wi + wv)
+    d = 1 / (math.pi * math.sqrt(np.linalg.det(S)) * (h @ np.linalg.inv(S) @ h) ** 2)
+    si, sv = math.sqrt(wi @ S @ wi), math.sqrt(wv @ S @ wv)
+    ti, tv = math.exp(-model.optical_depth * si / wi[2]), math.exp(-model.optical_depth * sv / wv[2])
+    return (np.array(model.albedo) * d * (1 - ti * tv) / (4 * (si * wv[2] + sv * wi[2]))
+            + np.array(model.rho_multiple) * (1 - ti) * (1 - tv) / math.pi + np.array(model.rho_base) * ti * tv / math.pi)
+
+
+def test_microflake_hand_values():
+    """Normal light and view: fibres lying in the surface (t ⊥ n) give D(n) = 1/(π σ), σ(n) = 1; upright
+    fibres (t = n) D(n) = σ³/π, σ(n) = σ; an oblique pair against det S and S⁻¹ of the SGGX matrix."""
+    n = np.array([0.0, 0.0, 1.0])
+    kw = dict(albedo=(0.9, 0.5, 0.2), rho_multiple=(0.3, 0.2, 0.01), rho_base=(0.1, 0.2, 0.3), optical_depth=1.5,
+              roughness=0.2)
+    lying = MicroflakeVolume(**kw, fibre_tilt=90.0, rotation=25.0)
+    t = math.exp(-1.5)
+    expected = (np.array(kw["albedo"]) / (math.pi * 0.2) * (1 - t * t) / 8
+                + np.array(kw["rho_multiple"]) * (1 - t) ** 2 / math.pi + np.array(kw["rho_base"]) * t * t / math.pi)
+    np.testing.assert_allclose(lying.evaluate(n, n), expected, rtol=1e-13)
+    upright = MicroflakeVolume(**kw, fibre_tilt=0.0)
+    t = math.exp(-1.5 * 0.2)
+    expected = (np.array(kw["albedo"]) * 0.2 ** 3 / math.pi * (1 - t * t) / (8 * 0.2)
+                + np.array(kw["rho_multiple"]) * (1 - t) ** 2 / math.pi + np.array(kw["rho_base"]) * t * t / math.pi)
+    np.testing.assert_allclose(upright.evaluate(n, n), expected, rtol=1e-13)
+    tilted = MicroflakeVolume(**kw, fibre_tilt=50.0, rotation=30.0)
+    for wi, wv in ((to_cartesian(math.radians(40), math.radians(10)), to_cartesian(math.radians(60), math.radians(200))),
+                   (to_cartesian(math.radians(75), math.radians(30)), to_cartesian(math.radians(20), math.radians(95)))):
+        np.testing.assert_allclose(tilted.evaluate(wi, wv), microflake_by_hand(tilted, wi, wv), rtol=1e-12)
+
+
+def test_microflake_projected_area_and_isotropic_limit():
+    """σ(ω) = ∫ (ω·m)⁺ D(m) dm over the sphere (what makes the phase function D(h)/(4σ(ωi)) integrate to 1);
+    spheres (σ = 1) in a deep layer give the classical single scattering α/(4π (cos θi + cos θv))."""
+    x, w = np.polynomial.legendre.leggauss(400)
+    m = to_cartesian(np.arccos(x)[:, None], ((np.arange(800) + 0.5) * (2 * np.pi / 800))[None, :])
+    weights = w[:, None] * (2 * np.pi / 800)
+    rng = np.random.default_rng(11)
+    for roughness, tilt in ((0.1, 60.0), (0.4, 0.0), (1.0, 90.0)):
+        model = MicroflakeVolume(roughness=roughness, fibre_tilt=tilt, rotation=20.0)
+        d = model.distribution(m[..., 0], m[..., 1], m[..., 2])
+        for omega in random_directions(rng, 3):
+            area = np.sum(d * np.clip(m @ omega, 0, None) * weights)
+            assert area == pytest.approx(float(model.projected_area(*omega)), rel=1e-5)  # the kink of (ω·m)⁺
+    spheres = MicroflakeVolume(albedo=(0.9, 0.6, 0.3), rho_multiple=0, rho_base=0, optical_depth=200.0, roughness=1.0)
+    wi, wv = random_directions(rng, 500, 85.0), random_directions(rng, 500, 85.0)
+    expected = np.array(spheres.albedo) / (4 * np.pi * (wi[:, 2:] + wv[:, 2:]))
+    np.testing.assert_allclose(spheres.evaluate(wi, wv), expected, rtol=1e-12)
+
+
+def fresnel_conductor(c, n):
+    """Unpolarised Fresnel reflectance from air onto a complex index n at cos θ = c (s and p amplitudes)."""
+    nc = np.sqrt(n * n - (1 - c * c) + 0j)
+    rs, rp = (c - nc) / (c + nc), (n * n * c - nc) / (n * n * c + nc)
+    return 0.5 * (np.abs(rs) ** 2 + np.abs(rp) ** 2)
+
+
+def test_thin_film_airy_reflectance():
+    """No film (d = 0, or a film of index 1) leaves the base's Fresnel reflectance; at normal incidence a
+    quarter-wave film gives ((n3 − n2²)/(n3 + n2²))² and a half-wave film the bare base's ((1 − n3)/(1 + n3))²."""
+    c = np.linspace(0.0, 1.0, 21)
+    for n in (complex(2.74, 3.81), complex(0.21, 3.9), complex(1.52, 0.0)):
+        np.testing.assert_allclose(models._airy_reflectance(c, 2.4, n, 0.0, [550.0], [1.0]), fresnel_conductor(c, n),
+                                   rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(models._airy_reflectance(c, 1.0, n, 321.0, [480.0], [1.0]), fresnel_conductor(c, n),
+                                   rtol=1e-12, atol=1e-15)
+    n2, n3, wavelength = 2.3, 1.52, 550.0
+    quarter = models._airy_reflectance(np.array(1.0), n2, n3, wavelength / (4 * n2), [wavelength], [1.0])
+    half = models._airy_reflectance(np.array(1.0), n2, n3, wavelength / (2 * n2), [wavelength], [1.0])
+    assert quarter == pytest.approx(((n3 - n2 ** 2) / (n3 + n2 ** 2)) ** 2, rel=1e-12)
+    assert half == pytest.approx(((1 - n3) / (1 + n3)) ** 2, rel=1e-12)
+
+
+def test_thin_film_hand_value_and_colour_shift():
+    """At normal light and view D = 1/(π αx αy), G2 = 1 and h·ωi = 1: f = ρd/π + ρs R/(4π αx αy), R the
+    normal-incidence Airy reflectance (r12 = (1 − n2)/(1 + n2), r23 = (n2 − n3)/(n2 + n3)) averaged over
+    8 Gauss–Legendre wavelengths per band.  Anodised titanium is blue at normal incidence and its
+    colour changes with h·ωi; the 8 wavelengths follow the band mean (96) on the family's films."""
+    model = ThinFilmGGX(rho_d=(0.05, 0.02, 0.0), rho_s=(0.9, 0.95, 1.0), film_ior=2.4, film_thickness=55.0,
+                        base_ior=(2.74, 2.54, 2.20), base_k=(3.81, 3.43, 3.04), alpha_x=0.06, alpha_y=0.25,
+                        rotation=30.0)
+    x, w = np.polynomial.legendre.leggauss(8)
+    r12 = (1 - 2.4) / (1 + 2.4)
+    band = []
+    for (lo, hi), n3 in zip(((600, 700), (500, 600), (400, 500)), (2.74 + 3.81j, 2.54 + 3.43j, 2.20 + 3.04j)):
+        r23 = (2.4 - n3) / (2.4 + n3)
+        z = np.exp(4j * np.pi * 2.4 * 55.0 / (0.5 * (lo + hi) + 0.5 * (hi - lo) * x))
+        band.append(np.sum(w / 2 * np.abs((r12 + r23 * z) / (1 + r12 * r23 * z)) ** 2))
+    n = np.array([0.0, 0.0, 1.0])
+    expected = np.array(model.rho_d) / np.pi + np.array(model.rho_s) * np.array(band) / (4 * np.pi * 0.06 * 0.25)
+    np.testing.assert_allclose(model.evaluate(n, n), expected, rtol=1e-12)
+    red, green, blue = (r[0] for r in model.reflectance(np.array([1.0])))
+    assert blue > green > 2 * red
+    shifted = np.array([r[0] for r in model.reflectance(np.array([0.3]))])
+    assert np.ptp(shifted / shifted.sum() - np.array([red, green, blue]) / (red + green + blue)) > 0.05
+    c = np.linspace(0.1, 1.0, 181)
+    x96, w96 = np.polynomial.legendre.leggauss(96)
+    for film in FRESH["thinfilm"].values():
+        for (lo, hi), eta, k, r8 in zip(models._BANDS, film.base_ior, film.base_k, film.reflectance(c)):
+            r96 = models._airy_reflectance(c, film.film_ior, complex(eta, k), film.film_thickness,
+                                           0.5 * (lo + hi) + 0.5 * (hi - lo) * x96, w96 / 2)
+            assert np.max(np.abs(r8 - r96)) <= 1e-4

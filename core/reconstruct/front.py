@@ -97,10 +97,14 @@ class Readings:
     normal onto the diagonal slice, the same for every turn of it) (lobe idx, lobe w, measured
     idx, measured w); ``share`` (n, steps): the share of D1 at each point; ``points`` (n, steps):
     the point (local grid number, or the number of an evidence sample), −1 for none; ``mix``
-    (n, steps): the rule's share against the half-vector rows."""
+    (n, steps): the rule's share against the half-vector rows.  With ``reads`` (classes,) the
+    classes are more than the n read: class c takes the values of read class ``reads[c]``
+    (``points`` and ``mix`` are then per class; e.g. θi = θv, where the class of −u is the mirror
+    of u's and has its values)."""
 
-    def __init__(self, lobe, at_d, share, points, mix):
+    def __init__(self, lobe, at_d, share, points, mix, reads=None):
         self.lobe, self.at_d, self.share, self.points, self.mix = lobe, at_d, share, points, mix
+        self.reads = np.arange(points.shape[0]) if reads is None else reads
 
 
 class Stack:
@@ -111,13 +115,20 @@ class Stack:
     def __init__(self, parts, turned):
         keys = [key for key, r in parts]
         self.keys = keys
-        self.key_of = np.concatenate([np.full(r.share.shape[0], k) for k, (_, r) in enumerate(parts)])
+        # per class (the parts' classes one after another): its subspace, points, mix and its first
+        # row of :meth:`values`; per class read (sorted by their count of lobe entries: runs of one
+        # width): its share
+        self.key_of = np.concatenate([np.full(r.points.shape[0], k) for k, (_, r) in enumerate(parts)])
         cat = lambda get: np.concatenate([get(r) for _, r in parts])
+        self.points, self.mix = cat(lambda r: r.points), cat(lambda r: r.mix)
         idx, w, nnz = _nonzero_first(*_padded_rows([r.lobe for _, r in parts]))
-        order = np.argsort(nnz, kind="stable")   # classes by their count of entries (runs of one width)
-        self.key_of, idx, w, nnz = self.key_of[order], idx[order], w[order], nnz[order]
-        self.share, self.points, self.mix = (cat(lambda r: getattr(r, name))[order]
-                                             for name in ("share", "points", "mix"))
+        order = np.argsort(nnz, kind="stable")
+        idx, w, nnz = idx[order], w[order], nnz[order]
+        self.share = cat(lambda r: r.share)[order]
+        self.steps = self.share.shape[1]
+        rank = np.argsort(order)
+        offsets = np.cumsum([0] + [r.share.shape[0] for _, r in parts])
+        self.row_of = rank[np.concatenate([r.reads + start for (_, r), start in zip(parts, offsets)])] * self.steps
         # the D rows, one set: lobe at D1, at D2, measured at D1, at D2
         d_idx, d_w = _padded_rows([r.at_d[k][j:j + 2] for j in (0, 2) for k in (0, 1) for _, r in parts])
         n = order.size
@@ -129,7 +140,6 @@ class Stack:
         self.at_d = [(c0, c1, idx, w[:, 0]) for c0, c1, idx, w in
                      _width_groups(d_idx[d_order], d_w[d_order], d_nnz[d_order])]
         self.d_back = np.argsort(d_order)
-        self.steps = self.share.shape[1]
         self.windows = None
         if self.steps > 1:   # the rows read the turned samples: one row of them per sample used
             used, idx = np.unique(idx, return_inverse=True)
@@ -274,7 +284,7 @@ class FrontRule:
             a, b = a[cls], b[cls]
             # per point read: its value, subspace, local number, share, place in the table and its
             # mirror's (itself where θi = θv: the mirror point has its own reading)
-            self._entries = (cls * stack.steps + step, stack.key_of[cls], stack.points[cls, step],
+            self._entries = (stack.row_of[cls] + step, stack.key_of[cls], stack.points[cls, step],
                              stack.mix[cls, step], ((a * n_p + i) * n_t + b) * n_p + j,
                              np.where(a == b, ((a * n_p + i) * n_t + b) * n_p + j, ((b * n_p + j) * n_t + a) * n_p + i))
             # the points blended with the rows: the taper's, and with weighted evidence any of them
@@ -291,7 +301,7 @@ class FrontRule:
             self._evidence_stack = None if together else stack
             segments = [segment for _, (_, _, _, segment) in evidence]   # the rows' errors known from the choice
             self._evidence_segments = None if None in segments else np.array(segments)
-            self._evidence_rows = ((cls * stack.steps + step, stack.points[cls, step], slot[stack.key_of[cls]]),
+            self._evidence_rows = ((stack.row_of[cls] + step, stack.points[cls, step], slot[stack.key_of[cls]]),
                                    (idx, w[:, None, :], np.concatenate([truth for _, (_, truth, _, _) in evidence]), key_of))
 
     def _run(self, generators):
@@ -337,31 +347,38 @@ class FrontRule:
         az, n_p = self._op._az, self._op.grid.phi.size
         if self._turn is None:
             base, points = where, where[:, None]
+            turned, reads = points, np.arange(where.size)
         else:
             i, j = np.divmod(where, n_p)
             u, first = np.unique((i - j) % n_p, return_index=True)
-            base = where[first]
-            if a == b:   # the class of −u reads the mirror of u's point: the mirror points read the same rows
+            base, reads = where[first], np.arange(u.size)
+            if a == b:   # the class of −u is the mirror of u's (its base the mirror of u's base): the
+                # mirror points have the same rows (the readings average both orders), so its values
                 slot = np.full(n_p, -1)
                 slot[u] = np.arange(u.size)
                 twin = slot[(-u) % n_p]
                 swap = (twin >= 0) & (u > (-u) % n_p)
                 base[swap] = (base[twin[swap]] % n_p) * n_p + base[twin[swap]] // n_p
+                reads[swap] = twin[swap]
             k = np.arange(n_p)
             bi, bj = np.divmod(base, n_p)
-            points = ((bi[:, None] + k) % n_p) * n_p + (bj[:, None] + k) % n_p
+            turned = ((bi[:, None] + k) % n_p) * n_p + (bj[:, None] + k) % n_p
             inside = np.zeros(n_p * n_p, dtype=bool)
             inside[where] = True
-            points = np.where(inside[points], points, -1)
-        usable, lobe, at_d = yield from self._classes(g, a, b, az.phi_i[base], az.phi_v[base])
+            points = np.where(inside[turned], turned, -1)
+        own = np.flatnonzero(reads == np.arange(reads.size))
+        usable, lobe, at_d = yield from self._classes(g, a, b, az.phi_i[base[own]], az.phi_v[base[own]])
         if not usable.any():
             return None
-        points = points[usable]
+        number = np.full(reads.size, -1)
+        number[own[usable]] = np.arange(np.count_nonzero(usable))
+        keep = number[reads] >= 0     # the classes whose read class is usable
+        points, reads = points[keep], number[reads[keep]]
         at = np.maximum(points, 0)
         if g.beta not in self._shares:   # (the share of every grid point, the same in every subspace)
             self._shares[g.beta] = _share(g.beta, az.phi_i, az.phi_v)
-        return Readings(lobe, at_d, self._shares[g.beta][at], points,
-                        np.where(points >= 0, mix[at], 0.0))
+        return Readings(lobe, at_d, self._shares[g.beta][turned[own[usable]]], points,
+                        np.where(points >= 0, mix[at], 0.0), reads)
 
     def _turned(self, idx, steps):
         """Sample numbers ``idx`` (P, K) of rigid slices, each row's slices turned by ``steps`` (P,)
@@ -534,7 +551,7 @@ class FrontRule:
         (:meth:`_retro_evidence`): the squared errors of the rule and of the rows."""
         stack, truth, keys, (h_idx, h_w, h_key) = self._retro
         n = len(keys)
-        mine = stack.values(samples, self.mode, ratio_floor(samples))[:, 0]
+        mine = stack.values(samples, self.mode, ratio_floor(samples)).reshape(-1, samples.shape[1])[stack.row_of]
         e = np.bincount(stack.key_of, ((mine - samples[truth[stack.points[:, 0]]]) ** 2).sum(axis=1), n)
         own = apply_rows(samples, h_idx, h_w, np.empty((h_idx.shape[0], 1, samples.shape[1])))[:, 0]
         e_own = np.bincount(h_key, ((own - samples[truth]) ** 2).sum(axis=1), n)
@@ -629,7 +646,7 @@ class FrontRule:
         floor = ratio_floor(samples)
         values = stack.values(samples, self.mode, floor).reshape(-1, samples.shape[1])
         cls, step = np.nonzero(stack.points >= 0)
-        return stack.points[cls, step], stack.mix[cls, step] * weight, values[cls * stack.steps + step].T
+        return stack.points[cls, step], stack.mix[cls, step] * weight, values[stack.row_of[cls] + step].T
 
     @staticmethod
     def put(block, part):

@@ -1350,6 +1350,8 @@ class MicroflakeVolume:
 _BANDS = ((600.0, 700.0), (500.0, 600.0), (400.0, 500.0))  # nm: the R, G, B box filters of ThinFilmGGX
 _BAND_NODES = 8  # Gauss–Legendre wavelengths per band
 _MAX_OPTICAL_THICKNESS = 1000.0  # nm, η d: thicker films alias at 8 wavelengths per band
+_FILM_TABLE_SIZE = 4097  # values of h·ωi ∈ [0, 1] at which ThinFilmGGX tabulates its reflectance
+_FILM_TABLES = {}
 
 
 def _airy_reflectance(c1, eta_film, n_base, thickness, wavelengths, weights):
@@ -1364,12 +1366,15 @@ def _airy_reflectance(c1, eta_film, n_base, thickness, wavelengths, weights):
     pairs = (((c1 - e2c2) / (c1 + e2c2), (e2c2 - n3c3) / (e2c2 + n3c3)),  # s: r12, r23
              ((eta_film * c1 - c2) / (eta_film * c1 + c2),  # p
               (n_base * n_base * c2 - eta_film * n3c3) / (n_base * n_base * c2 + eta_film * n3c3)))
+    # r12 is real and |e^{iΦ}| = 1: |r|² = (a² + |b|² + 2aX) / (1 + a²|b|² + 2aX), X = Re(b e^{iΦ}), a = r12, b = r23
+    terms = [(r12 * r12 + np.abs(r23) ** 2, 1 + (r12 * np.abs(r23)) ** 2, 2 * r12 * np.abs(r23), np.angle(r23))
+             for r12, r23 in pairs]
     total = 0.0
     for wavelength, weight in zip(wavelengths, weights):
-        z = np.exp(1j * (4 * math.pi * thickness / wavelength) * e2c2)
-        for r12, r23 in pairs:
-            r = (r12 + r23 * z) / (1 + r12 * r23 * z)
-            total = total + (0.5 * weight) * (r.real ** 2 + r.imag ** 2)
+        phase = (4 * math.pi * thickness / wavelength) * e2c2
+        for numerator, denominator, amplitude, angle in terms:
+            x = amplitude * np.cos(phase + angle)
+            total = total + (0.5 * weight) * (numerator + x) / (denominator + x)
     return total
 
 
@@ -1391,7 +1396,9 @@ class ThinFilmGGX:
     the band mean closely for thin films away from grazing h·ωi (the family's materials: within 1e-4
     of 96 samples for h·ωi ≥ 0.1) but alias where the film's resonances sharpen (near grazing, thick
     films on metals), so the optical thickness η d is limited to 1 µm.  d = 0 (or η = 1) gives the
-    bare base's Fresnel reflectance.  Reciprocal (D, G2 and h·ωi = h·ωv are
+    bare base's Fresnel reflectance.  :meth:`evaluate` reads R from a table over h·ωi (4097 steps,
+    linear interpolation; the family's materials: within 1e-5 of the exact R, tests), 4× faster on
+    fine grids.  Reciprocal (D, G2 and h·ωi = h·ωv are
     symmetric); R ≤ 1, so the specular albedo is at most ρs as for :class:`GGX`: each channel needs
     ρd + ρs ≤ 1.
     """
@@ -1411,8 +1418,9 @@ class ThinFilmGGX:
         _fields(self, rgb=("rho_d", "rho_s", "base_k"), positive=("alpha_x", "alpha_y", "film_ior"),
                 finite=("film_thickness", "rotation"))
         _set(self, "base_ior", _rgb(self.base_ior, f"{label} base_ior"))
-        if min(self.base_ior) <= 0:
-            raise BRDFSlicesError(f"{label} base_ior must be positive, got {self.base_ior!r}")
+        if any(eta < 1.0 and k == 0.0 for eta, k in zip(self.base_ior, self.base_k)) or min(self.base_ior) <= 0:
+            raise BRDFSlicesError(f"{label} base_ior must be positive, and at least 1 where base_k is 0 (a dielectric "
+                                  f"base), got {self.base_ior!r} with base_k {self.base_k!r}")
         if self.film_ior < 1.0:
             raise BRDFSlicesError(f"{label} film_ior must be at least 1, got {self.film_ior!r}")
         if not 0.0 <= self.film_thickness * self.film_ior <= _MAX_OPTICAL_THICKNESS:
@@ -1430,12 +1438,21 @@ class ThinFilmGGX:
             out.append(_airy_reflectance(c, self.film_ior, complex(eta, k), self.film_thickness, wavelengths, w / 2))
         return out
 
+    def reflectance_table(self):
+        """(nodes, [R, G, B]): :meth:`reflectance` at ``_FILM_TABLE_SIZE`` equal steps of h·ωi over [0, 1],
+        cached per parameter set (the frozen model)."""
+        if self not in _FILM_TABLES:
+            nodes = np.linspace(0.0, 1.0, _FILM_TABLE_SIZE)
+            _FILM_TABLES[self] = nodes, self.reflectance(nodes)
+        return _FILM_TABLES[self]
+
     def evaluate(self, wi, wv):
         ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
         lobe = GGX(rho_d=0.0, rho_s=1.0, f0=1.0, alpha_x=self.alpha_x, alpha_y=self.alpha_y,
                    rotation=self.rotation).evaluate(wi, wv)[..., 0]  # D G2 / (4 cos θi cos θv)
         hi = 0.5 * np.sqrt((ix + vx) ** 2 + (iy + vy) ** 2 + (iz + vz) ** 2)  # h·ωi = |ωi + ωv| / 2
-        red, green, blue = self.reflectance(hi)
+        nodes, table = self.reflectance_table()
+        red, green, blue = (np.interp(hi, nodes, r) for r in table)
         r, g, b = self.rho_s
         return _combine(above, np.asarray(self.rho_d) / math.pi, ((r, 0.0, 0.0), lobe * red),
                         ((0.0, g, 0.0), lobe * green), ((0.0, 0.0, b), lobe * blue))

@@ -667,6 +667,7 @@ def test_demo_materials():
     lambda: ThinFilmGGX(film_ior=2.4, film_thickness=500),  # optical thickness 1200 nm
     lambda: ThinFilmGGX(film_thickness=float("nan")),
     lambda: ThinFilmGGX(base_ior=0),
+    lambda: ThinFilmGGX(base_ior=0.8, base_k=0),  # a dielectric base below 1: total internal reflection
     lambda: ThinFilmGGX(base_k=(1, -1, 1)),
     lambda: ThinFilmGGX(alpha_y=0),
 ])
@@ -914,3 +915,7 @@ def test_thin_film_hand_value_and_colour_shift():
             r96 = models._airy_reflectance(c, film.film_ior, complex(eta, k), film.film_thickness,
                                            0.5 * (lo + hi) + 0.5 * (hi - lo) * x96, w96 / 2)
             assert np.max(np.abs(r8 - r96)) <= 1e-4
+        nodes, table = film.reflectance_table()  # what evaluate reads, against the exact R
+        anywhere = np.random.default_rng(12).uniform(0.0, 1.0, 20000)
+        for exact, tabulated in zip(film.reflectance(anywhere), table):
+            assert np.max(np.abs(np.interp(anywhere, nodes, tabulated) - exact)) <= 1e-5

@@ -2,7 +2,7 @@
 
 Run: ``nice .venv/bin/python benchmarks/tune_selfcheck.py --write --geometries`` rewrites everything
 the calibration feeds: the ``CALIBRATION``, ``CALIBRATION_OTHER`` (and
-``CALIBRATION_UNRULED``), ``docs/selfcheck-calibration.txt`` (this script's whole output) and the generated tables of
+``CALIBRATION_UNRULED``, ``RULED_PENALTY``, ``AXIAL_AGREEMENT``: the fitted sets' least axial agreement), ``docs/selfcheck-calibration.txt`` (this script's whole output) and the generated tables of
 docs/accuracy.md's "Self-check" section (between its ``<!-- selfcheck:NAME -->`` markers).
 ``--methods halfvector --sets tuning,demo`` is the quick mode for trying changes (nothing is
 written unless ``--write``; a partial run writes only the constants it fitted, never the docs).
@@ -22,7 +22,8 @@ and demo sets (``on-grid``: α = β = 90° and α = 135°, β = 45°; ``off-grid
 and reports every set there.  ``--time`` only times the default method's self-check of the demo
 fabric (UTIA plan): the first measurement of the geometry, with every cache empty, and a second
 measurement of the same geometry (another material), its reconstruction passed in as the panel does;
-as committed and without the ruled bootstrap (round four's cost), twice each in turn.
+as committed, without the axial agreement (round five's cost) and without the ruled bootstrap either
+(round four's cost), twice each in turn.
 ``--front`` only compares, for the default method on the UTIA plan, ways to bootstrap it with its
 front rule (issue 12, third round; docs/accuracy.md); it writes nothing.
 ``--round4`` only prints the fourth round's study (issue 12; docs/accuracy.md): for the default method
@@ -32,6 +33,9 @@ designs compared.
 ``--round5`` only prints the fifth round's study (issue 12; docs/accuracy.md): for the default method on
 the UTIA plan, the front rule's gain per material against what the measurement tells of it (the rule's
 evidence, per-class offsets, the bootstrap with the rule) and the designs compared.
+``--round6`` only prints the sixth round's study (issue 12): for the default method on the UTIA plan, the
+axial agreement with ``linear`` per material for bands of 1–4 azimuth steps, then the designs that widen
+the ± by its shortfall below the fitted sets' least, against round five's.
 ``--alternatives`` only compares, for the default method on the UTIA plan, the stand-ins and
 corrections tried for sampling-limited lobes in issue 12 (docs/accuracy.md); it writes nothing.
 """
@@ -61,8 +65,11 @@ ACCURACY = os.path.join(ROOT, "docs", "accuracy.md")
 # generality families whose self-check results were looked at while designing it (issue 12): the first
 # six in rounds one to three; kajiya and lafortune, added unseen in round two, were looked at in round
 # four (docs/accuracy.md).  None is fitted on.
-# principled and sheen, added unseen in round five, were looked at in round five (the rule's gain).
-EXAMINED = ("fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune", "principled", "sheen")
+# principled and sheen, added unseen in round five, were looked at in round five (the rule's gain);
+# microcylinder and grooves, added unseen in round six, were looked at in round six (--round6, the axial
+# agreement); microflake and thinfilm joined after round six's design was frozen.
+EXAMINED = ("fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune", "principled", "sheen",
+            "microcylinder", "grooves")
 GEOMETRIES = {"α = β = 90°": ("on-grid", {"alpha": 90.0, "beta": 90.0}),
               "α = 135°, β = 45°": ("on-grid", {"alpha": 135.0, "beta": 45.0}),
               "off-grid (37 samples from 3.3°, α = 150°, β = 200°)": (
@@ -77,7 +84,8 @@ def tag(which):
 
 def figures(items, methods, **simulate_options):
     """{method: [(name, true dB, bootstrap dB without the rule, disagreement dB, sharpening dB or None,
-    rule change dB or None, true dB without the rule or None, parts or None)]}, parts = (the pooled
+    rule change dB or None, true dB without the rule or None, parts or None, axial agreement dB or
+    None)]}, parts = (the pooled
     errors without the rule, with it (:func:`selfcheck.bootstrap_parts`), values, peak) where the
     self-check combines them; :func:`with_rooms` turns them into fitted rows."""
     out = {m: [] for m in methods}
@@ -99,7 +107,8 @@ def figures(items, methods, **simulate_options):
                     now = _db(parts, selfcheck_module.RULED_PENALTY[method])
                     assert abs(now - check["bootstrap_psnr_db"]) < 0.011, (name, now, check["bootstrap_psnr_db"])
             out[method].append((name, metrics.psnr(ref.values, rec.values), boot, check["disagreement_db"],
-                                check["sharpening_db"], check["rule_change_db"], unruled, parts))
+                                check["sharpening_db"], check["rule_change_db"], unruled, parts,
+                                check["axial_agreement_db"]))
     return out
 
 
@@ -125,23 +134,34 @@ def fit_penalty(rows):
 
 def fit_unruled(rows):
     """The offset of the reconstruction without the rule (true − bootstrap, mean, 0.1 dB), or None."""
-    pairs = [(u, b) for _, _, b, _, _, change, u, _ in rows if change is not None]
+    pairs = [(u, b) for _, _, b, _, _, change, u, *_ in rows if change is not None]
     return round(float(np.mean([u - b for u, b in pairs])), 1) if pairs else None
 
 
-def with_rooms(rows, unruled, penalty=None):
-    """Rows (name, true, bootstrap, disagreement, sharpening, rule room dB, bootstrap without the rule)
-    with the bootstrap combined at ``penalty`` and the rule's room of :func:`selfcheck.rule_room` at
-    the fitted offset ``unruled`` against the one without the rule (0 where there is no rule)."""
+def fit_agreement(rows):
+    """The least axial agreement of ``rows`` (the fitted sets; :func:`selfcheck.axial_agreement`),
+    0.1 dB down, or None where no row has one."""
+    values = [r[8] for r in rows if r[8] is not None]
+    return math.floor(10 * min(values) + 1e-9) / 10 if values else None
+
+
+def with_rooms(rows, unruled, penalty=None, agreement=None):
+    """Rows (name, true, bootstrap, disagreement, sharpening, rule room dB, bootstrap without the rule,
+    agreement shortfall dB) with the bootstrap combined at ``penalty``, the rule's room of
+    :func:`selfcheck.rule_room` at the fitted offset ``unruled`` against the one without the rule (0
+    where there is no rule) and the axial agreement's shortfall below ``agreement`` (capped, 0 without one)."""
+    short = lambda a: 0.0 if a is None or agreement is None else min(max(agreement - a, 0.0), selfcheck_module.AGREEMENT_CAP)
     return [(name, t, b if parts is None or penalty is None else _db(parts, penalty), d, sharp,
-             0.0 if change is None else selfcheck_module.rule_room(b, change, unruled), b)
-            for name, t, b, d, sharp, change, _, parts in rows]
+             0.0 if change is None else selfcheck_module.rule_room(b, change, unruled), b, short(a))
+            for name, t, b, d, sharp, change, _, parts, a in rows]
 
 
 def widening(row):
     """What the self-check adds to the ± of one row: WIDENING × (|disagreement| + rule room + the
-    lift of the ruled bootstrap, row[2] − row[6], 0 for rows without one)."""
-    return selfcheck_module.WIDENING * (abs(row[3]) + row[5] + (row[2] - row[6] if len(row) > 6 else 0.0))
+    lift of the ruled bootstrap, row[2] − row[6], + the axial agreement's shortfall, row[7]; 0 for
+    rows without them)."""
+    return selfcheck_module.WIDENING * (abs(row[3]) + row[5] + (row[2] - row[6] if len(row) > 6 else 0.0)
+                                        + (row[7] if len(row) > 7 else 0.0))
 
 
 def fit(rows):
@@ -179,6 +199,8 @@ def main():
                         help="only the fourth round's study: isotropic subspaces, the rule's gain (writes nothing)")
     parser.add_argument("--round5", action="store_true",
                         help="only the fifth round's study: the front rule's gain per material (writes nothing)")
+    parser.add_argument("--round6", action="store_true",
+                        help="only the sixth round's study: the axial agreement with linear (writes nothing)")
     parser.add_argument("--alternatives", action="store_true",
                         help="only compare the stand-ins and corrections tried in issue 12 (writes nothing)")
     args = parser.parse_args()
@@ -190,6 +212,8 @@ def main():
         return round_four([w for w in args.sets.split(",") if w])
     if args.round5:
         return round_five([w for w in args.sets.split(",") if w])
+    if args.round6:
+        return round_six([w for w in args.sets.split(",") if w])
     if args.alternatives:
         return alternatives([w for w in args.sets.split(",") if w])
     methods = [m for m in args.methods.split(",") if m]
@@ -214,14 +238,21 @@ def main():
         k = fit_penalty([r for which in TUNING_SETS for r in raw[which][method]])
         if k is not None:
             penalty[method] = k
-    data = {which: {method: with_rooms(raw[which][method], unruled.get(method), penalty.get(method))
-                    for method in methods} for which in sets}
+    agreement = dict(selfcheck_module.AXIAL_AGREEMENT)
+    for method in methods:
+        a = fit_agreement([r for which in TUNING_SETS for r in raw[which][method]])
+        if a is not None:
+            agreement[method] = a
+    data = {which: {method: with_rooms(raw[which][method], unruled.get(method), penalty.get(method),
+                                       agreement.get(method)) for method in methods} for which in sets}
     for method in methods:
         calib[method] = fit([r for which in TUNING_SETS for r in data[which][method]])
         rule = (f"; without the rule: bootstrap {unruled[method]:+.1f} dB" if method in unruled else "")
         rule += (f"; the ruled bootstrap penalised by {penalty[method]:g} dB" if method in penalty else "")
+        rule += (f"; axial agreement below {agreement[method]:g} dB widens" if method in agreement else "")
         say(f"\n{method}: offset {calib[method][0]:+.1f} dB, ± {calib[method][1]:.1f} dB + "
-            f"{selfcheck_module.WIDENING:g} × (|disagreement| + rule room + ruled lift) (fitted on {' + '.join(TUNING_SETS)}{rule})")
+            f"{selfcheck_module.WIDENING:g} × (|disagreement| + rule room + ruled lift + agreement shortfall) "
+            f"(fitted on {' + '.join(TUNING_SETS)}{rule})")
         for which in sets:
             say(f"  {which:7s} ({tag(which):20s}): {summary(data[which][method], *calib[method])}")
     tables_md = {}
@@ -236,13 +267,14 @@ def main():
     if DEFAULT_METHOD in methods:
         offset, band = calib[DEFAULT_METHOD]
         lines = ["| material | set | true | predicted | bootstrap | without the rule | disagreement | sharpening "
-                 "| rule room | error |", "|---|---|---|---|---|---|---|---|---|---|"]
+                 "| rule room | axial agreement (shortfall) | error |", "|---|---|---|---|---|---|---|---|---|---|---|"]
         for which in sets:
-            for row in data[which][DEFAULT_METHOD]:
-                name, t, b, d, sharp, room, b0 = row
+            for row, raw_row in zip(data[which][DEFAULT_METHOD], raw[which][DEFAULT_METHOD]):
+                name, t, b, d, sharp, room, b0, short = row
                 sharp = "–" if sharp is None else f"{sharp:+.1f}"
+                agree = "–" if raw_row[8] is None else f"{raw_row[8]:.1f} ({short:.1f})"
                 lines.append(f"| {name} | {which} | {t:.1f} | {b + offset:.1f} ± {band + widening(row):.1f} | {b:.1f} | "
-                             f"{b0:.1f} | {d:+.1f} | {sharp} | {room:.1f} | {t - b - offset:+.1f} |")
+                             f"{b0:.1f} | {d:+.1f} | {sharp} | {room:.1f} | {agree} | {t - b - offset:+.1f} |")
         tables_md["materials"] = lines
     for text in tables_md.values():
         say()
@@ -250,10 +282,11 @@ def main():
             say(line)
     constants = {"CALIBRATION": "CALIBRATION = {" + ", ".join(f'"{m}": ({o}, {u})' for m, (o, u) in calib.items()) + "}",
                  "CALIBRATION_UNRULED": "CALIBRATION_UNRULED = {" + ", ".join(f'"{m}": {o}' for m, o in unruled.items()) + "}",
-                 "RULED_PENALTY": "RULED_PENALTY = {" + ", ".join(f'"{m}": {k:g}' for m, k in penalty.items()) + "}"}
+                 "RULED_PENALTY": "RULED_PENALTY = {" + ", ".join(f'"{m}": {k:g}' for m, k in penalty.items()) + "}",
+                 "AXIAL_AGREEMENT": "AXIAL_AGREEMENT = {" + ", ".join(f'"{m}": {a:g}' for m, a in agreement.items()) + "}"}
     say("\n" + constants["CALIBRATION"])
-    say(constants["CALIBRATION_UNRULED"])
-    say(constants["RULED_PENALTY"])
+    for name in ("CALIBRATION_UNRULED", "RULED_PENALTY", "AXIAL_AGREEMENT"):
+        say(constants[name])
     if args.geometries and DEFAULT_METHOD in methods:
         # other plans: per geometry class, fitted on the tuning and demo sets at its geometries
         other = {label: (kind, {which: with_rooms(figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD], None)
@@ -285,23 +318,28 @@ def main():
 
 def timing():
     """The panel's self-check timed as the module docstring says, twice per design in turn: as
-    committed, and without the ruled bootstrap (RULED_PENALTY emptied: round four's cost)."""
+    committed, without the axial agreement (AXIAL_AGREEMENT emptied: round five's cost) and without the
+    ruled bootstrap either (RULED_PENALTY emptied too: round four's cost)."""
     from brdf_slices.core import models
     from brdf_slices.core.reconstruct import clear_cache
-    committed = dict(selfcheck_module.RULED_PENALTY)
+    committed = dict(selfcheck_module.RULED_PENALTY), dict(selfcheck_module.AXIAL_AGREEMENT)
     tables = [simulate(models.tabulate(model)) for model in (models.demo_fabric(), models.demo_materials()["metal_brushed_steel"])]
-    for label, penalty in (("as committed", committed), ("without the ruled bootstrap", {})) * 2:
-        selfcheck_module.RULED_PENALTY = penalty
-        clear_cache()
-        ms = []
-        for m in tables:
-            rec = reconstruct(m)
-            start = time.perf_counter()
-            selfcheck(m, reconstruction=rec)
-            ms.append(1000 * (time.perf_counter() - start))
-        print(f"{DEFAULT_METHOD} self-check, UTIA plan, {label}: first measurement of the geometry {ms[0]:.0f} ms "
-              f"(the shifted geometries' operators prepared), the next {ms[1]:.0f} ms", flush=True)
-    selfcheck_module.RULED_PENALTY = committed
+    designs = (("as committed", committed), ("without the axial agreement", (committed[0], {})),
+               ("without it and the ruled bootstrap", ({}, {})))
+    try:
+        for label, (penalty, agreement) in designs * 2:
+            selfcheck_module.RULED_PENALTY, selfcheck_module.AXIAL_AGREEMENT = penalty, agreement
+            clear_cache()
+            ms = []
+            for m in tables:
+                rec = reconstruct(m)
+                start = time.perf_counter()
+                selfcheck(m, reconstruction=rec)
+                ms.append(1000 * (time.perf_counter() - start))
+            print(f"{DEFAULT_METHOD} self-check, UTIA plan, {label}: first measurement of the geometry {ms[0]:.0f} ms "
+                  f"(the shifted geometries' operators prepared), the next {ms[1]:.0f} ms", flush=True)
+    finally:
+        selfcheck_module.RULED_PENALTY, selfcheck_module.AXIAL_AGREEMENT = committed
 
 
 def front_variants(names):
@@ -548,6 +586,51 @@ def round_five(names):
     for label, (boot, lifted) in designs.items():
         table = [(None, r["true"], x, r["dis"], None, r["room"], x - lifted * (x - r["b0"])) for r, x in zip(rows, boot)]
         print_design_row(label, table, fitted, sets, families)
+
+
+def round_six(names, widths=(1, 2, 3, 4)):
+    """The sixth round's study (module docstring): per material the axial agreement
+    (:func:`selfcheck.axial_agreement`) for bands of ``widths`` azimuth steps either side of the axial
+    line, printed for every family first; then the designs, the ± widened by WIDENING × the shortfall
+    below the fitted sets' least agreement (tuning + demo), against round five's (no shortfall)."""
+    names = list(dict.fromkeys(TUNING_SETS + tuple(names)))
+    penalty = selfcheck_module.RULED_PENALTY[DEFAULT_METHOD]
+    rows, kept = [], selfcheck_module.AXIAL_BAND
+    print("| material | set | error of round five | " + " | ".join(f"agreement ±{w} steps" for w in widths) + " |\n|---|---|---|"
+          + "---|" * len(widths))
+    for which in names:
+        for name, ref, m in tables(which):
+            rec = reconstruct(m, DEFAULT_METHOD)
+            check = selfcheck(m, reconstruction=rec)
+            sse, ruled, count, _, _, _ = selfcheck_module.bootstrap_parts(m, DEFAULT_METHOD, rec, lines=True)
+            both = selfcheck_module.combined(sse, ruled, penalty)
+            agree = []
+            try:
+                for w in widths:
+                    selfcheck_module.AXIAL_BAND = w
+                    agree.append(selfcheck_module.axial_agreement(m, rec, both, count))
+            finally:
+                selfcheck_module.AXIAL_BAND = kept
+            peak = float(np.max(np.abs(m.samples())))
+            b0 = float(10 * np.log10(peak ** 2 * count / np.sum(sse)))
+            true = metrics.psnr(ref.values, rec.values)
+            rows.append({"set": which, "true": true, "boot": check["bootstrap_psnr_db"], "b0": b0, "agree": agree,
+                         "dis": check["disagreement_db"], "room": check["rule_room_db"]})
+            print(f"| {name} | {which} | {true - check['predicted_psnr_db']:+.1f} | "
+                  + " | ".join("–" if a is None else f"{a:.1f}" for a in agree) + " |", flush=True)
+    sets = np.array([r["set"] for r in rows])
+    fitted = np.isin(sets, TUNING_SETS)
+    families = list(dict.fromkeys(sets))
+    print_design_header(families)
+    table = lambda short: [(None, r["true"], r["boot"], r["dis"], None, r["room"], r["b0"], x) for r, x in zip(rows, short)]
+    print_design_row("round five (no shortfall)", table([0.0] * len(rows)), fitted, sets, families)
+    for j, w in enumerate(widths):
+        least = fit_agreement([(None,) * 8 + (r["agree"][j],) for r, f in zip(rows, fitted) if f])
+        short = [0.0 if r["agree"][j] is None else min(max(least - r["agree"][j], 0.0), selfcheck_module.AGREEMENT_CAP)
+                 for r in rows]
+        mark = " (kept)" if w == kept else ""
+        print_design_row(f"± widened by {selfcheck_module.WIDENING:g} × the shortfall below {least:g} dB, "
+                         f"band ±{w} steps{mark}", table(short), fitted, sets, families)
 
 
 def _scaled(m, bare, without, chosen):

@@ -20,6 +20,11 @@ def lift(m, rec=None):
     return float(10 * np.log10(np.sum(sse) / np.sum(both)))
 
 
+def short(check):
+    """dB the axial agreement falls short of the fitted sets' least (0 where it has none)."""
+    return selfcheck_module.agreement_shortfall(check["axial_agreement_db"], check["method"])
+
+
 @pytest.fixture(scope="module")
 def fabric():
     ref = models.tabulate(models.demo_fabric(), name="demo_fabric")
@@ -40,7 +45,7 @@ def test_prediction_within_its_band(fabric):
             room = check["rule_room_db"] or 0.0
             assert (room > 0) == (method == "halfvector")  # the front rule's room (halfvector only)
             up = lift(m) if method == "halfvector" else 0.0
-            widened = band + selfcheck_module.WIDENING * (abs(check["disagreement_db"]) + room + up)
+            widened = band + selfcheck_module.WIDENING * (abs(check["disagreement_db"]) + room + up + short(check))
             assert check["uncertainty_db"] == pytest.approx(widened, abs=0.011)
 
 
@@ -48,7 +53,7 @@ def test_result_shape_and_json(fabric):
     _, m = fabric
     check = selfcheck(m)
     assert set(check) == {"method", "calibrated", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-                          "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "held_out_psnr_db",
+                          "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "axial_agreement_db", "held_out_psnr_db",
                           "relative_rms", "per_class",
                           "worst_pair", "note"}
     assert set(check["per_class"]) <= {0.0, 15.0, 30.0, 45.0, 60.0} and check["per_class"]
@@ -152,7 +157,7 @@ def test_retro_peak_widens_the_band():
     check = selfcheck(m)
     band = selfcheck_module.CALIBRATION["halfvector"][1]
     assert check["uncertainty_db"] == pytest.approx(band + selfcheck_module.WIDENING * (
-        abs(check["disagreement_db"]) + check["rule_room_db"] + lift(m)), abs=0.011)
+        abs(check["disagreement_db"]) + check["rule_room_db"] + lift(m) + short(check)), abs=0.011)
     fabric = selfcheck(simulate(models.tabulate(models.demo_fabric())))
     assert abs(fabric["disagreement_db"]) < 1
 
@@ -221,7 +226,7 @@ def test_ruled_bootstrap_raises_a_sheen():
     check = selfcheck(m, reconstruction=rec)
     band = selfcheck_module.CALIBRATION["halfvector"][1]
     assert check["uncertainty_db"] == pytest.approx(band + selfcheck_module.WIDENING * (
-        abs(check["disagreement_db"]) + check["rule_room_db"] + lift(m, rec)), abs=0.011)
+        abs(check["disagreement_db"]) + check["rule_room_db"] + lift(m, rec) + short(check)), abs=0.011)
     sse, ruled, count, _, _, _ = selfcheck_module.bootstrap_parts(m, "halfvector", rec)
     peak = np.max(np.abs(m.samples()))
     unruled = 10 * np.log10(peak ** 2 / (np.sum(sse) / count))
@@ -233,6 +238,52 @@ def test_ruled_bootstrap_raises_a_sheen():
     fabric = simulate(models.tabulate(models.demo_fabric()))
     assert 0 <= lift(fabric) < 1.5
     assert selfcheck_module.bootstrap_parts(simulate(ref, alpha=90.0, beta=90.0), "halfvector")[1] is None
+
+
+def test_line_sums():
+    """Sums over the azimuth lines φi − φv = k Δφ of each subspace, checked by brute force."""
+    rng = np.random.default_rng(3)
+    table = rng.uniform(0.0, 1.0, (3, 8, 3, 8, 2))
+    out = selfcheck_module.line_sums(table)
+    assert out.shape == (3, 3, 8)
+    for a, b, k in ((0, 0, 0), (1, 2, 3), (2, 1, 7)):
+        assert out[a, b, k] == pytest.approx(sum(table[a, p, b, (p - k) % 8].sum() for p in range(8)), rel=1e-12)
+    np.testing.assert_allclose(out.sum(-1), table.sum(axis=(1, 3, 4)), rtol=1e-12)
+
+
+def test_axial_agreement():
+    """The figure is the mean squared difference of R and linear within AXIAL_BAND lines of the axial
+    line (θi, θv > 0) over the bootstrap error there; R = linear gives no agreement to measure but an
+    infinite shortfall, capped; a microcylinder crêpe, whose hidden error lies beside the axial line,
+    falls short of the fitted sets and its ± widens by WIDENING × that; a fitted material does not."""
+    from brdf_slices.core.brdf import TabulatedBRDF
+    ref = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_silk_crepe_30"])
+    m = simulate(ref)
+    rec, lin = reconstruct(m), reconstruct(m, "linear")
+    n, band = m.grid.phi.size, selfcheck_module.AXIAL_BAND
+    lines = np.zeros((6, 6, n))
+    lines[1:, 1:, n // 2 - band:n // 2 + band + 1] = 2.0   # α = 180°: the axial line is k = n/2
+    lines[0, :, :] = lines[:, 0, :] = 100.0                 # θ = 0 subspaces are left out
+    d = selfcheck_module.line_sums((rec.values - lin.values) ** 2)[1:, 1:, n // 2 - band:n // 2 + band + 1].sum() / rec.values.size
+    expected = 10 * np.log10(d / (2.0 * 25 * (2 * band + 1) / 10.0))
+    assert selfcheck_module.axial_agreement(m, rec, lines, 10.0) == pytest.approx(expected, rel=1e-9)
+    assert selfcheck_module.axial_agreement(m, lin, lines, 10.0) == -np.inf
+    assert selfcheck_module.agreement_shortfall(-np.inf, "halfvector") == selfcheck_module.AGREEMENT_CAP
+    assert selfcheck_module.axial_agreement(m, lin, 0 * lines, 10.0) is None
+    assert selfcheck_module.agreement_shortfall(None, "halfvector") == 0.0
+    assert selfcheck_module.agreement_shortfall(0.0, "linear") == 0.0
+    check = selfcheck(m, reconstruction=rec)
+    sse, ruled, count, _, _, _ = selfcheck_module.bootstrap_parts(m, "halfvector", rec, lines=True)
+    both = selfcheck_module.combined(sse, ruled, selfcheck_module.RULED_PENALTY["halfvector"])
+    assert both.shape == (6, 6, n) and check["axial_agreement_db"] == pytest.approx(
+        selfcheck_module.axial_agreement(m, rec, both, count), abs=0.006)
+    assert short(check) > 3
+    band_db = selfcheck_module.CALIBRATION["halfvector"][1]
+    assert check["uncertainty_db"] == pytest.approx(band_db + selfcheck_module.WIDENING * (
+        abs(check["disagreement_db"]) + check["rule_room_db"] + lift(m, rec) + short(check)), abs=0.011)
+    assert abs(check["predicted_psnr_db"] - metrics.psnr(ref.values, rec.values)) <= check["uncertainty_db"]
+    steel = simulate(models.tabulate(models.demo_materials()["metal_brushed_steel"]))
+    assert short(selfcheck(steel)) == 0.0
 
 
 def test_sharpened_stand_in():
@@ -277,6 +328,7 @@ def test_a_lambertian_is_exact():
     check = selfcheck(simulate(ref))
     assert check["bootstrap_psnr_db"] > 100 and check["predicted_psnr_db"] > 100
     assert np.isfinite(check["uncertainty_db"]) and np.isfinite(check["rule_room_db"])
+    assert check["axial_agreement_db"] is None or check["axial_agreement_db"] > selfcheck_module.AXIAL_AGREEMENT["halfvector"]
 
 
 def test_prediction_follows_the_truth():
@@ -300,7 +352,7 @@ def test_other_geometries_use_their_own_calibration(fabric, monkeypatch):
     assert selfcheck_module.geometry_class(simulate(ref, n_samples=37, phi_offset=3.3)) == "off-grid"
     offset, band = selfcheck_module.CALIBRATION_OTHER["on-grid"]["halfvector"]
     widening = selfcheck_module.WIDENING * abs(check["disagreement_db"])
-    assert check["rule_room_db"] is None   # the rule's room: UTIA plan only
+    assert check["rule_room_db"] is None and check["axial_agreement_db"] is None   # UTIA plan only
     assert not check["calibrated"] and check["uncertainty_db"] == pytest.approx(band + widening, abs=0.011)
     assert check["predicted_psnr_db"] == pytest.approx(check["bootstrap_psnr_db"] + offset, abs=0.011)
     assert "on-grid plan" in check["note"]

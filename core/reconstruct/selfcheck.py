@@ -85,6 +85,23 @@ still taken against the rule-less bootstrap, and the stated ± widens by ``WIDEN
 (combined − rule-less bootstrap PSNR): the truth lies between the two, as for the retro disagreement
 (unfitted).  Cost: twelve more applies.
 
+The hidden error beside the axial line (issue 12, sixth round).  On cloths whose lobes live about the
+yarn, not in ωh (microcylinder cloths, woven cloths), ``halfvector``'s rows read the lines beside the
+α = 180° axial (mirror) line from other subspaces' samples of the same ωh, and err there; no left-out
+slice tests it (the diagonal slice crosses the axial line at two of its positions), and R is consistent
+with its rows, so the bootstrap misses it (microcylinder −5.3 dB optimistic).  ``linear`` reads those
+lines from the subspace's own axial slice.  The *axial agreement* (:func:`axial_agreement`) compares the
+two there: the mean squared difference of the method's result and ``linear``'s within
+:data:`AXIAL_BAND` lines (15°) of the axial line, over the combined bootstrap's own error there, in dB.
+On the tuning and demo sets, where the lobes are narrow in ωh and ``linear`` blurs them, it is
+13.3–30 dB; on four of the five microcylinder cloths and every woven cloth 2–12 dB: the methods disagree
+there hardly more than the bootstrap's error, a regime the calibration never saw.  The stated ± widens by ``WIDENING`` × the shortfall below the
+fitted sets' least (:data:`AXIAL_AGREEMENT`, written by ``benchmarks/tune_selfcheck.py --write``; capped
+at :data:`AGREEMENT_CAP`); the prediction itself is unchanged (the figure flags materials on both sides:
+sheens and velvets, pessimistic, fall short too).  Microcylinder 3 → 4 of 5 inside, 72 → 75 of 79 over
+the families of round six (``--round6``); UTIA plan only.  Cost: one ``linear`` reconstruction and the
+bootstrap errors kept per azimuth line (:func:`line_sums`).
+
 The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
 is smoother than the truth; a per-method offset measured on the tuning and demo sets
 (``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the largest
@@ -118,7 +135,8 @@ from .operator import project_onto_slice
 
 __all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "pooled_errors", "sharpened", "held_out_errors",
            "CALIBRATION", "CALIBRATION_OTHER", "CALIBRATION_UNRULED", "BOOTSTRAP_PARAMS", "STAND_IN_PARAMS",
-           "RULE_CAP", "RULED_PENALTY", "rule_room", "combined", "bootstrap_parts", "stand_in", "bootstrap_pool", "geometry_class", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
+           "RULE_CAP", "RULED_PENALTY", "rule_room", "combined", "line_sums", "axial_agreement",
+           "agreement_shortfall", "AXIAL_AGREEMENT", "AXIAL_BAND", "AGREEMENT_CAP", "bootstrap_parts", "stand_in", "bootstrap_pool", "geometry_class", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
            "WIDENING"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
@@ -136,6 +154,11 @@ STAND_IN_PARAMS = {"halfvector": {"front_ratio": 0.0, "isotropic_ratio": 0.0}}
 # rule-less one per subspace (module docstring, fifth round; benchmarks/tune_selfcheck.py --write fits it)
 RULED_PENALTY = {"halfvector": 6}
 RULE_CAP = 0.9  # the rule's room −10 log10(1 − q) is taken at q ≤ this (10 dB; module docstring)
+AXIAL_BAND = 2  # azimuth steps either side of the axial line where the agreement with linear is taken (15°)
+# method -> the least axial agreement (dB) of the tuning and demo sets: below it the ± widens (module
+# docstring, sixth round; benchmarks/tune_selfcheck.py --write fits it)
+AXIAL_AGREEMENT = {"halfvector": 13.2}
+AGREEMENT_CAP = 10.0  # dB: the agreement's shortfall widens the ± by WIDENING × at most this
 HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238 s at 91 801 samples)
 # table values (grid × channels); above it there is no self-check: three bootstrap reconstructions took
 # 434 s on the bench's fine grid (θ 5°, φ 1°: 91 M values; the UTIA grid has 0.25 M), and it now runs 24
@@ -253,25 +276,35 @@ def bootstrap(measurement, method="halfvector", rotation=ROTATION, shift=1, reco
         return turned, op.apply(again.samples(), choices=chosen)
 
 
-def bootstrap_errors(measurement, method="halfvector", reconstruction=None, variants=None, **params):
+def line_sums(squares):
+    """(θi, θv, k) sums of a (θi, φi, θv, φv, channels) table of squares over the azimuth lines
+    φi − φv = k Δφ of each subspace (a turn about the normal keeps each line)."""
+    d = np.sum(squares, axis=-1)
+    p = np.arange(d.shape[1])
+    return np.sum(d[:, p[:, None], :, (p[:, None] - p[None, :]) % p.size], axis=0).transpose(1, 2, 0)
+
+
+def bootstrap_errors(measurement, method="halfvector", reconstruction=None, variants=None, lines=False, **params):
     """Squared bootstrap error summed over ``variants`` ((rotation, shift) pairs, default
-    :data:`VARIANTS`) per subspace, (nθ, nθ), and the number of values it sums."""
+    :data:`VARIANTS`) per subspace, (nθ, nθ) (with ``lines`` per azimuth line too, (nθ, nθ, nφ):
+    :func:`line_sums`), and the number of values it sums."""
     sse, count = 0.0, 0
     for rotation, shift in VARIANTS if variants is None else variants:
         truth, test = bootstrap(measurement, method, rotation, shift, reconstruction, **params)
-        sse = sse + np.sum((test - truth) ** 2, axis=(1, 3, 4))
+        sse = sse + (line_sums((test - truth) ** 2) if lines else np.sum((test - truth) ** 2, axis=(1, 3, 4)))
         count += truth.size
     return sse, count
 
 
-def pooled_errors(measurement, method="halfvector", reconstruction=None, **params):
+def pooled_errors(measurement, method="halfvector", reconstruction=None, lines=False, **params):
     """``(sse, count, disagreement dB)`` as the self-check pools them (module docstring): per
     subspace the mean squared error of :data:`VARIANTS` times ``count``, where θi = θv the mean
     of it and of :data:`KEEP_VARIANTS`; the disagreement is the whole-table PSNR with the θi = θv
-    subspaces from :data:`KEEP_VARIANTS` alone less that from :data:`VARIANTS` alone."""
-    shifted, count = bootstrap_errors(measurement, method, reconstruction, VARIANTS, **params)
-    kept, _ = bootstrap_errors(measurement, method, reconstruction, KEEP_VARIANTS, **params)
-    equal = np.eye(shifted.shape[0], dtype=bool)
+    subspaces from :data:`KEEP_VARIANTS` alone less that from :data:`VARIANTS` alone (``lines``: per
+    azimuth line too, :func:`bootstrap_errors`)."""
+    shifted, count = bootstrap_errors(measurement, method, reconstruction, VARIANTS, lines, **params)
+    kept, _ = bootstrap_errors(measurement, method, reconstruction, KEEP_VARIANTS, lines, **params)
+    equal = np.eye(shifted.shape[0], dtype=bool).reshape(shifted.shape[:2] + (1,) * (shifted.ndim - 2))
     alone = np.where(equal, kept, shifted).sum()
     disagreement = float(10 * np.log10(shifted.sum() / alone)) if alone > 0 and shifted.sum() > 0 else 0.0
     return np.where(equal, 0.5 * (shifted + kept), shifted), count, disagreement
@@ -300,42 +333,80 @@ def rule_room(bootstrap_db, rule_change_db, unruled_offset):
     return float(-10 * np.log10(1 - min(10 ** (excess / 10), RULE_CAP)))
 
 
-def bootstrap_pool(measurement, method, reconstruction, sharpen, **params):
+def bootstrap_pool(measurement, method, reconstruction, sharpen, lines=False, **params):
     """``(sse, count, disagreement dB, sharpening dB or None)``: :func:`pooled_errors` of R, with
     ``sharpen`` (the UTIA plan) pooled half and half with those of :func:`sharpened` (R)."""
     from ..brdf import TabulatedBRDF
-    sse, count, disagreement = pooled_errors(measurement, method, reconstruction=reconstruction, **params)
+    sse, count, disagreement = pooled_errors(measurement, method, reconstruction, lines, **params)
     if not sharpen:
         return sse, count, disagreement, None
     table = TabulatedBRDF(measurement.grid, sharpened(reconstruction.values, measurement.grid),
                           channels=measurement.channels)
-    sharp, _, _ = pooled_errors(measurement, method, reconstruction=table, **params)
+    sharp, _, _ = pooled_errors(measurement, method, table, lines, **params)
     both = np.sum(sse) > 0 and np.sum(sharp) > 0
     return 0.5 * (sse + sharp), count, disagreement, float(10 * np.log10(np.sum(sharp) / np.sum(sse))) if both else 0.0
 
 
 def combined(sse, ruled, penalty_db):
     """Per subspace the smaller of the rule-less bootstrap's squared errors ``sse`` and the ruled
-    bootstrap's ``ruled`` times 10^(penalty/10) (module docstring, fifth round); ``sse`` if None."""
-    return sse if ruled is None else np.minimum(sse, 10 ** (float(penalty_db) / 10) * ruled)
+    bootstrap's ``ruled`` times 10^(penalty/10) (module docstring, fifth round); ``sse`` if None.
+    Arrays per azimuth line (nθ, nθ, nφ) take, per subspace, the lines of the one with the smaller sum."""
+    if ruled is None:
+        return sse
+    ruled = 10 ** (float(penalty_db) / 10) * ruled
+    if np.ndim(sse) < 3:
+        return np.minimum(sse, ruled)
+    return np.where((np.sum(ruled, axis=-1) < np.sum(sse, axis=-1))[..., None], ruled, sse)
 
 
-def bootstrap_parts(measurement, method, reconstruction=None, **params):
+def bootstrap_parts(measurement, method, reconstruction=None, lines=False, **params):
     """``(sse, ruled, count, disagreement dB, sharpening dB or None, R1)`` of the self-check: the pooled
     errors of the rule-less bootstrap (:func:`stand_in`, :func:`bootstrap_pool`) and, on the UTIA plan
     for a method in :data:`RULED_PENALTY` whose bootstrap leaves rules out, those of the bootstrap with
-    its rules on its own result R1 (None otherwise; R1 None too where it was not needed)."""
+    its rules on its own result R1 (None otherwise; R1 None too where it was not needed); ``lines``:
+    per azimuth line too (:func:`bootstrap_errors`)."""
     from . import reconstruct
     calibrated = geometry_class(measurement) == "utia"
     base, boot_params = stand_in(measurement, method, reconstruction, **params)
-    sse, count, disagreement, sharpening = bootstrap_pool(measurement, method, base, calibrated, **boot_params)
+    sse, count, disagreement, sharpening = bootstrap_pool(measurement, method, base, calibrated, lines, **boot_params)
     ruled = rec = None
     if calibrated and method in RULED_PENALTY and boot_params != params:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             rec = reconstruction if reconstruction is not None else reconstruct(measurement, method, **params)
-        ruled = bootstrap_pool(measurement, method, rec, True, **params)[0]
+        ruled = bootstrap_pool(measurement, method, rec, True, lines, **params)[0]
     return sse, ruled, count, disagreement, sharpening, rec
+
+
+def axial_agreement(measurement, reconstruction, sse_lines, count):
+    """The axial agreement (dB, module docstring, sixth round): the mean squared difference of the
+    method's reconstruction and ``linear``'s within :data:`AXIAL_BAND` azimuth lines of the axial line
+    φi − φv = −α, over the bootstrap's own error there (``sse_lines`` of ``count`` values,
+    :func:`bootstrap_parts` with ``lines``), the subspaces with θi, θv > 0; None where both are 0."""
+    from . import reconstruct
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lin = reconstruct(measurement, "linear")
+    grid = measurement.grid
+    n = grid.phi.size
+    k = np.arange(n)
+    off = np.abs(k - int(round(-measurement.alpha / grid.phi_step)) % n)
+    band = np.minimum(off, n - off) <= AXIAL_BAND
+    inner = (grid.theta[:, None] > 0) & (grid.theta[None, :] > 0)
+    values = np.asarray(reconstruction.values, dtype=np.float64)
+    d = float(np.sum(line_sums((values - lin.values) ** 2)[inner][:, band])) / values.size
+    e = float(np.sum(np.asarray(sse_lines)[inner][:, band])) / count
+    if d == 0 and e == 0:
+        return None
+    return float(10 * np.log10(d / e)) if d > 0 and e > 0 else (float("inf") if e == 0 else float("-inf"))
+
+
+def agreement_shortfall(agreement, method):
+    """dB the axial agreement lies below the least of the fitted sets (:data:`AXIAL_AGREEMENT`), at
+    most :data:`AGREEMENT_CAP`; 0 for a method without one or no agreement."""
+    if agreement is None or method not in AXIAL_AGREEMENT:
+        return 0.0
+    return float(min(max(AXIAL_AGREEMENT[method] - agreement, 0.0), AGREEMENT_CAP))
 
 
 def sharpened(values, grid):
@@ -370,12 +441,14 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     """A reference-free estimate of the reconstruction's quality.
 
     Returns ``{"method", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-    "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "held_out_psnr_db", "relative_rms",
+    "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "axial_agreement_db", "held_out_psnr_db",
+    "relative_rms",
     "per_class": {|Δθ| degrees: bootstrap dB},
     "worst_pair": [θi, θv], "calibrated", "note"}``: the raw PSNR (dB, as
     :func:`core.metrics.psnr`) the reconstruction is expected to reach, ± ``uncertainty_db``
     (the band held every tuning and demo material, widened by :data:`WIDENING` ×
-    ``disagreement_db``, ``rule_room_db`` and the lift of the ruled bootstrap, module docstring); ``relative_rms`` =
+    ``disagreement_db``, ``rule_room_db``, the lift of the ruled bootstrap and the shortfall of
+    ``axial_agreement_db`` below :data:`AXIAL_AGREEMENT`, module docstring); ``relative_rms`` =
     10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
     False for geometries other than the UTIA one (α = β = 180°, grid-aligned samples): then
     the offset and ± of ``CALIBRATION_OTHER`` for its class (:func:`geometry_class`: ``on-grid``
@@ -386,7 +459,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     ``held_out_psnr_db`` is None above ``HELD_OUT_LIMIT`` samples, everything above
     ``SIZE_LIMIT`` table values (very fine grids, with a note).
     """
-    from . import DEFAULT_METHOD
+    from . import DEFAULT_METHOD, reconstruct
     if not isinstance(measurement, SliceMeasurement):
         raise BRDFSlicesError("the self-check needs a slice measurement")
     method = DEFAULT_METHOD if method is None else method
@@ -397,7 +470,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         family, held_params = method, params
     result = {"method": method, "calibrated": False, "predicted_psnr_db": None, "uncertainty_db": None,
               "bootstrap_psnr_db": None, "disagreement_db": None, "sharpening_db": None, "rule_change_db": None,
-              "rule_room_db": None, "held_out_psnr_db": None,
+              "rule_room_db": None, "axial_agreement_db": None, "held_out_psnr_db": None,
               "relative_rms": None,
               "per_class": {}, "worst_pair": None}
     kinds = {}
@@ -425,9 +498,18 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         held = db(sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / theta.size ** 2)
     kind = geometry_class(measurement)
     calibrated = kind == "utia"
+    lines = calibrated and method in AXIAL_AGREEMENT
     unruled_sse, ruled, count, disagreement, sharpening, rec = bootstrap_parts(measurement, method, reconstruction,
-                                                                               **params)
+                                                                               lines, **params)
     sse = combined(unruled_sse, ruled, RULED_PENALTY.get(method, 0.0))
+    agreement = None
+    if lines:   # the hidden error beside the axial line (module docstring, sixth round)
+        if rec is None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                rec = reconstruction if reconstruction is not None else reconstruct(measurement, method, **params)
+        agreement = axial_agreement(measurement, rec, sse, count)
+        sse, unruled_sse = np.sum(sse, axis=-1), np.sum(unruled_sse, axis=-1)
     boot = db(float(np.sum(sse)) / count)
     offset, spread = CALIBRATION.get(method, CALIBRATION[family])
     if not calibrated:
@@ -436,7 +518,6 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     predicted = boot + offset
     change = room = None
     if calibrated and method in CALIBRATION_UNRULED:   # the rule's change (module docstring)
-        from . import reconstruct
         boot_params = dict(params, **BOOTSTRAP_PARAMS.get(method, {}))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -446,7 +527,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         change = db(float(np.mean((np.asarray(rec.values, dtype=np.float64) - unruled.values) ** 2)))
         room = rule_room(db(float(np.sum(unruled_sse)) / count), change, CALIBRATION_UNRULED[method])
     lift = boot - db(float(np.sum(unruled_sse)) / count)   # what the ruled bootstrap added (≥ 0)
-    spread = spread + WIDENING * (abs(disagreement) + (room or 0.0) + lift)
+    spread = spread + WIDENING * (abs(disagreement) + (room or 0.0) + lift + agreement_shortfall(agreement, method))
     worst = np.unravel_index(np.argmax(sse), sse.shape)
     per_value = count / sse.size  # values per subspace (all variants)
     delta = np.round(np.abs(theta[:, None] - theta[None, :]), 6)
@@ -458,6 +539,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         "sharpening_db": None if sharpening is None else round(sharpening, 2),
         "rule_change_db": None if change is None else round(change, 2),
         "rule_room_db": None if room is None else round(room, 2),
+        "axial_agreement_db": None if agreement is None else round(agreement, 2),
         "held_out_psnr_db": None if held is None else round(held, 2),
         "relative_rms": float(10 ** (-predicted / 20)),
         "per_class": {float(k): round(float(v) + offset, 2) for k, v in classes.items() if np.isfinite(v)},

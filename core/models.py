@@ -1563,11 +1563,10 @@ def generality_families():
     ``kajiya`` and ``lafortune`` were added after the self-check's second design round was
     frozen and never looked at before its calibration ran (docs/accuracy.md); ``principled`` and
     ``sheen`` were added in round 5 with the design of the method and the self-check frozen, never
-    tuned on (round 5 of the self-check then examined them); :func:`fresh_families`
-    (``microcylinder``, ``grooves``) were added in round 6 the same way and joined the reports after
-    the self-check's fifth design was frozen; :func:`fresh_families` (``microflake``, ``thinfilm``) in
-    round 7, unseen by the method and the self-check.  Reported apart from the demo and tuning sets
-    (benchmarks/tuning.py)."""
+    tuned on (round 5 of the self-check then examined them); ``microcylinder`` and ``grooves``
+    (:func:`_round_six_families`) were added in round 6 the same way and joined the reports after
+    the self-check's fifth design was frozen.  Round 7's :func:`fresh_families` are not part of
+    them yet.  Reported apart from the demo and tuning sets (benchmarks/tuning.py)."""
     Fi, R, P, Wo, V, G, K, L = Fibre, RetroReflector, LayeredPaint, WovenCloth, Velvet, GGX, KajiyaKay, Lafortune
     Pr, S = Principled, Sheen
     return {
@@ -1712,7 +1711,7 @@ def generality_families():
             "sheen_felt_green_170": S(rho_d=(0.10, 0.30, 0.12), rho_sheen=(0.20, 0.35, 0.20), sheen_roughness=1.0,
                                       rho_s=0.03, f0=0.04, alpha_x=0.4, alpha_y=0.7, rotation=170.0),
         },
-    } | _round_six_families() | fresh_families()
+    } | _round_six_families()
 
 
 def _round_six_families():
@@ -1767,9 +1766,11 @@ def _round_six_families():
 
 def fresh_families():
     """Two families for checking generality that nobody has run a reconstruction on, ``{family: {name:
-    model}}``, added in round 7 (issue 12) with the design of the method and the self-check frozen;
-    reported with :func:`generality_families`.  ``microflake``: fibre layers as SGGX volumes
-    (:class:`MicroflakeVolume`: a velvet and a carpet pile, felt, an aligned fibre mat, combed fur);
+    model}}``, added in round 7 (issue 12) with the design of the method and the self-check frozen.
+    Not in :func:`generality_families`, so in no default report (as round 6's families until the lead
+    added them); ``benchmarks/tuning.py`` accepts their names for ``--sets``.  ``microflake``: fibre
+    layers as SGGX volumes (:class:`MicroflakeVolume`: a velvet and a carpet pile, felt, an aligned
+    fibre mat, combed fur);
     ``thinfilm``: iridescent films on brushed metals and glass (:class:`ThinFilmGGX`: anodised titanium,
     temper-blued steel, oil on steel, a dichroic coating on black glass, oxidised copper).  Optical
     constants are rounded textbook values at 650, 550 and 450 nm (titanium, iron, copper, TiO2,

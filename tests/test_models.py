@@ -22,7 +22,7 @@ ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_defau
            lafortune_default=Lafortune(), principled_default=Principled(), sheen_default=Sheen(),
            microcylinder_default=MicrocylinderCloth(), poulin_fournier_default=PoulinFournier(),
            microflake_default=MicroflakeVolume(), thin_film_default=ThinFilmGGX(),
-           **{name: m for family in FAMILIES.values() for name, m in family.items()})  # FRESH included
+           **{name: m for family in (FAMILIES | FRESH).values() for name, m in family.items()})
 
 
 def random_directions(rng, n, max_theta_deg=89.0):
@@ -456,7 +456,7 @@ def test_layered_paint_hand_value_at_normal():
 
 def test_generality_families():
     assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune", "principled",
-                             "sheen", "microcylinder", "grooves", "microflake", "thinfilm"}
+                             "sheen", "microcylinder", "grooves"}
     names = [n for family in FAMILIES.values() for n in family]
     assert len(names) == len(set(names)) >= 10 and not set(names) & set(DEMO)
     assert all(len(family) >= 4 for family in FAMILIES.values())
@@ -785,13 +785,14 @@ def test_poulin_fournier_highlight_across_the_cylinders():
 
 
 def test_fresh_families():
-    """Two families nobody has run a reconstruction on (round 7), reported with the generality families;
-    they tabulate on the UTIA grid without NaN or negatives (nothing more is looked at here)."""
-    assert set(FRESH) == {"microflake", "thinfilm"} and all(FAMILIES[k] == FRESH[k] for k in FRESH)
+    """Two families nobody has run a reconstruction on (round 7), apart from the generality families
+    until the lead adds them; they tabulate on the UTIA grid without NaN or negatives (nothing more is
+    looked at here)."""
+    assert set(FRESH) == {"microflake", "thinfilm"} and not set(FRESH) & set(FAMILIES)
     assert {type(m) for m in FRESH["microflake"].values()} == {MicroflakeVolume}
     assert {type(m) for m in FRESH["thinfilm"].values()} == {ThinFilmGGX}
     names = [n for family in FRESH.values() for n in family]
-    old = {n for k, family in FAMILIES.items() if k not in FRESH for n in family} | set(DEMO)
+    old = {n for family in FAMILIES.values() for n in family} | set(DEMO)
     assert len(names) == len(set(names)) == 10 and not set(names) & old
     for family in FRESH.values():
         assert len({m.rotation for m in family.values()}) == 5

@@ -277,13 +277,14 @@ def test_axial_agreement():
     both = selfcheck_module.combined(sse, ruled, selfcheck_module.RULED_PENALTY["halfvector"])
     assert both.shape == (6, 6, n) and check["axial_agreement_db"] == pytest.approx(
         selfcheck_module.axial_agreement(m, rec, both, count), abs=0.006)
-    assert short(check) > 3
+    assert short(check) > 3 and "beside the mirror line" in check["note"]
     band_db = selfcheck_module.CALIBRATION["halfvector"][1]
     assert check["uncertainty_db"] == pytest.approx(band_db + selfcheck_module.WIDENING * (
         abs(check["disagreement_db"]) + check["rule_room_db"] + lift(m, rec) + short(check)), abs=0.011)
     assert abs(check["predicted_psnr_db"] - metrics.psnr(ref.values, rec.values)) <= check["uncertainty_db"]
     steel = simulate(models.tabulate(models.demo_materials()["metal_brushed_steel"]))
-    assert short(selfcheck(steel)) == 0.0
+    fitted = selfcheck(steel)
+    assert short(fitted) == 0.0 and "beside the mirror line" not in fitted["note"]
 
 
 def test_sharpened_stand_in():

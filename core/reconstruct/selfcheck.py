@@ -527,7 +527,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         change = db(float(np.mean((np.asarray(rec.values, dtype=np.float64) - unruled.values) ** 2)))
         room = rule_room(db(float(np.sum(unruled_sse)) / count), change, CALIBRATION_UNRULED[method])
     lift = boot - db(float(np.sum(unruled_sse)) / count)   # what the ruled bootstrap added (≥ 0)
-    spread = spread + WIDENING * (abs(disagreement) + (room or 0.0) + lift + agreement_shortfall(agreement, method))
+    shortfall = agreement_shortfall(agreement, method)
+    spread = spread + WIDENING * (abs(disagreement) + (room or 0.0) + lift + shortfall)
     worst = np.unravel_index(np.argmax(sse), sse.shape)
     per_value = count / sse.size  # values per subspace (all variants)
     delta = np.round(np.abs(theta[:, None] - theta[None, :]), 6)
@@ -549,5 +550,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
                       f"{100 * result['relative_rms']:.2g}% of the peak); "
                       + (f"held-out slices predicted at {held:.1f} dB; " if held is not None else "")
                       + f"least certain near θi, θv = {result['worst_pair'][0]:g}°, {result['worst_pair'][1]:g}°"
+                      + (f"; unlike the calibration materials beside the mirror line (± widened by "
+                         f"{WIDENING * shortfall:.1f} dB)" if shortfall > 0 else "")
                       + ("" if calibrated else f"; {kind} plan: calibrated on other plans than this one (wider ±)"))
     return result

@@ -35,8 +35,10 @@ class SparseRows:
     """Rows of a sparse matrix: ``out[r] = Σ_k w[r, k] · samples[idx[r, k]]``.
 
     Stored channel-major: ``idx``/``w`` are (K, rows).  With ``compact=True`` zero entries
-    are moved last, K is cut to four and the rest of the few longer rows is kept in
-    ``extra_rows/extra_idx/extra_w``; rows are applied in groups of equal entry count.
+    are moved last, K is cut to ``MAIN_WIDTH`` and the rest of the few longer rows is kept in
+    ``extra_rows/extra_idx/extra_w``; rows are applied in groups of equal entry count, each
+    group's values written one after another behind the samples, and the rows read from there
+    by one gather (copies of a sample read the sample itself).
     """
 
     def __init__(self, idx, w, compact=True):
@@ -48,7 +50,7 @@ class SparseRows:
             self.extra_rows = np.zeros(0, dtype=np.intp)
             self.extra_idx = np.zeros((0, 0), dtype=np.intp)
             self.extra_w = np.zeros((0, 0))
-            self._groups = [(None, self.idx, self.w, None)]
+            self._groups = (None,)
             return
         # channel-major (K, rows), each row's nonzero entries first in their order: a stable
         # partition, each entry scattered to its place (counted along the short axis K)
@@ -99,40 +101,65 @@ class SparseRows:
     def nbytes(self):
         return sum(a.nbytes for a in (self.idx, self.w, self.extra_rows, self.extra_idx, self.extra_w))
 
-    def _plan(self):
-        """Rows grouped by entry count (work proportional to the non-zeros), computed once."""
+    def _plan(self, n_samples):
+        """Rows grouped by entry count (work proportional to the non-zeros), computed once:
+        [(first value, idx, w, each weight twice)] and, per row, where its value is: behind the
+        ``n_samples`` samples at the group's values, on its sample (one entry of weight 1), or on
+        the zero after the values (no entries)."""
         nnz = np.count_nonzero(self.w, axis=0)
         nnz[self.extra_rows] = self.idx.shape[0]
+        copy = (nnz == 1) & (self.w[0] == 1) & ~np.isin(np.arange(nnz.size), self.extra_rows)
+        nnz[copy] = 0
         perm = np.argsort(nnz, kind="stable")
         ends = np.cumsum(np.bincount(nnz, minlength=self.idx.shape[0] + 1))
-        groups = []
+        groups, source, start = [], np.empty(nnz.size, dtype=np.intp), n_samples
         for k in range(1, self.idx.shape[0] + 1):
             rows = perm[ends[k - 1]:ends[k]]
             if rows.size:
                 w = np.ascontiguousarray(self.w[:k, rows])
-                one = np.all(w == 1)
-                groups.append((rows, np.ascontiguousarray(self.idx[:k, rows]), None if one else w,
-                               None if one else np.repeat(w, 2, axis=1)))   # each weight twice: see apply
-        self._groups = groups
-        return groups
+                groups.append((start, np.ascontiguousarray(self.idx[:k, rows]), w,
+                               np.repeat(w, 2, axis=1)))   # each weight twice: see apply
+                source[rows] = start + np.arange(rows.size)
+                start += rows.size
+        source[copy] = self.idx[0, copy]
+        source[(nnz == 0) & ~copy] = start
+        self._groups = groups, source, start + 1, n_samples
+        return self._groups
 
     def apply(self, samples_t):
         """Channel-major (C, N) samples -> channel-major (C, rows) values.
 
         Channels go in pairs as the real and imaginary parts of one complex gather (the same
         sums in the same order, about a fifth faster than two gathers)."""
-        groups = self._groups if self._groups is not None else self._plan()
-        n_c = samples_t.shape[0]
-        out = np.zeros((n_c, self.n_rows))
-        pairs = [(c, samples_t[c] + 1j * samples_t[c + 1]) for c in range(0, n_c - 1, 2)]
-        for rows, idx, w, twice in groups:
-            alone = range(n_c) if twice is None else range(2 * len(pairs), n_c)
-            for c, s in ([] if twice is None else pairs):
-                v = _gather_sum(s, idx, twice)
-                _put(out[c], rows, v.real)
-                _put(out[c + 1], rows, v.imag)
-            for c in alone:
-                _put(out[c], rows, _gather_sum(samples_t[c], idx, w))
+        n_c, n_s = samples_t.shape
+        if self._groups is not None and self._groups[0] is None:   # (not compact: every row in order)
+            out = np.empty((n_c, self.n_rows))
+            for c in range(n_c):
+                _gather_sum(samples_t[c], self.idx, self.w, out[c])
+            return out
+        plan = self._groups
+        groups, source, size, _ = plan if plan is not None and plan[-1] == n_s else self._plan(n_s)
+        # [samples | each group's values | 0] per channel (pairs of channels as complex numbers),
+        # written in order, then one gather in row order: no scatter into the rows
+        n_pairs = n_c // 2
+        ext = np.empty((n_pairs, size), dtype=complex)
+        alone = np.empty((n_c - 2 * n_pairs, size))
+        for p in range(n_pairs):
+            ext[p, :n_s].real, ext[p, :n_s].imag = samples_t[2 * p], samples_t[2 * p + 1]
+        alone[:, :n_s] = samples_t[2 * n_pairs:]
+        ext[:, -1] = alone[:, -1] = 0.0
+        for start, idx, w, twice in groups:
+            end = start + idx.shape[1]
+            for p in range(n_pairs):
+                _gather_sum(ext[p, :n_s], idx, twice, ext[p, start:end])
+            for c in range(alone.shape[0]):
+                _gather_sum(alone[c, :n_s], idx, w, alone[c, start:end])
+        out = np.empty((n_c, self.n_rows))
+        for p in range(n_pairs):
+            v = np.take(ext[p], source)
+            out[2 * p], out[2 * p + 1] = v.real, v.imag
+        for c in range(alone.shape[0]):
+            np.take(alone[c], source, out=out[2 * n_pairs + c], mode="clip")   # (indices in range: no buffering)
         if self.extra_rows.size:
             for c, s in enumerate(samples_t):
                 out[c, self.extra_rows] += (self.extra_w * s[self.extra_idx]).sum(axis=0)
@@ -325,11 +352,11 @@ def _closure(perms, limit=8):
     return np.stack(group)
 
 
-def _gather_sum(s, idx, w):
+def _gather_sum(s, idx, w, out=None):
     """Σ_k w[k] · s[idx[k]] for float or complex ``s`` (``w`` then holds each weight twice, for
     the real and imaginary lanes), gathered with np.take (several times faster than s[idx]) into
-    reused buffers."""
-    v = np.take(s, idx[0])
+    reused buffers (into ``out`` if given, contiguous)."""
+    v = np.take(s, idx[0]) if out is None else np.take(s, idx[0], out=out, mode="clip")
     if w is None:
         return v
     lanes = v.view(np.float64)
@@ -341,13 +368,6 @@ def _gather_sum(s, idx, w):
         term_lanes *= w[k]
         lanes += term_lanes
     return v
-
-
-def _put(out, rows, v):
-    if rows is None:
-        out[:] = v
-    else:
-        out[rows] = v
 
 
 @dataclass(frozen=True, eq=False)

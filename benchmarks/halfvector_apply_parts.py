@@ -44,7 +44,7 @@ def apply_steps(op, samples):
     rules, samples_c, n_c = dict(chosen), np.ascontiguousarray(samples_t.T), samples_t.shape[0]
     marks.append(time.perf_counter())
     orbit, n_v = op.orbit_rows(chosen), op._front.n_values
-    values = np.empty((n_v + orbit.n_reps * orbit.perms.shape[0] + op._front.n_taper, n_c))
+    values = np.empty((n_v + orbit.n_slots * orbit.perms.shape[0] + op._front.n_taper, n_c))
     op._front.values_into(samples_c, values[:n_v])
     marks.append(time.perf_counter())
     keys, exclude = op._front_choice(rules, op._front.accepted(samples_c, values[:n_v], errors))

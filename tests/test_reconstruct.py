@@ -295,7 +295,7 @@ def test_orbit_rows_equal_the_rows_they_reduce(monkeypatch):
     needed = rng.uniform(size=table.size) < 0.3                          # only the representatives these read
     groups, n_reps, source = orbit.restrict(needed)
     part = orbit.values(samples, np.empty((n_reps * orbit.perms.shape[0], 3)), groups)
-    assert n_reps < orbit.n_reps and np.all(source[~needed] == -1)
+    assert n_reps < orbit.n_slots and np.all(source[~needed] == -1)   # (value slots: representatives in batches)
     assert np.array_equal(part[source[needed]], got[needed])
     one = np.isin(table % 30, np.arange(1, 30, 7))
     assert np.array_equal(got[one], plain[one])

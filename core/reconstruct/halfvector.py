@@ -197,7 +197,12 @@ class HalfVectorOperator:
         """(rows, sample map) of the subspace (a, b), a ≤ b, rows in (φi, φv) order."""
         g, t = self._geoms.get((a, b)), self._t
         if (t[a] == 0.0 or t[b] == 0.0) and g is not None:
-            return SparseRows(*build_subspace(linear, g, self._az, {})), g.sample_index
+            # (one slice's rows in local numbers: the same for every subspace with its azimuths)
+            key = ("one slice", g.key(False))
+            rows = self._orbit_cache.get(key)
+            if rows is None:
+                rows = self._orbit_cache[key] = SparseRows(*build_subspace(linear, g, self._az, {}))
+            return rows, g.sample_index
         loo = self._loo_points(a, b) if self.keep else None
         idx, w = self._block_rows(t[a], t[b], self._az, (g if g is not None else True) if a == b else None, loo, g)
         return SparseRows(idx, w, compact=self.keep), np.arange(self.n_samples)
@@ -588,7 +593,7 @@ class HalfVectorOperator:
             orbit, n_v = self.orbit_rows(chosen), self._front.n_values
             if not n_v:
                 return orbit.apply(samples_c).reshape(self.grid.shape + (n_c,))
-            values = np.empty((n_v + orbit.n_reps * orbit.perms.shape[0] + self._front.n_taper, n_c))
+            values = np.empty((n_v + orbit.n_slots * orbit.perms.shape[0] + self._front.n_taper, n_c))
             self._front.values_into(samples_c, values[:n_v])
             keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, values[:n_v], errors))
             groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude, n_c)
@@ -597,12 +602,6 @@ class HalfVectorOperator:
             return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
         keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, errors=errors))
         out = np.empty((n_c,) + self.grid.shape)
-
-        def place(a, b, block):
-            block = block.reshape(n_c, n_p, n_p)
-            out[:, a, :, b, :] = block
-            if a != b:
-                out[:, b, :, a, :] = block.transpose(0, 2, 1)
 
         def stream(block):   # subspace by subspace, on STREAM_THREADS threads (numpy releases the GIL)
             a, b, start = block
@@ -621,11 +620,21 @@ class HalfVectorOperator:
                     use = ~exclude[(a, b)][where]
                     part = where[use], mix[use], vals[:, use]
                 self._front.put(values, part)
-            place(a, b, values)
+            place_block(out, a, b, values.reshape(n_c, n_p, n_p))
 
         with ThreadPoolExecutor(STREAM_THREADS) as pool:
             list(pool.map(stream, self.blocks))
         return np.moveaxis(out, 0, -1)
+
+
+def place_block(out, a, b, block):
+    """Write the subspace (a, b)'s (C, n, n) values into ``out`` (C, θi, φi, θv, φv) and, a ≠ b,
+    its transpose into (b, a) (reciprocity).  The transpose is made contiguous first: written
+    straight from the strided view into pages not yet touched it cost 4.9 s of the fine grid's
+    CPU against 0.7 s (``benchmarks/fine_grid_phases.py``)."""
+    out[:, a, :, b, :] = block
+    if a != b:
+        out[:, b, :, a, :] = np.ascontiguousarray(block.transpose(0, 2, 1))
 
 
 def blend_taper(values, start, taper, weights=None):

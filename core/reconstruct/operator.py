@@ -204,6 +204,7 @@ class OrbitRows:
     def __init__(self, rows, n_samples, perms, table_rows, hash_seed=1):
         idx, w = _dense(rows)
         self.perms = perms = _closure([np.arange(n_samples)] + [np.asarray(p, dtype=np.intp) for p in perms])
+        self._perms_t = np.ascontiguousarray(perms.T)
         n_g, (k_max, n_rows) = perms.shape[0], idx.shape
         zero = w == 0
         idx = np.where(zero, n_samples, idx)        # zero entries on a sentinel sample that every permutation fixes
@@ -246,43 +247,76 @@ class OrbitRows:
         copies = (nnz == 1) & (rep_w[0] == 1)
         common = np.bincount(nnz[~copies]).argmax() if not copies.all() else 1
         width = np.where(copies, 0, np.maximum(nnz, common))
-        order = np.argsort(width, kind="stable")
-        rank = np.empty_like(order)
-        rank[order] = np.arange(order.size)
-        self._groups = []
-        for k in np.unique(width):
-            sel = order[width[order] == k]
-            n_k = max(int(k), 1)
-            self._groups.append((int(rank[sel[0]]), np.ascontiguousarray(rep_idx[:n_k, sel].T),
-                                 None if k == 0 else np.ascontiguousarray(rep_w[:n_k, sel].T)[:, None, :]))
-        self.n_reps, self.n_gathers = order.size, int(np.maximum(width, 1).sum())
-        self._source = (rank[rep] * n_g + g)[np.asarray(table_rows)]
+        # (entries within the width by their sample's orbit, the least sample it maps to: the same
+        # order, so the same sums, whichever row of an orbit is its representative)
+        inside = np.arange(k_max) < np.maximum(width, 1)[:, None]
+        by_orbit = np.argsort(np.where(inside, perms.min(axis=0)[rep_idx.T], n_samples), axis=1, kind="stable")
+        self._idx = np.take_along_axis(np.where(inside, rep_idx.T, n_samples), by_orbit, 1)
+        self._w = np.take_along_axis(rep_w.T, by_orbit, 1)
+        self._idx[copies, 0] = rep_idx[0, copies]
+        self._width, self.n_reps = width, width.size
+        key = np.ascontiguousarray(np.concatenate([width[:, None], self._idx], axis=1))
+        order = np.argsort(key.view(np.dtype((np.void, key.itemsize * key.shape[1]))).ravel(), kind="stable")
+        key = key[order]   # (rows of one width and samples together: sorted as bytes)
+        new = np.ones(order.size, dtype=bool)
+        new[1:] = np.any(key[1:] != key[:-1], axis=1)
+        self._same = np.empty(order.size, dtype=np.intp)   # per representative: which reads the same samples
+        self._same[order] = np.cumsum(new) - 1
+        self._groups, slot, self.n_slots = self._batches(np.arange(self.n_reps))
+        self._rep_g = rep * n_g + g   # per row: its representative and permutation
+        self._source = (slot[rep] * n_g + g)[np.asarray(table_rows)]
+        self._table_rows = np.asarray(table_rows)
         self._lock, self._buffers = threading.Lock(), (np.zeros(0), None)
+
+    def _batches(self, reps):
+        """(groups, slot of each representative, slots) to compute the representatives ``reps``:
+        those of one width that read the same samples together, one gather and one product of 4 or
+        2 weight rows (matrix products: each row's sums the same, bit for bit, in any batch; a
+        single row would be a matrix-vector product, rounded otherwise), batches filled with
+        phantom rows (weight 0, read by nothing); copies (width 0) one by one."""
+        sets, k = self._same[reps], self._width[reps]
+        order = np.argsort(sets, kind="stable")
+        new = np.ones(order.size, dtype=bool)
+        new[1:] = sets[order[1:]] != sets[order[:-1]]
+        first = np.flatnonzero(new)
+        count = np.diff(np.append(first, order.size))
+        sets, j = np.repeat(np.arange(first.size), count), np.arange(order.size) - np.repeat(first, count)
+        k, c = k[order], np.repeat(count, count)
+        rest = c % 4
+        size = np.where(k == 0, 1, np.where(j < c - rest, 4, np.where(rest == 3, 4, 2)))
+        odd = np.flatnonzero((count % 2 == 1) & (k[first] > 0))   # sets whose last batch has a phantom
+        k, size = np.append(k, k[first[odd]]), np.append(size, np.where(count[odd] % 4 == 3, 4, 2))
+        sets, j, members = np.append(sets, odd), np.append(j, count[odd]), np.append(reps[order], np.full(odd.size, -1))
+        by_batch = np.argsort(((k * 8 + 4 - size) * max(first.size, 1) + sets) * (max(count.max(initial=0), 1) + 1) + j)
+        slots, k, size = members[by_batch], k[by_batch], size[by_batch]
+        slot = np.full(self.n_reps, -1)
+        slot[slots[slots >= 0]] = np.flatnonzero(slots >= 0)
+        groups = []
+        bounds = np.flatnonzero(np.diff(np.concatenate([[-1], k * 8 + size, [-1]])))
+        for a, b in zip(bounds[:-1], bounds[1:]):   # (k, size) runs
+            sel, n_b, n_k = slots[a:b], int(size[a]), max(int(k[a]), 1)
+            w = np.where(sel[:, None] >= 0, self._w[sel, :n_k], 0.0).reshape(-1, n_b, n_k)
+            groups.append((int(a), np.ascontiguousarray(self._idx[sel[::n_b], :n_k]),
+                           None if k[a] == 0 else np.ascontiguousarray(w)))
+        return groups, slot, slots.size
 
     def apply(self, samples):
         """(N, C) samples (C-contiguous float64) -> (table points, C) values, C-contiguous."""
-        values = np.empty((self.n_reps * self.perms.shape[0], samples.shape[1]))
+        values = np.empty((self.n_slots * self.perms.shape[0], samples.shape[1]))
         return np.take(self.values(samples, values), self._source, axis=0)
 
     def restrict(self, needed):
-        """(groups, representatives, source) that compute only the representatives the table points
+        """(groups, value slots, source) that compute only the representatives the table points
         ``needed`` (boolean) read: ``source`` is those points' rows of :meth:`values`, −1 elsewhere."""
-        n_g, src = self.perms.shape[0], self._source
-        ranks = np.unique(src[needed] // n_g)
-        pos = np.full(self.n_reps, -1)
-        pos[ranks] = np.arange(ranks.size)
-        groups = []
-        for start, idx, w in self._groups:
-            mine = ranks[(ranks >= start) & (ranks < start + idx.shape[0])] - start
-            if mine.size:
-                groups.append((int(pos[start + mine[0]]), idx[mine], None if w is None else w[mine]))
-        return groups, ranks.size, np.where(needed, pos[src // n_g] * n_g + src % n_g, -1)
+        n_g, read = self.perms.shape[0], self._rep_g[self._table_rows]
+        groups, slot, n_slots = self._batches(np.unique(read[needed] // n_g))
+        return groups, n_slots, np.where(needed, slot[read // n_g] * n_g + read % n_g, -1)
 
     def values(self, samples, out, groups=None):
         """The representatives' values for every permutation into ``out`` (representatives · G, C)
         (all, or the ``groups`` of :meth:`restrict`)."""
-        stack = np.take(samples, self.perms.T, axis=0).reshape(samples.shape[0], -1)   # permuted sample vectors
-        values = out.reshape(-1, 1, stack.shape[1])
+        stack = np.take(samples, self._perms_t, axis=0).reshape(samples.shape[0], -1)   # permuted sample vectors
+        values = out.reshape(-1, stack.shape[1])
         groups = self._groups if groups is None else groups
         size = self.CHUNK * max([g[1].shape[1] for g in groups], default=1) * stack.shape[1]
         mine = self._lock.acquire(blocking=False)   # the work buffer kept between calls (fresh pages cost)
@@ -293,7 +327,9 @@ class OrbitRows:
                     self._buffers = (buf, None)
             buf = self._buffers[0] if mine else buf
             for start, idx, w in groups:
-                rows_into(values[start:start + idx.shape[0]], stack, idx, w, buf, self.CHUNK)
+                b = 1 if w is None else w.shape[1]
+                rows_into(values[start:start + idx.shape[0] * b].reshape(-1, b, stack.shape[1]), stack, idx, w, buf,
+                          self.CHUNK)
             return out
         finally:
             if mine:
@@ -301,8 +337,9 @@ class OrbitRows:
 
 
 def rows_into(out, x, idx, w, buf, chunk):
-    """out[r] = Σ_k w[r, k] · x[idx[r, k]] over rows of ``x`` (w None: copies of x[idx[r, 0]]),
-    ``chunk`` rows at a time (the gathered block stays in the cache)."""
+    """out[r, j] = Σ_k w[r, j, k] · x[idx[r, k]] over rows of ``x`` (w None: copies of x[idx[r, 0]]),
+    ``chunk`` rows at a time (the gathered block stays in the cache); ``out`` (n, b, ·), ``w`` (n, b, K):
+    b weight rows on the same samples."""
     if w is None:
         np.take(x, idx[:, 0], axis=0, out=out[:, 0], mode="clip")
         return

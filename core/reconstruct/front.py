@@ -650,7 +650,12 @@ class FrontRule:
 
     @staticmethod
     def put(block, part):
-        """Blend :meth:`part` into its block (C, n_p²) in place."""
+        """Blend :meth:`part` into its block (C, n_p²) in place: rows + mix · (rule − rows), as the
+        kept apply's :func:`.halfvector.blend_taper` (``vals`` is overwritten)."""
         if part is not None:
             where, mix, vals = part
-            block[:, where] = mix * vals + (1.0 - mix) * block[:, where]
+            rows = np.take(block, where, axis=1)
+            vals -= rows
+            vals *= mix
+            rows += vals
+            block[:, where] = rows

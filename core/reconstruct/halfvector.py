@@ -629,12 +629,12 @@ class HalfVectorOperator:
 
 def place_block(out, a, b, block):
     """Write the subspace (a, b)'s (C, n, n) values into ``out`` (C, θi, φi, θv, φv) and, a ≠ b,
-    its transpose into (b, a) (reciprocity).  The transpose is made contiguous first: written
-    straight from the strided view into pages not yet touched it cost 4.9 s of the fine grid's
-    CPU against 0.7 s (``benchmarks/fine_grid_phases.py``)."""
+    its transpose into (b, a) (reciprocity).  Here the output's pages are first touched: on the
+    fine grid that is most of this step's time, system time for fresh memory (0.3–7 s of CPU on
+    this machine's VM, whatever the order of the writes; ``benchmarks/fine_grid_phases.py``)."""
     out[:, a, :, b, :] = block
     if a != b:
-        out[:, b, :, a, :] = np.ascontiguousarray(block.transpose(0, 2, 1))
+        out[:, b, :, a, :] = block.transpose(0, 2, 1)
 
 
 def blend_taper(values, start, taper, weights=None):

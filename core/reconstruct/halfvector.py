@@ -344,7 +344,7 @@ class HalfVectorOperator:
         the linear rule from the subspace's other slices (facts §5) and, for the axial slice
         where θi ≠ θv, by the isotropic rule from the diagonal slice."""
         self.ratios = {rule: float(params[f"{rule}_ratio"]) for rule in RULES}
-        self._alternatives, self._combined, self._stacked = {}, {}, None
+        self._alternatives, self._combined, self._stacked, self._read = {}, {}, None, None
         self._segments = []      # (key, rule or None for the half-vector rows, left, idx, w)
         self._loo_axial = {}     # (a, b): (samples, (idx, w), its segment) of the axial slice predicted without it
         self._alt_rows = {}
@@ -424,7 +424,7 @@ class HalfVectorOperator:
         """(:meth:`choices`, the squared error of each left-out prediction (segment), summed over
         its samples and channels, or None): the front rule's evidence reads the rows' errors on
         the axial slices from it."""
-        err = self._segment_errors(samples)
+        err = self._segment_errors(samples, only_read=True)
         if err is None:
             return frozenset(), None
         _, _, _, _, groups, members, own, group_starts = self._stacked
@@ -443,17 +443,36 @@ class HalfVectorOperator:
                 chosen[key] = "front"
         return frozenset(chosen.items()), err
 
-    def _segment_errors(self, samples):
+    def _segment_errors(self, samples, only_read=False):
         """Squared error of each left-out prediction (segment) of (N, C) ``samples``, summed over
-        its samples and channels (None without segments)."""
+        its samples and channels (None without segments); ``only_read``: of the segments the
+        choices and the front rule's evidence read, 0 for the others (e.g. the rows' predictions
+        of diagonal slices where no linear rule is offered)."""
         if not self._segments:
             return None
         if self._stacked is None:
             self._stack_segments()
-        starts, left, idx, w = self._stacked[:4]
+        starts, left, idx, w, which = self._read_segments() if only_read else self._stacked[:4] + (None,)
         values = np.ascontiguousarray(np.asarray(samples, dtype=np.float64).T)   # channel-major (C, N)
         miss = np.einsum("pk,cpk->cp", w, np.take(values, idx, axis=1)) - np.take(values, left, axis=1)
-        return np.add.reduceat(miss * miss, starts, axis=1).sum(axis=0)
+        err = np.add.reduceat(miss * miss, starts, axis=1).sum(axis=0)
+        if which is None:
+            return err
+        out = np.zeros(len(self._segments))
+        out[which] = err
+        return out
+
+    def _read_segments(self):
+        """(starts, left-out samples, idx, w, segment numbers) of :meth:`_stack_segments`' stack
+        cut to the segments :meth:`_choose` and the front rule's evidence read (cached)."""
+        if self._read is None:
+            starts, left, idx, w, _, members, own = self._stacked[:7]
+            evidence = self._front._evidence_segments
+            which = np.unique(np.concatenate([members, own] + ([] if evidence is None else [evidence])))
+            sizes = np.diff(np.append(starts, left.size))[which]
+            rows = np.concatenate([np.arange(a, a + n) for a, n in zip(starts[which], sizes)])
+            self._read = (np.cumsum(np.append(0, sizes))[:-1], left[rows], idx[rows], w[rows], which)
+        return self._read
 
     def _stack_segments(self):
         """Every left-out prediction as one gather: (segment starts, left-out samples, idx, w,

@@ -3,9 +3,9 @@
 Runs what ``bench`` times (``reconstruct`` of the demo fabric's fine slices, streamed rows) once with
 the phases wrapped: wall and thread CPU of each, per thread, and the timeline of the streaming threads
 (how long each was busy, how long it waited for the other at the end).  Phases nest: the search
-(``nearest``) and its parts run inside ``_block``; the stream's own phases (``_block``, the rows'
-``apply``, the alternatives, the front rule's ``part``/``put``, ``place_block``) add up to a thread's
-busy time.
+(``nearest``) and its parts and the rows' ``apply`` run inside ``_block_values``; the stream's own phases
+(``_block_values``, the alternatives, the front rule's ``part``/``put``, ``place_block``) add up to a
+thread's busy time.
 
 Run: ``nice .venv/bin/python benchmarks/fine_grid_phases.py`` (about 20 s, 1.5 GB).  With another tree's
 package first on PYTHONPATH it times that tree (the phases it has).
@@ -23,19 +23,21 @@ from brdf_slices.core import models
 from brdf_slices.core.reconstruct import DEFAULT_METHOD, clear_cache, front, halfvector, neighbours, operator, reconstruct
 
 # (owner, attribute, label, level): level 0 a serial phase of the main thread, 1 a phase of a streaming
-# thread (they add up to its busy time), 2 a part of a level-1 phase
+# thread (they add up to its busy time; ``_block`` only where ``_block_values`` is not there, older
+# trees), 2 a part of a level-1 phase
 PHASES = (
     (neighbours.SampleSlices, "__init__", "prepare: sample slices", 0),
     (halfvector.HalfVectorOperator, "_evidence_setup", "prepare: evidence (left-out rows)", 0),
     (front.FrontRule, "__init__", "prepare: front rule", 0),
     (halfvector.HalfVectorOperator, "_choose", "apply: choices", 0),
     (front.FrontRule, "accepted", "apply: front evidence", 0),
+    (halfvector.HalfVectorOperator, "_block_values", "stream: a subspace's values", 1),
     (halfvector.HalfVectorOperator, "_block", "stream: rows of a subspace (_block)", 1),
-    (operator.SparseRows, "apply", "stream: rows applied", 1),
     (halfvector.HalfVectorOperator, "_alternative", "stream: alternative rule", 1),
     (front.FrontRule, "part", "stream: front rule part", 1),
     (front.FrontRule, "put", "stream: front rule put", 1),
     (halfvector, "place_block", "stream: place_block", 1),
+    (operator.SparseRows, "apply", "  rows applied", 2),
     (neighbours, "nearest", "  search (nearest)", 2),
     (neighbours, "_GeneralScores", "    general slices' features", 2),
     (neighbours._GeneralScores, "minima", "    general minima", 2),
@@ -96,6 +98,8 @@ def main():
           f"{os.getloadavg()[0]:.1f}")
     workers = sorted({tid for _, tid, *_ in events if tid != main_id})
     stream = [e for e in events if level[e[0]] == 1]
+    if any(e[0] == "stream: a subspace's values" for e in stream):   # (_block runs inside it)
+        stream = [e for e in stream if e[0] != "stream: rows of a subspace (_block)"]
     begin, end = min(e[2] for e in stream), max(e[3] for e in stream)
     print(f"serial before the stream {begin - t0:.2f} s, the stream {end - begin:.2f} s, after it "
           f"{t0 + wall - end:.2f} s (wall)")

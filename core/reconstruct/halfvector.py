@@ -253,18 +253,7 @@ class HalfVectorOperator:
           the points searched for the mirror and the turn (not through the mirror, which swaps
           the orders of tied samples).
         """
-        # (at θi = 0 or θv = 0 a configuration may be its own reflection under another grid φ:
-        # its tied samples would swap, so no reflection there)
-        searched = self._orbits(equal is not None, theta_i > 0 and theta_v > 0)[2]
-        phi_i, phi_v, skip = az.phi_i[searched], az.phi_v[searched], np.full(searched.size, -1)
-        if loo is not None:  # the leave-one-slice-out points ride along (same elevations)
-            phi_i, phi_v, skip = (np.concatenate([x, y]) for x, y in zip((phi_i, phi_v, skip), loo[:3]))
-        idx, w = rows_from(self._slices, to_cartesian(theta_i, phi_i), to_cartesian(theta_v, phi_v),
-                           shepard_parameters(self.params), exclude_points=skip if loo is not None else None,
-                           **self._options)
-        if loo is not None:
-            key = (int(np.argmin(np.abs(self._t - theta_i))), int(np.argmin(np.abs(self._t - theta_v))))
-            self._loo[key] = self._split_loo(*key, loo[3], idx[searched.size:], w[searched.size:])
+        idx, w, searched = self._searched_rows(theta_i, theta_v, az, equal, loo)
         # point p reads searched point src[p] through the sample map maps[code[p]] (its reflection
         # image, then the half turn): one gather of the rows, one of their sample numbers
         # (in the (K, points) layout SparseRows keeps: no transposes of the whole subspace)
@@ -281,6 +270,63 @@ class HalfVectorOperator:
                 self._hits[key] = sample_hits(geom, az)
             idx, w = exact_samples(geom, az, idx, w, geom.sample_index, self._hits[key])
         return idx, w
+
+    def _searched_rows(self, theta_i, theta_v, az, equal, loo):
+        """(idx, w, searched) of :meth:`_block_rows`: the rows of the points it searches (grid
+        numbers ``searched``), the leave-one-slice-out points' after them (kept in ``_loo``)."""
+        # (at θi = 0 or θv = 0 a configuration may be its own reflection under another grid φ:
+        # its tied samples would swap, so no reflection there)
+        searched = self._orbits(equal is not None, theta_i > 0 and theta_v > 0)[2]
+        phi_i, phi_v, skip = az.phi_i[searched], az.phi_v[searched], np.full(searched.size, -1)
+        if loo is not None:  # the leave-one-slice-out points ride along (same elevations)
+            phi_i, phi_v, skip = (np.concatenate([x, y]) for x, y in zip((phi_i, phi_v, skip), loo[:3]))
+        idx, w = rows_from(self._slices, to_cartesian(theta_i, phi_i), to_cartesian(theta_v, phi_v),
+                           shepard_parameters(self.params), exclude_points=skip if loo is not None else None,
+                           **self._options)
+        if loo is not None:
+            key = (int(np.argmin(np.abs(self._t - theta_i))), int(np.argmin(np.abs(self._t - theta_v))))
+            self._loo[key] = self._split_loo(*key, loo[3], idx[searched.size:], w[searched.size:])
+        return idx, w, searched
+
+    def _block_values(self, a, b, samples_t, variants):
+        """(C, n_p²) values of the subspace (a, b), a ≤ b, from channel-major samples (C, N)
+        (streamed apply): :meth:`_block`'s rows applied, but the searched rows applied once per
+        sample map their orbit reads them through (``variants``: {map: the samples through it},
+        filled as needed) and the values, not the rows, spread over the orbits, then the measured
+        grid points set to their samples — the same sums as :meth:`_block`'s rows, without the
+        (K, n_p²) gathers of their sample numbers and weights."""
+        g, t = self._geoms.get((a, b)), self._t
+        if (t[a] == 0.0 or t[b] == 0.0) and g is not None:
+            rows, sample_map = self._block(a, b)
+            return rows.apply(samples_t[:, sample_map])
+        mirror, reflect = a == b, t[a] > 0 and t[b] > 0
+        idx, w, searched = self._searched_rows(t[a], t[b], self._az, (g if g is not None else True) if mirror
+                                               else None, None)
+        src, code, maps = self._orbit_maps(mirror, reflect)
+        rows, n_c, n_s = SparseRows(idx, w, compact=False), samples_t.shape[0], self.n_samples
+        if maps is None:
+            values = rows.apply(samples_t)
+            values = np.take(values, src, axis=1)
+        else:
+            key = (mirror, reflect)
+            if key not in variants:   # (n_maps · C, N): the samples through each map
+                n_maps = maps.size // n_s
+                variants[key] = np.take(samples_t, maps.reshape(n_maps, n_s), axis=1).transpose(1, 0, 2).reshape(
+                    n_maps * n_c, n_s)
+            ext = variants[key]
+            n_maps = ext.shape[0] // n_c
+            read = rows.apply(ext).reshape(n_maps, n_c, searched.size)
+            flat = code * searched.size + src
+            values = np.empty((n_c, src.size))
+            for c in range(n_c):
+                np.take(read[:, c].ravel(), flat, out=values[c])
+        if g is not None:  # measured samples read themselves (long slices are searched at a stride)
+            hits = g.key(False)
+            if hits not in self._hits:
+                self._hits[hits] = sample_hits(g, self._az)
+            for at, hit in self._hits[hits]:
+                values[:, at] = samples_t[:, g.sample_index[hit]]
+        return values
 
     def _orbit_maps(self, mirror, reflect):
         """(src, code, maps) of :meth:`_orbits`, cached: grid point p reads searched row src[p]
@@ -621,11 +667,11 @@ class HalfVectorOperator:
             return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
         keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, errors=errors))
         out = np.empty((n_c,) + self.grid.shape)
+        variants = {}
 
         def stream(block):   # subspace by subspace, on STREAM_THREADS threads (numpy releases the GIL)
             a, b, start = block
-            rows, sample_map = self._block(a, b)
-            values = rows.apply(samples_t[:, sample_map])
+            values = self._block_values(a, b, samples_t, variants)
             rule = rules.get((a, b))
             if rule is not None:
                 where = self._alt_rows[rule][(a, b)] - start

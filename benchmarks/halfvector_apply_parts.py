@@ -108,7 +108,7 @@ def main():
              "taper blends", "table gather")
     for name, ms in zip(names, steps):
         print(f"  {name:24s} {ms:6.3f}")
-    print(f"  {'sum of the fastest':24s} {steps.sum():6.3f}   (representatives read: {runs[0][1]} of {runs[0][2]})")
+    print(f"  {'sum of the fastest':24s} {steps.sum():6.3f}   (value slots read: {runs[0][1]}, for {runs[0][2]} representatives)")
 
 
 if __name__ == "__main__":

@@ -91,8 +91,18 @@ PARAMETERS = {
                             "4: the smaller of the two weights; module front)"),
     "front_evidence_snap": (0.2, "with weights (2): a weight ≥ 1 − this reads the rule alone, ≤ this the rows alone "
                                  "(no blend; 0: always blend)"),
+    "direction_ratio": (0.0, "at α = 180°, the whole table by the direction metric (DIRECTION_METRIC) where its rows "
+                             "predict the left-out slices better in total and this much better in the geometric mean "
+                             "over the subspaces (0: never)"),
 }
 
+
+# The direction metric (``direction_ratio``): ωi and ωv matched themselves (σw, σe small), ωh and θd
+# nearly ignored, two neighbours: |ω·t − ω'·t| ≤ |ω − ω'| for every tangent t, so it keeps the
+# longitudinal angles about any yarn (Sadeghi et al. 2013's thread lobes), which the ωh metric keeps
+# only summed, (ωi + ωv)·t.  docs/halfvector-variants.txt "Direction metric".
+DIRECTION_METRIC = {"sigma_h": 1.0, "sigma_e": 0.2, "sigma_w": 0.2, "sigma_d": 1.0, "neighbours": 2.0}
+DIRECTION_CHOICE = ("metric", "direction")   # the item :meth:`HalfVectorOperator.choices` adds when it switches
 
 STREAM_THREADS = min(2, os.cpu_count() or 1)  # threads searching subspaces at apply time (no kept rows)
 RULES = ("isotropic", "linear")  # the alternatives a subspace may switch to, by evidence
@@ -192,6 +202,11 @@ class HalfVectorOperator:
         if keep:
             self.orbit_rows(frozenset())
         self._front = front.FrontRule(self, params, rows_from, keep=keep)
+        # direction_ratio at α = 180°: the measurement's geometry, for the evidence's rows and the
+        # second operator, both built when first needed (an apply)
+        self._direction = self._direction_evidence = self._direction_op = None
+        if float(params.get("direction_ratio", 0.0)) > 0 and abs(wrap(np.radians(measurement.alpha) - np.pi)) < 1e-9:
+            self._direction = measurement
 
     def _block(self, a, b):
         """(rows, sample map) of the subspace (a, b), a ≤ b, rows in (φi, φv) order."""
@@ -384,6 +399,69 @@ class HalfVectorOperator:
                                         [samples for _, samples in images])
         return out
 
+    def _direction_setup(self):
+        """The evidence of ``direction_ratio``: every slice of every subspace with two or more slices
+        predicted without itself by the half-vector rows and by the direction metric's rows, as
+        (subspace number of each left-out sample, left-out samples, (idx, w) of the rows, (idx, w) of
+        the direction rows, number of subspaces); None without such slices."""
+        own = {}
+        for key, rule, left, idx, w in self._segments:
+            if rule is None:
+                own.setdefault(key, []).append((left, idx, w))
+        shepard = shepard_parameters(dict(self.params, **DIRECTION_METRIC))
+        parts = []
+        for a, b, _ in self.blocks:
+            points = self._loo_points(a, b)
+            if points is None:
+                continue
+            phi_i, phi_v, labels, _ = points
+            # (without segments, all ratios 0: the rows' own left-out rows)
+            mine = own.get((a, b)) or [seg[1:] for seg in self._loo_rows(a, b)]
+            d_idx, d_w = rows_from(self._slices, to_cartesian(self._t[a], phi_i), to_cartesian(self._t[b], phi_v),
+                                   shepard, exclude_points=labels, **self._options)
+            left = np.concatenate([m[0] for m in mine])
+            parts.append((np.full(left.size, len(parts)), left, np.concatenate([m[1] for m in mine]),
+                          np.concatenate([m[2] for m in mine]), d_idx, d_w))
+        if not parts:
+            return None
+        out = []
+        for j in range(6):
+            width = max(p[j].shape[-1] for p in parts)
+            out.append(np.concatenate([p[j] if p[j].ndim == 1 else np.pad(p[j], ((0, 0), (0, width - p[j].shape[1])))
+                                       for p in parts]))
+        return out[0], out[1], (out[2], out[3]), (out[4], out[5]), len(parts)
+
+    def _direction_choice(self, samples_t, choices):
+        """(switch to the direction metric?, the choices to pass on): from the evidence
+        (``choices`` None: the direction rows' squared left-out error, summed over each subspace's
+        slices, below the rows' in total and below ``direction_ratio`` times theirs in the
+        geometric mean over the subspaces) or from :data:`DIRECTION_CHOICE` among ``choices``."""
+        if choices is not None:
+            items = frozenset(dict(choices).items())
+            return DIRECTION_CHOICE in items, items - {DIRECTION_CHOICE}
+        if self._direction is None:
+            return False, None
+        if self._direction_evidence is None:
+            self._direction_evidence = self._direction_setup() or ()
+        if not self._direction_evidence:
+            return False, None
+        sub, left, rows, direction, n_sub = self._direction_evidence
+        err = []
+        for idx, w in (rows, direction):
+            miss = np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1)) - np.take(samples_t, left, axis=1)
+            err.append(np.bincount(sub, (miss * miss).sum(axis=0), minlength=n_sub))
+        floor = 1e-12 * (err[0].sum() + err[1].sum()) + 1e-300
+        mean = np.exp(np.mean(np.log((err[1] + floor) / (err[0] + floor))))
+        return bool(err[1].sum() < err[0].sum() and mean < float(self.params["direction_ratio"])), None
+
+    def _direction_operator(self):
+        """The half-vector operator of the same geometry with :data:`DIRECTION_METRIC` (built when
+        first chosen)."""
+        if self._direction_op is None:
+            params = dict(self.params, **DIRECTION_METRIC, direction_ratio=0.0)
+            self._direction_op = HalfVectorOperator(self._direction, params, self.keep)
+        return self._direction_op
+
     def _evidence_setup(self, geoms, group_s, az, t, params):
         """The alternatives and the evidence to choose them, per subspace with θi, θv > 0 and
         two or more slices: every slice predicted without itself by the half-vector rows, by
@@ -462,8 +540,13 @@ class HalfVectorOperator:
           φi − φv = const;
         * ``linear``: all left-out slices, by linear_ratio — the subspace is better read from its
           own slices than from its neighbours (so the default does not lose to the original
-          method where the plan or the material makes that so).
+          method where the plan or the material makes that so);
+        * with ``direction_ratio``, :data:`DIRECTION_CHOICE` and the choices of the direction
+          metric's operator where its evidence chose it (:meth:`_direction_choice`).
         """
+        samples_t = channel_major(samples, self.n_samples)
+        if self._direction_choice(samples_t, None)[0]:
+            return self._direction_operator().choices(samples) | {DIRECTION_CHOICE}
         return self._choose(samples)[0]
 
     def _choose(self, samples):
@@ -635,7 +718,8 @@ class HalfVectorOperator:
 
     @property
     def nbytes(self):
-        return 0 if self._rows is None else self._rows.nbytes
+        return (0 if self._rows is None else self._rows.nbytes) + (0 if self._direction_op is None
+                                                                   else self._direction_op.nbytes)
 
     def apply(self, samples, measurement=None, choices=None):
         """Reconstruct the full table (θi, φi, θv, φv, C) from (N, C) samples.
@@ -646,6 +730,9 @@ class HalfVectorOperator:
         subspace's rows are searched, applied and dropped in turn, so memory stays near the size
         of the output."""
         samples_t = channel_major(samples, self.n_samples)
+        switch, choices = self._direction_choice(samples_t, choices)
+        if switch:
+            return self._direction_operator().apply(samples, measurement, choices)
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
         if choices is None:
             chosen, errors = self._choose(samples_t.T)

@@ -37,6 +37,12 @@ chosen value.
 the axial slice's, 4: the smaller weight; :data:`RETRO_GRID`) against the default (2): per plan and
 set the mean table PSNR, its change per material and the materials below ``linear``; the adoption
 rule is :data:`SNAP_LOSS`'s (tuning loss < 0.02 dB at every geometry, none below ``linear``).
+
+``--direction`` measures ``direction_ratio`` (issue 12, the direction metric at α = 180°;
+:data:`DIRECTION_GRID`) against the default (0): per plan and set (tuning, demo, then every
+generality family) the mean table PSNR, the worst change per material, the materials below
+``linear`` and those the evidence switched; whether the tuning and demo tables stay bit-identical
+(then so do their renders); and the prepare and first-apply times on the bench's demo fabric.
 """
 
 import argparse
@@ -73,6 +79,7 @@ FORMER_GUARDS = {"front_evidence": 1.0}   # before this grid
 SNAP_GRID = (0.0, 0.02, 0.05, 0.1, 0.2)
 RETRO_GRID = (2.0, 3.0, 4.0)   # front_evidence: the default, then the retro-side variants
 SNAP_LOSS = 0.02   # dB of tuning mean a snap may cost at any geometry
+DIRECTION_GRID = (0.0, 0.7)   # direction_ratio: the default, then the gate measured
 FRONT_GRID = {"front_ratio_band": (30.0, 90.0, 120.0, 150.0, 180.0),
               "front_ratio_taper": (0.0, 15.0, 30.0, 40.0, 45.0, 50.0, 60.0)}
 # printed beside the grid, not chosen: the isotropic rule and its front-view votes off (the
@@ -255,6 +262,57 @@ def retro_grid():
                   + " | below linear " + " / ".join(str(int(x)) for x in below), flush=True)
 
 
+def direction_grid():
+    """``direction_ratio`` against the default on every plan and set (module docstring)."""
+    import time
+    from brdf_slices.core import models
+    from brdf_slices.core.reconstruct import clear_cache
+    from brdf_slices.core.reconstruct.halfvector import DIRECTION_CHOICE
+    from brdf_slices.core.slices import simulate
+    from tuning import REPORT_SETS, materials
+    options, label, refs, plans, linear = plan_sets()
+    ratio = DIRECTION_GRID[1]
+
+    def row(p, w, items, lin):
+        table, switched, same = [], [], True
+        for n, ref, m in items:
+            recs = [reconstruct(m, "halfvector", direction_ratio=r).values for r in DIRECTION_GRID]
+            table.append([metrics.psnr(ref.values, x) for x in recs])
+            same &= bool(np.array_equal(recs[0], recs[1]))
+            if DIRECTION_CHOICE in prepare(m, "halfvector", direction_ratio=ratio).choices(m.samples()):
+                switched.append(f"{n} {table[-1][0]:.2f} -> {table[-1][1]:.2f} (linear {lin[n]:.2f})")
+        table = np.array(table)
+        change = table[:, 1] - table[:, 0]
+        below = (table <= np.array([lin[n] for n, _, _ in items])[:, None]).sum(0)
+        print(f"{label(p)} {w} (n={len(items)}) mean " + " / ".join(f"{x:.3f}" for x in table.mean(0))
+              + f" | change mean {change.mean():+.3f} worst {change.min():+.3f} | below linear "
+              + " / ".join(str(int(x)) for x in below) + f" | bit-identical {'yes' if same else 'no'}"
+              + f" | switched: {'; '.join(switched) or 'none'}", flush=True)
+
+    for p, sets in plans.items():
+        for w, items in sets.items():
+            row(p, w, items, {n: linear[(p, n)] for n, _, _ in items})
+    for p in PLANS[:3]:
+        for w in REPORT_SETS:
+            items = [(n, ref, simulate(ref, **options[p])) for n, ref in
+                     ((n, models.tabulate(mod, name=n)) for n, mod in materials(w).items())]
+            row(p, w, items, {n: metrics.psnr(ref.values, reconstruct(m, "linear").values) for n, ref, m in items})
+    m = simulate(models.tabulate(models.demo_fabric()))
+    samples = m.samples()
+    best = np.full((2, 2), np.inf)
+    for _ in range(12):   # interleaved, so the load disturbs both alike
+        for k, r in enumerate(DIRECTION_GRID):
+            clear_cache()
+            t0 = time.perf_counter()
+            op = prepare(m, "halfvector", direction_ratio=r)
+            t1 = time.perf_counter()
+            op.apply(samples)
+            best[k] = np.minimum(best[k], (t1 - t0, time.perf_counter() - t1))
+    print("demo fabric, UTIA plan, fastest of 12 (ms wall): " + " | ".join(
+        f"direction_ratio={r:g} prepare {1e3 * b[0]:.1f}, first apply {1e3 * b[1]:.1f}"
+        for r, b in zip(DIRECTION_GRID, best)), flush=True)
+
+
 def evidence_grid():
     """The guards of the front rule, chosen on the tuning set (:data:`EVIDENCE_GRID`, module docstring)."""
     from brdf_slices.core import render
@@ -307,7 +365,10 @@ def main(argv=None):
     parser.add_argument("--evidence", action="store_true", help="the front rule's guards instead")
     parser.add_argument("--snap", action="store_true", help="front_evidence_snap's grid instead")
     parser.add_argument("--retro", action="store_true", help="the retro-side evidence (front_evidence 3, 4) instead")
+    parser.add_argument("--direction", action="store_true", help="direction_ratio (the direction metric) instead")
     args = parser.parse_args(argv)
+    if args.direction:
+        return direction_grid()
     if args.variants:
         return variants()
     if args.front:

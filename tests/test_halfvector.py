@@ -26,7 +26,7 @@ def test_halfvector_is_the_default_and_registered():
                                                      "theta_d_cos", "along_slice", "front_ratio", "front_ratio_band",
                                                      "front_sigma_d", "front_ratio_reach", "front_evidence",
                                                      "front_tilt_interpolate", "front_ratio_taper",
-                                                     "front_evidence_snap"}
+                                                     "front_evidence_snap", "direction_ratio"}
 
 
 def test_beats_linear_by_a_wide_margin_on_every_kind_of_material(materials):
@@ -439,7 +439,58 @@ def test_a_snapped_evidence_weight_reads_the_rule_or_the_rows_alone_exactly(mate
             prepare(m, "halfvector", front_evidence_snap=bad)
 
 
-def test_search_returns_the_brute_force_neighbours(monkeypatch):
+def test_direction_metric_reads_the_nearby_configuration_beside_the_mirror_line():
+    """Beside the measured mirror line (α = 180°, (60°, 75°), φi − φv = −172.5°) the half-vector
+    metric's nearest sample is the axial slice turned by 45° (the same ωh, another configuration
+    in the frame of the threads); the direction metric (DIRECTION_METRIC) reads the axial samples
+    within one step of the point in both azimuths (issue 12)."""
+    from brdf_slices.core.reconstruct import halfvector
+    m = simulate(lobe_only(lambda h: np.ones(h.shape[:-1] + (1,))))
+    wi_s, wv_s, group = halfvector.sample_directions(m)
+    wi_p, wv_p = to_cartesian(np.radians(60.0), 0.0)[None], to_cartesian(np.radians(75.0), np.radians(172.5))[None]
+    gap = lambda w, phi: np.degrees(np.abs(np.angle(np.exp(1j * (np.arctan2(w[:, 1], w[:, 0]) - np.radians(phi))))))
+    for scales, near in (((0.05, 0.5, 2.0, 0.07, 4), False), (tuple(halfvector.DIRECTION_METRIC[k] for k in (
+            "sigma_h", "sigma_e", "sigma_w", "sigma_d", "neighbours")), True)):
+        idx, w = neighbour_rows(wi_p, wv_p, wi_s, wv_s, group, *scales, 0.8)
+        top = idx[0, np.argmax(w[0])]
+        same = np.isclose(wi_s[top, 2], wi_p[0, 2]) and np.isclose(wv_s[top, 2], wv_p[0, 2])
+        assert same   # the subspace's own axial slice either way
+        moved = max(gap(wi_s[top:top + 1], 0.0)[0], gap(wv_s[top:top + 1], 172.5)[0])
+        assert (moved <= 7.5 + 1e-9) if near else (moved >= 30.0), (scales, moved)
+
+
+def test_direction_metric_switches_by_evidence_only_at_180_degrees(materials):
+    """direction_ratio (off by default): at α = 180° the whole table by the direction metric where
+    its left-out slice predictions win in total and in the geometric mean over the subspaces: on a
+    microcylinder linen (Sadeghi et al. 2013, the loss of issue 12) it switches and beats linear,
+    which the half-vector rows do not (streamed as kept); on the brushed gold it does not (the table
+    bit-identical); its choice round-trips through ``apply(choices=)``; at α = 90° it is off."""
+    from brdf_slices.core.reconstruct.halfvector import DIRECTION_CHOICE
+    assert prepare(simulate(materials["metal_brushed_gold_40"]), "halfvector")._direction is None
+    linen = models.tabulate(models.fresh_families()["microcylinder"]["microcylinder_linen_plain_0"])
+    m = simulate(linen)
+    op = prepare(m, "halfvector", direction_ratio=0.7)
+    chosen = op.choices(m.samples())
+    assert DIRECTION_CHOICE in chosen
+    table = op.apply(m.samples())
+    psnr = lambda x: metrics.psnr(linen.values, x)
+    assert psnr(table) > psnr(reconstruct(m, "linear").values) + 1.0 > psnr(reconstruct(m).values) + 2.0
+    assert np.array_equal(op.apply(m.samples(), choices=chosen), table)
+    rows = prepare(m, "halfvector").apply(m.samples(), choices=frozenset())
+    assert np.array_equal(op.apply(m.samples(), choices=frozenset()), rows)   # without the item: the rows
+    assert np.allclose(table, table.transpose(2, 3, 0, 1, 4), rtol=1e-12, atol=1e-12)
+    streamed = prepare(m, "halfvector", keep=False, direction_ratio=0.7).apply(m.samples())
+    assert np.allclose(streamed, table, rtol=1e-12, atol=1e-15)
+    gold = simulate(materials["metal_brushed_gold_40"])
+    op = prepare(gold, "halfvector", direction_ratio=0.7)
+    assert DIRECTION_CHOICE not in op.choices(gold.samples())
+    assert np.array_equal(op.apply(gold.samples()), reconstruct(gold).values)
+    assert prepare(simulate(linen, alpha=90.0, beta=90.0), "halfvector", direction_ratio=0.7)._direction is None
+
+
+@pytest.mark.parametrize("scales", [(0.05, 0.5, 2.0, 0.07, 4), (1.0, 0.2, 0.2, 1.0, 2)],
+                         ids=["defaults", "direction metric"])
+def test_search_returns_the_brute_force_neighbours(monkeypatch, scales):
     """The search (closed form along rigid slices, per configuration where points are turned
     copies, float32 scores of the other slices, points in chunks) gives each point the K slices
     nearest by the metric evaluated exactly over every sample in both orders, each read at its
@@ -463,7 +514,7 @@ def test_search_returns_the_brute_force_neighbours(monkeypatch):
     s = nb.SampleSlices(wi, wv, group)
     assert len(s.rigid) == len(pairs) + 1 and len(s.general) == len(pairs)
     members = [np.flatnonzero(group == j) for j in range(group.max() + 1)]
-    sh, se, sw, sd, k = 0.05, 0.5, 2.0, 0.07, 4
+    sh, se, sw, sd, k = scales
     grid = np.arange(n) * 2 * np.pi / n          # turned copies of 24 configurations
     a, b = np.meshgrid(grid, grid, indexing="ij")
     a = a.ravel()

@@ -466,7 +466,10 @@ def test_direction_metric_switches_by_evidence_only_at_180_degrees(materials):
     which the half-vector rows do not (streamed as kept); on the brushed gold it does not (the table
     bit-identical); its choice round-trips through ``apply(choices=)``; at α = 90° it is off."""
     from brdf_slices.core.reconstruct.halfvector import DIRECTION_CHOICE
-    assert prepare(simulate(materials["metal_brushed_gold_40"]), "halfvector")._direction is None
+    gold = simulate(materials["metal_brushed_gold_40"])
+    assert prepare(gold, "halfvector")._direction is None
+    with pytest.raises(BRDFSlicesError, match="direction_ratio is 0"):
+        prepare(gold, "halfvector").apply(gold.samples(), choices={DIRECTION_CHOICE})
     linen = models.tabulate(models.fresh_families()["microcylinder"]["microcylinder_linen_plain_0"])
     m = simulate(linen)
     op = prepare(m, "halfvector", direction_ratio=0.7)
@@ -481,11 +484,12 @@ def test_direction_metric_switches_by_evidence_only_at_180_degrees(materials):
     assert np.allclose(table, table.transpose(2, 3, 0, 1, 4), rtol=1e-12, atol=1e-12)
     streamed = prepare(m, "halfvector", keep=False, direction_ratio=0.7).apply(m.samples())
     assert np.allclose(streamed, table, rtol=1e-12, atol=1e-15)
-    gold = simulate(materials["metal_brushed_gold_40"])
     op = prepare(gold, "halfvector", direction_ratio=0.7)
     assert DIRECTION_CHOICE not in op.choices(gold.samples())
     assert np.array_equal(op.apply(gold.samples()), reconstruct(gold).values)
-    assert prepare(simulate(linen, alpha=90.0, beta=90.0), "halfvector", direction_ratio=0.7)._direction is None
+    ninety = simulate(linen, alpha=90.0, beta=90.0)
+    op = prepare(ninety, "halfvector", direction_ratio=0.7)
+    assert DIRECTION_CHOICE not in op.choices(ninety.samples()) and op._direction_evidence is None
 
 
 @pytest.mark.parametrize("scales", [(0.05, 0.5, 2.0, 0.07, 4), (1.0, 0.2, 0.2, 1.0, 2)],

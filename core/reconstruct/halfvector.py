@@ -202,11 +202,12 @@ class HalfVectorOperator:
         if keep:
             self.orbit_rows(frozenset())
         self._front = front.FrontRule(self, params, rows_from, keep=keep)
-        # direction_ratio at α = 180°: the measurement's geometry, for the evidence's rows and the
-        # second operator, both built when first needed (an apply)
-        self._direction = self._direction_evidence = self._direction_op = None
-        if float(params.get("direction_ratio", 0.0)) > 0 and abs(wrap(np.radians(measurement.alpha) - np.pi)) < 1e-9:
-            self._direction = measurement
+        # direction_ratio: the measurement's geometry for the second operator, built when first
+        # chosen; the evidence (α = 180° only) when first needed (an apply)
+        ratio = float(params.get("direction_ratio", 0.0))
+        self._direction = measurement if ratio > 0 else None
+        self._direction_tested = ratio > 0 and abs(wrap(np.radians(measurement.alpha) - np.pi)) < 1e-9
+        self._direction_evidence = self._direction_op = None
 
     def _block(self, a, b):
         """(rows, sample map) of the subspace (a, b), a ≤ b, rows in (φi, φv) order."""
@@ -438,8 +439,10 @@ class HalfVectorOperator:
         geometric mean over the subspaces) or from :data:`DIRECTION_CHOICE` among ``choices``."""
         if choices is not None:
             items = frozenset(dict(choices).items())
+            if DIRECTION_CHOICE in items and self._direction is None:
+                raise BRDFSlicesError("halfvector has no direction metric to switch to (direction_ratio is 0)")
             return DIRECTION_CHOICE in items, items - {DIRECTION_CHOICE}
-        if self._direction is None:
+        if not self._direction_tested:
             return False, None
         if self._direction_evidence is None:
             self._direction_evidence = self._direction_setup() or ()

@@ -470,7 +470,7 @@ def test_direction_metric_switches_by_evidence_only_at_180_degrees(materials):
     assert prepare(gold, "halfvector")._direction is None
     with pytest.raises(BRDFSlicesError, match="direction_ratio is 0"):
         prepare(gold, "halfvector").apply(gold.samples(), choices={DIRECTION_CHOICE})
-    linen = models.tabulate(models.fresh_families()["microcylinder"]["microcylinder_linen_plain_0"])
+    linen = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_linen_plain_0"])
     m = simulate(linen)
     op = prepare(m, "halfvector", direction_ratio=0.7)
     chosen = op.choices(m.samples())

@@ -115,6 +115,8 @@ def test_bad_parameters():
     m = simulate(models.tabulate(models.demo_fabric()))
     with pytest.raises(BRDFSlicesError, match="positive"):
         reconstruct(m, "halfvector", sigma_h=0)
+    with pytest.raises(BRDFSlicesError, match="direction_ratio ≥ 0"):
+        reconstruct(m, "halfvector", direction_ratio=-1)
 
 
 def test_selfcheck_is_a_calibrated_near_lower_bound(materials):
@@ -460,35 +462,40 @@ def test_direction_metric_reads_the_nearby_configuration_beside_the_mirror_line(
 
 
 def test_direction_metric_switches_by_evidence_only_at_180_degrees(materials):
-    """direction_ratio (off by default): at α = 180° the whole table by the direction metric where
-    its left-out slice predictions win in total and in the geometric mean over the subspaces: on a
+    """direction_ratio (default 0.7): at α = 180° the whole table by the direction metric where its
+    left-out slice predictions win in total and in the geometric mean over the subspaces: on a
     microcylinder linen (Sadeghi et al. 2013, the loss of issue 12) it switches and beats linear,
-    which the half-vector rows do not (streamed as kept); on the brushed gold it does not (the table
-    bit-identical); its choice round-trips through ``apply(choices=)``; at α = 90° it is off."""
+    which the half-vector rows do not (streamed as kept); on the fixture's materials it does not
+    (their tables bit-identical to direction_ratio = 0); its choice round-trips through
+    ``apply(choices=)``; at α = 90° it is never tested."""
     from brdf_slices.core.reconstruct.halfvector import DIRECTION_CHOICE
-    gold = simulate(materials["metal_brushed_gold_40"])
-    assert prepare(gold, "halfvector")._direction is None
-    with pytest.raises(BRDFSlicesError, match="direction_ratio is 0"):
-        prepare(gold, "halfvector").apply(gold.samples(), choices={DIRECTION_CHOICE})
     linen = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_linen_plain_0"])
     m = simulate(linen)
-    op = prepare(m, "halfvector", direction_ratio=0.7)
+    op = prepare(m, "halfvector")
     chosen = op.choices(m.samples())
     assert DIRECTION_CHOICE in chosen
     table = op.apply(m.samples())
+    off = prepare(m, "halfvector", direction_ratio=0.0)
     psnr = lambda x: metrics.psnr(linen.values, x)
-    assert psnr(table) > psnr(reconstruct(m, "linear").values) + 1.0 > psnr(reconstruct(m).values) + 2.0
+    assert psnr(table) > psnr(reconstruct(m, "linear").values) + 1.0 > psnr(off.apply(m.samples())) + 2.0
     assert np.array_equal(op.apply(m.samples(), choices=chosen), table)
-    rows = prepare(m, "halfvector").apply(m.samples(), choices=frozenset())
+    rows = off.apply(m.samples(), choices=frozenset())
     assert np.array_equal(op.apply(m.samples(), choices=frozenset()), rows)   # without the item: the rows
     assert np.allclose(table, table.transpose(2, 3, 0, 1, 4), rtol=1e-12, atol=1e-12)
-    streamed = prepare(m, "halfvector", keep=False, direction_ratio=0.7).apply(m.samples())
+    streamed = prepare(m, "halfvector", keep=False).apply(m.samples())
     assert np.allclose(streamed, table, rtol=1e-12, atol=1e-15)
-    op = prepare(gold, "halfvector", direction_ratio=0.7)
-    assert DIRECTION_CHOICE not in op.choices(gold.samples())
-    assert np.array_equal(op.apply(gold.samples()), reconstruct(gold).values)
+    for name in ("fabric_twill_red", "metal_brushed_gold_40"):
+        other = simulate(materials[name])
+        op = prepare(other, "halfvector")
+        assert DIRECTION_CHOICE not in op.choices(other.samples())
+        assert np.array_equal(op.apply(other.samples()),
+                              prepare(other, "halfvector", direction_ratio=0.0).apply(other.samples()))
+    off = prepare(other, "halfvector", direction_ratio=0.0)
+    assert off._direction is None
+    with pytest.raises(BRDFSlicesError, match="direction_ratio is 0"):
+        off.apply(other.samples(), choices={DIRECTION_CHOICE})
     ninety = simulate(linen, alpha=90.0, beta=90.0)
-    op = prepare(ninety, "halfvector", direction_ratio=0.7)
+    op = prepare(ninety, "halfvector")
     assert DIRECTION_CHOICE not in op.choices(ninety.samples()) and op._direction_evidence is None
 
 

@@ -91,7 +91,7 @@ PARAMETERS = {
                             "4: the smaller of the two weights; module front)"),
     "front_evidence_snap": (0.2, "with weights (2): a weight ≥ 1 − this reads the rule alone, ≤ this the rows alone "
                                  "(no blend; 0: always blend)"),
-    "direction_ratio": (0.0, "at α = 180°, the whole table by the direction metric (DIRECTION_METRIC) where its rows "
+    "direction_ratio": (0.7, "at α = 180°, the whole table by the direction metric (DIRECTION_METRIC) where its rows "
                              "predict the left-out slices better in total and this much better in the geometric mean "
                              "over the subspaces (0: never)"),
 }
@@ -880,8 +880,8 @@ def shepard_parameters(params):
 def build(measurement, values, keep):
     if not 0.0 <= values["front_evidence_snap"] < 0.5:
         raise BRDFSlicesError("halfvector needs 0 ≤ front_evidence_snap < 0.5")
-    if values["isotropic_ratio"] < 0 or values["linear_ratio"] < 0:
-        raise BRDFSlicesError("halfvector needs isotropic_ratio ≥ 0 and linear_ratio ≥ 0")
+    if values["isotropic_ratio"] < 0 or values["linear_ratio"] < 0 or values["direction_ratio"] < 0:
+        raise BRDFSlicesError("halfvector needs isotropic_ratio ≥ 0, linear_ratio ≥ 0 and direction_ratio ≥ 0")
     if int(values["neighbours"]) < 1 or values["sigma_h"] <= 0 or values["sigma_e"] <= 0 or values["radius"] < 0 \
             or values["sigma_w"] <= 0 or values["sigma_d"] <= 0:
         raise BRDFSlicesError("halfvector needs neighbours ≥ 1 and positive sigma_h, sigma_e, sigma_w, sigma_d, radius")

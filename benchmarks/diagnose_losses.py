@@ -18,7 +18,9 @@ errors (SSE, all channels) against the reference:
   crossings) linear predicts with less than ``--gate-ratio`` R times the rows' error (:func:`band_evidence`);
 * ``--residual-band X`` (repeatable): ``hv`` plus the rows' residual on the axial slice left out
   (measured − predicted), carried to the points within X° of the axial line with weight 1 − off/X
-  (:func:`residual_composite`).
+  (:func:`residual_composite`);
+* ``--renders``: also each variant's render PSNR against the reference's (64² previews: front sun,
+  left sun, grace where its file is; ``tune_halfvector.render_setups``).
 
 Per subspace (θi ≤ θv, the pair and its transpose together) it prints each variant's SSE as a share
 of ``hv``'s whole-table SSE (%), the rule the subspace chose and the leave-one-slice-out evidence
@@ -122,15 +124,22 @@ def residual_composite(m, hv, band):
     return out
 
 
-def diagnose(name, model, alpha, beta, variants, axial_bands=(), gate_ratio=1.0, residual_bands=()):
+def diagnose(name, model, alpha, beta, variants, axial_bands=(), gate_ratio=1.0, residual_bands=(), renders=False):
     ref = models.tabulate(model, name=name)
     m = simulate(ref, alpha=alpha, beta=beta)
-    sq = {}
+    sq, recs = {}, {}
     for label, (method, params) in variants.items():
-        rec = reconstruct(m, method, **params)
+        rec = recs[label] = reconstruct(m, method, **params)
         sq[label] = np.sum((rec.values - ref.values) ** 2, axis=-1)   # (θi, φi, θv, φv)
         if label == "hv":
             hv = rec.values
+    if renders:
+        from tune_halfvector import render_setups
+        from brdf_slices.core import render
+        for setup, kw in render_setups():
+            image = render.render_preview(ref, size=64, **kw)
+            print(f"{name} render PSNR ({setup}): " + ", ".join(
+                f"{k} {render.psnr(render.render_preview(r, size=64, **kw), image):.2f}" for k, r in recs.items()))
     for band in residual_bands:
         sq[f"resid{band:g}"] = np.sum((residual_composite(m, hv, band) - ref.values) ** 2, axis=-1)
     if axial_bands:
@@ -215,6 +224,7 @@ def main():
     parser.add_argument("--axial-band", type=float, action="append", default=[])
     parser.add_argument("--gate-ratio", type=float, default=1.0)
     parser.add_argument("--residual-band", type=float, action="append", default=[])
+    parser.add_argument("--renders", action="store_true")
     args = parser.parse_args()
     try:
         mats = materials(args.family)
@@ -226,7 +236,7 @@ def main():
     variants = dict(VARIANTS, **dict(parse_variant(v) for v in args.variant))
     for name in args.names or list(mats):
         diagnose(name, mats[name], args.alpha, args.beta, variants, args.axial_band, args.gate_ratio,
-                 args.residual_band)
+                 args.residual_band, args.renders)
 
 
 if __name__ == "__main__":

@@ -33,6 +33,12 @@ slices, among the samples whose elevation pair lies within ``radius``.
   "detect anisotropy and switch", per subspace; an equal-elevation subspace reads its front
   view |φi − φv| ≤ ``front_band`` by the isotropic rule where its tested neighbours chose it
   (the retro configurations are measured only where its diagonal slice crosses φi = φv).
+* The direction metric by evidence (``direction_ratio``, α = 180°): cloths whose lobes are functions
+  of the angles about each yarn (Sadeghi et al. 2013) are not functions of ωh; beside the measured
+  mirror line the rows then read another configuration with the same ωh.  Where the rows of
+  :data:`DIRECTION_METRIC` (ωi and ωv matched themselves) predict the left-out slices better in
+  total and ``1/direction_ratio`` times better in the geometric mean over the subspaces, the whole
+  table is theirs (docs/halfvector-variants.txt, "Direction metric").
 * Rows are data-independent, so the method is a sparse operator (prepared once per
   geometry) like the others, plus the alternative rows it may switch to.  Its rows reference
   samples of any subspace, so it has its own operator class (:class:`HalfVectorOperator`)

@@ -40,8 +40,9 @@ rule is :data:`SNAP_LOSS`'s (tuning loss < 0.02 dB at every geometry, none below
 
 ``--direction`` measures ``direction_ratio`` (issue 12, the direction metric at α = 180°;
 :data:`DIRECTION_GRID`) against the default (0): per plan and set (tuning, demo, then every
-generality family) the mean table PSNR, the worst change per material, the materials below
-``linear`` and those the evidence switched; whether the tuning and demo tables stay bit-identical
+generality family, or the sets named by ``--sets``, e.g. the held-out ``microflake,thinfilm``) the
+mean table PSNR, the worst change per material, the materials below ``linear`` and those the
+evidence switched; whether the tuning and demo tables stay bit-identical
 (then so do their renders); and the prepare and first-apply times on the bench's demo fabric.
 """
 
@@ -262,8 +263,9 @@ def retro_grid():
                   + " | below linear " + " / ".join(str(int(x)) for x in below), flush=True)
 
 
-def direction_grid():
-    """``direction_ratio`` against the default on every plan and set (module docstring)."""
+def direction_grid(families=None):
+    """``direction_ratio`` against the default on every plan and set (module docstring; ``families``:
+    the sets after the tuning and demo sets, default every generality family)."""
     import time
     from brdf_slices.core import models
     from brdf_slices.core.reconstruct import clear_cache
@@ -293,7 +295,7 @@ def direction_grid():
         for w, items in sets.items():
             row(p, w, items, {n: linear[(p, n)] for n, _, _ in items})
     for p in PLANS[:3]:
-        for w in REPORT_SETS:
+        for w in families or REPORT_SETS:
             items = [(n, ref, simulate(ref, **options[p])) for n, ref in
                      ((n, models.tabulate(mod, name=n)) for n, mod in materials(w).items())]
             row(p, w, items, {n: metrics.psnr(ref.values, reconstruct(m, "linear").values) for n, ref, m in items})
@@ -366,9 +368,10 @@ def main(argv=None):
     parser.add_argument("--snap", action="store_true", help="front_evidence_snap's grid instead")
     parser.add_argument("--retro", action="store_true", help="the retro-side evidence (front_evidence 3, 4) instead")
     parser.add_argument("--direction", action="store_true", help="direction_ratio (the direction metric) instead")
+    parser.add_argument("--sets", help="with --direction: the material sets after tuning and demo (comma-separated)")
     args = parser.parse_args(argv)
     if args.direction:
-        return direction_grid()
+        return direction_grid(args.sets.split(",") if args.sets else None)
     if args.variants:
         return variants()
     if args.front:

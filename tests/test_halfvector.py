@@ -8,8 +8,12 @@ from brdf_slices.core import metrics, models
 from brdf_slices.core.brdf import UTIA_GRID, TabulatedBRDF, to_cartesian
 from brdf_slices.core.errors import BRDFSlicesError
 from brdf_slices.core.reconstruct import DEFAULT_METHOD, METHODS, prepare, reconstruct, selfcheck
-from brdf_slices.core.reconstruct.halfvector import neighbour_rows
+from brdf_slices.core.reconstruct.halfvector import DIRECTION_METRIC, neighbour_rows
 from brdf_slices.core.slices import measurement_plan, simulate
+
+
+DEFAULT_SCALES = (0.05, 0.5, 2.0, 0.07, 4)   # (σh, σe, σw, σd, neighbours) of the defaults
+DIRECTION_SCALES = tuple(DIRECTION_METRIC[k] for k in ("sigma_h", "sigma_e", "sigma_w", "sigma_d", "neighbours"))
 
 
 @pytest.fixture(scope="module")
@@ -451,8 +455,7 @@ def test_direction_metric_reads_the_nearby_configuration_beside_the_mirror_line(
     wi_s, wv_s, group = halfvector.sample_directions(m)
     wi_p, wv_p = to_cartesian(np.radians(60.0), 0.0)[None], to_cartesian(np.radians(75.0), np.radians(172.5))[None]
     gap = lambda w, phi: np.degrees(np.abs(np.angle(np.exp(1j * (np.arctan2(w[:, 1], w[:, 0]) - np.radians(phi))))))
-    for scales, near in (((0.05, 0.5, 2.0, 0.07, 4), False), (tuple(halfvector.DIRECTION_METRIC[k] for k in (
-            "sigma_h", "sigma_e", "sigma_w", "sigma_d", "neighbours")), True)):
+    for scales, near in ((DEFAULT_SCALES, False), (DIRECTION_SCALES, True)):
         idx, w = neighbour_rows(wi_p, wv_p, wi_s, wv_s, group, *scales, 0.8)
         top = idx[0, np.argmax(w[0])]
         same = np.isclose(wi_s[top, 2], wi_p[0, 2]) and np.isclose(wv_s[top, 2], wv_p[0, 2])
@@ -499,7 +502,7 @@ def test_direction_metric_switches_by_evidence_only_at_180_degrees(materials):
     assert DIRECTION_CHOICE not in op.choices(ninety.samples()) and op._direction_evidence is None
 
 
-@pytest.mark.parametrize("scales", [(0.05, 0.5, 2.0, 0.07, 4), (1.0, 0.2, 0.2, 1.0, 2)],
+@pytest.mark.parametrize("scales", [DEFAULT_SCALES, DIRECTION_SCALES],
                          ids=["defaults", "direction metric"])
 def test_search_returns_the_brute_force_neighbours(monkeypatch, scales):
     """The search (closed form along rigid slices, per configuration where points are turned

@@ -528,7 +528,7 @@ def test_search_returns_the_brute_force_neighbours(monkeypatch, scales):
     s = nb.SampleSlices(wi, wv, group)
     assert len(s.rigid) == len(pairs) + 1 and len(s.general) == len(pairs)
     members = [np.flatnonzero(group == j) for j in range(group.max() + 1)]
-    sh, se, sw, sd, k = scales
+    sh, se, sw, sd, k = scales[:4] + (int(scales[4]),)
     grid = np.arange(n) * 2 * np.pi / n          # turned copies of 24 configurations
     a, b = np.meshgrid(grid, grid, indexing="ij")
     a = a.ravel()

@@ -464,13 +464,13 @@ def test_direction_metric_reads_the_nearby_configuration_beside_the_mirror_line(
         assert (moved <= 7.5 + 1e-9) if near else (moved >= 30.0), (scales, moved)
 
 
-def test_direction_metric_switches_by_evidence_only_at_180_degrees(materials):
-    """direction_ratio (default 0.7): at α = 180° the whole table by the direction metric where its
+def test_direction_metric_switches_by_evidence_only_at_the_utia_plan(materials):
+    """direction_ratio (default 0.7): at α = β = 180° the whole table by the direction metric where its
     left-out slice predictions win in total and in the geometric mean over the subspaces: on a
     microcylinder linen (Sadeghi et al. 2013, the loss of issue 12) it switches and beats linear,
     which the half-vector rows do not (streamed as kept); on the fixture's materials it does not
     (their tables bit-identical to direction_ratio = 0); its choice round-trips through
-    ``apply(choices=)``; at α = 90° it is never tested."""
+    ``apply(choices=)``; at α = 90° or β = 90° it is never tested."""
     from brdf_slices.core.reconstruct.halfvector import DIRECTION_CHOICE
     linen = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_linen_plain_0"])
     m = simulate(linen)
@@ -497,9 +497,10 @@ def test_direction_metric_switches_by_evidence_only_at_180_degrees(materials):
     assert off._direction is None
     with pytest.raises(BRDFSlicesError, match="direction_ratio is 0"):
         off.apply(other.samples(), choices={DIRECTION_CHOICE})
-    ninety = simulate(linen, alpha=90.0, beta=90.0)
-    op = prepare(ninety, "halfvector")
-    assert DIRECTION_CHOICE not in op.choices(ninety.samples()) and op._direction_evidence is None
+    for alpha, beta in ((90.0, 90.0), (180.0, 90.0)):
+        other = simulate(linen, alpha=alpha, beta=beta)
+        op = prepare(other, "halfvector")
+        assert DIRECTION_CHOICE not in op.choices(other.samples()) and op._direction_evidence is None
 
 
 @pytest.mark.parametrize("scales", [DEFAULT_SCALES, DIRECTION_SCALES],

@@ -470,7 +470,7 @@ def test_direction_metric_switches_by_evidence_only_at_the_utia_plan(materials):
     microcylinder linen (Sadeghi et al. 2013, the loss of issue 12) it switches and beats linear,
     which the half-vector rows do not (streamed as kept); on the fixture's materials it does not
     (their tables bit-identical to direction_ratio = 0); its choice round-trips through
-    ``apply(choices=)``; at α = 90° or β = 90° it is never tested."""
+    ``apply(choices=)``; at α = 90°, β = 90° or in device mode (some pairs) it is never tested."""
     from brdf_slices.core.reconstruct.halfvector import DIRECTION_CHOICE
     linen = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_linen_plain_0"])
     m = simulate(linen)
@@ -497,8 +497,9 @@ def test_direction_metric_switches_by_evidence_only_at_the_utia_plan(materials):
     assert off._direction is None
     with pytest.raises(BRDFSlicesError, match="direction_ratio is 0"):
         off.apply(other.samples(), choices={DIRECTION_CHOICE})
-    for alpha, beta in ((90.0, 90.0), (180.0, 90.0)):
-        other = simulate(linen, alpha=alpha, beta=beta)
+    device = measurement_plan(UTIA_GRID, pairs=[(15.0, 45.0), (45.0, 75.0), (15.0, 75.0), (45.0, 45.0)])
+    for plan in ({"alpha": 90.0, "beta": 90.0}, {"alpha": 180.0, "beta": 90.0}, {"plan": device}):
+        other = simulate(linen, **plan)
         op = prepare(other, "halfvector")
         assert DIRECTION_CHOICE not in op.choices(other.samples()) and op._direction_evidence is None
 

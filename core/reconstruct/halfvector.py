@@ -33,7 +33,7 @@ slices, among the samples whose elevation pair lies within ``radius``.
   "detect anisotropy and switch", per subspace; an equal-elevation subspace reads its front
   view |φi − φv| ≤ ``front_band`` by the isotropic rule where its tested neighbours chose it
   (the retro configurations are measured only where its diagonal slice crosses φi = φv).
-* The direction metric by evidence (``direction_ratio``, α = β = 180°): cloths whose lobes are functions
+* The direction metric by evidence (``direction_ratio``; α = β = 180°, every pair measured): cloths whose lobes are functions
   of the angles about each yarn (Sadeghi et al. 2013) are not functions of ωh; beside the measured
   mirror line the rows then read another configuration with the same ωh.  Where the rows of
   :data:`DIRECTION_METRIC` (ωi and ωv matched themselves) predict the left-out slices better in
@@ -97,7 +97,7 @@ PARAMETERS = {
                             "4: the smaller of the two weights; module front)"),
     "front_evidence_snap": (0.2, "with weights (2): a weight ≥ 1 − this reads the rule alone, ≤ this the rows alone "
                                  "(no blend; 0: always blend)"),
-    "direction_ratio": (0.7, "at α = β = 180°, the whole table by the direction metric (DIRECTION_METRIC) where its rows "
+    "direction_ratio": (0.7, "at α = β = 180° with every elevation pair measured, the whole table by the direction metric (DIRECTION_METRIC) where its rows "
                              "predict the left-out slices better in total and this much better in the geometric mean "
                              "over the subspaces (0: never)"),
 }
@@ -209,12 +209,13 @@ class HalfVectorOperator:
             self.orbit_rows(frozenset())
         self._front = front.FrontRule(self, params, rows_from, keep=keep)
         # direction_ratio: the measurement's geometry for the second operator, built when first
-        # chosen; the evidence (α = β = 180° only: elsewhere it misleads, docs/halfvector-variants.txt)
-        # when first needed (an apply)
+        # chosen; the evidence when first needed (an apply), only where α = β = 180° and every
+        # elevation pair is measured (elsewhere it misleads: docs/halfvector-variants.txt)
         ratio = float(params.get("direction_ratio", 0.0))
         self._direction = measurement if ratio > 0 else None
-        self._direction_tested = ratio > 0 and all(abs(wrap(np.radians(x) - np.pi)) < 1e-9
-                                                   for x in (measurement.alpha, measurement.beta))
+        self._direction_tested = (ratio > 0 and all(abs(wrap(np.radians(x) - np.pi)) < 1e-9
+                                                    for x in (measurement.alpha, measurement.beta))
+                                  and all((a, b) in geoms for a, b, _ in self.blocks))
         self._direction_evidence = self._direction_op = None
 
     def _block(self, a, b):

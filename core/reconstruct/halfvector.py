@@ -413,11 +413,13 @@ class HalfVectorOperator:
         """The evidence of ``direction_ratio``: every slice of every subspace with two or more slices
         predicted without itself by the half-vector rows and by the direction metric's rows, as
         (subspace number of each left-out sample, left-out samples, (idx, w) of the rows, (idx, w) of
-        the direction rows, number of subspaces); None without such slices."""
-        own = {}
-        for key, rule, left, idx, w in self._segments:
+        the direction rows, number of subspaces, (the rows' segments among the evidence's
+        (:meth:`_segment_errors`), their subspace numbers)); None without such slices."""
+        own, segments = {}, []
+        for k, (key, rule, left, idx, w) in enumerate(self._segments):
             if rule is None:
                 own.setdefault(key, []).append((left, idx, w))
+                segments.append((k, key))
         shepard = shepard_parameters(dict(self.params, **DIRECTION_METRIC))
         parts = []
         for a, b, _ in self.blocks:
@@ -439,32 +441,40 @@ class HalfVectorOperator:
             width = max(p[j].shape[-1] for p in parts)
             out.append(np.concatenate([p[j] if p[j].ndim == 1 else np.pad(p[j], ((0, 0), (0, width - p[j].shape[1])))
                                        for p in parts]))
-        return out[0], out[1], (out[2], out[3]), (out[4], out[5]), len(parts)
+        number = {key: n for n, key in enumerate(a_b for a_b in ((a, b) for a, b, _ in self.blocks)
+                                                 if self._loo_points(*a_b) is not None)}
+        own_segments = (np.array([k for k, _ in segments], dtype=np.intp),
+                        np.array([number[key] for _, key in segments], dtype=np.intp))
+        return out[0], out[1], (out[2], out[3]), (out[4], out[5]), len(parts), own_segments
 
     def _direction_choice(self, samples_t, choices):
-        """(switch to the direction metric?, the choices to pass on): from the evidence
-        (``choices`` None: the direction rows' squared left-out error, summed over each subspace's
-        slices, below the rows' in total and below ``direction_ratio`` times theirs in the
-        geometric mean over the subspaces) or from :data:`DIRECTION_CHOICE` among ``choices``."""
+        """(switch to the direction metric?, the choices to pass on, :meth:`_segment_errors` where
+        computed): from the evidence (``choices`` None: the direction rows' squared left-out error,
+        summed over each subspace's slices, below the rows' in total and below ``direction_ratio``
+        times theirs in the geometric mean over the subspaces) or from :data:`DIRECTION_CHOICE`
+        among ``choices``."""
         if choices is not None:
             items = frozenset(dict(choices).items())
             if DIRECTION_CHOICE in items and self._direction is None:
                 raise BRDFSlicesError("halfvector has no direction metric to switch to (direction_ratio is 0)")
-            return DIRECTION_CHOICE in items, items - {DIRECTION_CHOICE}
+            return DIRECTION_CHOICE in items, items - {DIRECTION_CHOICE}, None
         if not self._direction_tested:
-            return False, None
+            return False, None, None
         if self._direction_evidence is None:
             self._direction_evidence = self._direction_setup() or ()
         if not self._direction_evidence:
-            return False, None
-        sub, left, rows, direction, n_sub = self._direction_evidence
+            return False, None, None
+        sub, left, rows, direction, n_sub, (own, own_sub) = self._direction_evidence
+        segments = self._segment_errors(samples_t.T)   # (all: the rows' errors too; reused by the apply)
         err = []
-        for idx, w in (rows, direction):
+        for idx, w in ((rows, direction) if segments is None else (direction,)):
             miss = np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1)) - np.take(samples_t, left, axis=1)
             err.append(np.bincount(sub, (miss * miss).sum(axis=0), minlength=n_sub))
+        if segments is not None:
+            err.insert(0, np.bincount(own_sub, segments[own], minlength=n_sub))
         floor = 1e-12 * (err[0].sum() + err[1].sum()) + 1e-300
         mean = np.exp(np.mean(np.log((err[1] + floor) / (err[0] + floor))))
-        return bool(err[1].sum() < err[0].sum() and mean < float(self.params["direction_ratio"])), None
+        return bool(err[1].sum() < err[0].sum() and mean < float(self.params["direction_ratio"])), None, segments
 
     def _direction_operator(self):
         """The half-vector operator of the same geometry with :data:`DIRECTION_METRIC` (built when
@@ -557,15 +567,17 @@ class HalfVectorOperator:
           metric's operator where its evidence chose it (:meth:`_direction_choice`).
         """
         samples_t = channel_major(samples, self.n_samples)
-        if self._direction_choice(samples_t, None)[0]:
+        switch, _, err = self._direction_choice(samples_t, None)
+        if switch:
             return self._direction_operator().choices(samples) | {DIRECTION_CHOICE}
-        return self._choose(samples)[0]
+        return self._choose(samples, err)[0]
 
-    def _choose(self, samples):
+    def _choose(self, samples, err=None):
         """(:meth:`choices`, the squared error of each left-out prediction (segment), summed over
         its samples and channels, or None): the front rule's evidence reads the rows' errors on
-        the axial slices from it."""
-        err = self._segment_errors(samples, only_read=True)
+        the axial slices from it (``err``: :meth:`_segment_errors` of ``samples``, all or those
+        read, if computed)."""
+        err = self._segment_errors(samples, only_read=True) if err is None else err
         if err is None:
             return frozenset(), None
         _, _, _, _, groups, members, own, group_starts = self._stacked
@@ -742,12 +754,12 @@ class HalfVectorOperator:
         subspace's rows are searched, applied and dropped in turn, so memory stays near the size
         of the output."""
         samples_t = channel_major(samples, self.n_samples)
-        switch, choices = self._direction_choice(samples_t, choices)
+        switch, choices, errors = self._direction_choice(samples_t, choices)
         if switch:
             return self._direction_operator().apply(samples, measurement, choices)
         n_c, n_p = samples_t.shape[0], self.grid.phi.size
         if choices is None:
-            chosen, errors = self._choose(samples_t.T)
+            chosen, errors = self._choose(samples_t.T, errors)
         else:   # (the rows' left-out errors still give the front rule's evidence, as without given choices)
             chosen, errors = self._checked_choices(choices), self._segment_errors(samples_t.T)
         rules = dict(chosen)

@@ -224,6 +224,7 @@ class FrontRule:
         self.evidence_mode = int(params["front_evidence"])
         self.snap = float(params.get("front_evidence_snap", 0.0))
         self._todo, self._kept, self._evidence_stack, self._selections, self._shares = {}, None, None, {}, {}
+        self._class_cache = {}
         self._evidence_rows, self._evidence_segments, self.n_taper, self._retro = None, None, 0, None
         if self.mode not in (1, 2):
             return
@@ -344,6 +345,23 @@ class FrontRule:
         g, where, mix = self._todo[(a, b)]
         if not where.size:
             return None
+        az = self._op._az
+        key = (g.key(False), a == b)   # (what the band, its classes and mix depend on)
+        if key not in self._class_cache:
+            self._class_cache[key] = self._band_classes(g, a == b, where, mix)
+        base, reads, points, own, mix_p, share = self._class_cache[key]
+        usable, lobe, at_d = yield from self._classes(g, a, b, az.phi_i[base[own]], az.phi_v[base[own]])
+        if not usable.any():
+            return None
+        number = np.full(reads.size, -1)
+        number[own[usable]] = np.arange(np.count_nonzero(usable))
+        keep = number[reads] >= 0     # the classes whose read class is usable
+        return Readings(lobe, at_d, share[usable], points[keep], mix_p[keep], number[reads[keep]])
+
+    def _band_classes(self, g, mirror, where, mix):
+        """(base, reads, points, own, mix, share) of :meth:`_block_readings` for the band points
+        ``where`` of a subspace (``mirror``: θi = θv): the same for every subspace with the same
+        band (cached per geometry key)."""
         az, n_p = self._op._az, self._op.grid.phi.size
         if self._turn is None:
             base, points = where, where[:, None]
@@ -352,7 +370,7 @@ class FrontRule:
             i, j = np.divmod(where, n_p)
             u, first = np.unique((i - j) % n_p, return_index=True)
             base, reads = where[first], np.arange(u.size)
-            if a == b:   # the class of −u is the mirror of u's (its base the mirror of u's base): the
+            if mirror:   # the class of −u is the mirror of u's (its base the mirror of u's base): the
                 # mirror points have the same rows (the readings average both orders), so its values
                 slot = np.full(n_p, -1)
                 slot[u] = np.arange(u.size)
@@ -367,18 +385,10 @@ class FrontRule:
             inside[where] = True
             points = np.where(inside[turned], turned, -1)
         own = np.flatnonzero(reads == np.arange(reads.size))
-        usable, lobe, at_d = yield from self._classes(g, a, b, az.phi_i[base[own]], az.phi_v[base[own]])
-        if not usable.any():
-            return None
-        number = np.full(reads.size, -1)
-        number[own[usable]] = np.arange(np.count_nonzero(usable))
-        keep = number[reads] >= 0     # the classes whose read class is usable
-        points, reads = points[keep], number[reads[keep]]
-        at = np.maximum(points, 0)
         if g.beta not in self._shares:   # (the share of every grid point, the same in every subspace)
             self._shares[g.beta] = _share(g.beta, az.phi_i, az.phi_v)
-        return Readings(lobe, at_d, self._shares[g.beta][turned[own[usable]]], points,
-                        np.where(points >= 0, mix[at], 0.0), reads)
+        return (base, reads, points, own, np.where(points >= 0, mix[np.maximum(points, 0)], 0.0),
+                self._shares[g.beta][turned[own]])
 
     def _turned(self, idx, steps):
         """Sample numbers ``idx`` (P, K) of rigid slices, each row's slices turned by ``steps`` (P,)

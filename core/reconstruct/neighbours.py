@@ -309,7 +309,8 @@ class _GeneralScores:
         """Scores (n, L) (float64 of the float32 products :meth:`minima` takes the least of) of
         slices ``cols`` in their order ``swapped`` at ``points``, a product per slice and order."""
         key = swapped * self.n_g + cols
-        order = np.argsort(key, kind="stable")
+        # (a stable sort of 16-bit keys is a radix sort: ten times faster than of intp)
+        order = np.argsort(key.astype(np.int16) if 2 * self.n_g < 1 << 15 else key, kind="stable")
         cuts = np.flatnonzero(np.diff(key[order])) + 1
         out = np.empty((points.size, self.n_l))
         width = max(2, BLAS_WORK // (self.n_l * self.right.shape[2]))   # one BLAS thread a product
@@ -329,16 +330,17 @@ def _general_samples(s, rows, scores, cols):
     the side of the minimum of a parabola through the three scores around it, the share of that
     neighbour (the parabola's vertex, 0..½).  Slices scored at a
     stride (long slices) are read where the parabola through the coarse scores puts the minimum."""
-    count = s.pad_count[rows[cols]]
+    which = np.take(rows, cols)
+    count = np.take(s.pad_count, which)
     best = scores.argmin(axis=1) * s.stride
-    which = rows[cols]
-    pad = lambda q: s.pad[which, q]
+    # (flat np.take: several times faster than fancy indexing with two index arrays)
+    pad = lambda q: np.take(s.pad.ravel(), which * s.pad.shape[1] + q)
+    first = np.arange(scores.shape[0]) * scores.shape[1]   # each row's first score
     if s.stride > 1:  # the scores are of every stride-th sample: a parabola through the coarse
         # scores says where along the slice the minimum lies; read the slice there
-        coarse = scores
         n_c = np.maximum(1, (count + s.stride - 1) // s.stride)
         cb = best // s.stride
-        at = lambda q: coarse[np.arange(cb.size), q % n_c]
+        at = lambda q: np.take(scores.ravel(), first + q % n_c)
         lo, mid, hi = at(cb - 1), at(cb), at(cb + 1)
         curve = lo - 2 * mid + hi
         shift = np.where(curve > 0, np.clip(0.5 * (lo - hi) / np.where(curve > 0, curve, 1.0), -1, 1), 0.0)
@@ -346,7 +348,7 @@ def _general_samples(s, rows, scores, cols):
         near = np.rint(where)
         step_to = ((near + np.where(where >= near, 1, -1)) % count).astype(np.intp)
         return pad(near.astype(np.intp) % count), pad(step_to), np.abs(where - near)
-    at = lambda q: scores[np.arange(best.size), q]
+    at = lambda q: np.take(scores.ravel(), first + q)
     lo, mid, hi = at((best - 1) % count), at(best), at((best + 1) % count)
     curve = lo - 2 * mid + hi
     vertex = np.where(curve > 0, 0.5 * (lo - hi) / np.where(curve > 0, curve, 1.0), 0.0)
@@ -360,7 +362,9 @@ def exact_d2(p, s, idx, swapped, sig):
     points' elevations, scalars or (P, 1))."""
     h_p, wi_p, wv_p, g_p, e_p = p
     sh, se, sd, sw = sig
-    pair, hg = s.paired[idx, swapped.astype(np.intp)], s.hg[idx]      # (P, K, 8), (P, K, 4)
+    # (P, K, 8), (P, K, 4): np.take of whole rows, several times faster than fancy indexing
+    pair = np.take(s.paired.reshape(-1, 8), 2 * idx + swapped, axis=0)
+    hg = np.take(s.hg, idx, axis=0)
     dot = lambda x, y: np.einsum("pc,pkc->pk", x, y)
     de = (pair[..., 6] - e_p[0]) ** 2 + (pair[..., 7] - e_p[1]) ** 2
     return (np.maximum(2.0 - 2.0 * dot(h_p, hg[..., :3]), 0.0) / sh ** 2 + de / se ** 2
@@ -487,12 +491,16 @@ def _nearest_chunk(search, lo, hi, exclude_points):
     # continuous minimum and its share
     near, other = np.empty(chosen.shape, dtype=np.intp), np.empty(chosen.shape, dtype=np.intp)
     order, share = np.empty(chosen.shape, dtype=bool), np.zeros(chosen.shape)
+    # (entries by their flat place in the (points, k) arrays: 1-D gathers and scatters)
     if general_chosen.any():
-        pts, slot = np.nonzero(general_chosen)
-        cols = chosen[pts, slot] - rigid_rows.size
-        order[pts, slot] = general_swapped[pts, cols]
-        scores = general.scores(lo + pts, cols, order[pts, slot])
-        near[pts, slot], other[pts, slot], share[pts, slot] = _general_samples(s, general_rows, scores, cols)
+        flat = np.flatnonzero(general_chosen)
+        pts = flat // k
+        cols = np.take(chosen, flat) - rigid_rows.size
+        swapped = np.take(general_swapped.T, cols * n_p + pts)   # (minima's (G, points) array)
+        order.ravel()[flat] = swapped
+        scores = general.scores(lo + pts, cols, swapped)
+        for a, x in zip((near, other, share), _general_samples(s, general_rows, scores, cols)):
+            a.ravel()[flat] = x
     if rigid is not None and not general_chosen.all():
         pts, slot = np.nonzero(~general_chosen)
         col = chosen[pts, slot]

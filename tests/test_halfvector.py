@@ -594,3 +594,29 @@ def test_retro_side_evidence_is_off_by_default_and_tests_the_rule_where_it_acts(
     for mode in (2, 3, 4):
         front = prepare(m, "halfvector", front_evidence=mode)._front
         assert (2, 2) not in front._evidence_keys and front.accepted(m.samples())[(2, 2)] == 1.0
+
+
+def test_streamed_output_is_mapped_in_base_pages():
+    """The streamed apply's output (written once, huge pages cost seconds of system time to first
+    touch on the bench's 796 MB): halfvector.small_pages leaves the array as it is and, on Linux,
+    marks its whole pages not eligible for transparent huge pages (/proc/self/smaps)."""
+    import sys
+    from brdf_slices.core.reconstruct import halfvector
+    a = np.empty(1 << 23)
+    assert halfvector.small_pages(a) is a
+    a[:] = 1.0
+    small = np.empty(1000)
+    assert halfvector.small_pages(small) is small   # (small arrays: nothing to do)
+    if not sys.platform.startswith("linux"):
+        return
+    start = a.ctypes.data + 4096
+    eligible, inside = None, False
+    with open("/proc/self/smaps") as f:
+        for line in f:
+            head = line.split()[0]
+            if "-" in head and ":" not in head:
+                lo, hi = (int(x, 16) for x in head.split("-"))
+                inside = lo <= start < hi
+            elif inside and head == "THPeligible:":
+                eligible = int(line.split()[1])
+    assert eligible == 0

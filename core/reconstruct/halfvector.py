@@ -56,7 +56,10 @@ Defaults: measured by ``benchmarks/tune_halfvector.py`` on tuning materials that
 demo set (see docs/accuracy.md).
 """
 
+import ctypes
+import mmap
 import os
+import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -777,7 +780,7 @@ class HalfVectorOperator:
             blend_taper(values, n_v + n_rows, taper, np.array([keys.get(sub, 1.0) for sub in self._front.kept_keys]))
             return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
         keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, errors=errors))
-        out = np.empty((n_c,) + self.grid.shape)
+        out = small_pages(np.empty((n_c,) + self.grid.shape))
         variants = {}
 
         def stream(block):   # subspace by subspace, on STREAM_THREADS threads (numpy releases the GIL)
@@ -801,6 +804,26 @@ class HalfVectorOperator:
         with ThreadPoolExecutor(STREAM_THREADS) as pool:
             list(pool.map(stream, self.blocks))
         return np.moveaxis(out, 0, -1)
+
+
+def small_pages(a):
+    """``a`` (not yet written), its memory mapped in base pages where the kernel can be told
+    (Linux: madvise MADV_NOHUGEPAGE over its whole pages; numpy asks for transparent huge pages for
+    arrays of 4 MiB and more).  The streamed output is written once: here first touching the fine
+    grid's 796 MB in huge pages cost 4–7 s of system CPU when the machine's free memory had to be
+    assembled into huge pages, in base pages 0.3 s (``benchmarks/fine_grid_phases.py``)."""
+    advise = getattr(mmap, "MADV_NOHUGEPAGE", None)
+    if advise is None or not sys.platform.startswith("linux") or a.nbytes < 1 << 24:
+        return a
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.madvise.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+        start = -(-a.ctypes.data // mmap.PAGESIZE) * mmap.PAGESIZE
+        end = (a.ctypes.data + a.nbytes) // mmap.PAGESIZE * mmap.PAGESIZE
+        libc.madvise(start, end - start, advise)   # (advice only: a failure changes nothing)
+    except (OSError, AttributeError):
+        pass
+    return a
 
 
 def place_block(out, a, b, block):

@@ -16,7 +16,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from tuning import REPORT_SETS, materials, tables  # noqa: E402
+from tuning import DEVICE_PAIRS, REPORT_SETS, materials, tables  # noqa: E402
 
 from brdf_slices.core import metrics, models, render  # noqa: E402
 from brdf_slices.core.measurement import RETRO  # noqa: E402
@@ -26,7 +26,6 @@ from brdf_slices.core.slices import measurement_plan, simulate  # noqa: E402
 
 METHODS = ("linear", "hybrid", "auto", DEFAULT_METHOD)
 FORMER = {"front_ratio": 0.0, "isotropic_ratio": 0.1}   # halfvector's defaults before the front rule (issue 12)
-DEVICE_PAIRS = [(15.0, 45.0), (45.0, 75.0), (15.0, 75.0), (45.0, 45.0), (30.0, 60.0), (60.0, 60.0)]
 GRACE = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "envmaps", "grace.hdr")
 
 

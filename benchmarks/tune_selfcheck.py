@@ -50,7 +50,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from tuning import REPORT_SETS, TUNING_SETS, tables  # noqa: E402
+from tuning import DEVICE_PAIRS, REPORT_SETS, TUNING_SETS, tables  # noqa: E402
 
 from brdf_slices.core import metrics  # noqa: E402
 from brdf_slices.core.brdf import TabulatedBRDF  # noqa: E402
@@ -73,7 +73,8 @@ EXAMINED = ("fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafo
 GEOMETRIES = {"α = β = 90°": ("on-grid", {"alpha": 90.0, "beta": 90.0}),
               "α = 135°, β = 45°": ("on-grid", {"alpha": 135.0, "beta": 45.0}),
               "off-grid (37 samples from 3.3°, α = 150°, β = 200°)": (
-                  "off-grid", {"alpha": 150.0, "beta": 200.0, "n_samples": 37, "phi_offset": 3.3})}
+                  "off-grid", {"alpha": 150.0, "beta": 200.0, "n_samples": 37, "phi_offset": 3.3}),
+              "device mode (six pairs, α = β = 180°)": ("partial", {"pairs": DEVICE_PAIRS})}
 
 
 def tag(which):

@@ -45,6 +45,8 @@ TUNING_SETS = ("tuning", "demo")
 REPORT_SETS = tuple(models.generality_families())
 FRESH_SETS = tuple(models.fresh_families())
 SETS = TUNING_SETS + REPORT_SETS + FRESH_SETS
+# the device mode of paper Fig. 3: a few elevation pairs measured (α = β = 180°)
+DEVICE_PAIRS = [(15.0, 45.0), (45.0, 75.0), (15.0, 75.0), (45.0, 45.0), (30.0, 60.0), (60.0, 60.0)]
 
 
 def materials(which):

@@ -363,6 +363,42 @@ def test_other_geometries_use_their_own_calibration(fabric, monkeypatch):
                                                   * abs(lin["disagreement_db"]), abs=0.011)
 
 
+def test_device_mode_is_its_own_class(fabric):
+    """A plan measuring a few elevation pairs at α = β = 180° (paper Fig. 3's device mode) is not the
+    UTIA calibration geometry: no axial agreement over pairs both methods only fill in, no rule room,
+    its own calibration (or the doubled UTIA ± before one is fitted)."""
+    ref, m = fabric
+    device = simulate(ref, pairs=[(15.0, 45.0), (45.0, 45.0), (30.0, 60.0), (60.0, 60.0)])
+    assert selfcheck_module.every_pair_measured(m) and not selfcheck_module.every_pair_measured(device)
+    assert selfcheck_module.geometry_class(device) == "partial"
+    check = selfcheck(device)
+    assert not check["calibrated"] and check["axial_agreement_db"] is None and check["rule_room_db"] is None
+    assert "device mode" in check["note"] and "beside the mirror line" not in check["note"]
+    offset, _ = selfcheck_module.CALIBRATION_OTHER.get("partial", {}).get(
+        "halfvector", (selfcheck_module.CALIBRATION["halfvector"][0], None))
+    assert check["predicted_psnr_db"] == pytest.approx(check["bootstrap_psnr_db"] + offset, abs=0.011)
+
+
+def test_a_table_switched_to_the_direction_metric():
+    """Where halfvector reads the whole table by its direction metric (the linen cloth at the UTIA
+    plan), the held-out figure is that of the direction metric's rows, and the axial agreement (which
+    would flag the switch itself: that table agrees with linear beside the axial line) is not taken."""
+    from brdf_slices.core.reconstruct.halfvector import DIRECTION_METRIC
+    ref = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_linen_plain_0"])
+    m = simulate(ref)
+    assert selfcheck_module._direction_switched(m, "halfvector", {})
+    check = selfcheck(m)
+    assert check["axial_agreement_db"] is None and "beside the mirror line" not in check["note"]
+    peak = float(np.max(np.abs(m.samples())))
+    errors = selfcheck_module.held_out_errors(m, "halfvector", **DIRECTION_METRIC)
+    inner = [(a, b) for a in m.grid.theta for b in m.grid.theta if a > 0 and b > 0]
+    mean = float(np.mean(list(errors.values())))
+    held = 10 * np.log10(peak ** 2 / (sum(errors.get(tuple(sorted(p)), mean) for p in inner) / m.grid.theta.size ** 2))
+    assert check["held_out_psnr_db"] == pytest.approx(held, abs=0.006)
+    assert held != pytest.approx(selfcheck(m, direction_ratio=0.0)["held_out_psnr_db"], abs=0.05)
+    assert abs(check["predicted_psnr_db"] - metrics.psnr(ref.values, reconstruct(m).values)) <= check["uncertainty_db"]
+
+
 def test_large_measurements_skip_the_held_out_slices(fabric, monkeypatch):
     _, m = fabric
     full = selfcheck(m)

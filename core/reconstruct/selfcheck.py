@@ -94,12 +94,14 @@ lines from the subspace's own axial slice.  The *axial agreement* (:func:`axial_
 two there: the mean squared difference of the method's result and ``linear``'s within
 :data:`AXIAL_BAND` lines (15°) of the axial line, over the combined bootstrap's own error there, in dB.
 On the tuning and demo sets, where the lobes are narrow in ωh and ``linear`` blurs them, it is
-13.3–30 dB; on four of the five microcylinder cloths and every woven cloth 2–12 dB: the methods disagree
+13–30 dB; on four of the five microcylinder cloths and every woven cloth 2–12 dB: the methods disagree
 there hardly more than the bootstrap's error, a regime the calibration never saw.  The stated ± widens by ``WIDENING`` × the shortfall below the
 fitted sets' least (:data:`AXIAL_AGREEMENT`, written by ``benchmarks/tune_selfcheck.py --write``; capped
 at :data:`AGREEMENT_CAP`); the prediction itself is unchanged (the figure flags materials on both sides:
 sheens and velvets, pessimistic, fall short too).  Microcylinder 3 → 4 of 5 inside, 72 → 75 of 79 over
-the families of round six (``--round6``); UTIA plan only.  Cost: one ``linear`` reconstruction and the
+the families of round six (``--round6``); UTIA plan with every elevation pair only, and not where
+``halfvector`` switched to its direction metric (``direction_ratio``: that table agrees with
+``linear`` beside the axial line by construction).  Cost: one ``linear`` reconstruction and the
 bootstrap errors kept per azimuth line (:func:`line_sums`).
 
 The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
@@ -136,7 +138,7 @@ from .operator import project_onto_slice
 __all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "pooled_errors", "sharpened", "held_out_errors",
            "CALIBRATION", "CALIBRATION_OTHER", "CALIBRATION_UNRULED", "BOOTSTRAP_PARAMS", "STAND_IN_PARAMS",
            "RULE_CAP", "RULED_PENALTY", "rule_room", "combined", "line_sums", "axial_agreement",
-           "agreement_shortfall", "AXIAL_AGREEMENT", "AXIAL_BAND", "AGREEMENT_CAP", "bootstrap_parts", "stand_in", "bootstrap_pool", "geometry_class", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
+           "agreement_shortfall", "AXIAL_AGREEMENT", "AXIAL_BAND", "AGREEMENT_CAP", "bootstrap_parts", "stand_in", "bootstrap_pool", "geometry_class", "every_pair_measured", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
            "WIDENING"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
@@ -426,15 +428,41 @@ def sharpened(values, grid):
     return out
 
 
+def every_pair_measured(measurement):
+    """Whether every elevation pair of the grid with θi, θv > 0 has a slice (in either order)."""
+    measured = {tuple(sorted(s.pair)) for s in measurement.slices}
+    theta = [float(t) for t in measurement.grid.theta if t > 0]
+    return all(any(np.isclose(a, p[0]) and np.isclose(b, p[1]) for p in measured)
+               for i, a in enumerate(theta) for b in theta[i:])
+
+
+PLAN_LABELS = {"partial": "some elevation pairs unmeasured (device mode)", "on-grid": "on-grid plan",
+               "off-grid": "off-grid plan"}
+
+
 def geometry_class(measurement):
-    """``utia`` (α = β = 180°, samples on the grid azimuths, the calibration geometry),
-    ``on-grid`` (other α or β, samples on the grid) or ``off-grid``."""
+    """``utia`` (α = β = 180°, samples on the grid azimuths, every elevation pair: the calibration
+    geometry), ``partial`` (the same but some pairs with θi, θv > 0 unmeasured: the device mode of
+    paper Fig. 3), ``on-grid`` (other α or β, samples on the grid) or ``off-grid``."""
     step = measurement.grid.phi_step
     aligned = all(s.phi_v.size in (1, measurement.grid.phi.size) and np.allclose(s.phi_v / step, np.round(s.phi_v / step))
                   for s in measurement.slices)
     if not aligned:
         return "off-grid"
-    return "utia" if measurement.alpha % 360.0 == 180.0 and measurement.beta % 360.0 == 180.0 else "on-grid"
+    if measurement.alpha % 360.0 != 180.0 or measurement.beta % 360.0 != 180.0:
+        return "on-grid"
+    return "utia" if every_pair_measured(measurement) else "partial"
+
+
+def _direction_switched(measurement, method, params):
+    """Whether ``halfvector`` reads this measurement by its direction metric (``direction_ratio``)."""
+    if method != "halfvector":
+        return False
+    from . import prepare
+    from .halfvector import DIRECTION_CHOICE
+    from .operator import channel_major
+    op = prepare(measurement, method, **params)
+    return DIRECTION_CHOICE in op.choices(channel_major(measurement.samples(), measurement.n_samples).T)
 
 
 def selfcheck(measurement, method=None, reconstruction=None, **params):
@@ -450,9 +478,10 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     ``disagreement_db``, ``rule_room_db``, the lift of the ruled bootstrap and the shortfall of
     ``axial_agreement_db`` below :data:`AXIAL_AGREEMENT`, module docstring); ``relative_rms`` =
     10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
-    False for geometries other than the UTIA one (α = β = 180°, grid-aligned samples): then
-    the offset and ± of ``CALIBRATION_OTHER`` for its class (:func:`geometry_class`: ``on-grid``
-    fitted at α = β = 90° and α = 135°/β = 45°, ``off-grid`` at 37 samples per slice), or for a
+    False for geometries other than the UTIA one (α = β = 180°, grid-aligned samples, every
+    elevation pair): then the offset and ± of ``CALIBRATION_OTHER`` for its class
+    (:func:`geometry_class`: ``on-grid`` fitted at α = β = 90° and α = 135°/β = 45°, ``off-grid``
+    at 37 samples per slice, ``partial`` at the device mode's six pairs), or for a
     method without one the UTIA offset with a doubled ±.  ``reconstruction`` may pass the method's result if the
     caller has it (``halfvector`` reconstructs again without its front rule, :data:`BOOTSTRAP_PARAMS`).
     Values are None when no pair with θi, θv > 0 has both slices;
@@ -489,6 +518,10 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     theta = measurement.grid.theta
     db = lambda e: float(10 * np.log10(peak ** 2 / e)) if e > 0 else float("inf")
     held = None
+    switched = _direction_switched(measurement, method, params)
+    if switched:   # the held-out rows as the table's own (the direction metric's scales)
+        from .halfvector import DIRECTION_METRIC
+        held_params = dict(held_params, **DIRECTION_METRIC)
     if measurement.n_samples <= HELD_OUT_LIMIT:
         # held-out slices, pooled over ordered pairs: θ = 0 pairs are exact, unmeasured pairs
         # with θ > 0 take the mean error of the measured ones
@@ -498,7 +531,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         held = db(sum(errors.get(tuple(sorted(p)), mean_err) for p in inner) / theta.size ** 2)
     kind = geometry_class(measurement)
     calibrated = kind == "utia"
-    lines = calibrated and method in AXIAL_AGREEMENT
+    # (a table switched to the direction metric agrees with linear beside the axial line by construction)
+    lines = calibrated and method in AXIAL_AGREEMENT and not switched
     unruled_sse, ruled, count, disagreement, sharpening, rec = bootstrap_parts(measurement, method, reconstruction,
                                                                                lines, **params)
     sse = combined(unruled_sse, ruled, RULED_PENALTY.get(method, 0.0))
@@ -552,5 +586,5 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
                       + f"least certain near θi, θv = {result['worst_pair'][0]:g}°, {result['worst_pair'][1]:g}°"
                       + (f"; unlike the calibration materials beside the mirror line (± widened by "
                          f"{WIDENING * shortfall:.1f} dB)" if shortfall > 0 else "")
-                      + ("" if calibrated else f"; {kind} plan: calibrated on other plans than this one (wider ±)"))
+                      + ("" if calibrated else f"; {PLAN_LABELS[kind]}: calibrated on other plans than this one (wider ±)"))
     return result

@@ -1352,6 +1352,7 @@ _BAND_NODES = 8  # Gauss–Legendre wavelengths per band
 _MAX_OPTICAL_THICKNESS = 1000.0  # nm, η d: thicker films alias at 8 wavelengths per band
 _FILM_TABLE_SIZE = 4097  # values of h·ωi ∈ [0, 1] at which ThinFilmGGX tabulates its reflectance
 _FILM_TABLES = {}
+_FILM_TABLES_KEPT = 32  # parameter sets whose tables are kept (the oldest dropped first)
 
 
 def _airy_reflectance(c1, eta_film, n_base, thickness, wavelengths, weights):
@@ -1442,6 +1443,8 @@ class ThinFilmGGX:
         """(nodes, [R, G, B]): :meth:`reflectance` at ``_FILM_TABLE_SIZE`` equal steps of h·ωi over [0, 1],
         cached per parameter set (the frozen model)."""
         if self not in _FILM_TABLES:
+            if len(_FILM_TABLES) >= _FILM_TABLES_KEPT:   # (a bounded cache: 98 kB a model)
+                _FILM_TABLES.pop(next(iter(_FILM_TABLES)))
             nodes = np.linspace(0.0, 1.0, _FILM_TABLE_SIZE)
             _FILM_TABLES[self] = nodes, self.reflectance(nodes)
         return _FILM_TABLES[self]

@@ -51,6 +51,20 @@ def test_device_mode_and_off_grid_samples_beat_linear(materials):
         assert metrics.psnr(ref.values, hv) > metrics.psnr(ref.values, lin) + margin
 
 
+@pytest.mark.parametrize("pairs", [[(45.0, 45.0)], [(45.0, 45.0), (60.0, 60.0)], [(0.0, 45.0), (45.0, 45.0)]])
+def test_device_plans_where_no_rule_is_offered(materials, pairs):
+    """Plans of equal-elevation pairs offer no alternative rule anywhere (no (subspace, rule) group
+    to choose): the kept and the streamed rows reconstruct, and the measured samples come back."""
+    m = simulate(materials["fabric_twill_red"], plan=measurement_plan(UTIA_GRID, pairs=pairs))
+    kept, streamed = (reconstruct(m, keep=keep).values for keep in (True, False))
+    assert np.all(np.isfinite(kept)) and np.allclose(kept, streamed, rtol=1e-12, atol=1e-14)
+    s = m.slices[-1]
+    t_i, t_v = (int(np.flatnonzero(np.isclose(UTIA_GRID.theta, t))[0]) for t in (s.theta_i, s.theta_v))
+    p_i, p_v = (np.round(np.mod(phi, 360.0) / UTIA_GRID.phi_step).astype(int) % UTIA_GRID.phi.size
+                for phi in (s.phi_i(m.alpha, m.beta), s.phi_v))
+    assert np.allclose(kept[t_i, p_i, t_v, p_v], s.values, rtol=1e-9)
+
+
 def test_rows_are_convex_exact_at_samples_and_reciprocal():
     rng = np.random.default_rng(3)
     wi = to_cartesian(np.radians(30.0), rng.uniform(0, 2 * np.pi, 300))
@@ -495,7 +509,7 @@ def test_direction_metric_switches_by_evidence_only_at_the_utia_plan(materials):
                               prepare(other, "halfvector", direction_ratio=0.0).apply(other.samples()))
     off = prepare(other, "halfvector", direction_ratio=0.0)
     assert off._direction is None
-    with pytest.raises(BRDFSlicesError, match="direction_ratio is 0"):
+    with pytest.raises(BRDFSlicesError, match="direction_ratio = 0 turns off"):
         off.apply(other.samples(), choices={DIRECTION_CHOICE})
     device = measurement_plan(UTIA_GRID, pairs=[(15.0, 45.0), (45.0, 75.0), (15.0, 75.0), (45.0, 45.0)])
     for plan in ({"alpha": 90.0, "beta": 90.0}, {"alpha": 180.0, "beta": 90.0}, {"plan": device}):

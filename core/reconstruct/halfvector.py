@@ -250,8 +250,9 @@ class HalfVectorOperator:
     def _loo_rows(self, a, b):
         """[(slice, left-out samples, idx, w)] of the half-vector rows predicting each slice of
         (a, b) without it (computed with the block's own rows when they are kept)."""
-        if (a, b) in self._loo:
-            return self._loo.pop((a, b))
+        kept = self._loo.pop((a, b), None)   # (one pop: a second thread finds None and searches)
+        if kept is not None:
+            return kept
         phi_i, phi_v, labels, lefts = self._loo_points(a, b)
         idx, w = rows_from(self._slices, to_cartesian(self._t[a], phi_i), to_cartesian(self._t[b], phi_v),
                            shepard_parameters(self.params), exclude_points=labels, **self._options)
@@ -459,7 +460,8 @@ class HalfVectorOperator:
         if choices is not None:
             items = frozenset(dict(choices).items())
             if DIRECTION_CHOICE in items and self._direction is None:
-                raise BRDFSlicesError("halfvector has no direction metric to switch to (direction_ratio is 0)")
+                raise BRDFSlicesError("the choices ask for halfvector's direction metric, which direction_ratio = 0 "
+                                      "turns off: set direction_ratio > 0")
             return DIRECTION_CHOICE in items, items - {DIRECTION_CHOICE}, None
         if not self._direction_tested:
             return False, None, None
@@ -483,8 +485,11 @@ class HalfVectorOperator:
         """The half-vector operator of the same geometry with :data:`DIRECTION_METRIC` (built when
         first chosen)."""
         if self._direction_op is None:
+            from . import KEEP_LIMIT_BYTES
             params = dict(self.params, **DIRECTION_METRIC, direction_ratio=0.0)
-            self._direction_op = HalfVectorOperator(self._direction, params, self.keep)
+            # (kept too only while both operators' rows stay within the limit prepare keeps rows by)
+            keep = self.keep and 2 * self.nbytes <= KEEP_LIMIT_BYTES
+            self._direction_op = HalfVectorOperator(self._direction, params, keep)
         return self._direction_op
 
     def _evidence_setup(self, geoms, group_s, az, t, params):
@@ -584,6 +589,8 @@ class HalfVectorOperator:
         if err is None:
             return frozenset(), None
         _, _, _, _, groups, members, own, group_starts = self._stacked
+        if not groups:
+            return frozenset(), err
         # per (subspace, rule): the alternative's error and the half-vector rows' on the same slices
         alt, mine = np.add.reduceat(err[members], group_starts), np.add.reduceat(err[own], group_starts)
         chosen = {}
@@ -609,6 +616,8 @@ class HalfVectorOperator:
         if self._stacked is None:
             self._stack_segments()
         starts, left, idx, w, which = self._read_segments() if only_read else self._stacked[:4] + (None,)
+        if not starts.size:   # (nothing read: no rule offered and no evidence for the front rule)
+            return np.zeros(len(self._segments))
         values = np.ascontiguousarray(np.asarray(samples, dtype=np.float64).T)   # channel-major (C, N)
         miss = np.einsum("pk,cpk->cp", w, np.take(values, idx, axis=1)) - np.take(values, left, axis=1)
         err = np.add.reduceat(miss * miss, starts, axis=1).sum(axis=0)
@@ -626,7 +635,7 @@ class HalfVectorOperator:
             evidence = self._front._evidence_segments
             which = np.unique(np.concatenate([members, own] + ([] if evidence is None else [evidence])))
             sizes = np.diff(np.append(starts, left.size))[which]
-            rows = np.concatenate([np.arange(a, a + n) for a, n in zip(starts[which], sizes)])
+            rows = np.concatenate([np.zeros(0, np.intp)] + [np.arange(a, a + n) for a, n in zip(starts[which], sizes)])
             self._read = (np.cumsum(np.append(0, sizes))[:-1], left[rows], idx[rows], w[rows], which)
         return self._read
 
@@ -647,8 +656,9 @@ class HalfVectorOperator:
             else:
                 own_of[k] = last
                 groups.setdefault((key, rule), []).append(k)
-        members = np.concatenate([np.array(m) for m in groups.values()])
-        group_starts = np.cumsum([0] + [len(m) for m in groups.values()])[:-1]
+        # (no group: no alternative rule offered anywhere, e.g. a device plan of equal-elevation pairs)
+        members = np.array([k for m in groups.values() for k in m], dtype=np.intp)
+        group_starts = np.cumsum([0] + [len(m) for m in groups.values()])[:-1].astype(np.intp)
         self._stacked = (starts, np.concatenate([seg[2] for seg in segs]), cat(3), cat(4), list(groups), members,
                          own_of[members], group_starts)
 
@@ -753,7 +763,9 @@ class HalfVectorOperator:
 
         ``choices`` ({(a, b): rule} or its items, as :meth:`choices` returns) applies those rule
         choices instead of choosing from ``samples`` (the self-check's bootstrap keeps the
-        choices made on the real measurement).  Without kept rows (very fine grids) each
+        choices made on the real measurement).  Where the direction metric is chosen (by its
+        evidence, or :data:`DIRECTION_CHOICE` among ``choices``) the whole apply is that of the
+        direction metric's operator (:meth:`_direction_operator`).  Without kept rows (very fine grids) each
         subspace's rows are searched, applied and dropped in turn, so memory stays near the size
         of the output."""
         samples_t = channel_major(samples, self.n_samples)
@@ -925,7 +937,9 @@ def build(measurement, values, keep):
     if not 0.0 <= values["front_evidence_snap"] < 0.5:
         raise BRDFSlicesError("halfvector needs 0 ≤ front_evidence_snap < 0.5")
     if values["isotropic_ratio"] < 0 or values["linear_ratio"] < 0 or values["direction_ratio"] < 0:
-        raise BRDFSlicesError("halfvector needs isotropic_ratio ≥ 0, linear_ratio ≥ 0 and direction_ratio ≥ 0")
+        raise BRDFSlicesError(f"halfvector needs isotropic_ratio ≥ 0, linear_ratio ≥ 0 and direction_ratio ≥ 0 "
+                              f"(given {values['isotropic_ratio']:g}, {values['linear_ratio']:g}, "
+                              f"{values['direction_ratio']:g})")
     if int(values["neighbours"]) < 1 or values["sigma_h"] <= 0 or values["sigma_e"] <= 0 or values["radius"] < 0 \
             or values["sigma_w"] <= 0 or values["sigma_d"] <= 0:
         raise BRDFSlicesError("halfvector needs neighbours ≥ 1 and positive sigma_h, sigma_e, sigma_w, sigma_d, radius")

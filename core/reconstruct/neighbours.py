@@ -256,11 +256,13 @@ def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p):
             h_p, wi, wv, g_p, e_p = p
             d2, _, better, offset, pos = _rigid_scores((h_p[base], wi[base], wv[base], g_p[base], e_p), s, rows, sig)
 
-            def at(pts, cols):
-                q = group[pts]
-                shift = np.rint(turn[pts] * (n[cols] / (2 * np.pi))).astype(np.intp)
-                moved = (pos[q, cols] + shift) % n[cols]
-                return s.r_pad[rows[cols], moved], better[q, cols], offset[q, cols], moved
+            def at(pts, cols):   # (flat np.take: faster than fancy indexing with two index arrays)
+                q = np.take(group, pts) * rows.size + cols
+                n_c = np.take(n, cols)
+                shift = np.rint(np.take(turn, pts) * (n_c / (2 * np.pi))).astype(np.intp)
+                moved = (np.take(pos, q) + shift) % n_c
+                return (np.take(s.r_pad, np.take(rows, cols) * s.r_pad.shape[1] + moved), np.take(better, q),
+                        np.take(offset, q), moved)
             return d2[group], at
     d2, idx, better, offset, pos = _rigid_scores(p, s, rows, sig)
     return d2, lambda pts, cols: (idx[pts, cols], better[pts, cols], offset[pts, cols], pos[pts, cols])
@@ -502,17 +504,19 @@ def _nearest_chunk(search, lo, hi, exclude_points):
         for a, x in zip((near, other, share), _general_samples(s, general_rows, scores, cols)):
             a.ravel()[flat] = x
     if rigid is not None and not general_chosen.all():
-        pts, slot = np.nonzero(~general_chosen)
-        col = chosen[pts, slot]
-        j = rigid_rows[col]
-        near[pts, slot], order[pts, slot], off, pos = rigid[1](lo + pts, col)
-        n = s.r_count[j]
+        flat = np.flatnonzero(~general_chosen)
+        col = np.take(chosen, flat)
+        j = np.take(rigid_rows, col)
+        sample, swapped, off, pos = rigid[1](lo + flat // k, col)
+        near.ravel()[flat], order.ravel()[flat] = sample, swapped
+        n = np.take(s.r_count, j)
         step_to = (pos + np.where(off >= 0, 1, -1)) % n
-        gap = np.abs(np.mod(s.r_angles_pad[j, step_to] - s.r_angles_pad[j, pos] + np.pi,
+        row = j * s.r_pad.shape[1]
+        gap = np.abs(np.mod(np.take(s.r_angles_pad, row + step_to) - np.take(s.r_angles_pad, row + pos) + np.pi,
                             2 * np.pi) - np.pi)
         f = np.where(gap > 0, np.abs(off) / np.where(gap > 0, gap, 1.0), 0.0)
-        other[pts, slot] = s.r_pad[j, step_to]
-        share[pts, slot] = np.where(n > 1, np.clip(f, 0.0, 1.0), 0.0)
+        other.ravel()[flat] = np.take(s.r_pad, row + step_to)
+        share.ravel()[flat] = np.where(n > 1, np.clip(f, 0.0, 1.0), 0.0)
     h_p, wi_p, wv_p, g_p, e_p = p
     dk = exact_d2((h_p[lo:hi], wi_p[lo:hi], wv_p[lo:hi], g_p[lo:hi], e_p), s, near, order, sig)
     if along:

@@ -396,8 +396,10 @@ class FrontRule:
         if self._turn is None or not steps.any():
             return idx
         line, pos, n, ratio = self._turn
-        j = line[idx]
-        return self._op._slices.r_pad[j, (pos[idx] + steps[:, None] * ratio[j]) % n[j]]
+        j = np.take(line, idx)   # (flat np.take: faster than fancy indexing)
+        pad = self._op._slices.r_pad
+        moved = (np.take(pos, idx) + steps[:, None] * np.take(ratio, j)) % np.take(n, j)
+        return np.take(pad, j * pad.shape[1] + moved)
 
     def _evidence(self, g, a, b, params):
         """The axial slice predicted without it by this rule and by the half-vector rows:

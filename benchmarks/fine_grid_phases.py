@@ -7,6 +7,24 @@ the phases wrapped: wall and thread CPU of each, per thread, and the timeline of
 (``_block_values``, the alternatives, the front rule's ``part``/``put``, ``place_block``) add up to a
 thread's busy time.
 
+Figures (CPU seconds of the process and of each phase, both threads):
+
+| phase | at 6bd4c41 (load 3.2) | now (load 1.7) |
+|---|---|---|
+| whole run (wall) | 26.0 s | 9.0 s |
+| whole run (CPU, of it system) | 28.9 s (7.6 s) | 14.7 s (1.3 s) |
+| prepare (serial: left-out rows, front rule) | 0.7 s | 0.7 s |
+| search (``nearest``) | 12.5 s | 9.0 s |
+| the rows' sample numbers and weights spread over the orbits | ≈ 1.7 s | — (values spread instead) |
+| rows applied | 1.7 s | 0.9 s |
+| front rule part / put | 3.7 / 1.6 s | 2.0 / 0.8 s |
+| ``place_block`` (first touch of the output, system time) | 6.7 s (6.4 s) | 0.4 s (0.2 s) |
+
+The first touch of the output depends on the machine: in transparent huge pages (numpy's default for
+large arrays) it cost 1–7 s of system CPU here, varying from run to run with the state of the machine's
+free memory; in base pages (``halfvector.small_pages``) 0.2–1.5 s.  The two streaming threads are
+busy to the end (each idle < 0.1 s).
+
 Run: ``nice .venv/bin/python benchmarks/fine_grid_phases.py`` (about 20 s, 1.5 GB).  With another tree's
 package first on PYTHONPATH it times that tree (the phases it has).
 """

@@ -1,9 +1,10 @@
 """CPU time of the half-vector search on the bench's fine grid (θ 5°, φ 1°), subspace by subspace.
 
-For some subspaces (grid indices) the rows that the streamed apply searches are built as it builds
-them (``HalfVectorOperator._block``: the search of the points of one orbit, then the others read by
-symmetry). Prints the thread CPU per subspace (the fastest of ``--rounds``), and how much of it is
-the search itself (``neighbours.nearest``) and its parts. The demo fabric's slices (``commands/bench.py``).
+For some subspaces (grid indices) the rows are built by ``HalfVectorOperator._block`` (the search of
+the points of one orbit, then the others read by symmetry; the streamed apply's ``_block_values`` makes
+the same search and spreads values instead of rows). Prints the thread CPU per subspace (the fastest of
+``--rounds``), and how much of it is the search itself (``neighbours.nearest``) and its parts. The demo
+fabric's slices (``commands/bench.py``).
 
 Run: ``nice .venv/bin/python benchmarks/fine_grid_search_time.py`` (about 20 s; no OMP_NUM_THREADS,
 as in the bench: every product of the search is small enough for one BLAS thread).  With another

@@ -657,8 +657,10 @@ class FrontRule:
         stack = Stack([(key, readings)], self._turned)
         floor = ratio_floor(samples)
         values = stack.values(samples, self.mode, floor).reshape(-1, samples.shape[1])
-        cls, step = np.nonzero(stack.points >= 0)
-        return stack.points[cls, step], stack.mix[cls, step] * weight, values[stack.row_of[cls] + step].T
+        flat = np.flatnonzero(stack.points >= 0)   # (1-D np.take: faster than fancy indexing)
+        rows = np.take(stack.row_of, flat // stack.points.shape[1]) + flat % stack.points.shape[1]
+        return (np.take(stack.points, flat), np.take(stack.mix, flat) * weight,
+                np.take(values, rows, axis=0).T)
 
     @staticmethod
     def put(block, part):

@@ -144,8 +144,7 @@ class Stack:
         if self.steps > 1:   # the rows read the turned samples: one row of them per sample used
             used, idx = np.unique(idx, return_inverse=True)
             idx = idx.reshape(w.shape)
-            self.windows = turned(np.repeat(used, self.steps)[:, None],
-                                  np.tile(np.arange(self.steps), used.size)).reshape(used.size, self.steps)
+            self.windows = turned(used, np.arange(self.steps))
         self.empty = np.flatnonzero(nnz == 0)   # (no lobe rows: none, as every class has a source)
         self.groups = _width_groups(idx, w, nnz)
         # [share, 1] per point: the factor share · (r1 − r2) + r2 as one batched product
@@ -391,14 +390,14 @@ class FrontRule:
                 self._shares[g.beta][turned[own]])
 
     def _turned(self, idx, steps):
-        """Sample numbers ``idx`` (P, K) of rigid slices, each row's slices turned by ``steps`` (P,)
-        grid azimuth steps (identity without :func:`turns`)."""
+        """(U, S): sample numbers ``idx`` (U,) of rigid slices turned by each of ``steps`` (S,) grid
+        azimuth steps (identity without :func:`turns`)."""
         if self._turn is None or not steps.any():
-            return idx
+            return np.repeat(idx[:, None], steps.size, axis=1)
         line, pos, n, ratio = self._turn
-        j = np.take(line, idx)   # (flat np.take: faster than fancy indexing)
+        j = np.take(line, idx)[:, None]   # (per sample once, then one flat np.take of the turns)
         pad = self._op._slices.r_pad
-        moved = (np.take(pos, idx) + steps[:, None] * np.take(ratio, j)) % np.take(n, j)
+        moved = (np.take(pos, idx)[:, None] + steps[None, :] * np.take(ratio, j)) % np.take(n, j)
         return np.take(pad, j * pad.shape[1] + moved)
 
     def _evidence(self, g, a, b, params):

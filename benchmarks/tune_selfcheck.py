@@ -18,8 +18,8 @@ them), any others are reported as unseen.
 Prints per set the prediction error's mean (bias), standard deviation (spread) and how many
 materials fall inside the ±, a per-material table of the default method and the constants.
 ``--geometries`` fits the default method's ``CALIBRATION_OTHER`` per geometry class on the tuning
-and demo sets (``on-grid``: α = β = 90° and α = 135°, β = 45°; ``off-grid``: 37 samples per slice)
-and reports every set there.  ``--time`` only times the default method's self-check of the demo
+and demo sets (``on-grid``: α = β = 90° and α = 135°, β = 45°; ``off-grid``: 37 samples per slice;
+``partial``: the device mode's six elevation pairs, :data:`tuning.DEVICE_PAIRS`) and reports every set there.  ``--time`` only times the default method's self-check of the demo
 fabric (UTIA plan): the first measurement of the geometry, with every cache empty, and a second
 measurement of the same geometry (another material), its reconstruction passed in as the panel does;
 as committed, without the axial agreement (round five's cost) and without the ruled bootstrap either

@@ -20,10 +20,11 @@ Figures (CPU seconds of the process and of each phase, both threads):
 | front rule part / put | 3.7 / 1.6 s | 2.0 / 0.8 s |
 | ``place_block`` (first touch of the output, system time) | 6.7 s (6.4 s) | 0.4 s (0.2 s) |
 
-``nice ./brdfslices bench`` on the fine grid at 8214b65 (outputs in /work/scratch/s6h5-bench/): 8.7 s wall
-(14.4 s CPU) at load 1.5; at 52fbebf and before the front changes 9.1–9.6 s (14.1–15.3 s CPU) at load
-0.8–1.1, 9.3 and 11.1 s at load 1.8, 18.8 s at load 1.9–2.4 (the other jobs' share of the two cores);
-peak memory 1.73 × the output throughout; at 6bd4c41 the committed run was 18.7 s (32.8 s CPU) at load 1.1.
+``nice ./brdfslices bench`` on the fine grid (outputs in /work/scratch/s6h5-bench/): at 8214b65 8.7 s wall
+(14.4 s CPU) at load 1.5 and 18.8 s (18.8 s CPU) at load 1.9–2.4 (the other jobs' share of the two
+cores); at 54b25eb 9.6 and 9.1 s (15.3, 14.7 s CPU) at load 0.8 and 1.1; at badce2c 9.2, 9.3 and 11.1 s
+(14.1–14.2 s CPU) at load 1.1–1.8; peak memory 1.73 × the output throughout.  At 6bd4c41 the committed
+run was 18.7 s (32.8 s CPU) at load 1.1.
 
 The first touch of the output depends on the machine: in transparent huge pages (numpy's default for
 large arrays) it cost 1–7 s of system CPU here, varying from run to run with the state of the machine's

@@ -313,14 +313,22 @@ class _GeneralScores:
         key = swapped * self.n_g + cols
         # (a stable sort of 16-bit keys is a radix sort: ten times faster than of intp)
         order = np.argsort(key.astype(np.int16) if 2 * self.n_g < 1 << 15 else key, kind="stable")
-        cuts = np.flatnonzero(np.diff(key[order])) + 1
-        out = np.empty((points.size, self.n_l))
+        sorted_key = np.take(key, order)
+        cuts = np.concatenate([[0], np.flatnonzero(np.diff(sorted_key)) + 1, [order.size]])
+        # the points' features in that order (one gather), each run's scores into its columns
+        left = np.take(self.left, np.take(points, order), axis=1)
+        run_scores = np.empty((self.n_l, order.size), dtype=np.float32)
         width = max(2, BLAS_WORK // (self.n_l * self.right.shape[2]))   # one BLAS thread a product
-        for run in np.split(order, cuts) if order.size else ():
-            for part in np.split(run, np.arange(width, run.size, width)):
-                # (two columns at least: a matrix-vector product would sum in another order)
-                at = points[part] if part.size > 1 else np.repeat(points[part], 2)
-                out[part] = (self.right[key[part[0]]] @ self.left[:, at])[:, :part.size].T
+        for c0, c1 in zip(cuts[:-1], cuts[1:]):
+            right = self.right[sorted_key[c0]]
+            for k in range(c0, c1, width):
+                e = min(c1, k + width)
+                if e - k > 1:
+                    np.matmul(right, left[:, k:e], out=run_scores[:, k:e])
+                else:   # (two columns at least: a matrix-vector product would sum in another order)
+                    run_scores[:, k] = (right @ left[:, [k, k]])[:, 0]
+        out = np.empty((points.size, self.n_l))
+        out[order] = run_scores.T
         return out
 
 

@@ -1,9 +1,9 @@
 """Wall time of :func:`core.models.tabulate` for the materials of the held-out families (issue 12).
 
-Tabulates every material of ``--sets`` (default: :func:`core.models.fresh_families`) on the UTIA grid,
+Tabulates every material of ``--sets`` (default: the round-seven families, ``microflake``, ``thinfilm``) on the UTIA grid,
 best of ``--rounds``, and checks that the table is finite and non-negative; ``--fine`` also tabulates
 the first material of each set once on the bench's fine grid (θ 5°, φ 1°, ``commands/bench.py``).
-Nothing is reconstructed: these families stay unseen by the method and the self-check.
+Nothing is reconstructed.
 
 Run: ``nice .venv/bin/python benchmarks/tabulate_families.py --fine`` (about a minute); the figures
 are in ``docs/tabulate-families.txt``.
@@ -31,7 +31,7 @@ def timed(model, grid, rounds):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sets", default=",".join(models.fresh_families()), help="generality families")
+    parser.add_argument("--sets", default="microflake,thinfilm", help="generality families")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--fine", action="store_true", help="also one fine-grid tabulation per set")
     args = parser.parse_args()

@@ -4,10 +4,9 @@ Defaults of the reconstruction methods are chosen on the tuning materials (``tun
 then reported on :func:`core.models.demo_materials` as well, so no default is tuned on the
 evaluation set alone.  Parameters span narrower and wider lobes, other axis angles, more and
 less sheen.  The families of :func:`core.models.generality_families` (``fibre``, ``retro``,
-``paint``, ``woven``, ``velvet``, ``ggx``, ``kajiya``, ``lafortune``, ``principled``, ``sheen``) are for reporting
-only: nothing may be tuned on them.  The held-out families of :func:`core.models.fresh_families`
-(:data:`FRESH_SETS`: ``microflake``, ``thinfilm``) are in no default list; a script reports them only
-when named (``tune_selfcheck.py --sets microflake,thinfilm``).
+``paint``, ``woven``, ``velvet``, ``ggx``, ``kajiya``, ``lafortune``, ``principled``, ``sheen``,
+``microcylinder``, ``grooves``, ``microflake``, ``thinfilm``) are for reporting only: nothing may be
+tuned on them.
 """
 
 from brdf_slices.core import models
@@ -43,20 +42,18 @@ def tuning_materials():
 
 TUNING_SETS = ("tuning", "demo")
 REPORT_SETS = tuple(models.generality_families())
-FRESH_SETS = tuple(models.fresh_families())
-SETS = TUNING_SETS + REPORT_SETS + FRESH_SETS
+SETS = TUNING_SETS + REPORT_SETS
 # the device mode of paper Fig. 3: a few elevation pairs measured (α = β = 180°)
 DEVICE_PAIRS = [(15.0, 45.0), (45.0, 75.0), (15.0, 75.0), (45.0, 45.0), (30.0, 60.0), (60.0, 60.0)]
 
 
 def materials(which):
-    """name -> model of one set: ``tuning``, ``demo``, a generality family (:data:`REPORT_SETS`) or a
-    held-out one (:data:`FRESH_SETS`)."""
+    """name -> model of one set: ``tuning``, ``demo``, or a generality family (:data:`REPORT_SETS`)."""
     if which == "tuning":
         return tuning_materials()
     if which == "demo":
         return models.demo_materials()
-    families = models.generality_families() | models.fresh_families()
+    families = models.generality_families()
     if which not in families:
         raise ValueError(f"unknown material set {which!r}; available: {', '.join(SETS)}")
     return families[which]

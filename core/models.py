@@ -79,7 +79,7 @@ from .errors import BRDFSlicesError
 __all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "LayeredPaint", "WovenCloth", "Velvet",
            "GGX", "KajiyaKay", "Lafortune", "Principled", "Sheen", "MicrocylinderCloth", "PoulinFournier",
            "MicroflakeVolume", "ThinFilmGGX", "tabulate", "directional_albedo", "demo_materials", "demo_fabric",
-           "model_parameters", "generality_families", "fresh_families"]
+           "model_parameters", "generality_families"]
 
 CHANNELS = ("R", "G", "B")
 
@@ -1568,8 +1568,10 @@ def generality_families():
     ``sheen`` were added in round 5 with the design of the method and the self-check frozen, never
     tuned on (round 5 of the self-check then examined them); ``microcylinder`` and ``grooves``
     (:func:`_round_six_families`) were added in round 6 the same way and joined the reports after
-    the self-check's fifth design was frozen.  Round 7's :func:`fresh_families` are not part of
-    them yet.  Reported apart from the demo and tuning sets (benchmarks/tuning.py)."""
+    the self-check's fifth design was frozen; ``microflake`` and ``thinfilm``
+    (:func:`_round_seven_families`) were added in round 7 by someone who ran nothing on them and joined
+    after the method's direction metric and the self-check's sixth design were frozen.  Reported
+    apart from the demo and tuning sets (benchmarks/tuning.py)."""
     Fi, R, P, Wo, V, G, K, L = Fibre, RetroReflector, LayeredPaint, WovenCloth, Velvet, GGX, KajiyaKay, Lafortune
     Pr, S = Principled, Sheen
     return {
@@ -1714,13 +1716,13 @@ def generality_families():
             "sheen_felt_green_170": S(rho_d=(0.10, 0.30, 0.12), rho_sheen=(0.20, 0.35, 0.20), sheen_roughness=1.0,
                                       rho_s=0.03, f0=0.04, alpha_x=0.4, alpha_y=0.7, rotation=170.0),
         },
-    } | _round_six_families()
+    } | _round_six_families() | _round_seven_families()
 
 
 def _round_six_families():
     """The two families added in round 6, ``{family: {name: model}}``, with the design of the method and
     the self-check frozen, never tuned on; part of :func:`generality_families` since the self-check's
-    fifth design was frozen (and :func:`fresh_families` until round 7).  ``microcylinder``: Sadeghi et al.'s
+    fifth design was frozen.  ``microcylinder``: Sadeghi et al.'s
     microcylinder cloths (plain, crêpe, satin, twill-like and shot weaves; tangent offsets and
     widths after the paper's table II, colours chosen here, nothing fitted); ``grooves``:
     Poulin–Fournier cylinders and grooves (brushed aluminium, grooved plastic, lacquered wood, satin
@@ -1767,11 +1769,11 @@ def _round_six_families():
     }
 
 
-def fresh_families():
-    """Two families for checking generality that nobody has run a reconstruction on, ``{family: {name:
-    model}}``, added in round 7 (issue 12) with the design of the method and the self-check frozen.
-    Not in :func:`generality_families`, so in no default report (as round 6's families until the lead
-    added them); ``benchmarks/tuning.py`` accepts their names for ``--sets``.  ``microflake``: fibre
+def _round_seven_families():
+    """The two families added in round 7 (issue 12), ``{family: {name: model}}``, by someone who ran no
+    reconstruction on them, with the design of the method and the self-check frozen; part of
+    :func:`generality_families` since the method's direction metric and the self-check's sixth design
+    were frozen.  ``microflake``: fibre
     layers as SGGX volumes (:class:`MicroflakeVolume`: a velvet and a carpet pile, felt, an aligned
     fibre mat, combed fur);
     ``thinfilm``: iridescent films on brushed metals and glass (:class:`ThinFilmGGX`: anodised titanium,

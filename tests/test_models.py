@@ -15,14 +15,14 @@ from brdf_slices.core.models import (GGX, AshikhminShirley, Fabric, Fibre, Kajiy
 
 DEMO = models.demo_materials()
 FAMILIES = models.generality_families()
-FRESH = models.fresh_families()
+FRESH = {f: FAMILIES[f] for f in ("microflake", "thinfilm")}   # round seven's families
 ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_default=AshikhminShirley(),
            fabric_default=Fabric(), fibre_default=Fibre(), retro_default=RetroReflector(), paint_default=LayeredPaint(),
            woven_default=WovenCloth(), velvet_default=Velvet(), ggx_default=GGX(), kajiya_default=KajiyaKay(),
            lafortune_default=Lafortune(), principled_default=Principled(), sheen_default=Sheen(),
            microcylinder_default=MicrocylinderCloth(), poulin_fournier_default=PoulinFournier(),
            microflake_default=MicroflakeVolume(), thin_film_default=ThinFilmGGX(),
-           **{name: m for family in (FAMILIES | FRESH).values() for name, m in family.items()})
+           **{name: m for family in FAMILIES.values() for name, m in family.items()})
 
 
 def random_directions(rng, n, max_theta_deg=89.0):
@@ -456,7 +456,7 @@ def test_layered_paint_hand_value_at_normal():
 
 def test_generality_families():
     assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune", "principled",
-                             "sheen", "microcylinder", "grooves"}
+                             "sheen", "microcylinder", "grooves", "microflake", "thinfilm"}
     names = [n for family in FAMILIES.values() for n in family]
     assert len(names) == len(set(names)) >= 10 and not set(names) & set(DEMO)
     assert all(len(family) >= 4 for family in FAMILIES.values())
@@ -784,21 +784,18 @@ def test_poulin_fournier_highlight_across_the_cylinders():
     assert np.max(np.abs(vinyl.evaluate(wi, wv) - fine)) <= 1e-3 * fine.max()
 
 
-def test_fresh_families():
-    """Two families nobody has run a reconstruction on (round 7), apart from the generality families
-    until the lead adds them; they tabulate on the UTIA grid without NaN or negatives (nothing more is
-    looked at here)."""
-    assert set(FRESH) == {"microflake", "thinfilm"} and not set(FRESH) & set(FAMILIES)
+def test_round_seven_families():
+    """Round seven's two families (added by someone who ran no reconstruction on them): their models,
+    names unlike any other, and tables on the UTIA grid without NaN or negatives."""
     assert {type(m) for m in FRESH["microflake"].values()} == {MicroflakeVolume}
     assert {type(m) for m in FRESH["thinfilm"].values()} == {ThinFilmGGX}
     names = [n for family in FRESH.values() for n in family]
-    old = {n for family in FAMILIES.values() for n in family} | set(DEMO)
+    old = {n for f, family in FAMILIES.items() if f not in FRESH for n in family} | set(DEMO)
     assert len(names) == len(set(names)) == 10 and not set(names) & old
     for family in FRESH.values():
         assert len({m.rotation for m in family.values()}) == 5
     assert {m.fibre_tilt for m in FRESH["microflake"].values()} >= {15.0, 90.0}  # upright piles and lying fibres
     assert min(m.base_k[0] for m in FRESH["thinfilm"].values()) == 0.0  # a dielectric base among the metals
-    assert models.fresh_families() == FRESH
     for name, model in (m for family in FRESH.values() for m in family.items()):
         params = models.model_parameters(model)
         assert params["model"] == type(model).__name__ and "rotation" in params

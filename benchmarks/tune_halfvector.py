@@ -79,6 +79,12 @@ PLAN_OPTIONS = {"off-grid": {"alpha": 150.0, "beta": 200.0, "n_samples": 37, "ph
 FORMER_GUARDS = {"front_evidence": 1.0}   # before this grid
 SNAP_GRID = (0.0, 0.02, 0.05, 0.1, 0.2)
 RETRO_GRID = (2.0, 3.0, 4.0)   # front_evidence: the default, then the retro-side variants
+# front_evidence_neighbours (issue 12, the silk cloths' front renders): the default, then the variants
+NEIGHBOUR_GRID = ({}, {"front_evidence_neighbours": 1.0}, {"front_evidence_neighbours": 1.0, "front_lift_ramp": 1.0},
+                  {"front_evidence_neighbours": 1.0, "front_lift_ramp": 1.0, "front_lift_contrast": 2.0},
+                  {"front_evidence_neighbours": 2.0}, {"front_evidence_neighbours": 2.0, "front_lift_ramp": 1.0},
+                  {"front_evidence_neighbours": 2.0, "front_lift_ramp": 1.0, "front_lift_contrast": 2.0},
+                  {"front_evidence_neighbours": 3.0, "front_lift_ramp": 1.0, "front_lift_contrast": 2.0})
 SNAP_LOSS = 0.02   # dB of tuning mean a snap may cost at any geometry
 DIRECTION_GRID = (0.0, 0.7)   # direction_ratio: the default, then the gate measured
 FRONT_GRID = {"front_ratio_band": (30.0, 90.0, 120.0, 150.0, 180.0),
@@ -315,6 +321,49 @@ def direction_grid(families=None):
         for r, b in zip(DIRECTION_GRID, best)), flush=True)
 
 
+def neighbour_grid(sets=None):
+    """``front_evidence_neighbours`` (:data:`NEIGHBOUR_GRID`) against the defaults: per plan and set the
+    mean table PSNR, its change per material and the materials below ``linear``, then the renders
+    at 180° (front, left, grace) per set; ``sets``: other material sets instead of tuning and demo
+    (e.g. ``microcylinder,sheen``: their tables at 180/180, 90/90 and 135/45 and renders at 180°).  Adoption rule: the brief of
+    docs/halfvector-variants.txt "Neighbours' evidence"."""
+    from brdf_slices.core import models, render
+    from brdf_slices.core.slices import simulate
+    from tuning import materials
+    setups = render_setups()
+    name = lambda p: " ".join(f"{k}={v:g}" for k, v in p.items()) or "default"
+    print("variants: " + " / ".join(name(p) for p in NEIGHBOUR_GRID), flush=True)
+    if sets:   # their tables at the three α/β plans, renders at 180°
+        refs = {w: [(n, models.tabulate(mod, name=n)) for n, mod in materials(w).items()] for w in sets}
+        plans = {p: {w: [(n, ref, simulate(ref, alpha=p[0], beta=p[1])) for n, ref in r] for w, r in refs.items()}
+                 for p in PLANS[:3]}
+        linear = {(p, n): metrics.psnr(ref.values, reconstruct(m, "linear").values)
+                  for p, by_set in plans.items() for items in by_set.values() for n, ref, m in items}
+        label = lambda p: f"{p[0]:g}/{p[1]:g}"
+    else:
+        _, label, _, plans, linear = plan_sets()
+    for p, by_set in plans.items():
+        for w, items in by_set.items():
+            table = np.array([[metrics.psnr(ref.values, reconstruct(m, "halfvector", **v).values)
+                               for v in NEIGHBOUR_GRID] for _, ref, m in items])
+            change = table[:, 1:] - table[:, :1]
+            below = (table <= np.array([linear[(p, n)] for n, _, _ in items])[:, None]).sum(0)
+            print(f"{label(p)} {w} (n={len(items)}) mean " + " / ".join(f"{x:.3f}" for x in table.mean(0))
+                  + " | change mean " + " / ".join(f"{x:+.3f}" for x in change.mean(0))
+                  + " worst " + " / ".join(f"{x:+.3f}" for x in change.min(0))
+                  + " | below linear " + " / ".join(str(int(x)) for x in below), flush=True)
+    for w, items in plans[PLANS[0]].items():
+        images = {n: [render.render_preview(ref, size=64, **kw) for _, kw in setups] for n, ref, _ in items}
+        shots = [render_psnr(v, items, images, setups) for v in NEIGHBOUR_GRID]
+        print(f"renders 180/180 {w} ({' '.join(s for s, _ in setups)}) mean / min per variant: " + " | ".join(
+            " ".join(f"{x:.2f}" for x in s.mean(0)) + " / " + " ".join(f"{x:.2f}" for x in s.min(0)) for s in shots)
+            + " | worst change " + " | ".join(" ".join(f"{x:+.2f}" for x in (s - shots[0]).min(0)) for s in shots[1:]),
+            flush=True)
+        for k, (n, _, _) in enumerate(items):
+            if np.any(np.abs(np.array([s[k] for s in shots[1:]]) - shots[0][k]) > 0.1):
+                print(f"  {n}: " + " | ".join(" ".join(f"{x:.2f}" for x in s[k]) for s in shots), flush=True)
+
+
 def evidence_grid():
     """The guards of the front rule, chosen on the tuning set (:data:`EVIDENCE_GRID`, module docstring)."""
     from brdf_slices.core import render
@@ -369,6 +418,8 @@ def main(argv=None):
     parser.add_argument("--retro", action="store_true", help="the retro-side evidence (front_evidence 3, 4) instead")
     parser.add_argument("--direction", action="store_true", help="direction_ratio (the direction metric) instead")
     parser.add_argument("--sets", help="with --direction: the material sets after tuning and demo (comma-separated)")
+    parser.add_argument("--neighbours", nargs="?", const="", metavar="SETS",
+                        help="front_evidence_neighbours instead (optionally on other sets, e.g. microcylinder)")
     args = parser.parse_args(argv)
     if args.direction:
         return direction_grid(args.sets.split(",") if args.sets else None)
@@ -382,6 +433,8 @@ def main(argv=None):
         return snap_grid()
     if args.retro:
         return retro_grid()
+    if args.neighbours is not None:
+        return neighbour_grid([w for w in args.neighbours.split(",") if w] or None)
     sets = {"tuning": tables("tuning"), "demo": tables("demo")}
     base = {name: metrics.psnr(ref.values, reconstruct(m, "linear").values)
             for items in sets.values() for name, ref, m in items}

@@ -30,7 +30,8 @@ def test_halfvector_is_the_default_and_registered():
                                                      "theta_d_cos", "along_slice", "front_ratio", "front_ratio_band",
                                                      "front_sigma_d", "front_ratio_reach", "front_evidence",
                                                      "front_tilt_interpolate", "front_ratio_taper",
-                                                     "front_evidence_snap", "direction_ratio"}
+                                                     "front_evidence_snap", "direction_ratio", "front_evidence_neighbours",
+                                                     "front_lift_ramp", "front_lift_contrast"}
 
 
 def test_beats_linear_by_a_wide_margin_on_every_kind_of_material(materials):
@@ -634,3 +635,46 @@ def test_streamed_output_is_mapped_in_base_pages():
             elif inside and head == "THPeligible:":
                 eligible = int(line.split()[1])
     assert eligible == 0
+
+
+def test_neighbours_evidence_is_off_by_default_and_weighs_the_rule_above_the_swept_elevations(materials):
+    """front_evidence_neighbours (module front; issue 12, the silk cloths' front renders): off by
+    default (the same table as 0); on the silk crêpe the rows predict the neighbours' axial slices
+    better, so 1 gives the subspaces (60°, 60°), (75°, 75°) above every swept elevation (37.5° on the
+    UTIA plan), which have no evidence of their own at α = 180°, a weight < 0.8 and changes them
+    only; with front_lift_ramp only their points with θh above 37.5° change, with
+    front_lift_contrast by less at every point; 2 changes only subspaces with both elevations above
+    37.5°; kept and streamed agree; bad values are refused."""
+    ref = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_silk_crepe_30"])
+    m = simulate(ref)
+    samples = m.samples()
+    base = prepare(m, "halfvector").apply(samples)
+    assert np.array_equal(base, prepare(m, "halfvector", front_evidence_neighbours=0).apply(samples))
+    weights = prepare(m, "halfvector", front_evidence_neighbours=1)._front.accepted(samples)
+    assert all(weights.get((k, k), 0.0) < 0.8 for k in (4, 5))   # (60°, 60°), (75°, 75°): not the rule alone
+    assert prepare(m, "halfvector")._front.accepted(samples)[(4, 4)] == 1.0
+    n_t = ref.values.shape[0]
+    phi, t = np.radians(ref.grid.phi), np.radians(60.0)
+    h = to_cartesian(t, phi[:, None]) + to_cartesian(t, phi[None, :])
+    theta_h = np.degrees(np.arctan2(np.hypot(h[..., 0], h[..., 1]), h[..., 2]))
+    ramped = None
+    for mode, ramp, contrast in ((1, 0.0, 0.0), (1, 1.0, 0.0), (1, 1.0, 2.0), (2, 1.0, 0.0)):
+        params = dict(front_evidence_neighbours=mode, front_lift_ramp=ramp, front_lift_contrast=contrast)
+        out = prepare(m, "halfvector", **params).apply(samples)
+        streamed = prepare(m, "halfvector", keep=False, **params).apply(samples)
+        assert np.allclose(streamed, out, rtol=0, atol=1e-9 * np.abs(out).max())
+        changed = np.abs(out - base).max(axis=(1, 3, 4)) > 1e-12
+        allowed = np.eye(n_t, dtype=bool) if mode == 1 else np.minimum.outer(np.arange(n_t), np.arange(n_t)) >= 3
+        assert changed[4, 4] and not changed[~allowed].any() and not changed[:3, :3].any()
+        assert metrics.psnr(ref.values, out) > metrics.psnr(ref.values, base) + 1.0
+        if ramp:   # only where the half vector is above the highest swept elevation (37.5°)
+            moved = np.abs(out[4, :, 4, :] - base[4, :, 4, :]).max(axis=-1) > 1e-12
+            assert moved.any() and np.all(theta_h[moved] > 37.5)
+        if mode == 1 and ramp and not contrast:
+            ramped = out
+        elif contrast:   # a larger share of the rule everywhere: nearer the default
+            assert np.all(np.abs(out - base) <= np.abs(ramped - base) + 1e-12)
+            assert np.abs(out - base).sum() < 0.99 * np.abs(ramped - base).sum()
+    for bad in ({"front_evidence_neighbours": 5}, {"front_lift_ramp": -1}, {"front_lift_contrast": 0.5}):
+        with pytest.raises(BRDFSlicesError, match="front_evidence_neighbours"):
+            prepare(m, "halfvector", **bad)

@@ -150,9 +150,11 @@ class Stack:
         # [share, 1] per point: the factor share · (r1 − r2) + r2 as one batched product
         self.share2 = np.ascontiguousarray(np.stack([self.share, np.ones_like(self.share)], axis=2))
 
-    def values(self, samples, mode, floor, out=None):
+    def values(self, samples, mode, floor, out=None, contrast=None):
         """(n, steps, C) values: L(P) · (r2 + s · (r1 − r2)), r_k = (B(D_k) + floor)/(L(D_k) + floor)
-        clipped (1: ratio), or L(P) + (B − L)(D2) + s · ((B − L)(D1) − (B − L)(D2)) (2: difference)."""
+        clipped (1: ratio), or L(P) + (B − L)(D2) + s · ((B − L)(D1) − (B − L)(D2)) (2: difference).
+        ``contrast`` (n · steps,): filled with |ln(ΣL(P)/Σ(s · L(D1) + (1 − s) · L(D2)))| (channels summed,
+        floored), how far the lobe carried to P departs from where its factor was measured."""
         n, n_c = self.share.shape[0], samples.shape[1]
         x = samples if self.windows is None else np.take(samples, self.windows, axis=0).reshape(-1, self.steps * n_c)
         lobe = np.zeros((n, 1, self.steps * n_c)) if out is None else out.reshape(n, 1, self.steps * n_c)
@@ -171,6 +173,11 @@ class Stack:
             r = np.clip(np.divide(d[:, 1], d[:, 0], out=d[:, 1]), 1.0 / RATIO_LIMIT, RATIO_LIMIT)
         else:
             r = d[:, 1] - d[:, 0]
+        if contrast is not None:
+            at_d = d[:, 0].sum(axis=0) + (0.0 if mode == 1 else floor.sum())   # (2, n): ΣL(D1), ΣL(D2), floored
+            near = self.share * at_d[0][:, None] + (1.0 - self.share) * at_d[1][:, None]
+            contrast[:] = np.abs(np.log(np.maximum(lobe.sum(axis=2) + floor.sum(), 1e-300)
+                                        / np.maximum(near, 1e-300))).ravel()
         # (n, 2, C) contiguous: [r1 − r2, r2] per class for one batched product with [share, 1]
         factor = np.matmul(self.share2, np.ascontiguousarray(np.stack([r[:, 0] - r[:, 1], r[:, 1]]).transpose(2, 0, 1)))
         return np.multiply(lobe, factor, out=lobe) if mode == 1 else np.add(lobe, factor, out=lobe)
@@ -222,15 +229,19 @@ class FrontRule:
         self.mode = int(params["front_ratio"])
         self.evidence_mode = int(params["front_evidence"])
         self.snap = float(params.get("front_evidence_snap", 0.0))
+        self.neighbours = int(params.get("front_evidence_neighbours", 0))
         self._todo, self._kept, self._evidence_stack, self._selections, self._shares = {}, None, None, {}, {}
         self._class_cache = {}
         self._evidence_rows, self._evidence_segments, self.n_taper, self._retro = None, None, 0, None
+        self._guard = {}
         if self.mode not in (1, 2):
             return
         self._op, self._rows_from = op, rows_from
         self._reach = np.radians(float(params["front_ratio_reach"]))
         self._shepard = (params["sigma_h"], params["sigma_e"], params["sigma_w"], params["front_sigma_d"])
         self._sigma = (float(params["sigma_e"]), float(params["front_sigma_d"]))
+        self._ramp = np.radians(float(params.get("front_lift_ramp", 0.0)))
+        self._contrast = float(params.get("front_lift_contrast", 0.0))
         self.interpolate = bool(params["front_tilt_interpolate"])
         slices = op._slices
         self._tilt = rigid_tilts(slices)
@@ -257,7 +268,10 @@ class FrontRule:
             for rows, _ in op._hits[key]:   # measured grid points keep their sample
                 inside[rows] = False
             where = np.flatnonzero(inside)
-            self._todo[(a, b)] = (g, where, np.clip(room / taper, 0.0, 1.0) if taper > 0 else np.ones(room.size))
+            mix = np.clip(room / taper, 0.0, 1.0) if taper > 0 else np.ones(room.size)
+            self._todo[(a, b)] = (g, where, mix)
+            if self.neighbours and (a == b or self.neighbours >= 2) and self._ramp > 0:
+                self._guard[(a, b)] = self.lift_ramp(t[a], t[b])
             if keep:
                 kept.append(((a, b), self._block_readings(a, b)))
             if self.evidence_mode in (1, 2, 3, 4) and g.axial is not None:
@@ -284,11 +298,18 @@ class FrontRule:
             a, b = a[cls], b[cls]
             # per point read: its value, subspace, local number, share, place in the table and its
             # mirror's (itself where θi = θv: the mirror point has its own reading)
+            guard = np.zeros(cls.size)   # front_lift_ramp's reach at each point read (0: none)
+            for k, key in enumerate(stack.keys):
+                if key in self._guard:
+                    mine = stack.key_of[cls] == k
+                    guard[mine] = self._guard[key][stack.points[cls[mine], step[mine]]]
             self._entries = (stack.row_of[cls] + step, stack.key_of[cls], stack.points[cls, step],
                              stack.mix[cls, step], ((a * n_p + i) * n_t + b) * n_p + j,
-                             np.where(a == b, ((a * n_p + i) * n_t + b) * n_p + j, ((b * n_p + j) * n_t + a) * n_p + i))
+                             np.where(a == b, ((a * n_p + i) * n_t + b) * n_p + j, ((b * n_p + j) * n_t + a) * n_p + i),
+                             guard)
             # the points blended with the rows: the taper's, and with weighted evidence any of them
             blended = self._entries[3] < 1.0 if self.evidence_mode not in (2, 3, 4) else self._entries[3] >= 0.0
+            blended |= guard > 0
             self.n_taper = int(np.count_nonzero(blended))
         if evidence:   # per sample predicted: its reading's row, the sample, its subspace; the rows' rows
             stack = self._kept if together else Stack([(key, r) for key, (r, _, _, _) in evidence], self._turned)
@@ -303,6 +324,16 @@ class FrontRule:
             self._evidence_segments = None if None in segments else np.array(segments)
             self._evidence_rows = ((stack.row_of[cls] + step, stack.points[cls, step], slot[stack.key_of[cls]]),
                                    (idx, w[:, None, :], np.concatenate([truth for _, (_, truth, _, _) in evidence]), key_of))
+
+    def lift_ramp(self, theta_i, theta_v):
+        """Per grid point of a subspace (φi, φv order) how far the rule carries the lobe above the
+        highest swept elevation (``front_lift_ramp`` = G): min(1, gap/G), gap the point's half-vector
+        elevation above it; the neighbours' weight (``front_evidence_neighbours``) scales the rule's
+        share there by 1 − (1 − w) · this."""
+        az = self._op._az
+        h = to_cartesian(theta_i, az.phi_i) + to_cartesian(theta_v, az.phi_v)
+        gap = np.arctan2(np.hypot(h[:, 0], h[:, 1]), h[:, 2]) - self._tilt.max()
+        return np.clip(gap / self._ramp, 0.0, 1.0)
 
     def _run(self, generators):
         """The return values of generators of :meth:`_classes`'s requests, each kind of request
@@ -507,7 +538,7 @@ class FrontRule:
                          np.concatenate([m[1] for m in measured], axis=1) / len(measured)))
         return usable, (idx[0], w[0]), at_d
 
-    def accepted(self, samples, values=None, errors=None):
+    def accepted(self, samples, values=None, errors=None, lifts=None):
         """{subspace: the rule's weight} for these (N, C) samples, the subspaces the rule reads:
         those without evidence (weight 1) and, by the left-out axial slice's squared errors e of
         the rule and e' of the half-vector rows, ``front_evidence`` = 1: those with e ≤ e'
@@ -539,6 +570,10 @@ class FrontRule:
                     axial[key] = (e, e_own)
                 elif e > e_own:
                     del keys[key]
+        if self.neighbours and axial:
+            self._neighbour_weights(keys if lifts is None or not self._guard else lifts, axial)
+            for key in [] if lifts is None else list(lifts):   # snapped as the weights are (below)
+                lifts[key] = 1.0 if lifts[key] >= 1.0 - self.snap else 0.0 if lifts[key] <= self.snap else lifts[key]
         if self._retro is not None:   # where the axial slice tells: 3 both sides' errors pooled, 4 the smaller weight
             for key, (e, e_own) in self._retro_errors(samples).items():
                 w = e_own / (e + e_own) if e + e_own > 0 else 1.0
@@ -556,6 +591,32 @@ class FrontRule:
                 elif keys[key] <= self.snap:      # the rows alone
                     del keys[key]
         return keys
+
+    def _neighbour_weights(self, keys, axial):
+        """``front_evidence_neighbours``: the subspaces above every swept elevation (where the rule
+        carries the lobe upwards) weighed by the axial evidence of tested subspaces pooled,
+        Σe'/(Σe + Σe') (the two predictions by the inverse of their errors, as ``front_evidence`` = 2):
+        1: each (θ, θ) without evidence of its own (ωh = normal along its axial slice at α = 180°)
+        by its neighbour a step up, (θ, θ + step) (the top: a step down); every subspace with both
+        elevations above by 2: the tested subspaces there, 3: every tested subspace."""
+        t = self._op._t
+        top = self._tilt.max() if self._tilt.size else 0.0
+        above = lambda k: min(t[k[0]], t[k[1]]) > top + 1e-9
+        pooled = lambda near: (sum(axial[k][1] for k in near), sum(axial[k][0] + axial[k][1] for k in near))
+        if self.neighbours >= 2:
+            w = pooled([k for k in axial if above(k)] if self.neighbours == 2 else list(axial))
+            todo = [(k, w) for k in self._todo if above(k)]
+        else:
+            step = np.min(np.diff(t)) if t.size > 1 else 0.0
+            todo = []
+            for key in self._todo:
+                a, b = key
+                if a == b and key not in axial and above(key):
+                    near = [k for k in axial if a in k and abs(t[k[0]] - t[k[1]]) <= step + 1e-9]
+                    todo.append((key, pooled([k for k in near if k[0] == a] or near)))
+        for key, (e_own, total) in todo:
+            if total > 0 and (key in keys or key in self._guard):
+                keys[key] = min(keys.get(key, 1.0), e_own / total)
 
     def _retro_errors(self, samples):
         """{subspace: (e, e')} on the diagonal slice's samples nearest the retro line
@@ -615,13 +676,28 @@ class FrontRule:
                         np.ones(points.shape)), truth, own
 
     @property
+    def contrasting(self):
+        """Whether the apply needs :meth:`Stack.values`'s contrast (``front_lift_contrast`` with a ramp)."""
+        return bool(self._guard) and self._contrast > 1.0
+
+    @property
     def n_values(self):
         """Rows of :meth:`values_into` (kept readings: classes × steps)."""
         return 0 if self._kept is None else self._kept.share.size
 
-    def values_into(self, samples, out):
-        """The kept readings' values (classes · steps, C) into ``out``."""
-        self._kept.values(samples, self.mode, ratio_floor(samples), out)
+    def values_into(self, samples, out, contrast=None):
+        """The kept readings' values (classes · steps, C) into ``out`` (and :meth:`Stack.values`'s
+        ``contrast``)."""
+        self._kept.values(samples, self.mode, ratio_floor(samples), out, contrast)
+
+    def lift_share(self, ramp, lift, contrast):
+        """Factor on the rule's share at points where it carries the lobe upwards: 1 − (1 − w) · ramp ·
+        c, w the neighbours' weight ``lift`` (:meth:`accepted`), ``ramp`` :meth:`lift_ramp`'s, c =
+        min(1, contrast / ln K) (``front_lift_contrast`` = K; c = 1 without): the rule gives way where the
+        lobe it carries differs from the one where the factor was measured, not where it is flat there."""
+        if self._contrast > 1.0:
+            ramp = ramp * np.minimum(contrast / np.log(self._contrast), 1.0)
+        return 1.0 - (1.0 - lift) * ramp
 
     def selection(self, keys, exclude):
         """(row of :meth:`values_into`, table point, its mirror, mix, subspace number in
@@ -630,14 +706,14 @@ class FrontRule:
         choice = (frozenset(keys), frozenset(exclude))
         sel = self._selections.get(choice)
         if sel is None:
-            src, key_of, local, mix, at, mirror = self._entries
+            src, key_of, local, mix, at, mirror, guard = self._entries
             use = np.array([key in keys for key in self._kept.keys])[key_of]
             for k, key in enumerate(self._kept.keys):
                 if key in exclude:
                     mine = key_of == k
                     use[mine] &= ~exclude[key][local[mine]]
             pick = np.flatnonzero(use)
-            sel = self._selections[choice] = (src[pick], at[pick], mirror[pick], mix[pick], key_of[pick])
+            sel = self._selections[choice] = (src[pick], at[pick], mirror[pick], mix[pick], key_of[pick], guard[pick])
             while len(self._selections) > 16:
                 self._selections.pop(next(iter(self._selections)))
         return sel
@@ -647,19 +723,24 @@ class FrontRule:
         """The subspaces of the kept readings, in :meth:`selection`'s numbering."""
         return [] if self._kept is None else self._kept.keys
 
-    def part(self, key, samples, weight=1.0):
+    def part(self, key, samples, weight=1.0, lift=1.0):
         """(where, mix, (C, n) values) of the subspace ``key`` (streamed: read now), or None;
-        ``weight``: the evidence's (:meth:`accepted`)."""
+        ``weight``: the evidence's (:meth:`accepted`), ``lift`` the neighbours' weight w where the rule
+        carries the lobe upwards: the share there times 1 − (1 − w) · :meth:`lift_ramp`."""
         readings = self._run([self._block_readings(*key)])[0]
         if readings is None:
             return None
         stack = Stack([(key, readings)], self._turned)
         floor = ratio_floor(samples)
-        values = stack.values(samples, self.mode, floor).reshape(-1, samples.shape[1])
+        guarded = key in self._guard and lift < 1.0
+        contrast = np.empty(stack.share.size) if guarded and self._contrast > 1.0 else None
+        values = stack.values(samples, self.mode, floor, contrast=contrast).reshape(-1, samples.shape[1])
         flat = np.flatnonzero(stack.points >= 0)   # (1-D np.take: faster than fancy indexing)
         rows = np.take(stack.row_of, flat // stack.points.shape[1]) + flat % stack.points.shape[1]
-        return (np.take(stack.points, flat), np.take(stack.mix, flat) * weight,
-                np.take(values, rows, axis=0).T)
+        where, mix = np.take(stack.points, flat), np.take(stack.mix, flat) * weight
+        if guarded:
+            mix = mix * self.lift_share(self._guard[key][where], lift, None if contrast is None else contrast[rows])
+        return where, mix, np.take(values, rows, axis=0).T
 
     @staticmethod
     def put(block, part):

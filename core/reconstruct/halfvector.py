@@ -103,6 +103,13 @@ PARAMETERS = {
     "direction_ratio": (0.7, "at α = β = 180° with every elevation pair measured, the whole table by the direction metric (DIRECTION_METRIC) where its rows "
                              "predict the left-out slices better in total and this much better in the geometric mean "
                              "over the subspaces (0: never)"),
+    "front_evidence_neighbours": (0.0, "above every swept elevation, weigh the rule by tested subspaces' axial evidence "
+                                       "pooled: 1 θi = θv (no evidence of its own at α = 180°) by its neighbour a step "
+                                       "up, 2 every subspace by those tested there, 3 by all tested (0: off; module front)"),
+    "front_lift_ramp": (0.0, "with neighbours' evidence: only where the rule carries the lobe above the highest "
+                             "swept elevation, fully this many degrees above it (0: the whole subspace)"),
+    "front_lift_contrast": (0.0, "with a ramp: in full only where the lobe carried to the point is this many times "
+                                 "(or 1/this) the lobe where its factor was measured (0: everywhere)"),
 }
 
 
@@ -733,9 +740,9 @@ class HalfVectorOperator:
         key = (chosen, frozenset(keys), frozenset(exclude), weighted, n_c)
         plan = self._plans.get(key)
         if plan is None:
-            src, at, mirror, mix, owner = self._front.selection(keys, exclude)
+            src, at, mirror, mix, owner, guard = self._front.selection(keys, exclude)
             weighted_owner = [k for k, sub in enumerate(self._front.kept_keys) if sub in weighted]
-            whole = (mix >= 1.0) & ~np.isin(owner, weighted_owner)
+            whole = (mix >= 1.0) & ~np.isin(owner, weighted_owner) & (guard == 0)
             needed = np.ones(orbit._source.size, dtype=bool)
             needed[at[whole]] = needed[mirror[whole]] = False
             groups, n_reps, source = orbit.restrict(needed)
@@ -745,7 +752,7 @@ class HalfVectorOperator:
             part = part[np.argsort(owner[part], kind="stable")]   # by subspace: its weight scales a run
             share = np.repeat(mix[part, None], n_c, axis=1)   # per value (no broadcast over a short axis)
             runs = np.concatenate([[0], np.cumsum(np.bincount(owner[part], minlength=len(self._front.kept_keys)))])
-            taper = (source[at[part]], src[part], share, runs)
+            taper = (source[at[part]], src[part], share, runs, guard[part])
             source[at[whole]] = source[mirror[whole]] = src[whole]
             source[at[part]] = source[mirror[part]] = n_v + n_rows + np.arange(part.size)
             plan = self._plans[key] = (groups, n_rows, source, taper)
@@ -785,13 +792,20 @@ class HalfVectorOperator:
             if not n_v:
                 return orbit.apply(samples_c).reshape(self.grid.shape + (n_c,))
             values = np.empty((n_v + orbit.n_slots * orbit.perms.shape[0] + self._front.n_taper, n_c))
-            self._front.values_into(samples_c, values[:n_v])
-            keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, values[:n_v], errors))
+            contrast = np.empty(n_v) if self._front.contrasting else None
+            self._front.values_into(samples_c, values[:n_v], contrast)
+            lifts = {}
+            keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, values[:n_v], errors, lifts))
             groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude, n_c)
             orbit.values(samples_c, values[n_v:n_v + n_rows], groups)
+            if lifts:   # the rule's share where it carries the lobe upwards (front_lift_ramp)
+                lift = np.repeat([lifts.get(sub, 1.0) for sub in self._front.kept_keys], np.diff(taper[3]))
+                share = self._front.lift_share(taper[4], lift, None if contrast is None else contrast[taper[1]])
+                taper = taper[:2] + (taper[2] * share[:, None], taper[3])
             blend_taper(values, n_v + n_rows, taper, np.array([keys.get(sub, 1.0) for sub in self._front.kept_keys]))
             return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
-        keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, errors=errors))
+        lifts = {}
+        keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, errors=errors, lifts=lifts))
         out = small_pages(np.empty((n_c,) + self.grid.shape))
         variants = {}
 
@@ -805,7 +819,7 @@ class HalfVectorOperator:
                 values[:, where] = SparseRows(idx[where], w[where]).apply(
                     samples_t[:, self._geoms[(a, b)].sample_index])
             if (a, b) in keys:   # the front rule (its readings are closed forms: any thread, any order)
-                part = self._front.part((a, b), samples_c, keys[(a, b)])
+                part = self._front.part((a, b), samples_c, keys[(a, b)], lifts.get((a, b), 1.0))
                 if part is not None and (a, b) in exclude:
                     where, mix, vals = part
                     use = ~exclude[(a, b)][where]
@@ -934,6 +948,10 @@ def shepard_parameters(params):
 
 
 def build(measurement, values, keep):
+    if values["front_lift_ramp"] < 0 or values["front_evidence_neighbours"] not in (0, 1, 2, 3) \
+            or not (values["front_lift_contrast"] == 0 or values["front_lift_contrast"] > 1):
+        raise BRDFSlicesError("halfvector needs front_lift_ramp ≥ 0, front_lift_contrast 0 or > 1 and "
+                              "front_evidence_neighbours 0, 1, 2 or 3")
     if not 0.0 <= values["front_evidence_snap"] < 0.5:
         raise BRDFSlicesError("halfvector needs 0 ≤ front_evidence_snap < 0.5")
     if values["isotropic_ratio"] < 0 or values["linear_ratio"] < 0 or values["direction_ratio"] < 0:

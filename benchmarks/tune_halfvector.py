@@ -44,6 +44,11 @@ generality family, or the sets named by ``--sets``, e.g. the held-out ``microfla
 mean table PSNR, the worst change per material, the materials below ``linear`` and those the
 evidence switched; whether the tuning and demo tables stay bit-identical
 (then so do their renders); and the prepare and first-apply times on the bench's demo fabric.
+
+``--neighbours [SETS]`` measures ``front_evidence_neighbours`` with ``front_lift_ramp`` and
+``front_lift_contrast`` (issue 12, the silk cloths' front renders; :data:`NEIGHBOUR_GRID`) against the
+defaults: tables on every plan and set (or on the sets named, e.g. ``microcylinder,velvet``, at
+180/180, 90/90, 135/45), the materials below ``linear``, and the renders at 180°.
 """
 
 import argparse
@@ -254,19 +259,26 @@ def snap_grid():
                                                                        for f in (np.min, np.max)))), flush=True)
 
 
-def retro_grid():
-    """``front_evidence`` 3 and 4 against 2 on every plan and set (:data:`RETRO_GRID`, module docstring)."""
-    _, label, _, plans, linear = plan_sets()
+def table_changes(plans, label, linear, variants, against=""):
+    """Per plan and set of ``plans`` ({plan: {set: [(name, ref, measurement)]}}): the mean table PSNR of
+    ``halfvector`` with each of ``variants`` (parameter dicts), the others' change against the first
+    (mean, worst material) and the materials at or below ``linear`` ({(plan, name): PSNR})."""
     for p, sets in plans.items():
         for w, items in sets.items():
-            table = np.array([[metrics.psnr(ref.values, reconstruct(m, "halfvector", front_evidence=e).values)
-                               for e in RETRO_GRID] for _, ref, m in items])
+            table = np.array([[metrics.psnr(ref.values, reconstruct(m, "halfvector", **v).values)
+                               for v in variants] for _, ref, m in items])
             change = table[:, 1:] - table[:, :1]
             below = (table <= np.array([linear[(p, n)] for n, _, _ in items])[:, None]).sum(0)
             print(f"{label(p)} {w} (n={len(items)}) mean " + " / ".join(f"{x:.3f}" for x in table.mean(0))
-                  + " | change against 2 mean " + " / ".join(f"{x:+.3f}" for x in change.mean(0))
+                  + f" | change {against}mean " + " / ".join(f"{x:+.3f}" for x in change.mean(0))
                   + " worst " + " / ".join(f"{x:+.3f}" for x in change.min(0))
                   + " | below linear " + " / ".join(str(int(x)) for x in below), flush=True)
+
+
+def retro_grid():
+    """``front_evidence`` 3 and 4 against 2 on every plan and set (:data:`RETRO_GRID`, module docstring)."""
+    _, label, _, plans, linear = plan_sets()
+    table_changes(plans, label, linear, [{"front_evidence": e} for e in RETRO_GRID], "against 2 ")
 
 
 def direction_grid(families=None):
@@ -325,8 +337,8 @@ def neighbour_grid(sets=None):
     """``front_evidence_neighbours`` (:data:`NEIGHBOUR_GRID`) against the defaults: per plan and set the
     mean table PSNR, its change per material and the materials below ``linear``, then the renders
     at 180° (front, left, grace) per set; ``sets``: other material sets instead of tuning and demo
-    (e.g. ``microcylinder,sheen``: their tables at 180/180, 90/90 and 135/45 and renders at 180°).  Adoption rule: the brief of
-    docs/halfvector-variants.txt "Neighbours' evidence"."""
+    (e.g. ``microcylinder,sheen``: their tables at 180/180, 90/90 and 135/45, renders at 180°).  The
+    figures and the verdict: docs/halfvector-variants.txt "Neighbours' evidence"."""
     from brdf_slices.core import models, render
     from brdf_slices.core.slices import simulate
     from tuning import materials
@@ -342,16 +354,7 @@ def neighbour_grid(sets=None):
         label = lambda p: f"{p[0]:g}/{p[1]:g}"
     else:
         _, label, _, plans, linear = plan_sets()
-    for p, by_set in plans.items():
-        for w, items in by_set.items():
-            table = np.array([[metrics.psnr(ref.values, reconstruct(m, "halfvector", **v).values)
-                               for v in NEIGHBOUR_GRID] for _, ref, m in items])
-            change = table[:, 1:] - table[:, :1]
-            below = (table <= np.array([linear[(p, n)] for n, _, _ in items])[:, None]).sum(0)
-            print(f"{label(p)} {w} (n={len(items)}) mean " + " / ".join(f"{x:.3f}" for x in table.mean(0))
-                  + " | change mean " + " / ".join(f"{x:+.3f}" for x in change.mean(0))
-                  + " worst " + " / ".join(f"{x:+.3f}" for x in change.min(0))
-                  + " | below linear " + " / ".join(str(int(x)) for x in below), flush=True)
+    table_changes(plans, label, linear, NEIGHBOUR_GRID)
     for w, items in plans[PLANS[0]].items():
         images = {n: [render.render_preview(ref, size=64, **kw) for _, kw in setups] for n, ref, _ in items}
         shots = [render_psnr(v, items, images, setups) for v in NEIGHBOUR_GRID]

@@ -27,7 +27,11 @@ axial slice, left out, is predicted by the rule with squared error e and by the 
 with e', the two are blended there with the rule's share e'/(e + e') (two predictions weighted
 by the inverse of their measured errors; 1: the rows wherever e > e', the former hard test;
 chosen on the tuning set, docs/accuracy.md), a share within ``front_evidence_snap`` of 1 or 0
-read as the rule or the rows alone (no blend, no rows read where the rule replaces them whole).  For
+read as the rule or the rows alone (no blend, no rows read where the rule replaces them whole); above
+every swept elevation, where the rule carries the lobe upwards and θi = θv has no evidence of its own
+at α = 180°, ``front_evidence_neighbours`` weighs it by tested subspaces' evidence (``front_lift_ramp``,
+``front_lift_contrast``: only there, where the lobe carried departs from the crossings'; off by default,
+docs/halfvector-variants.txt "Neighbours' evidence").  For
 θi = θv every reading is averaged with the mirror point's, so the table stays reciprocal;
 measured grid points keep their sample.  The ratio makes the rule data-dependent
 (homogeneous of degree 1), so it is applied in ``apply``; everything else is prepared: the

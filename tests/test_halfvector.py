@@ -644,7 +644,8 @@ def test_neighbours_evidence_is_off_by_default_and_weighs_the_rule_above_the_swe
     UTIA plan), which have no evidence of their own at α = 180°, a weight < 0.8 and changes them
     only; with front_lift_ramp only their points with θh above 37.5° change, with
     front_lift_contrast by less at every point; 2 changes only subspaces with both elevations above
-    37.5°; kept and streamed agree; bad values are refused."""
+    37.5°; kept and streamed agree; where the evidence favours the rule (the demo twill) the table is
+    the default's; bad values are refused."""
     ref = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_silk_crepe_30"])
     m = simulate(ref)
     samples = m.samples()
@@ -675,6 +676,9 @@ def test_neighbours_evidence_is_off_by_default_and_weighs_the_rule_above_the_swe
         elif contrast:   # a larger share of the rule everywhere: nearer the default
             assert np.all(np.abs(out - base) <= np.abs(ramped - base) + 1e-12)
             assert np.abs(out - base).sum() < 0.99 * np.abs(ramped - base).sum()
+    m = simulate(materials["fabric_twill_red"])   # its neighbours' evidence favours the rule: the table unchanged
+    params = dict(front_evidence_neighbours=2, front_lift_ramp=1.0, front_lift_contrast=2.0)
+    assert np.array_equal(prepare(m, "halfvector", **params).apply(m.samples()), reconstruct(m).values)
     for bad in ({"front_evidence_neighbours": 5}, {"front_lift_ramp": -1}, {"front_lift_contrast": 0.5}):
         with pytest.raises(BRDFSlicesError, match="front_evidence_neighbours"):
             prepare(m, "halfvector", **bad)

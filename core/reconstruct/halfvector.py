@@ -730,19 +730,21 @@ class HalfVectorOperator:
                 exclude[key][self._alt_rows["front"][key] - starts[key]] = True
         return keys, exclude
 
-    def _apply_plan(self, chosen, orbit, keys, exclude, n_c):
+    def _apply_plan(self, chosen, orbit, keys, exclude, n_c, lifted=frozenset()):
         """How the kept apply reads the table for these choices (cached): the representatives of
         the rows still read (:meth:`.operator.OrbitRows.restrict`: not those of points the front
         rule replaces whole), their count of value rows, each table point's row of the values
         (the rule's readings, then the rows, then the blends) and the blends' (row, reading, mix
-        per channel (``n_c``), bounds of each subspace of ``kept_keys``: the blends run by subspace)."""
+        per channel (``n_c``), bounds of each subspace of ``kept_keys``: the blends run by subspace,
+        ``front_lift_ramp``'s reach at each: blended in the subspaces ``lifted``)."""
         weighted = frozenset(k for k, w in keys.items() if w < 1.0)   # the evidence's weights: blended points
-        key = (chosen, frozenset(keys), frozenset(exclude), weighted, n_c)
+        key = (chosen, frozenset(keys), frozenset(exclude), weighted, n_c, lifted)
         plan = self._plans.get(key)
         if plan is None:
             src, at, mirror, mix, owner, guard = self._front.selection(keys, exclude)
             weighted_owner = [k for k, sub in enumerate(self._front.kept_keys) if sub in weighted]
-            whole = (mix >= 1.0) & ~np.isin(owner, weighted_owner) & (guard == 0)
+            lifted_owner = [k for k, sub in enumerate(self._front.kept_keys) if sub in lifted]
+            whole = (mix >= 1.0) & ~np.isin(owner, weighted_owner) & ((guard == 0) | ~np.isin(owner, lifted_owner))
             needed = np.ones(orbit._source.size, dtype=bool)
             needed[at[whole]] = needed[mirror[whole]] = False
             groups, n_reps, source = orbit.restrict(needed)
@@ -792,13 +794,17 @@ class HalfVectorOperator:
             if not n_v:
                 return orbit.apply(samples_c).reshape(self.grid.shape + (n_c,))
             values = np.empty((n_v + orbit.n_slots * orbit.perms.shape[0] + self._front.n_taper, n_c))
-            contrast = np.empty(n_v) if self._front.contrasting else None
-            self._front.values_into(samples_c, values[:n_v], contrast)
+            self._front.values_into(samples_c, values[:n_v])
             lifts = {}
             keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, values[:n_v], errors, lifts))
-            groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude, n_c)
+            lifted = frozenset(k for k, w in lifts.items() if w < 1.0)
+            groups, n_rows, source, taper = self._apply_plan(chosen, orbit, keys, exclude, n_c, lifted)
             orbit.values(samples_c, values[n_v:n_v + n_rows], groups)
-            if lifts:   # the rule's share where it carries the lobe upwards (front_lift_ramp)
+            if lifted:   # the rule's share where it carries the lobe upwards (front_lift_ramp)
+                contrast = None
+                if self._front.contrasting:   # read again with the contrast (only where a lift weighs)
+                    contrast = np.empty(n_v)
+                    self._front.values_into(samples_c, values[:n_v], contrast)
                 lift = np.repeat([lifts.get(sub, 1.0) for sub in self._front.kept_keys], np.diff(taper[3]))
                 share = self._front.lift_share(taper[4], lift, None if contrast is None else contrast[taper[1]])
                 taper = taper[:2] + (taper[2] * share[:, None], taper[3])

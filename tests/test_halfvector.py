@@ -637,9 +637,9 @@ def test_streamed_output_is_mapped_in_base_pages():
     assert eligible == 0
 
 
-def test_neighbours_evidence_is_off_by_default_and_weighs_the_rule_above_the_swept_elevations(materials):
-    """front_evidence_neighbours (module front; issue 12, the silk cloths' front renders): off by
-    default (the same table as 0); on the silk crêpe the rows predict the neighbours' axial slices
+def test_neighbours_evidence_weighs_the_rule_above_the_swept_elevations(materials):
+    """front_evidence_neighbours (module front; issue 12, the silk cloths' front renders; the default
+    is 1 with front_lift_ramp 1 and front_lift_contrast 2): on the silk crêpe the rows predict the neighbours' axial slices
     better, so 1 gives the subspaces (60°, 60°), (75°, 75°) above every swept elevation (37.5° on the
     UTIA plan), which have no evidence of their own at α = 180°, a weight < 0.8 and changes them
     only; with front_lift_ramp only their points with θh above 37.5° change, with
@@ -649,18 +649,20 @@ def test_neighbours_evidence_is_off_by_default_and_weighs_the_rule_above_the_swe
     ref = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_silk_crepe_30"])
     m = simulate(ref)
     samples = m.samples()
-    base = prepare(m, "halfvector").apply(samples)
-    assert np.array_equal(base, prepare(m, "halfvector", front_evidence_neighbours=0).apply(samples))
+    off = dict(front_evidence_neighbours=0, front_lift_ramp=0.0, front_lift_contrast=0.0)
+    base = prepare(m, "halfvector", **off).apply(samples)
+    default = dict(front_evidence_neighbours=1, front_lift_ramp=1.0, front_lift_contrast=2.0)
+    assert np.array_equal(prepare(m, "halfvector").apply(samples), prepare(m, "halfvector", **default).apply(samples))
     weights = prepare(m, "halfvector", front_evidence_neighbours=1)._front.accepted(samples)
     assert all(weights.get((k, k), 0.0) < 0.8 for k in (4, 5))   # (60°, 60°), (75°, 75°): not the rule alone
-    assert prepare(m, "halfvector")._front.accepted(samples)[(4, 4)] == 1.0
+    assert prepare(m, "halfvector", **off)._front.accepted(samples)[(4, 4)] == 1.0
     n_t = ref.values.shape[0]
     phi, t = np.radians(ref.grid.phi), np.radians(60.0)
     h = to_cartesian(t, phi[:, None]) + to_cartesian(t, phi[None, :])
     theta_h = np.degrees(np.arctan2(np.hypot(h[..., 0], h[..., 1]), h[..., 2]))
     ramped = None
     for mode, ramp, contrast in ((1, 0.0, 0.0), (1, 1.0, 0.0), (1, 1.0, 2.0), (2, 1.0, 0.0)):
-        params = dict(front_evidence_neighbours=mode, front_lift_ramp=ramp, front_lift_contrast=contrast)
+        params = dict(off, front_evidence_neighbours=mode, front_lift_ramp=ramp, front_lift_contrast=contrast)
         out = prepare(m, "halfvector", **params).apply(samples)
         streamed = prepare(m, "halfvector", keep=False, **params).apply(samples)
         assert np.allclose(streamed, out, rtol=0, atol=1e-9 * np.abs(out).max())
@@ -678,7 +680,9 @@ def test_neighbours_evidence_is_off_by_default_and_weighs_the_rule_above_the_swe
             assert np.abs(out - base).sum() < 0.99 * np.abs(ramped - base).sum()
     m = simulate(materials["fabric_twill_red"])   # its neighbours' evidence favours the rule: the table unchanged
     params = dict(front_evidence_neighbours=2, front_lift_ramp=1.0, front_lift_contrast=2.0)
-    assert np.array_equal(prepare(m, "halfvector", **params).apply(m.samples()), reconstruct(m).values)
+    assert np.array_equal(prepare(m, "halfvector", **params).apply(m.samples()),
+                          reconstruct(m, **off).values)
+    assert np.array_equal(reconstruct(m).values, reconstruct(m, **off).values)
     for bad in ({"front_evidence_neighbours": 5}, {"front_lift_ramp": -1}, {"front_lift_contrast": 0.5}):
         with pytest.raises(BRDFSlicesError, match="front_evidence_neighbours"):
             prepare(m, "halfvector", **bad)

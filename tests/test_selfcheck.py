@@ -254,10 +254,9 @@ def test_line_sums():
 def test_axial_agreement():
     """The figure is the mean squared difference of R and linear within AXIAL_BAND lines of the axial
     line (θi, θv > 0) over the bootstrap error there; R = linear gives no agreement to measure but an
-    infinite shortfall, capped; a microcylinder crêpe, whose hidden error lies beside the axial line,
+    infinite shortfall, capped; a woven poplin, whose hidden error lies beside the axial line,
     falls short of the fitted sets and its ± widens by WIDENING × that; a fitted material does not."""
-    from brdf_slices.core.brdf import TabulatedBRDF
-    ref = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_silk_crepe_30"])
+    ref = models.tabulate(models.generality_families()["woven"]["woven_cotton_poplin_10"])
     m = simulate(ref)
     rec, lin = reconstruct(m), reconstruct(m, "linear")
     n, band = m.grid.phi.size, selfcheck_module.AXIAL_BAND

@@ -103,12 +103,12 @@ PARAMETERS = {
     "direction_ratio": (0.7, "at α = β = 180° with every elevation pair measured, the whole table by the direction metric (DIRECTION_METRIC) where its rows "
                              "predict the left-out slices better in total and this much better in the geometric mean "
                              "over the subspaces (0: never)"),
-    "front_evidence_neighbours": (0.0, "above every swept elevation, weigh the rule by tested subspaces' axial evidence "
+    "front_evidence_neighbours": (1.0, "above every swept elevation, weigh the rule by tested subspaces' axial evidence "
                                        "pooled: 1 θi = θv (no evidence of its own at α = 180°) by its neighbour a step "
                                        "up, 2 every subspace by those tested there, 3 by all tested (0: off; module front)"),
-    "front_lift_ramp": (0.0, "with neighbours' evidence: only where the rule carries the lobe above the highest "
+    "front_lift_ramp": (1.0, "with neighbours' evidence: only where the rule carries the lobe above the highest "
                              "swept elevation, fully this many degrees above it (0: the whole subspace)"),
-    "front_lift_contrast": (0.0, "with a ramp: in full only where the lobe carried to the point is this many times "
+    "front_lift_contrast": (2.0, "with a ramp: in full only where the lobe carried to the point is this many times "
                                  "(or 1/this) the lobe where its factor was measured (0: everywhere)"),
 }
 

@@ -154,7 +154,7 @@ BOOTSTRAP_PARAMS = {"halfvector": {"front_ratio": 0.0}}
 STAND_IN_PARAMS = {"halfvector": {"front_ratio": 0.0, "isotropic_ratio": 0.0}}
 # method -> dB its bootstrap with the rules on its own result is penalised by before it stands in for the
 # rule-less one per subspace (module docstring, fifth round; benchmarks/tune_selfcheck.py --write fits it)
-RULED_PENALTY = {"halfvector": 6}
+RULED_PENALTY = {"halfvector": 5.5}
 RULE_CAP = 0.9  # the rule's room −10 log10(1 − q) is taken at q ≤ this (10 dB; module docstring)
 AXIAL_BAND = 2  # azimuth steps either side of the axial line where the agreement with linear is taken (15°)
 # method -> the least axial agreement (dB) of the tuning and demo sets: below it the ± widens (module
@@ -172,11 +172,11 @@ SIZE_LIMIT = 4_000_000
 # WIDENING × the disagreement (benchmarks/tune_selfcheck.py --write rewrites these lines).
 # the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
 # the default method only
-CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.6, 6.1)}, "off-grid": {"halfvector": (-2.9, 2.7)}}
+CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.6, 6.1)}, "off-grid": {"halfvector": (-2.9, 2.7)}, "partial": {"halfvector": (1.7, 3.6)}}
 # method -> offset of its reconstruction without the rules left out (BOOTSTRAP_PARAMS): true PSNR of
 # that reconstruction − bootstrap PSNR, mean over the tuning and demo sets (UTIA plan)
 CALIBRATION_UNRULED = {"halfvector": -4.2}
-CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-2.2, 3.0)}
+CALIBRATION = {"linear": (-4.2, 2.0), "stencil": (-4.7, 1.1), "hybrid": (-4.2, 2.0), "auto": (-4.2, 2.0), "halfvector": (-2.3, 3.0)}
 
 _rows_cache = {}
 

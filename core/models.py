@@ -800,6 +800,15 @@ def _unit_interval(obj, names):
 _ALBEDO_CACHE = {}
 
 
+def _check_estimated_albedo(model, label, lower):
+    """Reject ``model`` (named ``label``) if :func:`_estimated_max_albedo` exceeds 1 (1e-3 slack, NaN
+    rejected), naming the parameters to ``lower``."""
+    albedo = _estimated_max_albedo(model)
+    if not albedo <= 1.0 + 1e-3:
+        raise BRDFSlicesError(f"{label}: the directional albedo reaches {albedo:.4f} (estimated at its largest, "
+                              f"grazing light included); lower {lower} so it stays at most 1")
+
+
 def _estimated_max_albedo(model):
     """The largest directional albedo of ``model`` (all channels) at θi 0°, 45°, 70°, 85°, 89° and
     φi 0°, 45°, 90° from its axis, by :func:`directional_albedo` with 48 × 96 half vectors (within
@@ -854,10 +863,7 @@ class Principled:
             raise BRDFSlicesError(f"Principled base_color must lie within [0, 1], got {self.base_color!r}")
         _unit_interval(self, ("metallic", "specular", "specular_tint", "roughness", "anisotropic", "sheen",
                               "sheen_tint", "clearcoat", "clearcoat_gloss"))
-        albedo = _estimated_max_albedo(self)
-        if albedo > 1.0 + 1e-3:
-            raise BRDFSlicesError(f"Principled: the directional albedo reaches {albedo:.4f} (estimated at grazing "
-                                  "light); lower base_color, roughness, sheen or specular so it stays at most 1")
+        _check_estimated_albedo(self, "Principled", "base_color, roughness, sheen or specular")
 
     def alphas(self):
         """(αx, αy) of the specular lobe (Burley 2012, appendix)."""
@@ -1074,10 +1080,7 @@ class MicrocylinderCloth:
                                   "must be at most 1 (the rest is gap)")
         if self.ior < 1.0:
             raise BRDFSlicesError(f"{label} ior must be at least 1, got {self.ior!r}")
-        albedo = _estimated_max_albedo(self)
-        if not albedo <= 1.0 + 1e-3:
-            raise BRDFSlicesError(f"{label}: the directional albedo reaches {albedo:.4f} (estimated); lower "
-                                  "albedo_1/albedo_2, the coverage or ior so it stays at most 1")
+        _check_estimated_albedo(self, label, "albedo_1/albedo_2, the coverage or ior")
 
     def threads(self):
         """[(axis degrees, coverage, albedo, [(offset radians, weight)])] of warp and weft; weights sum to 1."""
@@ -1311,10 +1314,7 @@ class MicroflakeVolume:
         if any(m > a * a + 1e-12 for m, a in zip(self.rho_multiple, self.albedo)):
             raise BRDFSlicesError(f"{label} rho_multiple {self.rho_multiple!r} must be at most albedo² "
                                   f"{tuple(round(a * a, 4) for a in self.albedo)} per channel")
-        albedo = _estimated_max_albedo(self)
-        if not albedo <= 1.0 + 1e-3:
-            raise BRDFSlicesError(f"{label}: the directional albedo reaches {albedo:.4f} (estimated); lower "
-                                  "albedo, rho_multiple or rho_base so it stays at most 1")
+        _check_estimated_albedo(self, label, "albedo, rho_multiple or rho_base")
 
     def fibre(self):
         """The unit fibre direction t."""

@@ -91,6 +91,11 @@ def turns(slices, phi):
     return line, pos, n, np.where(n > 1, n // n_p, 0)
 
 
+def _rule_share(e, e_own):
+    """The rule's share e'/(e + e') by its and the rows' left-out squared errors (the two predictions
+    weighted by the inverse of their errors; 1 where both are 0)."""
+    return e_own / (e + e_own) if e + e_own > 0 else 1.0
+
 class Readings:
     """The rule's readings of a set of points by class: a class is one configuration (its base
     point) and its turns about the normal by 0, 1, …, ``steps`` − 1 grid steps (:func:`turns`;
@@ -570,31 +575,34 @@ class FrontRule:
                 own = np.bincount(h_key, ((own - samples[h_truth]) ** 2).sum(axis=1), n)
             for key, e, e_own in zip(self._evidence_keys, mine, own):
                 if self.evidence_mode in (2, 3, 4):
-                    keys[key] = e_own / (e + e_own) if e + e_own > 0 else 1.0
+                    keys[key] = _rule_share(e, e_own)
                     axial[key] = (e, e_own)
                 elif e > e_own:
                     del keys[key]
         if self.neighbours and axial:
             self._neighbour_weights(keys if lifts is None or not self._guard else lifts, axial)
             for key in [] if lifts is None else list(lifts):   # snapped as the weights are (below)
-                lifts[key] = 1.0 if lifts[key] >= 1.0 - self.snap else 0.0 if lifts[key] <= self.snap else lifts[key]
+                lifts[key] = self._snapped(lifts[key])
         if self._retro is not None:   # where the axial slice tells: 3 both sides' errors pooled, 4 the smaller weight
             for key, (e, e_own) in self._retro_errors(samples).items():
-                w = e_own / (e + e_own) if e + e_own > 0 else 1.0
+                w = _rule_share(e, e_own)
                 if key not in axial:   # (θi = θv at α = 180°: both errors tiny, measured to decide wrongly)
                     continue
                 if self.evidence_mode == 4:
                     keys[key] = min(keys[key], w)
                 else:
                     e, e_own = e + axial[key][0], e_own + axial[key][1]
-                    keys[key] = e_own / (e + e_own) if e + e_own > 0 else 1.0
+                    keys[key] = _rule_share(e, e_own)
         if self.evidence_mode in (2, 3, 4):
-            for key in list(keys):
-                if keys[key] >= 1.0 - self.snap:   # snapped: the rule alone (its points need no rows)
-                    keys[key] = 1.0
-                elif keys[key] <= self.snap:      # the rows alone
+            for key in list(keys):   # snapped: 1 the rule alone (its points need no rows), 0 the rows alone
+                keys[key] = self._snapped(keys[key])
+                if keys[key] == 0.0:
                     del keys[key]
         return keys
+
+    def _snapped(self, weight):
+        """``weight`` within ``front_evidence_snap`` of 1 (of 0) as 1 (as 0)."""
+        return 1.0 if weight >= 1.0 - self.snap else 0.0 if weight <= self.snap else weight
 
     def _neighbour_weights(self, keys, axial):
         """``front_evidence_neighbours``: the subspaces above every swept elevation (where the rule

@@ -130,7 +130,7 @@ class Stack:
         self.key_of = np.concatenate([np.full(r.points.shape[0], k) for k, (_, r) in enumerate(parts)])
         cat = lambda get: np.concatenate([get(r) for _, r in parts])
         self.points, self.mix = cat(lambda r: r.points), cat(lambda r: r.mix)
-        idx, w, nnz = _nonzero_first(*_padded_rows([r.lobe for _, r in parts]))
+        idx, w, nnz = _nonzero_first(*padded_rows([r.lobe for _, r in parts]))
         order = np.argsort(nnz, kind="stable")
         idx, w, nnz = idx[order], w[order], nnz[order]
         self.share = cat(lambda r: r.share)[order]
@@ -139,7 +139,7 @@ class Stack:
         offsets = np.cumsum([0] + [r.share.shape[0] for _, r in parts])
         self.row_of = rank[np.concatenate([r.reads + start for (_, r), start in zip(parts, offsets)])] * self.steps
         # the D rows, one set: lobe at D1, at D2, measured at D1, at D2
-        d_idx, d_w = _padded_rows([r.at_d[k][j:j + 2] for j in (0, 2) for k in (0, 1) for _, r in parts])
+        d_idx, d_w = padded_rows([r.at_d[k][j:j + 2] for j in (0, 2) for k in (0, 1) for _, r in parts])
         n = order.size
         perm = np.concatenate([order + k * n for k in range(4)])
         d_idx, d_w, d_nnz = _nonzero_first(d_idx[perm], d_w[perm])
@@ -207,7 +207,7 @@ def _width_groups(idx, w, nnz):
             for c0, c1 in zip(bounds[:-1], bounds[1:]) if nnz[c0] > 0]
 
 
-def _padded_rows(rows):
+def padded_rows(rows):
     """(idx, w) of several row sets one after another, padded with zero weights to the widest."""
     width = max(i.shape[1] for i, _ in rows)
     n = sum(i.shape[0] for i, _ in rows)
@@ -327,7 +327,7 @@ class FrontRule:
             slot = np.array([number.get(key, -1) for key in stack.keys])   # evidence subspace of each stack key
             cls, step = np.nonzero((stack.points >= 0) & (slot[stack.key_of] >= 0)[:, None])
             key_of = np.concatenate([np.full(truth.size, k) for k, (_, (_, truth, _, _)) in enumerate(evidence)])
-            idx, w = _padded_rows([own for _, (_, _, own, _) in evidence])
+            idx, w = padded_rows([own for _, (_, _, own, _) in evidence])
             self._evidence_stack = None if together else stack
             segments = [segment for _, (_, _, _, segment) in evidence]   # the rows' errors known from the choice
             self._evidence_segments = None if None in segments else np.array(segments)
@@ -649,7 +649,7 @@ class FrontRule:
             start += truth.size
             truths.append(truth)
         stack = Stack([(key, r) for key, (r, _, _) in retro], self._turned)
-        idx, w = _padded_rows([own for _, (_, _, own) in retro])
+        idx, w = padded_rows([own for _, (_, _, own) in retro])
         key_of = np.concatenate([np.full(truth.size, k) for k, truth in enumerate(truths)])
         self._retro = (stack, np.concatenate(truths), [key for key, _ in retro], (idx, w[:, None, :], key_of))
 

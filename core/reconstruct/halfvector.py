@@ -432,7 +432,7 @@ class HalfVectorOperator:
                 own.setdefault(key, []).append((left, idx, w))
                 segments.append((k, key))
         shepard = shepard_parameters(dict(self.params, **DIRECTION_METRIC))
-        parts = []
+        parts, number = [], {}   # number: each tested subspace's number among them
         for a, b, _ in self.blocks:
             points = self._loo_points(a, b)
             if points is None:
@@ -443,20 +443,16 @@ class HalfVectorOperator:
             d_idx, d_w = rows_from(self._slices, to_cartesian(self._t[a], phi_i), to_cartesian(self._t[b], phi_v),
                                    shepard, exclude_points=labels, **self._options)
             left = np.concatenate([m[0] for m in mine])
-            parts.append((np.full(left.size, len(parts)), left, np.concatenate([m[1] for m in mine]),
-                          np.concatenate([m[2] for m in mine]), d_idx, d_w))
+            number[(a, b)] = len(parts)
+            parts.append((left, (np.concatenate([m[1] for m in mine]), np.concatenate([m[2] for m in mine])),
+                          (d_idx, d_w)))
         if not parts:
             return None
-        out = []
-        for j in range(6):
-            width = max(p[j].shape[-1] for p in parts)
-            out.append(np.concatenate([p[j] if p[j].ndim == 1 else np.pad(p[j], ((0, 0), (0, width - p[j].shape[1])))
-                                       for p in parts]))
-        number = {key: n for n, key in enumerate(a_b for a_b in ((a, b) for a, b, _ in self.blocks)
-                                                 if self._loo_points(*a_b) is not None)}
+        sub = np.concatenate([np.full(left.size, n) for n, (left, _, _) in enumerate(parts)])
         own_segments = (np.array([k for k, _ in segments], dtype=np.intp),
                         np.array([number[key] for _, key in segments], dtype=np.intp))
-        return out[0], out[1], (out[2], out[3]), (out[4], out[5]), len(parts), own_segments
+        return (sub, np.concatenate([left for left, _, _ in parts]), front.padded_rows([rows for _, rows, _ in parts]),
+                front.padded_rows([rows for _, _, rows in parts]), len(parts), own_segments)
 
     def _direction_choice(self, samples_t, choices):
         """(switch to the direction metric?, the choices to pass on, :meth:`_segment_errors` where

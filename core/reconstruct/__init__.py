@@ -16,6 +16,7 @@ from ..brdf import TabulatedBRDF
 from ..errors import BRDFSlicesError
 from ..measurement import SliceMeasurement
 from . import auto, halfvector, hybrid, linear, stencil
+from .reciprocal import FoldedOperator, fold_twins
 from .anisotropy import anisotropy
 from .geometry import subspace_geometries
 from .operator import Operator
@@ -54,8 +55,10 @@ def method_parameters(method, params=None):
 
 
 def _build(measurement, method, values, keep):
-    if method == "halfvector":
-        return halfvector.build(measurement, values, keep)
+    if method == "halfvector":   # its rows read every sample in both orders: a twin slice is no news
+        folded, pairs = fold_twins(measurement)
+        op = halfvector.build(folded, values, keep)
+        return op if pairs is None else FoldedOperator(op, pairs, measurement.n_samples)
     geoms = subspace_geometries(measurement)
     n = measurement.n_samples
     grid = measurement.grid

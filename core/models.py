@@ -11,7 +11,8 @@ All models are reciprocal, f(wi, wv) = f(wv, wi), and energy bounded: the direct
 albedo ∫ f(wi, wv) cos θv dωv is at most 1 for every wi (checked by
 :func:`directional_albedo` in the tests).  :class:`Principled` is not bounded by construction
 (Burley's diffuse gains energy at grazing light): its constructor estimates the albedo, as does
-:class:`MicrocylinderCloth`'s and :class:`MicroflakeVolume`'s.
+:class:`MicrocylinderCloth`'s, :class:`MicroflakeVolume`'s, :class:`DiffractionGrating`'s and
+:class:`LaminatedCloth`'s.
 
 :func:`tabulate` evaluates a model on a :class:`~.brdf.Grid`; :func:`demo_materials` is the
 varied, deterministic set used for evaluation and tuning; :func:`demo_fabric` the default
@@ -66,6 +67,12 @@ References
 - L. Belcour and P. Barla, "A practical extension to microfacet theory for the modeling of varying
   iridescence", ACM TOG 36(4), 2017 (a thin film's Airy reflectance in place of the microfacet
   Fresnel; M. Born and E. Wolf, "Principles of Optics", for the film): :class:`ThinFilmGGX`.
+- J. Stam, "Diffraction shaders", SIGGRAPH 1999 (orders of a periodic relief in direction cosines, widened
+  by finite coherence), with the sinusoidal phase grating's efficiencies J_m² of J. W. Goodman,
+  "Introduction to Fourier Optics", §4.4: :class:`DiffractionGrating`.
+- A. Weidlich and A. Wilkie, "Arbitrarily layered micro-facet surfaces", GRAPHITE 2007 (a layer seen
+  through a refracting coat: Snell, Fresnel in and out, absorption, the coat's own reflection):
+  :class:`LaminatedCloth`.
 """
 
 import math
@@ -78,7 +85,7 @@ from .errors import BRDFSlicesError
 
 __all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "LayeredPaint", "WovenCloth", "Velvet",
            "GGX", "KajiyaKay", "Lafortune", "Principled", "Sheen", "MicrocylinderCloth", "PoulinFournier",
-           "MicroflakeVolume", "ThinFilmGGX", "tabulate", "directional_albedo", "demo_materials", "demo_fabric",
+           "MicroflakeVolume", "ThinFilmGGX", "DiffractionGrating", "LaminatedCloth", "tabulate", "directional_albedo", "demo_materials", "demo_fabric",
            "model_parameters", "generality_families"]
 
 CHANNELS = ("R", "G", "B")
@@ -1461,6 +1468,236 @@ class ThinFilmGGX:
                         ((0.0, g, 0.0), lobe * green), ((0.0, 0.0, b), lobe * blue))
 
 
+_BAND_EDGES = (400.0, 500.0, 600.0, 700.0)  # nm: the edges of _BANDS (B, G, R)
+_BAND_CENTRES = tuple(0.5 * (lo + hi) for lo, hi in _BANDS)  # nm, R, G, B
+_MAX_RELIEF = 250.0  # nm: DiffractionGrating's deepest sinusoid (the scalar theory's thin-grating regime)
+_PERIODS = (400.0, 4000.0)  # nm: DiffractionGrating's periods (at most ~40 orders reach the hemisphere)
+_BESSEL_NODES = 64  # trapezoid nodes over a period of J_m(x) = (1/2π) ∫ cos(mτ − x sin τ) dτ
+_BESSEL_TABLES = {}
+
+
+def _erfc(x):
+    """erfc(x), fractional error below 1.2e-7 everywhere (the Chebyshev fit ``erfcc`` of W. H. Press et al.,
+    "Numerical Recipes", 2nd ed., §6.2; numpy has no erf)."""
+    z = np.abs(x)
+    t = 1.0 / (1.0 + 0.5 * z)
+    poly = -z * z - 1.26551223 + t * (1.00002368 + t * (0.37409196 + t * (0.09678418 + t * (
+        -0.18628806 + t * (0.27886807 + t * (-1.13520398 + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277))))))))
+    r = t * np.exp(poly)
+    return np.where(x >= 0, r, 2.0 - r)
+
+
+def _band_gauss(p, lo, hi, sigma):
+    """The mean over x ∈ [lo, hi] of the unit-area Gaussian g_σ(p − x): (Q((p − hi)/σ) − Q((p − lo)/σ)) /
+    (hi − lo) with the upper tail Q(u) = erfc(u/√2)/2 (accurate in both tails), at least 0."""
+    scale = 1.0 / (sigma * math.sqrt(2.0))
+    return np.maximum(_erfc((p - hi) * scale) - _erfc((p - lo) * scale), 0.0) / (2.0 * (hi - lo))
+
+
+def _bessel_squared_table(orders, x_max):
+    """(nodes, J²) with J²[m] = J_m(x)² for m = 0..``orders`` at 4097 equal steps of x over [0, x_max], by the
+    trapezoid rule over a period of Bessel's integral (exact to rounding for x ≤ 12); cached."""
+    key = (orders, x_max)
+    if key not in _BESSEL_TABLES:
+        if len(_BESSEL_TABLES) >= _FILM_TABLES_KEPT:
+            _BESSEL_TABLES.pop(next(iter(_BESSEL_TABLES)))
+        nodes = np.linspace(0.0, x_max, _FILM_TABLE_SIZE)
+        tau = np.arange(_BESSEL_NODES) * (2 * math.pi / _BESSEL_NODES)
+        m = np.arange(orders + 1)[:, None, None]
+        j = np.mean(np.cos(m * tau - nodes[:, None] * np.sin(tau)), axis=-1)
+        _BESSEL_TABLES[key] = nodes, j * j
+    return _BESSEL_TABLES[key]
+
+
+def _fresnel_conductor(c, n, k):
+    """Unpolarised Fresnel reflectance from air onto the complex index n + ik at cos θ = ``c`` (s and p)."""
+    c = np.clip(c, 0.0, 1.0)
+    eta = complex(n, k)
+    nc = np.sqrt(eta * eta - 1 + c * c + 0j)
+    rs, rp = (c - nc) / (c + nc), (eta * eta * c - nc) / (eta * eta * c + nc)
+    return 0.5 * (np.abs(rs) ** 2 + np.abs(rp) ** 2)
+
+
+@dataclass(frozen=True)
+class DiffractionGrating:
+    """A holographic foil or an optical disc: a metallised sinusoidal relief of period d = ``period`` (nm)
+    across the grooves (the grooves run at ``rotation``), after J. Stam, "Diffraction shaders", SIGGRAPH 1999
+    (scalar Kirchhoff theory in direction cosines), with the sinusoidal phase grating's order efficiencies
+    of J. W. Goodman, "Introduction to Fourier Optics", §4.4 (Jacobi–Anger), over a GGX lacquer and a
+    diffuse base.
+
+    With s = ωi + ωv, p = s·g across the grooves (g ⟂ the grooves), q = s·u along them, the grating sends
+    order m where p = m λ/d, q = 0 (the grating equation; m = 0 is the mirror direction), with the power
+    J_m(ψ)², ψ = 2π a (cos θi + cos θv)/λ the phase depth of a relief of amplitude a = ``depth`` (nm),
+    Σ_m J_m² = 1.  Finite coherence (Stam §4) widens each order to a Gaussian g_σ of width σ = ``width``
+    in direction cosines.  Per channel (band [λ0, λ1] of :data:`_BANDS`) the orders are averaged over the
+    band analytically and the efficiency is taken at the band's centre λc:
+
+        Gc = Σ_m J_m(ψc)² ⟨g_σ(p − m λ/d)⟩_λ g_σ(q),   ⟨·⟩ = (Q((p − m λ1/d)/σ) − Q((p − m λ0/d)/σ)) d/(m Δλ)
+        f = ρd/π + GGX(ρs, F0, αx, αy) + ρg F(h·ωi) Gc
+
+    F is the base metal's Fresnel reflectance (``base_ior`` + i ``base_k``).  f = Gc (no 1/cos θv) is the
+    direction-cosine form whose limit σ → 0, a = 0 is the mirror δ²(ωi,t + ωv,t); Stam's geometric factor
+    G/w² is 1 at the specular direction and left out (it diverges at grazing angles).  Orders up to
+    (2 + 6σ) d / 400 nm are summed (the rest cannot reach the hemisphere).  Reciprocal (p, q, ψ and h·ωi are
+    symmetric in ωi, ωv).  Each widened order integrates to at most 1 over the ωv,t of the hemisphere
+    (∫ f cos θv dωv = ∫ f d²ωv,t) and Σ J_m² ≤ 1 over the kept orders, so the lobe's albedo is about ρg F at
+    most; ψ varies across the orders, so the constructor also estimates the albedo
+    (:func:`_estimated_max_albedo`); each channel needs ρd + ρs + ρg ≤ 1.
+    """
+
+    rho_d: tuple = (0.02, 0.02, 0.02)
+    rho_s: tuple = (0.05, 0.05, 0.05)
+    f0: tuple = (0.04, 0.04, 0.04)
+    alpha_x: float = 0.05
+    alpha_y: float = 0.05
+    rho_grating: tuple = (0.9, 0.9, 0.9)
+    base_ior: tuple = (1.47, 0.96, 0.62)   # aluminium at 650, 550, 450 nm (Rakić 1995, rounded)
+    base_k: tuple = (7.79, 6.69, 5.45)
+    period: float = 1000.0
+    depth: float = 80.0
+    width: float = 0.05
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        label = "DiffractionGrating"
+        _fields(self, rgb=("rho_d", "rho_s", "f0", "rho_grating", "base_k"),
+                positive=("alpha_x", "alpha_y", "period", "width"), finite=("depth", "rotation"))
+        _set(self, "base_ior", _rgb(self.base_ior, f"{label} base_ior"))
+        if min(self.base_ior) <= 0 or min(self.base_k) <= 0:
+            raise BRDFSlicesError(f"{label} base_ior and base_k must be positive (a metal), got {self.base_ior!r} "
+                                  f"and {self.base_k!r}")
+        if max(self.f0) > 1:
+            raise BRDFSlicesError(f"{label} f0 must lie within [0, 1], got {self.f0!r}")
+        if not _PERIODS[0] <= self.period <= _PERIODS[1]:
+            raise BRDFSlicesError(f"{label} period must lie within [{_PERIODS[0]:g}, {_PERIODS[1]:g}] nm, "
+                                  f"got {self.period!r}")
+        if not 0.0 <= self.depth <= _MAX_RELIEF:
+            raise BRDFSlicesError(f"{label} depth must lie within [0, {_MAX_RELIEF:g}] nm (the sinusoid's amplitude), "
+                                  f"got {self.depth!r}")
+        _check_energy(label, self.rho_d, self.rho_s, self.rho_grating)
+        _check_estimated_albedo(self, label, "rho_grating, rho_s or rho_d")
+
+    def orders(self):
+        """The highest diffraction order that can reach the hemisphere, (2 + 6σ) d / 400 nm rounded down."""
+        return int((2.0 + 6.0 * self.width) * self.period / _BAND_EDGES[0])
+
+    def efficiencies(self, psi):
+        """[J_m(ψ)² for m = 0..:meth:`orders`] at phase depths ``psi`` (from a table, linear in ψ)."""
+        nodes, table = _bessel_squared_table(self.orders(), max(4 * math.pi * self.depth / _BAND_CENTRES[2], 1.0))
+        return [np.interp(psi, nodes, row) for row in table]
+
+    def spectral_lobes(self, p):
+        """[(R, G, B) of ⟨g_σ(p − m λ/d)⟩_λ + ⟨g_σ(p + m λ/d)⟩_λ for m = 0..:meth:`orders`] (orders ±m together;
+        m = 0 once): the band-averaged orders, to be weighted by J_m(ψc)²."""
+        sigma, d = self.width, self.period
+        zero = np.exp(-0.5 * (p / sigma) ** 2) / (sigma * math.sqrt(2 * math.pi))
+        out = [(zero, zero, zero)]
+        for m in range(1, self.orders() + 1):
+            edges = [m * e / d for e in _BAND_EDGES]
+            bands = [_band_gauss(p, edges[k], edges[k + 1], sigma) + _band_gauss(-p, edges[k], edges[k + 1], sigma)
+                     for k in (2, 1, 0)]  # R, G, B
+            out.append(tuple(bands))
+        return out
+
+    def evaluate(self, wi, wv):
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        q, p = _rotate(ix + vx, iy + vy, self.rotation)
+        sigma = self.width
+        along = np.exp(-0.5 * (q / sigma) ** 2) / (sigma * math.sqrt(2 * math.pi))
+        cos_d = 0.5 * np.sqrt((ix + vx) ** 2 + (iy + vy) ** 2 + (iz + vz) ** 2)  # h·ωi
+        height = np.clip(iz, 0, None) + np.clip(vz, 0, None)
+        lobes = self.spectral_lobes(p)
+        terms = []
+        for c, (centre, n, k, rho) in enumerate(zip(_BAND_CENTRES, self.base_ior, self.base_k, self.rho_grating)):
+            eff = self.efficiencies(2 * math.pi * self.depth / centre * height)
+            total = sum(e * lobe[c] for e, lobe in zip(eff, lobes))
+            colour = [0.0, 0.0, 0.0]
+            colour[c] = rho
+            terms.append((tuple(colour), total * along * _fresnel_conductor(cos_d, n, k)))
+        specular = GGX(rho_d=self.rho_d, rho_s=self.rho_s, f0=self.f0, alpha_x=self.alpha_x, alpha_y=self.alpha_y,
+                       rotation=self.rotation)
+        return specular.evaluate(wi, wv) + _combine(above, (0.0, 0.0, 0.0), *terms)
+
+
+@dataclass(frozen=True)
+class LaminatedCloth:
+    """A coated or laminated fabric (PU- or PVC-coated textiles, oilcloth, waxed cotton): a
+    :class:`MicrocylinderCloth` (the ``cloth`` fields, ``thread_ior`` its ``ior``) under a smooth dielectric
+    coat of index η = ``coat_ior``, after A. Weidlich and A. Wilkie, "Arbitrarily layered micro-facet
+    surfaces", GRAPHITE 2007: directions refracted into the coat by Snell (ω' = (ωt/η, √(1 − |ωt|²/η²))),
+    Fresnel transmission in and out, absorption along the two paths in the coat (optical depth τ =
+    ``coat_absorption`` along the normal, RGB) and the coat's own reflection, an isotropic GGX of
+    roughness α = ``coat_roughness`` with the dielectric Fresnel:
+
+        f = F(η, h·ωi) D G2 / (4 cos θi cos θv)
+            + (1 − F(η, cos θi)) (1 − F(η, cos θv)) e^{−τ (1/cos θi' + 1/cos θv')} fcloth(ωi', ωv') / η²
+
+    1/η² is the radiance's solid-angle compression (a cone dω outside is dω/η² · cos θ/cos θ' inside): the
+    cloth's lobe lives in θ' ≤ asin(1/η) and is not a function of the half vector in air; cloth highlights
+    beyond the critical angle are trapped (light reflected back down by the coat is not followed, as in
+    Weidlich–Wilkie).  An impregnated cloth's threads sit in the coat's medium: their index relative to it,
+    ``thread_ior`` ≈ n_thread/η, is near 1 and their surface highlight fades.  Reciprocal (every factor is
+    symmetric in ωi, ωv).  The layer term is bounded by (1 − F(η, cos θi)) times the cloth's albedo (the
+    change of variables cos θv dωv = η² cos θv' dωv'); the coat's GGX with F(h·ωi) is about F(η, cos θi):
+    the constructor estimates the sum (:func:`_estimated_max_albedo`) and rejects parameters where it exceeds 1.
+    """
+
+    albedo_1: tuple = (0.6, 0.1, 0.08)
+    albedo_2: tuple = (0.6, 0.1, 0.08)
+    coverage_1: float = 0.45
+    coverage_2: float = 0.45
+    offsets_1: tuple = (-20.0, 20.0)
+    offsets_2: tuple = (-20.0, 20.0)
+    thread_ior: float = 1.53
+    isotropic: float = 0.3
+    width_surface: float = 8.0
+    width_volume: float = 16.0
+    coat_ior: float = 1.5
+    coat_roughness: float = 0.08
+    coat_absorption: tuple = (0.0, 0.0, 0.0)
+    rotation: float = 0.0
+
+    _CLOTH = ("albedo_1", "albedo_2", "coverage_1", "coverage_2", "offsets_1", "offsets_2", "isotropic",
+              "width_surface", "width_volume", "rotation")
+
+    def __post_init__(self):
+        label = "LaminatedCloth"
+        _fields(self, rgb=("coat_absorption",), positive=("coat_roughness",), finite=("coat_ior", "rotation"))
+        if not 1.0 <= self.coat_ior <= 3.0:
+            raise BRDFSlicesError(f"{label} coat_ior must lie within [1, 3], got {self.coat_ior!r}")
+        try:
+            cloth = self.cloth()
+        except BRDFSlicesError as error:
+            raise BRDFSlicesError(f"{label}: the cloth under the coat: {error}") from None
+        for name in self._CLOTH:
+            _set(self, name, getattr(cloth, name))
+        _set(self, "thread_ior", cloth.ior)
+        _check_estimated_albedo(self, label, "the cloth's albedo_1/albedo_2 or its coverage")
+
+    def cloth(self):
+        """The :class:`MicrocylinderCloth` under the coat."""
+        return MicrocylinderCloth(ior=self.thread_ior, **{name: getattr(self, name) for name in self._CLOTH})
+
+    def evaluate(self, wi, wv):
+        ix, iy, iz, vx, vy, vz, above = _directions(wi, wv)
+        eta = self.coat_ior
+        inside = []
+        for x, y in ((ix, iy), (vx, vy)):
+            x, y = x / eta, y / eta
+            inside.append(np.stack([x, y, np.sqrt(np.clip(1 - x * x - y * y, 0, None))], axis=-1))
+        cloth = self.cloth().evaluate(*inside)
+        cos_i, cos_v = inside[0][..., 2], inside[1][..., 2]
+        transmitted = ((1 - _fresnel_dielectric(eta, iz)) * (1 - _fresnel_dielectric(eta, vz)) / (eta * eta))
+        path = 1.0 / np.maximum(cos_i, 1e-300) + 1.0 / np.maximum(cos_v, 1e-300)
+        layer = [transmitted * np.exp(-tau * path) * cloth[..., c] for c, tau in enumerate(self.coat_absorption)]
+        lobe = GGX(rho_d=0.0, rho_s=1.0, f0=1.0, alpha_x=self.coat_roughness, alpha_y=self.coat_roughness
+                   ).evaluate(wi, wv)[..., 0]  # D G2 / (4 cos θi cos θv)
+        cos_d = 0.5 * np.sqrt((ix + vx) ** 2 + (iy + vy) ** 2 + (iz + vz) ** 2)  # h·ωi
+        return _combine(above, (0.0, 0.0, 0.0), ((1.0, 1.0, 1.0), lobe * _fresnel_dielectric(eta, cos_d)),
+                        ((1.0, 0.0, 0.0), layer[0]), ((0.0, 1.0, 0.0), layer[1]), ((0.0, 0.0, 1.0), layer[2]))
+
+
 def model_parameters(model):
     """``{"model": class name, parameter: value, ...}`` (for reports, JSON and metadata)."""
     params = {"model": type(model).__name__}
@@ -1812,5 +2049,72 @@ def _round_seven_families():
             "thinfilm_oxidised_copper_160": T(rho_d=0.0, rho_s=1.0, film_ior=2.9, film_thickness=45.0,
                                               base_ior=(0.21, 0.92, 1.10), base_k=(3.90, 2.45, 2.14),
                                               alpha_x=0.15, alpha_y=0.35, rotation=160.0),
+        },
+    }
+
+
+def _round_eight_families():
+    """The two families added in round 8 (issue 12), ``{family: {name: model}}``, by someone who ran no
+    reconstruction, self-check or benchmark on them and saw no accuracy figure for them.  NOT part of
+    :func:`generality_families`: the lead adds them there once the method and the self-check are frozen.
+    ``grating``: diffraction gratings (:class:`DiffractionGrating`: a silver holographic foil, a compact
+    disc, a gold recordable DVD, a demetallised security hologram, a gold-lacquered holographic paper);
+    ``laminated``: cloths under a dielectric coat (:class:`LaminatedCloth`: PU-coated nylon taffeta, a PVC
+    tarpaulin, oilcloth, a TPU-laminated satin, waxed cotton).  Periods are the real ones (1000 lines/mm
+    foils, the 1.6 µm CD and 0.74 µm DVD track pitches), relief depths and widths typical of embossed
+    holograms; metals at 650, 550 and 450 nm (aluminium after Rakić 1995, gold after Johnson & Christy
+    1972), coat indices of PU 1.50, PVC 1.54, linseed oil 1.48, TPU 1.50, wax 1.44, threads (nylon 1.53,
+    polyester 1.54, cotton 1.53) relative to the coat where it soaks in; rounded, nothing fitted."""
+    D, L = DiffractionGrating, LaminatedCloth
+    aluminium = dict(base_ior=(1.47, 0.96, 0.62), base_k=(7.79, 6.69, 5.45))
+    gold = dict(base_ior=(0.17, 0.40, 1.40), base_k=(3.15, 2.45, 1.88))
+    return {
+        "grating": {
+            "grating_holographic_foil_silver_0": D(rho_d=0.02, rho_s=0.05, f0=0.04, alpha_x=0.05, alpha_y=0.05,
+                                                   rho_grating=0.9, **aluminium, period=1000.0, depth=80.0,
+                                                   width=0.05, rotation=0.0),
+            "grating_compact_disc_45": D(rho_d=0.01, rho_s=0.06, f0=0.05, alpha_x=0.03, alpha_y=0.03,
+                                         rho_grating=0.88, **aluminium, period=1600.0, depth=60.0, width=0.04,
+                                         rotation=45.0),
+            "grating_recordable_dvd_gold_80": D(rho_d=0.01, rho_s=0.05, f0=0.05, alpha_x=0.04, alpha_y=0.08,
+                                                rho_grating=0.9, **gold, period=740.0, depth=70.0, width=0.06,
+                                                rotation=80.0),
+            "grating_security_hologram_120": D(rho_d=0.03, rho_s=0.08, f0=0.04, alpha_x=0.1, alpha_y=0.1,
+                                               rho_grating=0.55, **aluminium, period=800.0, depth=100.0,
+                                               width=0.07, rotation=120.0),
+            "grating_holographic_paper_gold_165": D(rho_d=(0.25, 0.20, 0.10), rho_s=0.1, f0=0.04, alpha_x=0.2,
+                                                    alpha_y=0.3, rho_grating=(0.60, 0.50, 0.25), **aluminium,
+                                                    period=1400.0, depth=120.0, width=0.1, rotation=165.0),
+        },
+        "laminated": {
+            "laminated_pu_nylon_taffeta_red_0": L(albedo_1=(0.60, 0.08, 0.06), albedo_2=(0.60, 0.08, 0.06),
+                                                  coverage_1=0.45, coverage_2=0.45, offsets_1=(-20.0, 20.0),
+                                                  offsets_2=(-20.0, 20.0), thread_ior=1.53, isotropic=0.3,
+                                                  width_surface=8.0, width_volume=16.0, coat_ior=1.50,
+                                                  coat_roughness=0.08, coat_absorption=0.0, rotation=0.0),
+            "laminated_pvc_tarpaulin_blue_40": L(albedo_1=(0.05, 0.20, 0.60), albedo_2=(0.05, 0.20, 0.60),
+                                                 coverage_1=0.5, coverage_2=0.4, offsets_1=(-15.0, 15.0),
+                                                 offsets_2=(-15.0, 15.0), thread_ior=1.0, isotropic=0.3,
+                                                 width_surface=10.0, width_volume=20.0, coat_ior=1.54,
+                                                 coat_roughness=0.2, coat_absorption=(0.15, 0.10, 0.02),
+                                                 rotation=40.0),
+            "laminated_oilcloth_cotton_yellow_85": L(albedo_1=(0.85, 0.80, 0.60), albedo_2=(0.80, 0.75, 0.55),
+                                                     coverage_1=0.6, coverage_2=0.4,
+                                                     offsets_1=(-30.0, -10.0, 10.0, 30.0), offsets_2=(-20.0, 20.0),
+                                                     thread_ior=1.03, isotropic=0.5, width_surface=10.0,
+                                                     width_volume=20.0, coat_ior=1.48, coat_roughness=0.12,
+                                                     coat_absorption=(0.02, 0.08, 0.35), rotation=85.0),
+            "laminated_tpu_satin_black_125": L(albedo_1=(0.03, 0.03, 0.035), albedo_2=(0.03, 0.03, 0.035),
+                                               coverage_1=0.9, coverage_2=0.1,
+                                               offsets_1=(-20.0, -10.0, 0.0, 10.0, 20.0), offsets_2=(0.0,),
+                                               thread_ior=1.54, isotropic=0.1, width_surface=2.5, width_volume=5.0,
+                                               coat_ior=1.50, coat_roughness=0.05, coat_absorption=0.0,
+                                               rotation=125.0),
+            "laminated_waxed_cotton_olive_165": L(albedo_1=(0.25, 0.32, 0.12), albedo_2=(0.25, 0.32, 0.12),
+                                                  coverage_1=0.5, coverage_2=0.5, offsets_1=(-25.0, 25.0),
+                                                  offsets_2=(-25.0, 25.0), thread_ior=1.06, isotropic=0.4,
+                                                  width_surface=14.0, width_volume=28.0, coat_ior=1.44,
+                                                  coat_roughness=0.3, coat_absorption=(0.05, 0.03, 0.08),
+                                                  rotation=165.0),
         },
     }

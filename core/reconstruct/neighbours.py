@@ -241,7 +241,7 @@ def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p):
     normal), so on a uniform slice whose sample step divides ρ (any ρ for the sample at
     θi = θv = 0) the nearest sample moves by ρ/step and its D², order and offset stay.  Scored once per configuration (per φi − φv on a
     grid: the first point of each); the direct scores where the steps do not divide.  Returns
-    D² (P, R) and a function (points, columns) -> (sample, swapped, offset, position) for the
+    D² (P, R) (a view of an (R, P) array: :func:`_nearest_chunk` reads it by slice) and a function (points, columns) -> (sample, swapped, offset, position) for the
     entries asked for."""
     copies = _turned_copies(wi_p, wv_p)
     n = s.r_count[rows]
@@ -263,9 +263,9 @@ def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p):
                 moved = (np.take(pos, q) + shift) % n_c
                 return (np.take(s.r_pad, np.take(rows, cols) * s.r_pad.shape[1] + moved), np.take(better, q),
                         np.take(offset, q), moved)
-            return d2[group], at
+            return np.take(np.ascontiguousarray(d2.T), group, axis=1).T, at
     d2, idx, better, offset, pos = _rigid_scores(p, s, rows, sig)
-    return d2, lambda pts, cols: (idx[pts, cols], better[pts, cols], offset[pts, cols], pos[pts, cols])
+    return np.ascontiguousarray(d2.T).T, lambda pts, cols: (idx[pts, cols], better[pts, cols], offset[pts, cols], pos[pts, cols])
 
 
 class _GeneralScores:
@@ -294,7 +294,7 @@ class _GeneralScores:
         self.right = np.concatenate(right).astype(np.float32).reshape(2 * self.n_g, self.n_l, -1)
 
     def minima(self, lo, hi):
-        """(D² (n, G), swapped (n, G)) of the points lo..hi: the least D² of each slice, its order."""
+        """(D² (G, n), swapped (G, n)) of the points lo..hi: the least D² of each slice, its order."""
         low = np.empty((2 * self.n_g, hi - lo), dtype=np.float32)
         for k in range(lo, hi, BLOCK):
             part = self.left[:, k:min(hi, k + BLOCK)]
@@ -305,7 +305,7 @@ class _GeneralScores:
         # float32 cannot split a sample from its mirrored twin: where the direct order is
         # (numerically) exact, it stays
         swapped = (low[1] < low[0]) & (low[0] > TWIN)
-        return np.where(swapped, low[1], low[0]).T, swapped.T
+        return np.where(swapped, low[1], low[0]), swapped
 
     def scores(self, points, cols, swapped):
         """Scores (n, L) (float64 of the float32 products :meth:`minima` takes the least of) of
@@ -472,30 +472,65 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
 
 
 CHUNK = 4096  # points whose slices are chosen together
+RANK_BITS = 6  # slices per point below 2 ** RANK_BITS: the integer keys of :func:`_k_nearest`
+KEY_LIMIT = 1e6  # D² below this: its key rint(D² · 10⁹) sorts as np.round(D², 9) (distinct floats)
+
+
+def _k_nearest(d2, labels, k):
+    """(n, k) rows of the k least D² of each column of ``d2`` (S, n) (S slices, n points) in
+    order, ties (symmetric configurations) to the lower slice label, D² compared rounded to 9
+    decimals whatever the rounding before, so every numpy gives the same rows.
+
+    As integer keys rint(D² · 10⁹) · 2^RANK_BITS + the slice's rank by label (np.round(x, 9) is
+    rint(x · 10⁹) / 10⁹: the same order, the same ties), each of the k minima one elementwise
+    minimum over the S rows (a row-wise argmin of a few dozen values costs numpy a call a row)."""
+    by_label = np.argsort(labels, kind="stable")
+    width, n = d2.shape
+    most = d2.max(initial=-np.inf)   # (NaN: the plain way; inf: excluded slices, look further)
+    excluded = most == np.inf
+    if excluded:
+        most = np.max(d2, initial=-np.inf, where=d2 < np.inf)
+    if width > 1 << RANK_BITS or not most < KEY_LIMIT:
+        rounded = np.round(np.take(d2, by_label, axis=0).T, 9)   # (the plain way: a stable sort's first k)
+        chosen = np.empty((n, k), dtype=np.intp)
+        rows = np.arange(n)
+        for slot in range(k):
+            best = rounded.argmin(axis=1)
+            chosen[:, slot] = best
+            rounded[rows, best] = np.inf
+        return np.take(by_label, chosen)
+    big = 2 * KEY_LIMIT * 1e9   # excluded slices (D² = inf): after every other
+    keys = d2 * 1e9
+    if excluded:
+        np.minimum(keys, big, out=keys)
+    keys = np.rint(keys, out=keys).astype(np.int64)
+    keys <<= RANK_BITS
+    rank = np.empty(width, dtype=np.int64)
+    rank[by_label] = np.arange(width)
+    keys += rank[:, None]
+    chosen = np.empty((k, n), dtype=np.intp)
+    cols = np.arange(n)
+    for slot in range(k):   # a chosen slice then counts as excluded (as the plain way's inf)
+        least = keys.min(axis=0) & ((1 << RANK_BITS) - 1)
+        row = np.take(by_label, least)
+        chosen[slot] = row
+        keys.ravel()[row * n + cols] = (int(big) << RANK_BITS) + least
+    return np.ascontiguousarray(chosen.T)
 
 
 def _nearest_chunk(search, lo, hi, exclude_points):
     """:func:`nearest` for the points lo..hi of its call."""
     p, s, sig, rigid_rows, general_rows, rigid, general, labels, neighbours, along = search
     n_p = hi - lo
-    d2 = np.empty((n_p, rigid_rows.size + general_rows.size))
+    d2 = np.empty((rigid_rows.size + general_rows.size, n_p))   # (slice, point)
     if rigid is not None:
-        d2[:, :rigid_rows.size] = rigid[0][lo:hi]
+        d2[:rigid_rows.size] = rigid[0].T[:, lo:hi]
     if general is not None:
-        d2[:, rigid_rows.size:], general_swapped = general.minima(lo, hi)
+        d2[rigid_rows.size:], general_swapped = general.minima(lo, hi)
     if exclude_points is not None:
-        d2[exclude_points[:, None] == labels[None, :]] = np.inf
+        d2[labels[:, None] == exclude_points[None, :]] = np.inf
     k = int(min(max(neighbours, 1), d2.shape[1]))
-    # the k nearest slices; ties (symmetric configurations) go to the lower slice number,
-    # whatever the rounding, so every numpy gives the same rows
-    by_label = np.argsort(labels, kind="stable")
-    rounded = np.round(d2[:, by_label], 9)
-    chosen = np.empty((n_p, k), dtype=np.intp)
-    rows = np.arange(n_p)
-    for slot in range(k):  # the first minimum each time: a stable sort's first k
-        best = rounded.argmin(axis=1)
-        chosen[:, slot] = by_label[best]
-        rounded[rows, best] = np.inf
+    chosen = _k_nearest(d2, labels, k)
     general_chosen = chosen >= rigid_rows.size
     # the chosen samples, their order and, along the slice, the second sample on the side of the
     # continuous minimum and its share
@@ -506,7 +541,7 @@ def _nearest_chunk(search, lo, hi, exclude_points):
         flat = np.flatnonzero(general_chosen)
         pts = flat // k
         cols = np.take(chosen, flat) - rigid_rows.size
-        swapped = np.take(general_swapped.T, cols * n_p + pts)   # (minima's (G, points) array)
+        swapped = np.take(general_swapped, cols * n_p + pts)   # (minima's (G, points) array)
         order.ravel()[flat] = swapped
         scores = general.scores(lo + pts, cols, swapped)
         for a, x in zip((near, other, share), _general_samples(s, general_rows, scores, cols)):

@@ -2,8 +2,10 @@
 
 Run: ``nice .venv/bin/python benchmarks/tune_selfcheck.py --write --geometries`` rewrites everything
 the calibration feeds: the ``CALIBRATION``, ``CALIBRATION_OTHER`` (and
-``CALIBRATION_UNRULED``, ``RULED_PENALTY``, ``AXIAL_AGREEMENT``: the fitted sets' least axial agreement), ``docs/selfcheck-calibration.txt`` (this script's whole output) and the generated tables of
-docs/accuracy.md's "Self-check" section (between its ``<!-- selfcheck:NAME -->`` markers).
+``CALIBRATION_UNRULED``, ``RULED_PENALTY``, ``AXIAL_AGREEMENT``: the fitted sets' least axial agreement,
+``EXTRAPOLATION_AGREEMENT``: their least extrapolation agreement), ``docs/selfcheck-calibration.txt``
+(this script's whole output) and the generated tables of docs/accuracy.md's "Self-check" section
+(between its ``<!-- selfcheck:NAME -->`` markers; ``--no-accuracy`` leaves that file alone).
 ``--methods halfvector --sets tuning,demo`` is the quick mode for trying changes (nothing is
 written unless ``--write``; a partial run writes only the constants it fitted, never the docs).
 
@@ -22,8 +24,8 @@ and demo sets (``on-grid``: α = β = 90° and α = 135°, β = 45°; ``off-grid
 ``partial``: the device mode's six elevation pairs, :data:`tuning.DEVICE_PAIRS`) and reports every set there.  ``--time`` only times the default method's self-check of the demo
 fabric (UTIA plan): the first measurement of the geometry, with every cache empty, and a second
 measurement of the same geometry (another material), its reconstruction passed in as the panel does;
-as committed, without the axial agreement (round five's cost) and without the ruled bootstrap either
-(round four's cost), twice each in turn.
+as committed, without the extrapolation agreement (round six's cost), without the axial agreement too
+(round five's) and without the ruled bootstrap either (round four's), twice each in turn.
 ``--front`` only compares, for the default method on the UTIA plan, ways to bootstrap it with its
 front rule (issue 12, third round; docs/accuracy.md); it writes nothing.
 ``--round4`` only prints the fourth round's study (issue 12; docs/accuracy.md): for the default method
@@ -36,6 +38,12 @@ evidence, per-class offsets, the bootstrap with the rule) and the designs compar
 ``--round6`` only prints the sixth round's study (issue 12): for the default method on the UTIA plan, the
 axial agreement with ``linear`` per material for bands of 1–4 azimuth steps, then the designs that widen
 the ± by its shortfall below the fitted sets' least, against round five's.
+``--round7`` only prints the seventh round's study (issue 12): for the default method on the UTIA plan, per
+material the figures of the lines above every swept half-vector elevation (the rule's change, ``linear``'s
+difference, the held-out slices' error, the level, against the bootstrap's error there; and from the truth
+the hidden error there and the rule's gain), their correlations with round six's prediction error, then the
+designs: the ± widened by each figure's excess beyond the fitted sets' extreme, the prediction moved by a
+fitted slope or a fitted hidden factor, against round six's.  Pass the families with ``--sets``.
 ``--alternatives`` only compares, for the default method on the UTIA plan, the stand-ins and
 corrections tried for sampling-limited lobes in issue 12 (docs/accuracy.md); it writes nothing.
 """
@@ -67,9 +75,10 @@ ACCURACY = os.path.join(ROOT, "docs", "accuracy.md")
 # four (docs/accuracy.md).  None is fitted on.
 # principled and sheen, added unseen in round five, were looked at in round five (the rule's gain);
 # microcylinder and grooves, added unseen in round six, were looked at in round six (--round6, the axial
-# agreement); microflake and thinfilm joined after round six's design was frozen.
+# agreement); microflake and thinfilm joined after round six's design was frozen and were looked at in
+# round seven (--round7, the extrapolation agreement); families added later are reported as unseen.
 EXAMINED = ("fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune", "principled", "sheen",
-            "microcylinder", "grooves")
+            "microcylinder", "grooves", "microflake", "thinfilm")
 GEOMETRIES = {"α = β = 90°": ("on-grid", {"alpha": 90.0, "beta": 90.0}),
               "α = 135°, β = 45°": ("on-grid", {"alpha": 135.0, "beta": 45.0}),
               "off-grid (37 samples from 3.3°, α = 150°, β = 200°)": (
@@ -86,7 +95,7 @@ def tag(which):
 def figures(items, methods, **simulate_options):
     """{method: [(name, true dB, bootstrap dB without the rule, disagreement dB, sharpening dB or None,
     rule change dB or None, true dB without the rule or None, parts or None, axial agreement dB or
-    None)]}, parts = (the pooled
+    None, extrapolation agreement dB or None)]}, parts = (the pooled
     errors without the rule, with it (:func:`selfcheck.bootstrap_parts`), values, peak) where the
     self-check combines them; :func:`with_rooms` turns them into fitted rows."""
     out = {m: [] for m in methods}
@@ -109,7 +118,7 @@ def figures(items, methods, **simulate_options):
                     assert abs(now - check["bootstrap_psnr_db"]) < 0.011, (name, now, check["bootstrap_psnr_db"])
             out[method].append((name, metrics.psnr(ref.values, rec.values), boot, check["disagreement_db"],
                                 check["sharpening_db"], check["rule_change_db"], unruled, parts,
-                                check["axial_agreement_db"]))
+                                check["axial_agreement_db"], check["extrapolation_agreement_db"]))
     return out
 
 
@@ -139,30 +148,32 @@ def fit_unruled(rows):
     return round(float(np.mean([u - b for u, b in pairs])), 1) if pairs else None
 
 
-def fit_agreement(rows):
-    """The least axial agreement of ``rows`` (the fitted sets; :func:`selfcheck.axial_agreement`),
-    0.1 dB down, or None where no row has one."""
-    values = [r[8] for r in rows if r[8] is not None]
+def fit_agreement(rows, column=8):
+    """The least axial agreement of ``rows`` (the fitted sets; :func:`selfcheck.axial_agreement`; with
+    ``column`` 9 the extrapolation agreement), 0.1 dB down, or None where no row has one."""
+    values = [r[column] for r in rows if r[column] is not None]
     return math.floor(10 * min(values) + 1e-9) / 10 if values else None
 
 
-def with_rooms(rows, unruled, penalty=None, agreement=None):
+def with_rooms(rows, unruled, penalty=None, agreement=None, extrapolation=None):
     """Rows (name, true, bootstrap, disagreement, sharpening, rule room dB, bootstrap without the rule,
-    agreement shortfall dB) with the bootstrap combined at ``penalty``, the rule's room of
-    :func:`selfcheck.rule_room` at the fitted offset ``unruled`` against the one without the rule (0
-    where there is no rule) and the axial agreement's shortfall below ``agreement`` (capped, 0 without one)."""
-    short = lambda a: 0.0 if a is None or agreement is None else min(max(agreement - a, 0.0), selfcheck_module.AGREEMENT_CAP)
+    agreement shortfall dB, extrapolation agreement shortfall dB) with the bootstrap combined at
+    ``penalty``, the rule's room of :func:`selfcheck.rule_room` at the fitted offset ``unruled`` against
+    the one without the rule (0 where there is no rule) and the axial agreement's shortfall below
+    ``agreement``, the extrapolation agreement's below ``extrapolation`` (capped, 0 without one)."""
+    short = lambda a, least: 0.0 if a is None or least is None else min(max(least - a, 0.0), selfcheck_module.AGREEMENT_CAP)
     return [(name, t, b if parts is None or penalty is None else _db(parts, penalty), d, sharp,
-             0.0 if change is None else selfcheck_module.rule_room(b, change, unruled), b, short(a))
-            for name, t, b, d, sharp, change, _, parts, a in rows]
+             0.0 if change is None else selfcheck_module.rule_room(b, change, unruled), b, short(a, agreement),
+             short(x, extrapolation))
+            for name, t, b, d, sharp, change, _, parts, a, x in rows]
 
 
 def widening(row):
     """What the self-check adds to the ± of one row: WIDENING × (|disagreement| + rule room + the
-    lift of the ruled bootstrap, row[2] − row[6], + the axial agreement's shortfall, row[7]; 0 for
-    rows without them)."""
+    lift of the ruled bootstrap, row[2] − row[6], + the agreements' shortfalls, row[7:]; 0 for rows
+    without them)."""
     return selfcheck_module.WIDENING * (abs(row[3]) + row[5] + (row[2] - row[6] if len(row) > 6 else 0.0)
-                                        + (row[7] if len(row) > 7 else 0.0))
+                                        + sum(row[7:]))
 
 
 def fit(rows):
@@ -193,6 +204,8 @@ def main():
     parser.add_argument("--write", action="store_true",
                         help="rewrite the constants in selfcheck.py, docs/selfcheck-calibration.txt and docs/accuracy.md")
     parser.add_argument("--geometries", action="store_true")
+    parser.add_argument("--no-accuracy", action="store_true",
+                        help="with --write: leave docs/accuracy.md as it is (its tables are in the calibration text)")
     parser.add_argument("--time", action="store_true", help="only time the self-check (module docstring)")
     parser.add_argument("--front", action="store_true",
                         help="only compare ways to bootstrap the front rule (writes nothing)")
@@ -202,6 +215,8 @@ def main():
                         help="only the fifth round's study: the front rule's gain per material (writes nothing)")
     parser.add_argument("--round6", action="store_true",
                         help="only the sixth round's study: the axial agreement with linear (writes nothing)")
+    parser.add_argument("--round7", action="store_true",
+                        help="only the seventh round's study: figures above the swept elevations (writes nothing)")
     parser.add_argument("--alternatives", action="store_true",
                         help="only compare the stand-ins and corrections tried in issue 12 (writes nothing)")
     args = parser.parse_args()
@@ -215,6 +230,8 @@ def main():
         return round_five([w for w in args.sets.split(",") if w])
     if args.round6:
         return round_six([w for w in args.sets.split(",") if w])
+    if args.round7:
+        return round_seven([w for w in args.sets.split(",") if w])
     if args.alternatives:
         return alternatives([w for w in args.sets.split(",") if w])
     methods = [m for m in args.methods.split(",") if m]
@@ -244,15 +261,22 @@ def main():
         a = fit_agreement([r for which in TUNING_SETS for r in raw[which][method]])
         if a is not None:
             agreement[method] = a
+    extrapolation = dict(selfcheck_module.EXTRAPOLATION_AGREEMENT)
+    for method in methods:
+        a = fit_agreement([r for which in TUNING_SETS for r in raw[which][method]], 9)
+        if a is not None:
+            extrapolation[method] = a
     data = {which: {method: with_rooms(raw[which][method], unruled.get(method), penalty.get(method),
-                                       agreement.get(method)) for method in methods} for which in sets}
+                                       agreement.get(method), extrapolation.get(method))
+                    for method in methods} for which in sets}
     for method in methods:
         calib[method] = fit([r for which in TUNING_SETS for r in data[which][method]])
         rule = (f"; without the rule: bootstrap {unruled[method]:+.1f} dB" if method in unruled else "")
         rule += (f"; the ruled bootstrap penalised by {penalty[method]:g} dB" if method in penalty else "")
         rule += (f"; axial agreement below {agreement[method]:g} dB widens" if method in agreement else "")
+        rule += (f"; extrapolation agreement below {extrapolation[method]:g} dB widens" if method in extrapolation else "")
         say(f"\n{method}: offset {calib[method][0]:+.1f} dB, ± {calib[method][1]:.1f} dB + "
-            f"{selfcheck_module.WIDENING:g} × (|disagreement| + rule room + ruled lift + agreement shortfall) "
+            f"{selfcheck_module.WIDENING:g} × (|disagreement| + rule room + ruled lift + agreement shortfalls) "
             f"(fitted on {' + '.join(TUNING_SETS)}{rule})")
         for which in sets:
             say(f"  {which:7s} ({tag(which):20s}): {summary(data[which][method], *calib[method])}")
@@ -268,12 +292,14 @@ def main():
     if DEFAULT_METHOD in methods:
         offset, band = calib[DEFAULT_METHOD]
         lines = ["| material | set | true | predicted | bootstrap | without the rule | disagreement | sharpening "
-                 "| rule room | axial agreement (shortfall) | error |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+                 "| rule room | axial agreement (shortfall) | extrapolation agreement (shortfall) | error |",
+                 "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for which in sets:
             for row, raw_row in zip(data[which][DEFAULT_METHOD], raw[which][DEFAULT_METHOD]):
-                name, t, b, d, sharp, room, b0, short = row
+                name, t, b, d, sharp, room, b0, short, beyond = row
                 sharp = "–" if sharp is None else f"{sharp:+.1f}"
                 agree = "–" if raw_row[8] is None else f"{raw_row[8]:.1f} ({short:.1f})"
+                agree += " | " + ("–" if raw_row[9] is None else f"{raw_row[9]:.1f} ({beyond:.1f})")
                 lines.append(f"| {name} | {which} | {t:.1f} | {b + offset:.1f} ± {band + widening(row):.1f} | {b:.1f} | "
                              f"{b0:.1f} | {d:+.1f} | {sharp} | {room:.1f} | {agree} | {t - b - offset:+.1f} |")
         tables_md["materials"] = lines
@@ -284,9 +310,11 @@ def main():
     constants = {"CALIBRATION": "CALIBRATION = {" + ", ".join(f'"{m}": ({o}, {u})' for m, (o, u) in calib.items()) + "}",
                  "CALIBRATION_UNRULED": "CALIBRATION_UNRULED = {" + ", ".join(f'"{m}": {o}' for m, o in unruled.items()) + "}",
                  "RULED_PENALTY": "RULED_PENALTY = {" + ", ".join(f'"{m}": {k:g}' for m, k in penalty.items()) + "}",
-                 "AXIAL_AGREEMENT": "AXIAL_AGREEMENT = {" + ", ".join(f'"{m}": {a:g}' for m, a in agreement.items()) + "}"}
+                 "AXIAL_AGREEMENT": "AXIAL_AGREEMENT = {" + ", ".join(f'"{m}": {a:g}' for m, a in agreement.items()) + "}",
+                 "EXTRAPOLATION_AGREEMENT": "EXTRAPOLATION_AGREEMENT = {" + ", ".join(
+                     f'"{m}": {a:g}' for m, a in extrapolation.items()) + "}"}
     say("\n" + constants["CALIBRATION"])
-    for name in ("CALIBRATION_UNRULED", "RULED_PENALTY", "AXIAL_AGREEMENT"):
+    for name in ("CALIBRATION_UNRULED", "RULED_PENALTY", "AXIAL_AGREEMENT", "EXTRAPOLATION_AGREEMENT"):
         say(constants[name])
     if args.geometries and DEFAULT_METHOD in methods:
         # other plans: per geometry class, fitted on the tuning and demo sets at its geometries
@@ -314,22 +342,26 @@ def main():
             f'"{kind}": {{"{DEFAULT_METHOD}": ({o}, {u})}}' for kind, (o, u) in fitted.items()) + "}"
         say(constants["CALIBRATION_OTHER"])
     if args.write:
-        write(constants, tables_md if full and args.geometries else None, out)
+        write(constants, tables_md if full and args.geometries else None, out, accuracy=not args.no_accuracy)
 
 
 def timing():
     """The panel's self-check timed as the module docstring says, twice per design in turn: as
-    committed, without the axial agreement (AXIAL_AGREEMENT emptied: round five's cost) and without the
+    committed, without the extrapolation agreement (EXTRAPOLATION_AGREEMENT emptied: round six's cost),
+    without the axial agreement either (AXIAL_AGREEMENT emptied: round five's cost) and without the
     ruled bootstrap either (RULED_PENALTY emptied too: round four's cost)."""
     from brdf_slices.core import models
     from brdf_slices.core.reconstruct import clear_cache
-    committed = dict(selfcheck_module.RULED_PENALTY), dict(selfcheck_module.AXIAL_AGREEMENT)
+    names = ("RULED_PENALTY", "AXIAL_AGREEMENT", "EXTRAPOLATION_AGREEMENT")
+    committed = tuple(dict(getattr(selfcheck_module, n)) for n in names)
     tables = [simulate(models.tabulate(model)) for model in (models.demo_fabric(), models.demo_materials()["metal_brushed_steel"])]
-    designs = (("as committed", committed), ("without the axial agreement", (committed[0], {})),
-               ("without it and the ruled bootstrap", ({}, {})))
+    designs = (("as committed", committed), ("without the extrapolation agreement", committed[:2] + ({},)),
+               ("without it and the axial agreement", (committed[0], {}, {})),
+               ("without them and the ruled bootstrap", ({}, {}, {})))
     try:
-        for label, (penalty, agreement) in designs * 2:
-            selfcheck_module.RULED_PENALTY, selfcheck_module.AXIAL_AGREEMENT = penalty, agreement
+        for label, design in designs * 2:
+            for n, value in zip(names, design):
+                setattr(selfcheck_module, n, value)
             clear_cache()
             ms = []
             for m in tables:
@@ -340,7 +372,18 @@ def timing():
             print(f"{DEFAULT_METHOD} self-check, UTIA plan, {label}: first measurement of the geometry {ms[0]:.0f} ms "
                   f"(the shifted geometries' operators prepared), the next {ms[1]:.0f} ms", flush=True)
     finally:
-        selfcheck_module.RULED_PENALTY, selfcheck_module.AXIAL_AGREEMENT = committed
+        for n, value in zip(names, committed):
+            setattr(selfcheck_module, n, value)
+    m = tables[0]   # the extrapolation agreement alone (its one line sum and mask), the tables at hand
+    rec, lin = reconstruct(m), reconstruct(m, "linear")
+    sse, ruled, count, _, _, _ = selfcheck_module.bootstrap_parts(m, DEFAULT_METHOD, rec, lines=True)
+    both = selfcheck_module.combined(sse, ruled, committed[0][DEFAULT_METHOD])
+    ms = []
+    for _ in range(20):
+        start = time.perf_counter()
+        selfcheck_module.extrapolation_agreement(m, rec, both, count, lin)
+        ms.append(1000 * (time.perf_counter() - start))
+    print(f"the extrapolation agreement alone (demo fabric, its tables at hand): {np.median(ms):.1f} ms (median of 20)")
 
 
 def front_variants(names):
@@ -634,6 +677,129 @@ def round_six(names, widths=(1, 2, 3, 4)):
                          f"band ±{w} steps{mark}", table(short), fitted, sets, families)
 
 
+def held_params(m):
+    """The parameters the self-check's held-out slices use on ``m`` (the direction metric's where
+    ``halfvector`` switched to it)."""
+    if not selfcheck_module._direction_switched(m, DEFAULT_METHOD, {}):
+        return {}
+    from brdf_slices.core.reconstruct.halfvector import DIRECTION_METRIC
+    return dict(DIRECTION_METRIC)
+
+
+def round_seven_rows(names):
+    """Per material of ``names`` (after tuning + demo) the figures of the seventh round's study, by
+    azimuth line (θi, θv, k) (:func:`selfcheck.line_sums`): the true error of the method (``true``) and
+    without its front rule (``true0``), the rule's change (``change``: the method's table less R0's,
+    squared), ``linear``'s (``lin``), the table's level (``level``: its squares), R0's (``level0``) and
+    the combined bootstrap's error (``boot``, of ``count`` values); the self-check's figures."""
+    names = list(dict.fromkeys(TUNING_SETS + tuple(names)))
+    off = selfcheck_module.BOOTSTRAP_PARAMS[DEFAULT_METHOD]
+    penalty = selfcheck_module.RULED_PENALTY[DEFAULT_METHOD]
+    lines = selfcheck_module.line_sums
+    rows = []
+    for which in names:
+        for name, ref, m in tables(which):
+            rec = reconstruct(m, DEFAULT_METHOD)
+            bare = reconstruct(m, DEFAULT_METHOD, **off)
+            lin = reconstruct(m, "linear")
+            check = selfcheck(m, reconstruction=rec)
+            sse, ruled, count, _, _, _ = selfcheck_module.bootstrap_parts(m, DEFAULT_METHOD, rec, lines=True)
+            v, v0, t = (np.asarray(x, dtype=np.float64) for x in (rec.values, bare.values, ref.values))
+            rows.append({"set": which, "name": name, "check": check, "count": count, "size": v.size,
+                         "psnr": metrics.psnr(t, v), "psnr0": metrics.psnr(t, v0), "psnr_linear": metrics.psnr(t, lin.values),
+                         "peak": float(np.max(np.abs(m.samples()))), "x": selfcheck_module.extrapolated_lines(m),
+                         "true": lines((v - t) ** 2), "true0": lines((v0 - t) ** 2), "change": lines((v - v0) ** 2),
+                         "lin": lines((v - lin.values) ** 2), "level": lines(v ** 2), "level0": lines(v0 ** 2),
+                         "boot": selfcheck_module.combined(sse, ruled, penalty), "boot0": sse,
+                         "held": selfcheck_module.held_out_lines(m, DEFAULT_METHOD, **held_params(m))})
+            print(f"{which:13s} {name:36s} true {metrics.psnr(t, v):5.1f} predicted {check['predicted_psnr_db']:5.1f}",
+                  flush=True)
+    return rows
+
+
+def round_seven_figures(r):
+    """{figure: dB} of one row of :func:`round_seven_rows`: over the lines X above every swept elevation
+    (:func:`selfcheck.extrapolated_lines`) the rule's change over the table's level there (``change/level``),
+    over the predicted error of the whole table (``change/predicted``) and over the bootstrap's error in X
+    (``change/boot``); ``linear``'s difference over the bootstrap's error in X (the extrapolation
+    agreement); the rule's lift of the level in X; the held-out slices' error in X over the bootstrap's;
+    X's share of the table's level; the rule's change outside X over the predicted error (the sheens);
+    and, from the truth: the true error in X over the bootstrap's, the rule's gain (whole table)."""
+    x, db = r["x"], lambda v: float(10 * np.log10(max(v, 1e-30)))
+    predicted = r["size"] * r["peak"] ** 2 * 10 ** (-r["check"]["predicted_psnr_db"] / 10)
+    boot = r["boot"][x].sum() * r["size"] / r["count"]   # the bootstrap's squared error in X, per table
+    held = r["held"][0][x].sum() / max(r["held"][1][x].sum(), 1) * x.sum() * r["size"] / x.size
+    return {"change/level": db(r["change"][x].sum() / r["level"][x].sum()), "change/predicted": db(r["change"][x].sum() / predicted),
+            "change/boot": db(r["change"][x].sum() / boot), "extrapolation agreement": db(r["lin"][x].sum() / boot),
+            "lift": db(r["level"][x].sum() / r["level0"][x].sum()), "held-out/boot": db(held / boot),
+            "level share": db(r["level"][x].sum() / r["level"].sum()),
+            "change outside/predicted": db(r["change"][~x].sum() / predicted),
+            "true/boot (truth)": db(r["true"][x].sum() / boot), "rule gain (truth)": r["psnr"] - r["psnr0"]}
+
+
+# the figures of round seven's designs: (figure, +1 where large values widen, −1 where small ones do)
+ROUND_SEVEN_DESIGNS = (("extrapolation agreement", -1), ("change/boot", 1), ("change/predicted", 1), ("change/level", 1),
+                       ("lift", 1), ("held-out/boot", 1), ("level share", 1), ("change outside/predicted", 1))
+
+
+def round_seven(names):
+    """The seventh round's study (module docstring): per material every figure of
+    :func:`round_seven_figures` printed for every family first, their correlations with round six's
+    prediction error, then the designs: the ± widened by WIDENING × each figure's excess beyond the
+    fitted sets' extreme (capped as the agreements), and the prediction moved by a least-squares slope
+    on the extrapolation agreement (both fitted on tuning + demo), against round six's."""
+    rows = round_seven_rows(names)
+    figs = [round_seven_figures(r) for r in rows]
+    keys = list(figs[0])
+    print("\n| material | set | error of round six | " + " | ".join(keys) + " |\n|---|---|---|" + "---|" * len(keys))
+    err = np.array([r["psnr"] - r["check"]["predicted_psnr_db"] for r in rows])
+    for r, f, e in zip(rows, figs, err):
+        print(f"| {r['name']} | {r['set']} | {e:+.1f} | " + " | ".join(f"{f[k]:.1f}" for k in keys) + " |")
+    sets = np.array([r["set"] for r in rows])
+    fitted = np.isin(sets, TUNING_SETS)
+    print("\n| figure | correlation with the error, tuning + demo | the other families |\n|---|---|---|")
+    for k in keys:
+        v = np.array([f[k] for f in figs])
+        print(f"| {k} | {np.corrcoef(v[fitted], err[fitted])[0, 1]:+.2f} | {np.corrcoef(v[~fitted], err[~fitted])[0, 1]:+.2f} |")
+    families = list(dict.fromkeys(sets))
+    cap = selfcheck_module.AGREEMENT_CAP
+    base = []
+    for r in rows:
+        c = r["check"]
+        b0 = float(10 * np.log10(r["peak"] ** 2 * r["count"] / np.sum(r["boot0"])))
+        base.append((None, r["psnr"], c["bootstrap_psnr_db"], c["disagreement_db"], None, c["rule_room_db"] or 0.0, b0,
+                     selfcheck_module.agreement_shortfall(c["axial_agreement_db"], DEFAULT_METHOD)))
+    print_design_header(families)
+    print_design_row("round six", base, fitted, sets, families)
+    for k, sign in ROUND_SEVEN_DESIGNS:
+        v = np.array([f[k] for f in figs])
+        edge = float(v[fitted].min() if sign < 0 else v[fitted].max())
+        table = [row + (min(max(sign * (x - edge), 0.0), cap),) for row, x in zip(base, v)]
+        print_design_row(f"± widened by {selfcheck_module.WIDENING:g} × {k} {'below' if sign < 0 else 'above'} "
+                         f"{edge:.1f} dB", table, fitted, sets, families)
+    v = np.array([f["extrapolation agreement"] for f in figs])
+    boot = np.array([row[2] for row in base])
+    slope = np.polyfit(v[fitted], (err + boot)[fitted] - boot[fitted], 1)[0]
+    moved = lambda row, b: row[:2] + (b,) + row[3:6] + (row[6] + b - row[2],) + row[7:]   # the lift kept
+    table = [moved(row, row[2] + slope * x) for row, x in zip(base, v)]
+    print_design_row(f"moved by {slope:+.3f} dB/dB × the extrapolation agreement (least squares)", table, fitted,
+                     sets, families)
+    # the bootstrap's error in X scaled by the hidden factor (true/boot there) fitted on the agreement
+    hidden = np.array([f["true/boot (truth)"] for f in figs])
+    c1, c0 = np.polyfit(v[fitted], hidden[fitted], 1)
+    for clip in (False, True):
+        table = []
+        for row, r, a in zip(base, rows, v):
+            rho = c0 + c1 * (min(a, fit_agreement([(None,) * 9 + (x,) for x in v[fitted]], 9)) if clip else a)
+            rho = max(rho, 0.0) if clip else rho
+            bx, bn = r["boot"][r["x"]].sum(), r["boot"][~r["x"]].sum()
+            b = float(10 * np.log10(r["peak"] ** 2 * r["count"] / (bn + bx * 10 ** (rho / 10))))
+            table.append(moved(row, b))
+        print_design_row(f"the bootstrap's error in X × 10^(({c0:+.2f} {c1:+.3f} × the agreement)/10) (truth/boot "
+                         f"there fitted on it){', the agreement clipped at the least, the factor ≥ 1' if clip else ''}",
+                         table, fitted, sets, families)
+
+
 def _scaled(m, bare, without, chosen):
     """R + s (R' − R) in each isotropic subspace, s = √(ratio / 0.1), 1 at most: ratio = the
     isotropic rule's over the half-vector rows' mean squared error on the left-out axial slice."""
@@ -775,10 +941,10 @@ def _mirror_step(m):
     return out
 
 
-def write(constants, tables_md, text):
+def write(constants, tables_md, text, accuracy=True):
     """The constants into selfcheck.py and, for a full run (``tables_md`` given), the tables into
-    docs/accuracy.md (between markers) and the output ``text`` into docs/selfcheck-calibration.txt;
-    every file is checked before any is written."""
+    docs/accuracy.md (between markers; not without ``accuracy``) and the output ``text`` into
+    docs/selfcheck-calibration.txt; every file is checked before any is written."""
     source = open(SELFCHECK, encoding="utf-8").read()
     for name, line in constants.items():
         source, found = re.subn(r"^" + name + r" = \{.*?\}\n", lambda _: line + "\n", source, count=1,
@@ -786,7 +952,7 @@ def write(constants, tables_md, text):
         if not found:
             raise SystemExit(f"{SELFCHECK}: no line {name} = {{...}} to rewrite")
     files = {SELFCHECK: source}
-    if tables_md is not None:
+    if tables_md is not None and accuracy:
         doc = open(ACCURACY, encoding="utf-8").read()
         for name, lines in tables_md.items():
             begin, end = f"<!-- selfcheck:{name} -->\n", f"<!-- /selfcheck:{name} -->"
@@ -795,6 +961,7 @@ def write(constants, tables_md, text):
             head, rest = doc.split(begin, 1)
             doc = head + begin + "\n".join(lines) + "\n" + end + rest.split(end, 1)[1]
         files[ACCURACY] = doc
+    if tables_md is not None:
         files[TEXT] = "\n".join(text).lstrip("\n") + "\n"
     for path, content in files.items():
         with open(path, "w", encoding="utf-8") as f:

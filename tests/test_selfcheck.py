@@ -21,8 +21,16 @@ def lift(m, rec=None):
 
 
 def short(check):
-    """dB the axial agreement falls short of the fitted sets' least (0 where it has none)."""
-    return selfcheck_module.agreement_shortfall(check["axial_agreement_db"], check["method"])
+    """dB the axial and the extrapolation agreements fall short of the fitted sets' least (0 where
+    there are none)."""
+    return (selfcheck_module.agreement_shortfall(check["axial_agreement_db"], check["method"])
+            + beyond(check))
+
+
+def beyond(check):
+    """dB the extrapolation agreement falls short of the fitted sets' least (0 where it has none)."""
+    return selfcheck_module.agreement_shortfall(check["extrapolation_agreement_db"], check["method"],
+                                                selfcheck_module.EXTRAPOLATION_AGREEMENT)
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +61,7 @@ def test_result_shape_and_json(fabric):
     _, m = fabric
     check = selfcheck(m)
     assert set(check) == {"method", "calibrated", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-                          "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "axial_agreement_db", "held_out_psnr_db",
+                          "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "axial_agreement_db", "extrapolation_agreement_db", "held_out_psnr_db",
                           "relative_rms", "per_class",
                           "worst_pair", "note"}
     assert set(check["per_class"]) <= {0.0, 15.0, 30.0, 45.0, 60.0} and check["per_class"]
@@ -276,7 +284,7 @@ def test_axial_agreement():
     both = selfcheck_module.combined(sse, ruled, selfcheck_module.RULED_PENALTY["halfvector"])
     assert both.shape == (6, 6, n) and check["axial_agreement_db"] == pytest.approx(
         selfcheck_module.axial_agreement(m, rec, both, count), abs=0.006)
-    assert short(check) > 3 and "beside the mirror line" in check["note"]
+    assert short(check) - beyond(check) > 3 and "beside the mirror line" in check["note"]
     band_db = selfcheck_module.CALIBRATION["halfvector"][1]
     assert check["uncertainty_db"] == pytest.approx(band_db + selfcheck_module.WIDENING * (
         abs(check["disagreement_db"]) + check["rule_room_db"] + lift(m, rec) + short(check)), abs=0.011)
@@ -284,6 +292,80 @@ def test_axial_agreement():
     steel = simulate(models.tabulate(models.demo_materials()["metal_brushed_steel"]))
     fitted = selfcheck(steel)
     assert short(fitted) == 0.0 and "beside the mirror line" not in fitted["note"]
+
+
+def half_elevation(ti, tv, u):
+    """Degrees of ωh's elevation for light at (θi, u) and view at (θv, 0), brute force."""
+    wi = np.array([np.sin(np.radians(ti)) * np.cos(np.radians(u)), np.sin(np.radians(ti)) * np.sin(np.radians(u)),
+                   np.cos(np.radians(ti))])
+    h = wi + np.array([np.sin(np.radians(tv)), 0.0, np.cos(np.radians(tv))])
+    return np.degrees(np.arccos(h[2] / np.linalg.norm(h)))
+
+
+def test_extrapolated_lines():
+    """The lines above every swept half-vector elevation: on the UTIA plan the axial slices and those
+    with θ = 0 sweep 0–37.5°; the mask holds exactly the lines of a larger elevation (brute force);
+    at α = 90° the axial slices sweep others, and the mask follows them."""
+    m = simulate(models.tabulate(models.demo_fabric()))
+    np.testing.assert_allclose(np.degrees(selfcheck_module.swept_elevations(m)), [0, 7.5, 15, 22.5, 30, 37.5], atol=1e-9)
+    for plan, top in ((m, 37.5), (simulate(models.tabulate(models.demo_fabric()), 90.0, 90.0), None)):
+        mask = selfcheck_module.extrapolated_lines(plan)
+        top = np.degrees(selfcheck_module.swept_elevations(plan)).max() if top is None else top
+        theta, n = plan.grid.theta, plan.grid.phi.size
+        brute = np.array([[[half_elevation(a, b, k * plan.grid.phi_step) > top + 1e-6 for k in range(n)]
+                           for b in theta] for a in theta])
+        np.testing.assert_array_equal(mask, brute)
+    mask = selfcheck_module.extrapolated_lines(m)
+    assert mask[3, 3, 0] and not mask[3, 3, 24] and not mask[0, 5].any() and mask[1, 5, 0] and not mask[1, 5, 24]
+    assert not mask[:3, :3].any() and mask.sum() == 463
+
+
+def test_extrapolation_agreement():
+    """The figure is the mean squared difference of R and linear over the extrapolated lines over the
+    bootstrap error there; R = linear gives −inf, capped as a shortfall; a woven poplin, whose hidden
+    error lies above the swept elevations, falls short of the fitted sets and its ± widens by WIDENING
+    × that (with the note); a fitted material does not."""
+    ref = models.tabulate(models.generality_families()["woven"]["woven_cotton_poplin_10"])
+    m = simulate(ref)
+    rec, lin = reconstruct(m), reconstruct(m, "linear")
+    where = selfcheck_module.extrapolated_lines(m)
+    lines = np.where(where, 2.0, 100.0)
+    d = selfcheck_module.line_sums((rec.values - lin.values) ** 2)[where].sum() / rec.values.size
+    expected = 10 * np.log10(d / (2.0 * where.sum() / 10.0))
+    assert selfcheck_module.extrapolation_agreement(m, rec, lines, 10.0) == pytest.approx(expected, rel=1e-9)
+    assert selfcheck_module.extrapolation_agreement(m, rec, lines, 10.0, lin) == pytest.approx(expected, rel=1e-9)
+    assert selfcheck_module.extrapolation_agreement(m, lin, lines, 10.0) == -np.inf
+    assert selfcheck_module.extrapolation_agreement(m, lin, 0 * lines, 10.0) is None
+    least = selfcheck_module.EXTRAPOLATION_AGREEMENT
+    assert selfcheck_module.agreement_shortfall(-np.inf, "halfvector", least) == selfcheck_module.AGREEMENT_CAP
+    assert selfcheck_module.agreement_shortfall(least["halfvector"] - 1.5, "halfvector", least) == pytest.approx(1.5)
+    check = selfcheck(m, reconstruction=rec)
+    sse, ruled, count, _, _, _ = selfcheck_module.bootstrap_parts(m, "halfvector", rec, lines=True)
+    both = selfcheck_module.combined(sse, ruled, selfcheck_module.RULED_PENALTY["halfvector"])
+    assert check["extrapolation_agreement_db"] == pytest.approx(
+        selfcheck_module.extrapolation_agreement(m, rec, both, count), abs=0.006)
+    assert beyond(check) > 3 and "above the swept elevations" in check["note"]
+    steel = simulate(models.tabulate(models.demo_materials()["metal_brushed_steel"]))
+    fitted = selfcheck(steel)
+    assert fitted["extrapolation_agreement_db"] > least["halfvector"] and beyond(fitted) == 0.0
+    assert "above the swept elevations" not in fitted["note"]
+    assert selfcheck(steel, "linear")["extrapolation_agreement_db"] is None   # halfvector's figure only
+
+
+def test_held_out_lines(fabric):
+    """The held-out slices' squared errors by azimuth line sum to those of held_out_errors, every
+    left-out value counted once, on the lines of the left-out slices' subspaces."""
+    _, m = fabric
+    sse, n = selfcheck_module.held_out_lines(m)
+    rows = selfcheck_module._held_out_rows(m, "halfvector", __import__("brdf_slices.core.reconstruct",
+                                           fromlist=["method_parameters"]).method_parameters("halfvector", {}))
+    total = sum(left.size for _, left, _, _ in rows) * len(m.channels)
+    assert n.sum() == total and n[0].sum() == 0 and n[:, 0].sum() == 0
+    errors = selfcheck_module.held_out_errors(m)
+    counts = {}
+    for pair, left, _, _ in rows:
+        counts[tuple(sorted(pair))] = counts.get(tuple(sorted(pair)), 0) + left.size * len(m.channels)
+    assert sse.sum() == pytest.approx(sum(errors[p] * counts[p] for p in errors), rel=1e-9)
 
 
 def test_sharpened_stand_in():
@@ -388,6 +470,7 @@ def test_a_table_switched_to_the_direction_metric():
     assert selfcheck_module._direction_switched(m, "halfvector", {})
     check = selfcheck(m)
     assert check["axial_agreement_db"] is None and "beside the mirror line" not in check["note"]
+    assert check["extrapolation_agreement_db"] is not None   # taken there too (module docstring, seventh round)
     peak = float(np.max(np.abs(m.samples())))
     errors = selfcheck_module.held_out_errors(m, "halfvector", **DIRECTION_METRIC)
     inner = [(a, b) for a in m.grid.theta for b in m.grid.theta if a > 0 and b > 0]

@@ -104,6 +104,27 @@ the families of round six (``--round6``); UTIA plan with every elevation pair on
 ``linear`` beside the axial line by construction).  Cost: one ``linear`` reconstruction and the
 bootstrap errors kept per azimuth line (:func:`line_sums`).
 
+The hidden error above the swept elevations (issue 12, seventh round).  The lobe is read along the
+slices whose half-vector elevation stays fixed (:func:`swept_elevations`: on the UTIA plan the axial
+slices and those with θ = 0, up to 37.5°); above every one of them (:func:`extrapolated_lines`, the
+(θ, θ) subspaces with θ ≥ 45° about the front line and their neighbours) the front rule carries the
+lobe upwards and the rows read other subspaces' diagonal samples of the same ωh.  No left-out slice
+tests it, and R, consistent with its rows, hides it from the bootstrap: on the cloths, fibres and
+microflake volumes the true error there is 3–10 dB above the bootstrap's (family means; tuning + demo
+10 dB below).
+The *extrapolation agreement* (:func:`extrapolation_agreement`) is the axial agreement's figure over
+those lines: the method's and ``linear``'s tables differ there 21–59 dB above the bootstrap's error on
+tuning + demo, −2 to 20 dB on those families.  The ± widens by ``WIDENING`` × its shortfall below the fitted
+sets' least (:data:`EXTRAPOLATION_AGREEMENT`, written by ``benchmarks/tune_selfcheck.py --write``; capped
+at :data:`AGREEMENT_CAP`); the prediction is not moved: no figure of the slices tried follows the error
+on tuning + demo (|correlation| ≤ 0.33: the rule's change there over the table's level, over the
+predicted error or over the bootstrap's error; its lift of the level; the held-out slices' error there;
+the region's share of the level; the rule's change elsewhere, for the sheens), a least-squares slope on
+the agreement (+0.05 dB/dB) or the bootstrap's error there scaled by a fitted hidden factor leave the
+cloths' bias and cover fewer materials (``--round7``).  UTIA plan only, and also where ``halfvector``
+switched to its direction metric.  Cost: none but the bootstrap errors per azimuth line where the axial
+agreement did not keep them (one ``linear`` reconstruction is shared with it).
+
 The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
 is smoother than the truth; a per-method offset measured on the tuning and demo sets
 (``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the largest
@@ -138,7 +159,9 @@ from .operator import project_onto_slice
 __all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "pooled_errors", "sharpened", "held_out_errors",
            "CALIBRATION", "CALIBRATION_OTHER", "CALIBRATION_UNRULED", "BOOTSTRAP_PARAMS", "STAND_IN_PARAMS",
            "RULE_CAP", "RULED_PENALTY", "rule_room", "combined", "line_sums", "axial_agreement",
-           "agreement_shortfall", "AXIAL_AGREEMENT", "AXIAL_BAND", "AGREEMENT_CAP", "bootstrap_parts", "stand_in", "bootstrap_pool", "geometry_class", "every_pair_measured", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
+           "agreement_shortfall", "AXIAL_AGREEMENT",
+           "extrapolation_agreement", "extrapolated_lines", "swept_elevations", "held_out_lines",
+           "EXTRAPOLATION_AGREEMENT", "AXIAL_BAND", "AGREEMENT_CAP", "bootstrap_parts", "stand_in", "bootstrap_pool", "geometry_class", "every_pair_measured", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
            "WIDENING"]
 
 ROTATION = 60.0  # degrees the reconstruction is turned by (snapped to whole azimuth steps)
@@ -160,7 +183,10 @@ AXIAL_BAND = 2  # azimuth steps either side of the axial line where the agreemen
 # method -> the least axial agreement (dB) of the tuning and demo sets: below it the ± widens (module
 # docstring, sixth round; benchmarks/tune_selfcheck.py --write fits it)
 AXIAL_AGREEMENT = {"halfvector": 13.2}
-AGREEMENT_CAP = 10.0  # dB: the agreement's shortfall widens the ± by WIDENING × at most this
+# method -> the least extrapolation agreement (dB) of the tuning and demo sets: below it the ± widens
+# (module docstring, seventh round; benchmarks/tune_selfcheck.py --write fits it)
+EXTRAPOLATION_AGREEMENT = {"halfvector": 20.8}
+AGREEMENT_CAP = 10.0  # dB: an agreement's shortfall widens the ± by WIDENING × at most this
 HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238 s at 91 801 samples)
 # table values (grid × channels); above it there is no self-check: three bootstrap reconstructions took
 # 434 s on the bench's fine grid (θ 5°, φ 1°: 91 M values; the UTIA grid has 0.25 M), and it now runs 24
@@ -247,6 +273,28 @@ def held_out_errors(measurement, method="halfvector", **params):
         a, n = sse.get(key, (0.0, 0))
         sse[key] = (a + float(np.sum((pred - samples[left]) ** 2)), n + pred.size)
     return {k: a / n for k, (a, n) in sse.items()}
+
+
+def held_out_lines(measurement, method="halfvector", **params):
+    """``(sse, n)`` (nθ, nθ, nφ) of the held-out slices (:func:`held_out_errors`) per azimuth line
+    φi − φv = k Δφ (:func:`line_sums`) of the subspace each left-out sample lies in (its nearest grid
+    line), both orders of the elevation pair counted at (θi, θv) of the sample."""
+    from . import method_parameters
+    values = method_parameters(method, params)
+    samples = measurement.samples()
+    grid = measurement.grid
+    wi, wv, _ = sample_directions(measurement)
+    t = np.radians(grid.theta)
+    ti = np.argmin(np.abs(np.arccos(np.clip(wi[:, 2], -1, 1))[:, None] - t), axis=1)
+    tv = np.argmin(np.abs(np.arccos(np.clip(wv[:, 2], -1, 1))[:, None] - t), axis=1)
+    u = np.degrees(np.arctan2(wi[:, 1], wi[:, 0]) - np.arctan2(wv[:, 1], wv[:, 0]))
+    k = np.round(u / grid.phi_step).astype(np.intp) % grid.phi.size
+    sse, n = np.zeros((t.size, t.size, grid.phi.size)), np.zeros((t.size, t.size, grid.phi.size))
+    for _, left, idx, w in _held_out_rows(measurement, method, values):
+        pred = np.einsum("pk,pkc->pc", w, samples[idx])
+        np.add.at(sse, (ti[left], tv[left], k[left]), np.sum((pred - samples[left]) ** 2, axis=-1))
+        np.add.at(n, (ti[left], tv[left], k[left]), pred.shape[-1])
+    return sse, n
 
 
 def bootstrap(measurement, method="halfvector", rotation=ROTATION, shift=1, reconstruction=None, **params):
@@ -380,35 +428,82 @@ def bootstrap_parts(measurement, method, reconstruction=None, lines=False, **par
     return sse, ruled, count, disagreement, sharpening, rec
 
 
-def axial_agreement(measurement, reconstruction, sse_lines, count):
-    """The axial agreement (dB, module docstring, sixth round): the mean squared difference of the
-    method's reconstruction and ``linear``'s within :data:`AXIAL_BAND` azimuth lines of the axial line
-    φi − φv = −α, over the bootstrap's own error there (``sse_lines`` of ``count`` values,
-    :func:`bootstrap_parts` with ``lines``), the subspaces with θi, θv > 0; None where both are 0."""
+def _linear(measurement):
+    """``linear``'s reconstruction of the measurement (its warnings are the reconstruction's own)."""
     from . import reconstruct
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        lin = reconstruct(measurement, "linear")
+        return reconstruct(measurement, "linear")
+
+
+def _agreement(reconstruction, lin, sse_lines, count, where):
+    """10 log10 of the mean squared difference of two tables over the azimuth lines ``where``
+    ((nθ, nθ, nφ), :func:`line_sums`) over the bootstrap's mean squared error there (``sse_lines`` of
+    ``count`` values); None where both are 0."""
+    values = np.asarray(reconstruction.values, dtype=np.float64)
+    d = float(np.sum(line_sums((values - lin.values) ** 2)[where])) / values.size
+    e = float(np.sum(np.asarray(sse_lines)[where])) / count
+    if d == 0 and e == 0:
+        return None
+    return float(10 * np.log10(d / e)) if d > 0 and e > 0 else (float("inf") if e == 0 else float("-inf"))
+
+
+def axial_agreement(measurement, reconstruction, sse_lines, count, lin=None):
+    """The axial agreement (dB, module docstring, sixth round): the mean squared difference of the
+    method's reconstruction and ``linear``'s (``lin``, made if None) within :data:`AXIAL_BAND` azimuth
+    lines of the axial line φi − φv = −α, over the bootstrap's own error there (``sse_lines`` of ``count``
+    values, :func:`bootstrap_parts` with ``lines``), the subspaces with θi, θv > 0; None where both are 0."""
     grid = measurement.grid
     n = grid.phi.size
     k = np.arange(n)
     off = np.abs(k - int(round(-measurement.alpha / grid.phi_step)) % n)
     band = np.minimum(off, n - off) <= AXIAL_BAND
     inner = (grid.theta[:, None] > 0) & (grid.theta[None, :] > 0)
-    values = np.asarray(reconstruction.values, dtype=np.float64)
-    d = float(np.sum(line_sums((values - lin.values) ** 2)[inner][:, band])) / values.size
-    e = float(np.sum(np.asarray(sse_lines)[inner][:, band])) / count
-    if d == 0 and e == 0:
+    return _agreement(reconstruction, _linear(measurement) if lin is None else lin, sse_lines, count,
+                      inner[:, :, None] & band[None, None, :])
+
+
+def swept_elevations(measurement):
+    """Half-vector elevations (radians) of the slices along which ωh keeps its elevation (light and
+    view turning together: the α = 180° axial slices, the θ = 0 ones), where the front rule reads its lobe."""
+    from .neighbours import half_vectors
+    wi, wv, group = sample_directions(measurement)
+    th = np.arccos(np.clip(half_vectors(wi, wv)[:, 2], -1.0, 1.0))
+    out = [th[group == g][0] for g in np.unique(group) if np.ptp(th[group == g]) < 1e-9]
+    return np.unique(np.round(out, 12))
+
+
+def extrapolated_lines(measurement):
+    """(nθ, nθ, nφ) mask of the azimuth lines φi − φv = k Δφ (:func:`line_sums`) whose half-vector
+    elevation lies beyond every swept one (:func:`swept_elevations`): where the front rule carries its
+    lobe upwards with no slice of its own (docs/accuracy.md, "Where it fails")."""
+    grid = measurement.grid
+    t, u = np.radians(grid.theta), np.radians(grid.phi_step) * np.arange(grid.phi.size)
+    hx = np.sin(t)[:, None, None] * np.cos(u) + np.sin(t)[None, :, None]
+    hy = np.sin(t)[:, None, None] * np.sin(u) + 0.0 * t[None, :, None]
+    hz = np.cos(t)[:, None, None] + np.cos(t)[None, :, None]
+    th = np.arctan2(np.hypot(hx, hy), hz)
+    swept = swept_elevations(measurement)
+    return th > (np.max(swept) if swept.size else 0.0) + 1e-6
+
+
+def extrapolation_agreement(measurement, reconstruction, sse_lines, count, lin=None):
+    """The extrapolation agreement (dB, module docstring, seventh round): :func:`axial_agreement`'s
+    figure over the lines above every swept half-vector elevation (:func:`extrapolated_lines`)."""
+    where = extrapolated_lines(measurement)
+    if not where.any():
         return None
-    return float(10 * np.log10(d / e)) if d > 0 and e > 0 else (float("inf") if e == 0 else float("-inf"))
+    return _agreement(reconstruction, _linear(measurement) if lin is None else lin, sse_lines, count, where)
 
 
-def agreement_shortfall(agreement, method):
-    """dB the axial agreement lies below the least of the fitted sets (:data:`AXIAL_AGREEMENT`), at
-    most :data:`AGREEMENT_CAP`; 0 for a method without one or no agreement."""
-    if agreement is None or method not in AXIAL_AGREEMENT:
+def agreement_shortfall(agreement, method, least=None):
+    """dB the axial agreement lies below the least of the fitted sets (``least``, default
+    :data:`AXIAL_AGREEMENT`; :data:`EXTRAPOLATION_AGREEMENT` for the extrapolation agreement), at most
+    :data:`AGREEMENT_CAP`; 0 for a method without one or no agreement."""
+    least = AXIAL_AGREEMENT if least is None else least
+    if agreement is None or method not in least:
         return 0.0
-    return float(min(max(AXIAL_AGREEMENT[method] - agreement, 0.0), AGREEMENT_CAP))
+    return float(min(max(least[method] - agreement, 0.0), AGREEMENT_CAP))
 
 
 def sharpened(values, grid):
@@ -469,14 +564,16 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     """A reference-free estimate of the reconstruction's quality.
 
     Returns ``{"method", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-    "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "axial_agreement_db", "held_out_psnr_db",
+    "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "axial_agreement_db",
+    "extrapolation_agreement_db", "held_out_psnr_db",
     "relative_rms",
     "per_class": {|Δθ| degrees: bootstrap dB},
     "worst_pair": [θi, θv], "calibrated", "note"}``: the raw PSNR (dB, as
     :func:`core.metrics.psnr`) the reconstruction is expected to reach, ± ``uncertainty_db``
     (the band held every tuning and demo material, widened by :data:`WIDENING` ×
     ``disagreement_db``, ``rule_room_db``, the lift of the ruled bootstrap and the shortfall of
-    ``axial_agreement_db`` below :data:`AXIAL_AGREEMENT`, module docstring); ``relative_rms`` =
+    ``axial_agreement_db`` below :data:`AXIAL_AGREEMENT` and of ``extrapolation_agreement_db`` below
+    :data:`EXTRAPOLATION_AGREEMENT`, module docstring); ``relative_rms`` =
     10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
     False for geometries other than the UTIA one (α = β = 180°, grid-aligned samples, every
     elevation pair): then the offset and ± of ``CALIBRATION_OTHER`` for its class
@@ -499,7 +596,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         family, held_params = method, params
     result = {"method": method, "calibrated": False, "predicted_psnr_db": None, "uncertainty_db": None,
               "bootstrap_psnr_db": None, "disagreement_db": None, "sharpening_db": None, "rule_change_db": None,
-              "rule_room_db": None, "axial_agreement_db": None, "held_out_psnr_db": None,
+              "rule_room_db": None, "axial_agreement_db": None, "extrapolation_agreement_db": None,
+              "held_out_psnr_db": None,
               "relative_rms": None,
               "per_class": {}, "worst_pair": None}
     kinds = {}
@@ -532,17 +630,21 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     kind = geometry_class(measurement)
     calibrated = kind == "utia"
     # (a table switched to the direction metric agrees with linear beside the axial line by construction)
-    lines = calibrated and method in AXIAL_AGREEMENT and not switched
+    axial = calibrated and method in AXIAL_AGREEMENT and not switched
+    above = calibrated and method in EXTRAPOLATION_AGREEMENT
+    lines = axial or above
     unruled_sse, ruled, count, disagreement, sharpening, rec = bootstrap_parts(measurement, method, reconstruction,
                                                                                lines, **params)
     sse = combined(unruled_sse, ruled, RULED_PENALTY.get(method, 0.0))
-    agreement = None
-    if lines:   # the hidden error beside the axial line (module docstring, sixth round)
+    agreement = extrapolation = None
+    if lines:   # the hidden errors beside the axial line and above the swept elevations (sixth, seventh round)
         if rec is None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 rec = reconstruction if reconstruction is not None else reconstruct(measurement, method, **params)
-        agreement = axial_agreement(measurement, rec, sse, count)
+        lin = _linear(measurement)
+        agreement = axial_agreement(measurement, rec, sse, count, lin) if axial else None
+        extrapolation = extrapolation_agreement(measurement, rec, sse, count, lin) if above else None
         sse, unruled_sse = np.sum(sse, axis=-1), np.sum(unruled_sse, axis=-1)
     boot = db(float(np.sum(sse)) / count)
     offset, spread = CALIBRATION.get(method, CALIBRATION[family])
@@ -562,7 +664,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         room = rule_room(db(float(np.sum(unruled_sse)) / count), change, CALIBRATION_UNRULED[method])
     lift = boot - db(float(np.sum(unruled_sse)) / count)   # what the ruled bootstrap added (≥ 0)
     shortfall = agreement_shortfall(agreement, method)
-    spread = spread + WIDENING * (abs(disagreement) + (room or 0.0) + lift + shortfall)
+    beyond = agreement_shortfall(extrapolation, method, EXTRAPOLATION_AGREEMENT)
+    spread = spread + WIDENING * (abs(disagreement) + (room or 0.0) + lift + shortfall + beyond)
     worst = np.unravel_index(np.argmax(sse), sse.shape)
     per_value = count / sse.size  # values per subspace (all variants)
     delta = np.round(np.abs(theta[:, None] - theta[None, :]), 6)
@@ -575,6 +678,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         "rule_change_db": None if change is None else round(change, 2),
         "rule_room_db": None if room is None else round(room, 2),
         "axial_agreement_db": None if agreement is None else round(agreement, 2),
+        "extrapolation_agreement_db": None if extrapolation is None else round(extrapolation, 2),
         "held_out_psnr_db": None if held is None else round(held, 2),
         "relative_rms": float(10 ** (-predicted / 20)),
         "per_class": {float(k): round(float(v) + offset, 2) for k, v in classes.items() if np.isfinite(v)},
@@ -586,5 +690,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
                       + f"least certain near θi, θv = {result['worst_pair'][0]:g}°, {result['worst_pair'][1]:g}°"
                       + (f"; unlike the calibration materials beside the mirror line (± widened by "
                          f"{WIDENING * shortfall:.1f} dB)" if shortfall > 0 else "")
+                      + (f"; unlike the calibration materials above the swept elevations, which no slice "
+                         f"tests (± widened by {WIDENING * beyond:.1f} dB)" if beyond > 0 else "")
                       + ("" if calibrated else f"; {PLAN_LABELS[kind]}: calibrated on other plans than this one (wider ±)"))
     return result

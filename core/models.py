@@ -807,24 +807,24 @@ def _unit_interval(obj, names):
 _ALBEDO_CACHE = {}
 
 
-def _check_estimated_albedo(model, label, lower):
+def _check_estimated_albedo(model, label, lower, n_theta=48):
     """Reject ``model`` (named ``label``) if :func:`_estimated_max_albedo` exceeds 1 (1e-3 slack, NaN
     rejected), naming the parameters to ``lower``."""
-    albedo = _estimated_max_albedo(model)
+    albedo = _estimated_max_albedo(model, n_theta)
     if not albedo <= 1.0 + 1e-3:
         raise BRDFSlicesError(f"{label}: the directional albedo reaches {albedo:.4f} (estimated at its largest, "
                               f"grazing light included); lower {lower} so it stays at most 1")
 
 
-def _estimated_max_albedo(model):
+def _estimated_max_albedo(model, n_theta=48):
     """The largest directional albedo of ``model`` (all channels) at θi 0°, 45°, 70°, 85°, 89° and
-    φi 0°, 45°, 90° from its axis, by :func:`directional_albedo` with 48 × 96 half vectors (within
-    0.4 % of 128 × 256 on the models here); cached per parameter set (the frozen model)."""
+    φi 0°, 45°, 90° from its axis, by :func:`directional_albedo` with ``n_theta`` × 2 ``n_theta`` half vectors
+    (48: within 0.4 % of 128 × 256 on the models here); cached per parameter set (the frozen model)."""
     if model not in _ALBEDO_CACHE:
         theta = np.radians([0.0, 45.0, 70.0, 85.0, 89.0])
         phi = np.radians(model.rotation + np.array([0.0, 45.0, 90.0]))
         wi = to_cartesian(theta[:, None], phi[None, :]).reshape(-1, 3)
-        _ALBEDO_CACHE[model] = float(directional_albedo(model, wi, 48, 96).max())
+        _ALBEDO_CACHE[model] = float(directional_albedo(model, wi, n_theta, 2 * n_theta).max())
     return _ALBEDO_CACHE[model]
 
 
@@ -1471,8 +1471,9 @@ class ThinFilmGGX:
 _BAND_EDGES = (400.0, 500.0, 600.0, 700.0)  # nm: the edges of _BANDS (B, G, R)
 _BAND_CENTRES = tuple(0.5 * (lo + hi) for lo, hi in _BANDS)  # nm, R, G, B
 _MAX_RELIEF = 250.0  # nm: DiffractionGrating's deepest sinusoid (the scalar theory's thin-grating regime)
-_PERIODS = (400.0, 4000.0)  # nm: DiffractionGrating's periods (at most ~40 orders reach the hemisphere)
-_BESSEL_NODES = 64  # trapezoid nodes over a period of J_m(x) = (1/2π) ∫ cos(mτ − x sin τ) dτ
+_PERIODS = (400.0, 2500.0)  # nm: DiffractionGrating's periods (foils, CDs and DVDs; at most 15 orders)
+_MIN_ORDER_WIDTH = 0.02  # direction cosines (about 1°): DiffractionGrating's narrowest orders
+_BESSEL_NODES = 64  # at least this many points of τ in the FFT of e^{ix sin τ} (_bessel_squared_table)
 _BESSEL_TABLES = {}
 
 
@@ -1495,16 +1496,17 @@ def _band_gauss(p, lo, hi, sigma):
 
 
 def _bessel_squared_table(orders, x_max):
-    """(nodes, J²) with J²[m] = J_m(x)² for m = 0..``orders`` at 4097 equal steps of x over [0, x_max], by the
-    trapezoid rule over a period of Bessel's integral (exact to rounding for x ≤ 12); cached."""
+    """(nodes, J²) with J²[m] = J_m(x)² for m = 0..``orders`` at 4097 equal steps of x over [0, x_max]: the
+    Fourier coefficients of e^{ix sin τ} = Σ_m J_m(x) e^{imτ} (Jacobi–Anger) by an FFT over N ≥ 2 orders + 48
+    points of τ (aliased by J_{N−m}, below 1e-25 for x ≤ 8); cached."""
     key = (orders, x_max)
     if key not in _BESSEL_TABLES:
         if len(_BESSEL_TABLES) >= _FILM_TABLES_KEPT:
             _BESSEL_TABLES.pop(next(iter(_BESSEL_TABLES)))
         nodes = np.linspace(0.0, x_max, _FILM_TABLE_SIZE)
-        tau = np.arange(_BESSEL_NODES) * (2 * math.pi / _BESSEL_NODES)
-        m = np.arange(orders + 1)[:, None, None]
-        j = np.mean(np.cos(m * tau - nodes[:, None] * np.sin(tau)), axis=-1)
+        n = max(_BESSEL_NODES, 2 * orders + 48)
+        tau = np.arange(n) * (2 * math.pi / n)
+        j = np.fft.fft(np.exp(1j * nodes[:, None] * np.sin(tau)), axis=1)[:, :orders + 1].real.T / n
         _BESSEL_TABLES[key] = nodes, j * j
     return _BESSEL_TABLES[key]
 
@@ -1537,7 +1539,7 @@ class DiffractionGrating:
         f = ρd/π + GGX(ρs, F0, αx, αy) + ρg F(h·ωi) Gc
 
     F is the base metal's Fresnel reflectance (``base_ior`` + i ``base_k``).  f = Gc (no 1/cos θv) is the
-    direction-cosine form whose limit σ → 0, a = 0 is the mirror δ²(ωi,t + ωv,t); Stam's geometric factor
+    direction-cosine form whose limit σ → 0, a = 0 is the mirror δ²(ωi,t + ωv,t) (σ ≥ 0.02 here, about 1°); Stam's geometric factor
     G/w² is 1 at the specular direction and left out (it diverges at grazing angles).  Orders up to
     (2 + 6σ) d / 400 nm are summed (the rest cannot reach the hemisphere).  Reciprocal (p, q, ψ and h·ωi are
     symmetric in ωi, ωv).  Each widened order integrates to at most 1 over the ωv,t of the hemisphere
@@ -1575,8 +1577,12 @@ class DiffractionGrating:
         if not 0.0 <= self.depth <= _MAX_RELIEF:
             raise BRDFSlicesError(f"{label} depth must lie within [0, {_MAX_RELIEF:g}] nm (the sinusoid's amplitude), "
                                   f"got {self.depth!r}")
+        if self.width < _MIN_ORDER_WIDTH:
+            raise BRDFSlicesError(f"{label} width must be at least {_MIN_ORDER_WIDTH:g} (direction cosines), "
+                                  f"got {self.width!r}")
         _check_energy(label, self.rho_d, self.rho_s, self.rho_grating)
-        _check_estimated_albedo(self, label, "rho_grating, rho_s or rho_d")
+        # 2/σ half-vector nodes resolve the orders (48 × 96 overestimates σ = 0.02 by 5 %, 100 × 200 is within 0.1 %)
+        _check_estimated_albedo(self, label, "rho_grating, rho_s or rho_d", max(48, math.ceil(2.0 / self.width)))
 
     def orders(self):
         """The highest diffraction order that can reach the hemisphere, (2 + 6σ) d / 400 nm rounded down."""

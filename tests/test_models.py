@@ -9,20 +9,22 @@ import pytest
 from brdf_slices.core import models
 from brdf_slices.core.brdf import UTIA_GRID, Grid, to_cartesian
 from brdf_slices.core.errors import BRDFSlicesError
-from brdf_slices.core.models import (GGX, AshikhminShirley, Fabric, Fibre, KajiyaKay, Lafortune, LayeredPaint,
-                                     MicrocylinderCloth, MicroflakeVolume, PoulinFournier, Principled, RetroReflector,
-                                     Sheen, ThinFilmGGX, Velvet, Ward, WovenCloth)
+from brdf_slices.core.models import (GGX, AshikhminShirley, DiffractionGrating, Fabric, Fibre, KajiyaKay, Lafortune,
+                                     LaminatedCloth, LayeredPaint, MicrocylinderCloth, MicroflakeVolume, PoulinFournier,
+                                     Principled, RetroReflector, Sheen, ThinFilmGGX, Velvet, Ward, WovenCloth)
 
 DEMO = models.demo_materials()
 FAMILIES = models.generality_families()
 FRESH = {f: FAMILIES[f] for f in ("microflake", "thinfilm")}   # round seven's families
+EIGHTH = models._round_eight_families()   # round eight's, not yet in generality_families
 ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_default=AshikhminShirley(),
            fabric_default=Fabric(), fibre_default=Fibre(), retro_default=RetroReflector(), paint_default=LayeredPaint(),
            woven_default=WovenCloth(), velvet_default=Velvet(), ggx_default=GGX(), kajiya_default=KajiyaKay(),
            lafortune_default=Lafortune(), principled_default=Principled(), sheen_default=Sheen(),
            microcylinder_default=MicrocylinderCloth(), poulin_fournier_default=PoulinFournier(),
            microflake_default=MicroflakeVolume(), thin_film_default=ThinFilmGGX(),
-           **{name: m for family in FAMILIES.values() for name, m in family.items()})
+           grating_default=DiffractionGrating(), laminated_default=LaminatedCloth(),
+           **{name: m for families in (FAMILIES, EIGHTH) for family in families.values() for name, m in family.items()})
 
 
 def random_directions(rng, n, max_theta_deg=89.0):
@@ -670,6 +672,25 @@ def test_demo_materials():
     lambda: ThinFilmGGX(base_ior=0.8, base_k=0),  # a dielectric base below 1: total internal reflection
     lambda: ThinFilmGGX(base_k=(1, -1, 1)),
     lambda: ThinFilmGGX(alpha_y=0),
+    lambda: DiffractionGrating(rho_d=0.1, rho_s=0.1, rho_grating=0.9),
+    lambda: DiffractionGrating(period=300.0),
+    lambda: DiffractionGrating(period=3000.0),
+    lambda: DiffractionGrating(width=0.01),
+    lambda: DiffractionGrating(depth=-1.0),
+    lambda: DiffractionGrating(depth=300.0),
+    lambda: DiffractionGrating(width=0),
+    lambda: DiffractionGrating(base_k=0.0),
+    lambda: DiffractionGrating(f0=1.5),
+    lambda: DiffractionGrating(rotation=float("nan")),
+    lambda: LaminatedCloth(coat_ior=0.9),
+    lambda: LaminatedCloth(coat_ior=3.5),
+    lambda: LaminatedCloth(coat_roughness=0),
+    lambda: LaminatedCloth(coat_absorption=-0.1),
+    lambda: LaminatedCloth(thread_ior=0.95),
+    lambda: LaminatedCloth(coverage_1=0.7, coverage_2=0.4),
+    lambda: LaminatedCloth(offsets_1=(-25, 95)),
+    lambda: LaminatedCloth(albedo_1=1, albedo_2=1, coverage_1=0.5, coverage_2=0.5, isotropic=1, thread_ior=1.0,
+                           coat_ior=1.0),  # the bare cloth's albedo 1.12
 ])
 def test_bad_parameters(make):
     with pytest.raises(BRDFSlicesError):
@@ -726,7 +747,9 @@ def test_microcylinder_fresnel_and_lobes():
 
 @pytest.mark.parametrize("model", [MicrocylinderCloth(rotation=20.0, offsets_2=(-10.0, 30.0)),
                                    PoulinFournier(shape="grooves", height=0.6, spacing=1.9, rotation=20.0),
-                                   MicroflakeVolume(fibre_tilt=50.0, rotation=20.0), ThinFilmGGX(rotation=20.0)],
+                                   MicroflakeVolume(fibre_tilt=50.0, rotation=20.0), ThinFilmGGX(rotation=20.0),
+                                   DiffractionGrating(alpha_x=0.04, alpha_y=0.1, rotation=20.0),
+                                   LaminatedCloth(offsets_2=(-10.0, 30.0), rotation=20.0)],
                          ids=repr)
 def test_fresh_models_rotation_turns_the_material(model):
     rng = np.random.default_rng(8)
@@ -917,3 +940,147 @@ def test_thin_film_hand_value_and_colour_shift():
         anywhere = np.random.default_rng(12).uniform(0.0, 1.0, 20000)
         for exact, tabulated in zip(film.reflectance(anywhere), table):
             assert np.max(np.abs(np.interp(anywhere, nodes, tabulated) - exact)) <= 1e-5
+
+
+def test_round_eight_families():
+    """Round eight's two families (added by someone who ran no reconstruction on them): kept out of
+    generality_families until the lead releases them; their models, five materials each with rotations spread
+    over 0–180°, names unlike any other, and tables on the UTIA grid without NaN or negatives."""
+    assert set(EIGHTH) == {"grating", "laminated"} and not set(EIGHTH) & set(FAMILIES)
+    assert {type(m) for m in EIGHTH["grating"].values()} == {DiffractionGrating}
+    assert {type(m) for m in EIGHTH["laminated"].values()} == {LaminatedCloth}
+    names = [n for family in EIGHTH.values() for n in family]
+    old = {n for family in FAMILIES.values() for n in family} | set(DEMO)
+    assert len(names) == len(set(names)) == 10 and not set(names) & old
+    for family in EIGHTH.values():
+        rotations = sorted(m.rotation for m in family.values())
+        assert len(set(rotations)) == 5 and rotations[0] < 30 and rotations[-1] > 150 and max(rotations) < 180
+    assert {m.period for m in EIGHTH["grating"].values()} >= {740.0, 1600.0}  # the DVD and CD track pitches
+    assert min(m.thread_ior for m in EIGHTH["laminated"].values()) < 1.1  # impregnated cloths among laminates
+    for name, model in (m for family in EIGHTH.values() for m in family.items()):
+        params = models.model_parameters(model)
+        assert params["model"] == type(model).__name__ and "rotation" in params
+        values = models.tabulate(model, name=name).values
+        assert values.shape == UTIA_GRID.shape + (3,) and np.all(np.isfinite(values)) and np.all(values >= 0), name
+        assert values.max() > 1.0, name  # the grid sees a highlight
+
+
+def bessel_series(m, x, terms=60):
+    """J_m(x) = Σ_k (−1)^k (x/2)^(2k+m) / (k! (k+m)!)."""
+    return sum((-1) ** k * (x / 2) ** (2 * k + m) / (math.factorial(k) * math.factorial(k + m)) for k in range(terms))
+
+
+def test_grating_special_functions():
+    """erfc to its stated 1.2e-7; the band average of a Gaussian against a brute-force mean; J_m² against the
+    power series, and Σ_m J_m² = 1 (Jacobi–Anger) where the kept orders hold all the power."""
+    x = np.linspace(-6.0, 26.0, 3201)
+    exact = np.array([math.erfc(v) for v in x])
+    assert np.max(np.abs(models._erfc(x) - exact) / exact) <= 1.2e-7
+    p = np.linspace(-0.2, 0.8, 201)
+    xs = 0.3 + (np.arange(4000) + 0.5) * (0.15 / 4000)  # midpoints
+    brute = np.mean(np.exp(-0.5 * ((p[:, None] - xs) / 0.02) ** 2), axis=1) / (0.02 * math.sqrt(2 * math.pi))
+    np.testing.assert_allclose(models._band_gauss(p, 0.3, 0.45, 0.02), brute, rtol=2e-6, atol=1e-9)
+    assert np.all(models._band_gauss(np.linspace(-50, 50, 1001), 0.3, 0.45, 0.02) >= 0)
+    nodes, table = models._bessel_squared_table(24, 6.0)
+    for m in (0, 1, 2, 5, 9):
+        np.testing.assert_allclose(table[m], bessel_series(m, nodes) ** 2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(table[0] + 2 * table[1:].sum(axis=0), 1.0, rtol=0, atol=1e-12)
+
+
+def test_grating_orders_where_the_grating_equation_puts_them():
+    """Order m of wavelength λ leaves at (ωi + ωv)·g = m λ/d (the grating equation), widened by g_σ and averaged
+    over the channel's band [λ0, λ1]: at p = (ωi + ωv)·g, q = 0 a channel is ρg F(h·ωi) J_m(ψ)² g_σ(0)
+    (erf((p − m λ0/d)/√2σ) − erf((p − m λ1/d)/√2σ)) / (2 m (λ1 − λ0)/d), ψ = 2π a (cos θi + cos θv)/λc, and
+    no other order of that channel reaches it; at normal and oblique light, at the band's centre, its
+    edges and beyond them."""
+    d, a, sigma = 1500.0, 60.0, 0.02
+    model = DiffractionGrating(rho_d=0.0, rho_s=0.0, rho_grating=(0.9, 0.8, 0.7), period=d, depth=a, width=sigma,
+                               rotation=30.0)
+    g = np.array([-math.sin(math.radians(30)), math.cos(math.radians(30)), 0.0])  # across the grooves
+    for c, ((lo, hi), n, k) in enumerate(zip(models._BANDS, model.base_ior, model.base_k)):
+        centre = 0.5 * (lo + hi)
+        for wi in (np.array([0.0, 0.0, 1.0]), to_cartesian(math.asin(0.3), math.radians(30 + 90))):
+            for m in (1, -1, 2):
+                for lam in (centre, lo, hi, lo - 20.0, hi + 20.0):
+                    p = m * lam / d
+                    t = p - wi @ g  # ωv·g
+                    wv = t * g + np.array([0, 0, math.sqrt(1 - t * t)])
+                    cos_d = 0.5 * np.linalg.norm(wi + wv)
+                    psi = 2 * math.pi * a * (wi[2] + wv[2]) / centre
+                    x0, x1 = sorted((m * lo / d, m * hi / d))
+                    band = (math.erf((p - x0) / (math.sqrt(2) * sigma)) - math.erf((p - x1) / (math.sqrt(2) * sigma))
+                            ) / (2 * (x1 - x0))
+                    expected = (model.rho_grating[c] * fresnel_conductor(cos_d, complex(n, k))
+                                * bessel_series(abs(m), psi) ** 2 * band / (sigma * math.sqrt(2 * math.pi)))
+                    assert model.evaluate(wi, wv)[c] == pytest.approx(expected, rel=1e-6)
+
+
+def test_grating_mirror_limit_and_albedo():
+    """A flat relief (a = 0) leaves the zero order alone: f = ρg F(h·ωi) g_σ(p) g_σ(q), whose albedo at normal
+    light is ρg F(1) up to the variation of F over the lobe; a relief moves the power into the orders: the
+    albedo is the sum of the propagating orders' F J_m(ψ)² (the evanescent orders' share is lost, as in
+    scalar theory)."""
+    flat = DiffractionGrating(rho_d=0.0, rho_s=0.0, rho_grating=1.0, depth=0.0, width=0.03, rotation=10.0)
+    rng = np.random.default_rng(13)
+    wi, wv = random_directions(rng, 2000), random_directions(rng, 2000)
+    s = wi + wv
+    q, p = models._rotate(s[:, 0], s[:, 1], 10.0)
+    gauss = np.exp(-0.5 * (p * p + q * q) / 0.03 ** 2) / (2 * math.pi * 0.03 ** 2)
+    for c in range(3):
+        fres = fresnel_conductor(0.5 * np.linalg.norm(s, axis=1), complex(flat.base_ior[c], flat.base_k[c]))
+        np.testing.assert_allclose(flat.evaluate(wi, wv)[:, c], fres * gauss, rtol=1e-12, atol=1e-20)
+    normal = np.array([0.0, 0.0, 1.0])
+    f1 = np.array([fresnel_conductor(1.0, complex(n, k)) for n, k in zip(flat.base_ior, flat.base_k)])
+    np.testing.assert_allclose(models.directional_albedo(flat, normal, *FINE), f1, rtol=2e-3)
+    deep = DiffractionGrating(**{**vars(flat), "depth": 100.0, "period": 750.0, "width": 0.02})
+    assert deep.evaluate(normal, normal)[1] < 0.5 * flat.evaluate(normal, normal)[1]
+    # d = 750 nm: only the orders 0 and ±1 propagate; their band-averaged power F J_m(ψc)² is the albedo
+    expected = []
+    for (lo, hi), n, k in zip(models._BANDS, deep.base_ior, deep.base_k):
+        lam = lo + (np.arange(400) + 0.5) * (hi - lo) / 400
+        sin_v = lam / 750.0
+        cos_v = np.sqrt(1 - sin_v ** 2)
+        first = fresnel_conductor(0.5 * np.hypot(sin_v, 1 + cos_v), complex(n, k))
+        first = first * bessel_series(1, 2 * np.pi * 100.0 * (1 + cos_v) / (0.5 * (lo + hi))) ** 2
+        zero = fresnel_conductor(1.0, complex(n, k)) * bessel_series(0, 4 * np.pi * 100.0 / (0.5 * (lo + hi))) ** 2
+        expected.append(zero + 2 * np.mean(first))
+    np.testing.assert_allclose(models.directional_albedo(deep, normal, *FINE), expected, rtol=5e-3)
+
+
+def test_laminated_cloth_hand_value_at_normal():
+    """At normal light and view the coat's GGX gives F0 / (4π α²), F0 = ((η − 1)/(η + 1))², and the cloth is
+    seen unrefracted through (1 − F0)² e^{−2τ} / η²."""
+    model = LaminatedCloth(albedo_1=(0.5, 0.3, 0.1), albedo_2=(0.2, 0.3, 0.4), offsets_1=(0.0, 15.0),
+                           offsets_2=(-10.0,), coat_ior=1.5, coat_roughness=0.1, coat_absorption=(0.1, 0.2, 0.4),
+                           rotation=25.0)
+    n = np.array([0.0, 0.0, 1.0])
+    f0 = (0.5 / 2.5) ** 2
+    tau = np.array(model.coat_absorption)
+    expected = f0 / (4 * math.pi * 0.01) + (1 - f0) ** 2 * np.exp(-2 * tau) * model.cloth().evaluate(n, n) / 2.25
+    np.testing.assert_allclose(model.evaluate(n, n), expected, rtol=1e-12)
+
+
+def test_laminated_cloth_without_a_coat_is_the_cloth():
+    """η = 1 and no absorption: no refraction, no Fresnel, no compression, no coat reflection."""
+    model = LaminatedCloth(coat_ior=1.0, coat_absorption=0.0, offsets_2=(-10.0, 30.0), rotation=50.0)
+    rng = np.random.default_rng(14)
+    wi, wv = random_directions(rng, 3000), random_directions(rng, 3000)
+    np.testing.assert_allclose(model.evaluate(wi, wv), model.cloth().evaluate(wi, wv), rtol=1e-9, atol=1e-12)
+
+
+def test_laminated_cloth_highlight_moves_by_snell():
+    """A thread bent out of the surface by u = 10°, lit along the normal, mirrors the light to θ' = −2u along
+    the thread; under a coat of index η that direction leaves at asin(η sin 2u) = 30.87° (η = 1.5) instead of
+    20°.  Bent by 25°, the highlight lies at 50°, beyond the critical angle 41.8°: the coat traps it."""
+    def peak(model, lo, hi):
+        theta = np.radians(np.linspace(lo, hi, 4001))
+        wv = np.stack([np.sin(theta), np.zeros_like(theta), np.cos(theta)], axis=-1)
+        f = model.evaluate(np.array([0.0, 0.0, 1.0]), wv)[:, 0]
+        return math.degrees(theta[np.argmax(f)]), f.max()
+    thread = dict(albedo_1=0.0, albedo_2=0.0, coverage_1=1.0, coverage_2=0.0, offsets_2=(0.0,), thread_ior=1.5,
+                  isotropic=0.0, width_surface=1.0, width_volume=2.0, coat_roughness=0.005, coat_absorption=0.0)
+    bent = LaminatedCloth(offsets_1=(10.0,), coat_ior=1.5, **thread)
+    assert peak(bent.cloth(), -40, -10)[0] == pytest.approx(-20.0, abs=0.3)
+    assert peak(bent, -40, -10)[0] == pytest.approx(-math.degrees(math.asin(1.5 * math.sin(math.radians(20)))), abs=0.3)
+    steep = LaminatedCloth(offsets_1=(25.0,), coat_ior=1.5, **thread)
+    assert peak(steep, -89, -15)[1] < 1e-3 * peak(steep.cloth(), -89, -15)[1]

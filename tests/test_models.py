@@ -1084,3 +1084,32 @@ def test_laminated_cloth_highlight_moves_by_snell():
     assert peak(bent, -40, -10)[0] == pytest.approx(-math.degrees(math.asin(1.5 * math.sin(math.radians(20)))), abs=0.3)
     steep = LaminatedCloth(offsets_1=(25.0,), coat_ior=1.5, **thread)
     assert peak(steep, -89, -15)[1] < 1e-3 * peak(steep.cloth(), -89, -15)[1]
+
+
+class _LayerOnly:
+    """A :class:`LaminatedCloth` without its coat's reflection (for :func:`models.directional_albedo`)."""
+
+    def __init__(self, model):
+        self.model = model
+
+    def evaluate(self, wi, wv):
+        wi, wv = np.broadcast_arrays(np.asarray(wi, float), np.asarray(wv, float))
+        r = self.model.coat_roughness
+        coat = GGX(rho_d=0.0, rho_s=1.0, f0=1.0, alpha_x=r, alpha_y=r).evaluate(wi, wv)[..., 0]
+        cos_d = 0.5 * np.linalg.norm(wi + wv, axis=-1)
+        return self.model.evaluate(wi, wv) - (coat * models._fresnel_dielectric(self.model.coat_ior, cos_d))[..., None]
+
+
+def test_laminated_cloth_layer_within_the_light_let_in():
+    """The cloth seen through the coat reflects at most the light the coat lets in, (1 − F(η, cos θi)) times
+    the cloth's albedo at the refracted direction (cos θv dωv = η² cos θv' dωv' maps the outside hemisphere
+    onto the cone inside the critical angle), and light from the cone outside it never returns."""
+    model = EIGHTH["laminated"]["laminated_pu_nylon_taffeta_red_0"]
+    eta = model.coat_ior
+    for theta in (0.0, 50.0, 80.0):
+        wi = to_cartesian(math.radians(theta), math.radians(model.rotation + 30.0))
+        inside = np.array([wi[0] / eta, wi[1] / eta, math.sqrt(1 - (wi[0] ** 2 + wi[1] ** 2) / eta ** 2)])
+        layer = models.directional_albedo(_LayerOnly(model), wi, *COARSE)
+        cloth = models.directional_albedo(model.cloth(), inside, *COARSE)
+        let_in = 1 - models._fresnel_dielectric(eta, wi[2])
+        assert np.all(layer <= 1.01 * let_in * cloth) and np.all(layer > 0.3 * let_in * cloth)

@@ -85,8 +85,8 @@ from .errors import BRDFSlicesError
 
 __all__ = ["Ward", "AshikhminShirley", "Fabric", "Fibre", "RetroReflector", "LayeredPaint", "WovenCloth", "Velvet",
            "GGX", "KajiyaKay", "Lafortune", "Principled", "Sheen", "MicrocylinderCloth", "PoulinFournier",
-           "MicroflakeVolume", "ThinFilmGGX", "DiffractionGrating", "LaminatedCloth", "tabulate", "directional_albedo", "demo_materials", "demo_fabric",
-           "model_parameters", "generality_families"]
+           "MicroflakeVolume", "ThinFilmGGX", "DiffractionGrating", "LaminatedCloth", "tabulate", "directional_albedo",
+           "demo_materials", "demo_fabric", "model_parameters", "generality_families"]
 
 CHANNELS = ("R", "G", "B")
 
@@ -1538,13 +1538,13 @@ class DiffractionGrating:
         Gc = Σ_m J_m(ψc)² ⟨g_σ(p − m λ/d)⟩_λ g_σ(q),   ⟨·⟩ = (Q((p − m λ1/d)/σ) − Q((p − m λ0/d)/σ)) d/(m Δλ)
         f = ρd/π + GGX(ρs, F0, αx, αy) + ρg F(h·ωi) Gc
 
-    F is the base metal's Fresnel reflectance (``base_ior`` + i ``base_k``).  f = Gc (no 1/cos θv) is the
-    direction-cosine form whose limit σ → 0, a = 0 is the mirror δ²(ωi,t + ωv,t) (σ ≥ 0.02 here, about 1°); Stam's geometric factor
-    G/w² is 1 at the specular direction and left out (it diverges at grazing angles).  Orders up to
-    (2 + 6σ) d / 400 nm are summed (the rest cannot reach the hemisphere).  Reciprocal (p, q, ψ and h·ωi are
-    symmetric in ωi, ωv).  Each widened order integrates to at most 1 over the ωv,t of the hemisphere
+    (Q(u) = erfc(u/√2)/2, the Gaussian's upper tail).  F is the base metal's Fresnel reflectance (``base_ior`` + i ``base_k``).  f = Gc (no 1/cos θv) is the
+    direction-cosine form whose limit σ → 0, a = 0 is the mirror δ²(ωi,t + ωv,t) (σ ≥ 0.02 here, about 1°);
+    Stam's geometric factor G/w² is 1 at the specular direction and left out (it diverges at grazing angles).
+    Orders up to (2 + 6σ) d / 400 nm are summed (the rest cannot reach the hemisphere).  Reciprocal (p, q, ψ
+    and h·ωi are symmetric in ωi, ωv).  Each widened order integrates to at most 1 over the ωv,t of the hemisphere
     (∫ f cos θv dωv = ∫ f d²ωv,t) and Σ J_m² ≤ 1 over the kept orders, so the lobe's albedo is about ρg F at
-    most; ψ varies across the orders, so the constructor also estimates the albedo
+    most (the evanescent orders' share is lost, as in scalar theory); ψ varies across the orders, so the constructor also estimates the albedo
     (:func:`_estimated_max_albedo`); each channel needs ρd + ρs + ρg ≤ 1.
     """
 
@@ -1629,8 +1629,8 @@ class DiffractionGrating:
 @dataclass(frozen=True)
 class LaminatedCloth:
     """A coated or laminated fabric (PU- or PVC-coated textiles, oilcloth, waxed cotton): a
-    :class:`MicrocylinderCloth` (the ``cloth`` fields, ``thread_ior`` its ``ior``) under a smooth dielectric
-    coat of index η = ``coat_ior``, after A. Weidlich and A. Wilkie, "Arbitrarily layered micro-facet
+    :class:`MicrocylinderCloth` (:meth:`cloth`: the fields it shares, ``thread_ior`` its ``ior``) under a
+    smooth dielectric coat of index η = ``coat_ior``, after A. Weidlich and A. Wilkie, "Arbitrarily layered micro-facet
     surfaces", GRAPHITE 2007: directions refracted into the coat by Snell (ω' = (ωt/η, √(1 − |ωt|²/η²))),
     Fresnel transmission in and out, absorption along the two paths in the coat (optical depth τ =
     ``coat_absorption`` along the normal, RGB) and the coat's own reflection, an isotropic GGX of

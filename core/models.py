@@ -1538,14 +1538,14 @@ class DiffractionGrating:
         Gc = Σ_m J_m(ψc)² ⟨g_σ(p − m λ/d)⟩_λ g_σ(q),   ⟨·⟩ = (Q((p − m λ1/d)/σ) − Q((p − m λ0/d)/σ)) d/(m Δλ)
         f = ρd/π + GGX(ρs, F0, αx, αy) + ρg F(h·ωi) Gc
 
-    (Q(u) = erfc(u/√2)/2, the Gaussian's upper tail).  F is the base metal's Fresnel reflectance (``base_ior`` + i ``base_k``).  f = Gc (no 1/cos θv) is the
-    direction-cosine form whose limit σ → 0, a = 0 is the mirror δ²(ωi,t + ωv,t) (σ ≥ 0.02 here, about 1°);
-    Stam's geometric factor G/w² is 1 at the specular direction and left out (it diverges at grazing angles).
-    Orders up to (2 + 6σ) d / 400 nm are summed (the rest cannot reach the hemisphere).  Reciprocal (p, q, ψ
-    and h·ωi are symmetric in ωi, ωv).  Each widened order integrates to at most 1 over the ωv,t of the hemisphere
-    (∫ f cos θv dωv = ∫ f d²ωv,t) and Σ J_m² ≤ 1 over the kept orders, so the lobe's albedo is about ρg F at
-    most (the evanescent orders' share is lost, as in scalar theory); ψ varies across the orders, so the constructor also estimates the albedo
-    (:func:`_estimated_max_albedo`); each channel needs ρd + ρs + ρg ≤ 1.
+    (Q(u) = erfc(u/√2)/2, the Gaussian's upper tail).  F is the base metal's Fresnel reflectance (``base_ior`` + i
+    ``base_k``).  f = Gc (no 1/cos θv) is the direction-cosine form whose limit σ → 0, a = 0 is the mirror δ²(ωi,t +
+    ωv,t) (σ ≥ 0.02 here, about 1°); Stam's geometric factor G/w² is 1 at the specular direction and left out (it
+    diverges at grazing angles). Orders up to (2 + 6σ) d / 400 nm are summed (the rest cannot reach the hemisphere).
+    Reciprocal (p, q, ψ and h·ωi are symmetric in ωi, ωv).  Each widened order integrates to at most 1 over the ωv,t
+    of the hemisphere (∫ f cos θv dωv = ∫ f d²ωv,t) and Σ J_m² ≤ 1 over the kept orders, so the lobe's albedo is
+    about ρg F at most (the evanescent orders' share is lost, as in scalar theory); ψ varies across the orders, so
+    the constructor also estimates the albedo (:func:`_estimated_max_albedo`); each channel needs ρd + ρs + ρg ≤ 1.
     """
 
     rho_d: tuple = (0.02, 0.02, 0.02)

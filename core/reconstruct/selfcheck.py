@@ -182,7 +182,7 @@ RULE_CAP = 0.9  # the rule's room −10 log10(1 − q) is taken at q ≤ this (1
 AXIAL_BAND = 2  # azimuth steps either side of the axial line where the agreement with linear is taken (15°)
 # method -> the least axial agreement (dB) of the tuning and demo sets: below it the ± widens (module
 # docstring, sixth round; benchmarks/tune_selfcheck.py --write fits it)
-AXIAL_AGREEMENT = {"halfvector": 13.2}
+AXIAL_AGREEMENT = {"halfvector": 13.3}
 # method -> the least extrapolation agreement (dB) of the tuning and demo sets: below it the ± widens
 # (module docstring, seventh round; benchmarks/tune_selfcheck.py --write fits it)
 EXTRAPOLATION_AGREEMENT = {"halfvector": 20.8}

@@ -291,7 +291,6 @@ class _GeneralScores:
             right.append(np.concatenate([-2.0 / sh ** 2 * h_s, -2.0 / sw ** 2 * a_s, -2.0 / sw ** 2 * b_s,
                                          const[:, None], -2.0 / sd ** 2 * g_s[:, None]], axis=1))
         self.n_g, self.n_l = pad.shape
-        self.rows = None   # (points, features): :meth:`scores` gathers rows
         self.right = np.concatenate(right).astype(np.float32).reshape(2 * self.n_g, self.n_l, -1)
 
     def minima(self, lo, hi):
@@ -309,29 +308,27 @@ class _GeneralScores:
         return np.where(swapped, low[1], low[0]), swapped
 
     def scores(self, points, cols, swapped):
-        """(order, scores (n, L) float32): the scores (the float32 products :meth:`minima` takes
+        """(order, scores (L, n) float32): the scores (the float32 products :meth:`minima` takes
         the least of) of slices ``cols`` in their order ``swapped`` at ``points``, entries sorted
         by slice and order (``order``: the entries' permutation, stable), a product per slice and
-        order, each entry's scores a row."""
+        order."""
         key = swapped * self.n_g + cols
         # (a stable sort of 16-bit keys is a radix sort: ten times faster than of intp)
         order = np.argsort(key.astype(np.int16) if 2 * self.n_g < 1 << 15 else key, kind="stable")
         sorted_key = np.take(key, order)
         cuts = np.concatenate([[0], np.flatnonzero(np.diff(sorted_key)) + 1, [order.size]])
-        # the points' features in that order (one gather of rows), each run's scores into its rows
-        if self.rows is None:
-            self.rows = np.ascontiguousarray(self.left.T)
-        left = np.take(self.rows, np.take(points, order), axis=0)
-        run_scores = np.empty((order.size, self.n_l), dtype=np.float32)
+        # the points' features in that order (one gather), each run's scores into its columns
+        left = np.take(self.left, np.take(points, order), axis=1)
+        run_scores = np.empty((self.n_l, order.size), dtype=np.float32)
         width = max(2, BLAS_WORK // (self.n_l * self.right.shape[2]))   # one BLAS thread a product
         for c0, c1 in zip(cuts[:-1], cuts[1:]):
-            right = self.right[sorted_key[c0]].T
+            right = self.right[sorted_key[c0]]
             for k in range(c0, c1, width):
                 e = min(c1, k + width)
                 if e - k > 1:
-                    np.matmul(left[k:e], right, out=run_scores[k:e])
-                else:   # (two rows at least: a matrix-vector product would sum in another order)
-                    run_scores[k] = (left[[k, k]] @ right)[0]
+                    np.matmul(right, left[:, k:e], out=run_scores[:, k:e])
+                else:   # (two columns at least: a matrix-vector product would sum in another order)
+                    run_scores[:, k] = (right @ left[:, [k, k]])[:, 0]
         return order, run_scores
 
 
@@ -339,21 +336,22 @@ BLOCK = 256  # points scored by one product of :class:`_GeneralScores`
 
 
 def _general_samples(s, rows, scores, cols):
-    """For general slices ``rows[cols]`` with their coarse ``scores`` (n, L) (float32, read in float64):
+    """For general slices ``rows[cols]`` with their coarse ``scores`` (L, n) (float32, read in float64):
     the nearest sample, its neighbour on the side of the minimum of a parabola through the three
     scores around it, the share of that neighbour (the parabola's vertex, 0..½).  Slices scored at a
     stride (long slices) are read where the parabola through the coarse scores puts the minimum."""
     which = np.take(rows, cols)
     count = np.take(s.pad_count, which)
-    best = scores.argmin(axis=1) * s.stride
+    n_l, n = scores.shape
+    best = _first_least(scores) * s.stride
     # (flat np.take: several times faster than fancy indexing with two index arrays)
     pad = lambda q: np.take(s.pad.ravel(), which * s.pad.shape[1] + q)
-    first = np.arange(scores.shape[0]) * scores.shape[1]   # each row's first score
+    column = np.arange(n)
     if s.stride > 1:  # the scores are of every stride-th sample: a parabola through the coarse
         # scores says where along the slice the minimum lies; read the slice there
         n_c = np.maximum(1, (count + s.stride - 1) // s.stride)
         cb = best // s.stride
-        at = lambda q: np.take(scores.ravel(), first + q % n_c).astype(np.float64)
+        at = lambda q: np.take(scores.ravel(), q % n_c * n + column).astype(np.float64)
         lo, mid, hi = at(cb - 1), at(cb), at(cb + 1)
         curve = lo - 2 * mid + hi
         shift = np.where(curve > 0, np.clip(0.5 * (lo - hi) / np.where(curve > 0, curve, 1.0), -1, 1), 0.0)
@@ -361,13 +359,27 @@ def _general_samples(s, rows, scores, cols):
         near = np.rint(where)
         step_to = ((near + np.where(where >= near, 1, -1)) % count).astype(np.intp)
         return pad(near.astype(np.intp) % count), pad(step_to), np.abs(where - near)
-    at = lambda q: np.take(scores.ravel(), first + q).astype(np.float64)
+    at = lambda q: np.take(scores.ravel(), q * n + column).astype(np.float64)
     lo, mid, hi = at((best - 1) % count), at(best), at((best + 1) % count)
     curve = lo - 2 * mid + hi
     vertex = np.where(curve > 0, 0.5 * (lo - hi) / np.where(curve > 0, curve, 1.0), 0.0)
     vertex = np.where(count > 2, np.clip(vertex, -0.5, 0.5), 0.0)
     step_to = (best + np.where(vertex >= 0, 1, -1)) % count
     return pad(best), pad(step_to), np.abs(vertex)
+
+
+def _first_least(scores):
+    """``scores.argmin(axis=0)`` of (L, n) scores by whole rows: the least of each column, then the
+    first row holding it as the largest of (L − row) where a row holds it (an argmin along the
+    first axis costs numpy a call per column)."""
+    n_l = scores.shape[0]
+    if n_l > 127:
+        return scores.argmin(axis=0)
+    rank = np.arange(n_l, 0, -1, dtype=np.int8)[:, None]
+    top = np.multiply(scores == scores.min(axis=0), rank, dtype=np.int8).max(axis=0, initial=0)
+    if not top.all():   # (NaN: the plain way)
+        return scores.argmin(axis=0)
+    return n_l - top.astype(np.intp)
 
 
 def exact_d2(p, s, idx, swapped, sig):

@@ -50,9 +50,9 @@ def main():
 
     def minima_spy(self, lo, hi):
         out = minima(self, lo, hi)
-        bound = self.bound[lo:hi]
-        assert np.all(bound <= out[0] + 1e-3), "not a lower bound"
-        found.append((state["rigid"][lo:hi], bound, out[0]))
+        bound, d2 = self.bound[lo:hi], out[0].T   # (minima: (slices, points))
+        assert np.all(bound <= d2 + 1e-3), "not a lower bound"
+        found.append((state["rigid"][lo:hi], bound, d2))
         return out
 
     neighbours._rigid_scores_turned = rigid_spy

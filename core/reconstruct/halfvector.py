@@ -345,17 +345,17 @@ class HalfVectorOperator:
             values = np.take(values, src, axis=1)
         else:
             key = (mirror, reflect)
-            if key not in variants:   # (n_maps · C, N): the samples through each map
-                n_maps = maps.size // n_s
-                variants[key] = np.take(samples_t, maps.reshape(n_maps, n_s), axis=1).transpose(1, 0, 2).reshape(
-                    n_maps * n_c, n_s)
-            ext = variants[key]
-            n_maps = ext.shape[0] // n_c
-            read = rows.apply(ext).reshape(n_maps, n_c, searched.size)
-            flat = code * searched.size + src
+            heavy, light, flat = self._map_reads(key)
+            if key not in variants:   # the samples through each map: (maps · C, N) of the heavy ones
+                through = lambda m: np.take(samples_t, maps[m * n_s:(m + 1) * n_s], axis=1)
+                variants[key] = (np.concatenate([through(m) for m in heavy]), [through(m) for m, _ in light])
+            ext, ext_light = variants[key]
+            read = [rows.apply(ext).reshape(len(heavy), n_c, -1).transpose(1, 0, 2).reshape(n_c, -1)]
+            read += [SparseRows(idx[few], w[few], compact=False).apply(x) for (_, few), x in zip(light, ext_light)]
+            read = np.concatenate(read, axis=1) if len(read) > 1 else read[0]
             values = np.empty((n_c, src.size))
             for c in range(n_c):
-                np.take(read[:, c].ravel(), flat, out=values[c])
+                np.take(read[c], flat, out=values[c])
         if g is not None:  # measured samples read themselves (long slices are searched at a stride)
             hits = g.key(False)
             if hits not in self._hits:
@@ -363,6 +363,29 @@ class HalfVectorOperator:
             for at, hit in self._hits[hits]:
                 values[:, at] = samples_t[:, g.sample_index[hit]]
         return values
+
+    def _map_reads(self, key):
+        """(heavy, light, flat) for :meth:`_block_values`, cached: the sample maps many searched
+        rows are read through (``heavy``: every row applied through each), the others with the
+        few rows read through them (``light``: [(map, rows)]; at α = β = 180° four of six maps
+        serve under 400 of 129 600 points), and where each grid point's value is among the
+        values of the heavy maps (map by map), then of the light ones."""
+        if ("reads",) + key not in self._orbit_cache:
+            src, code, maps = self._orbit_maps(*key)
+            n_rows = self._orbits(*key)[2].size
+            reads = [(m, np.flatnonzero(code == m)) for m in range(maps.size // self.n_samples)]
+            reads = [(m, at, np.unique(src[at])) for m, at in reads if at.size]
+            heavy = [m for m, _, few in reads if few.size > n_rows // 4] or [reads[0][0]]
+            light, start, flat = [], len(heavy) * n_rows, np.empty(src.size, dtype=np.intp)
+            for m, at, few in reads:
+                if m in heavy:
+                    flat[at] = heavy.index(m) * n_rows + src[at]
+                else:
+                    flat[at] = start + np.searchsorted(few, src[at])
+                    light.append((m, few))
+                    start += few.size
+            self._orbit_cache[("reads",) + key] = heavy, light, flat
+        return self._orbit_cache[("reads",) + key]
 
     def _orbit_maps(self, mirror, reflect):
         """(src, code, maps) of :meth:`_orbits`, cached: grid point p reads searched row src[p]
@@ -474,15 +497,16 @@ class HalfVectorOperator:
             return False, None, None
         sub, left, rows, direction, n_sub, (own, own_sub) = self._direction_evidence
         segments = self._segment_errors(samples_t.T)   # (all: the rows' errors too; reused by the apply)
-        err = []
+        err = [] if segments is None else [np.bincount(own_sub, segments[own], minlength=n_sub)]
         for idx, w in ((rows, direction) if segments is None else (direction,)):
-            miss = np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1)) - np.take(samples_t, left, axis=1)
-            err.append(np.bincount(sub, (miss * miss).sum(axis=0), minlength=n_sub))
-        if segments is not None:
-            err.insert(0, np.bincount(own_sub, segments[own], minlength=n_sub))
-        floor = 1e-12 * (err[0].sum() + err[1].sum()) + 1e-300
-        mean = np.exp(np.mean(np.log((err[1] + floor) / (err[0] + floor))))
-        return bool(err[1].sum() < err[0].sum() and mean < float(self.params["direction_ratio"])), None, segments
+            miss = np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1))
+            miss -= np.take(samples_t, left, axis=1)
+            err.append(np.bincount(sub, np.square(miss, out=miss).sum(axis=0), minlength=n_sub))
+        total = err[0].sum(), err[1].sum()
+        floor = 1e-12 * (total[0] + total[1]) + 1e-300
+        ratio = np.log((err[1] + floor) / (err[0] + floor))
+        mean = np.exp(ratio.sum() / ratio.size)   # (np.mean's sum and division)
+        return bool(total[1] < total[0] and mean < float(self.params["direction_ratio"])), None, segments
 
     def _direction_operator(self):
         """The half-vector operator of the same geometry with :data:`DIRECTION_METRIC` (built when
@@ -622,8 +646,9 @@ class HalfVectorOperator:
         if not starts.size:   # (nothing read: no rule offered and no evidence for the front rule)
             return np.zeros(len(self._segments))
         values = np.ascontiguousarray(np.asarray(samples, dtype=np.float64).T)   # channel-major (C, N)
-        miss = np.einsum("pk,cpk->cp", w, np.take(values, idx, axis=1)) - np.take(values, left, axis=1)
-        err = np.add.reduceat(miss * miss, starts, axis=1).sum(axis=0)
+        miss = np.einsum("pk,cpk->cp", w, np.take(values, idx, axis=1))
+        miss -= np.take(values, left, axis=1)
+        err = np.add.reduceat(np.square(miss, out=miss), starts, axis=1).sum(axis=0)
         if which is None:
             return err
         out = np.zeros(len(self._segments))

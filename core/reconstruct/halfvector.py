@@ -312,17 +312,37 @@ class HalfVectorOperator:
         numbers ``searched``), the leave-one-slice-out points' after them (kept in ``_loo``)."""
         # (at θi = 0 or θv = 0 a configuration may be its own reflection under another grid φ:
         # its tied samples would swap, so no reflection there)
-        searched = self._orbits(equal is not None, theta_i > 0 and theta_v > 0)[2]
-        phi_i, phi_v, skip = az.phi_i[searched], az.phi_v[searched], np.full(searched.size, -1)
+        key = (equal is not None, theta_i > 0 and theta_v > 0)
+        searched = self._orbits(*key)[2]
+        wi, wv, turned = self._searched_directions(key, az, theta_i, theta_v)
+        skip = None
         if loo is not None:  # the leave-one-slice-out points ride along (same elevations)
-            phi_i, phi_v, skip = (np.concatenate([x, y]) for x, y in zip((phi_i, phi_v, skip), loo[:3]))
-        idx, w = rows_from(self._slices, to_cartesian(theta_i, phi_i), to_cartesian(theta_v, phi_v),
-                           shepard_parameters(self.params), exclude_points=skip if loo is not None else None,
-                           **self._options)
+            wi, wv = np.concatenate([wi, to_cartesian(theta_i, loo[0])]), np.concatenate([wv, to_cartesian(theta_v, loo[1])])
+            skip, turned = np.concatenate([np.full(searched.size, -1), loo[2]]), None
+        idx, w = rows_from(self._slices, wi, wv, shepard_parameters(self.params), exclude_points=skip,
+                           turned=turned, **self._options)
         if loo is not None:
             key = (int(np.argmin(np.abs(self._t - theta_i))), int(np.argmin(np.abs(self._t - theta_v))))
             self._loo[key] = self._split_loo(*key, loo[3], idx[searched.size:], w[searched.size:])
         return idx, w, searched
+
+    def _searched_directions(self, key, az, theta_i, theta_v):
+        """(ωi, ωv, turned) of the points :meth:`_searched_rows` searches: ``to_cartesian`` from
+        the azimuths' cosines and sines, cached per orbit key (the same points in every subspace),
+        and, where θi, θv > 0, the points' turned copies (:func:`.neighbours._turned_copies`,
+        also the same in every such subspace: it reads azimuths only)."""
+        if ("directions",) + key not in self._orbit_cache:
+            searched = self._orbits(*key)[2]
+            phi = az.phi_i[searched], az.phi_v[searched]
+            self._orbit_cache[("directions",) + key] = [(np.cos(x), np.sin(x)) for x in phi], {}
+        trig, turned = self._orbit_cache[("directions",) + key]
+        # (sin and cos of an array, as to_cartesian takes them: numpy's vector and scalar paths may round apart)
+        theta = np.array([theta_i, theta_v], dtype=np.float64)
+        wi, wv = (np.stack([s * cos_sin[0], s * cos_sin[1], np.full(cos_sin[0].size, c)], axis=-1)
+                  for s, c, cos_sin in zip(np.sin(theta), np.cos(theta), trig))
+        if theta_i > 0 and theta_v > 0 and "copies" not in turned:   # (a dict: threads add it at most twice)
+            turned["copies"] = neighbours_mod._turned_copies(wi, wv)
+        return wi, wv, turned.get("copies") if theta_i > 0 and theta_v > 0 else None
 
     def _block_values(self, a, b, samples_t, variants):
         """(C, n_p²) values of the subspace (a, b), a ≤ b, from channel-major samples (C, N)

@@ -235,15 +235,16 @@ def _turned_copies(wi_p, wv_p, tol=1e-10):
     return base, group.ravel(), rho, keys
 
 
-def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p):
+def _rigid_scores_turned(p, s, rows, sig, wi_p, wv_p, copies=None):
     """:func:`_rigid_scores` from the points' turned copies: a rigid slice's D² to R_ρ P is
     its D² to P with the slice turned by −ρ (D² is invariant under rotations about the
     normal), so on a uniform slice whose sample step divides ρ (any ρ for the sample at
     θi = θv = 0) the nearest sample moves by ρ/step and its D², order and offset stay.  Scored once per configuration (per φi − φv on a
     grid: the first point of each); the direct scores where the steps do not divide.  Returns
-    D² (P, R) (a view of an (R, P) array: :func:`_nearest_chunk` reads it by slice) and a function (points, columns) -> (sample, swapped, offset, position) for the
-    entries asked for."""
-    copies = _turned_copies(wi_p, wv_p)
+    D² (P, R) (a view of an (R, P) array: :func:`_nearest_chunk` reads it by slice) and a
+    function (points, columns) -> (sample, swapped, offset, position) for the entries asked for
+    (``copies``: :func:`_turned_copies` of the points, if known)."""
+    copies = _turned_copies(wi_p, wv_p) if copies is None else copies
     n = s.r_count[rows]
     if copies is not None and np.all(s.r_uniform_arr[rows] | (n == 1)):
         base, group, rho = copies[:3]
@@ -446,14 +447,15 @@ def rigid_nearest(wi_p, wv_p, s, line, sigma_h, sigma_e, sigma_w, sigma_d, along
 
 
 def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radius, feature="angle",
-            exclude=None, along=True, exclude_points=None):
+            exclude=None, along=True, exclude_points=None, turned=None):
     """(idx, w) (P, 2K) Shepard rows of points (``wi_p``, ``wv_p``) of one elevation pair from the
     :class:`SampleSlices` ``s`` (sample numbers of ``s``), leaving out the slices numbered in
     ``exclude`` (group labels) for every point and the slice ``exclude_points[p]`` (a label, or
     −1) for point p (leave-one-slice-out predictions batched with the grid's points).  What
     depends on the pair only (candidate slices, the rigid slices' scores per configuration, the
     general slices' sample features) is computed once; the points then go in chunks of
-    ``CHUNK``."""
+    ``CHUNK``.  ``turned``: :func:`_turned_copies` of the points where the caller has it (it
+    reads their azimuths only)."""
     sig = (sigma_h, sigma_e, sigma_d, sigma_w)
     h_p = half_vectors(wi_p, wv_p)
     e_p = (float(elevations(wi_p[0])), float(elevations(wv_p[0])))
@@ -473,7 +475,7 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     n_rigid = len(s.rigid)
     rigid_rows = np.flatnonzero(cand[:n_rigid])
     general_rows = np.flatnonzero(cand[n_rigid:])
-    rigid = _rigid_scores_turned(p, s, rigid_rows, sig, wi_p, wv_p) if rigid_rows.size else None
+    rigid = _rigid_scores_turned(p, s, rigid_rows, sig, wi_p, wv_p, turned) if rigid_rows.size else None
     general = _GeneralScores(p, s, general_rows, sig) if general_rows.size else None
     labels = s.labels[np.concatenate([rigid_rows, n_rigid + general_rows])]
     search = (p, s, sig, rigid_rows, general_rows, rigid, general, labels, int(neighbours), along)

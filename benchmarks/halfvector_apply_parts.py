@@ -4,10 +4,12 @@ prepare with and without issue 12's front rule, and the kept apply step by step,
 the one the other jobs disturbed least; the steps in wall time).
 
 Run: ``nice .venv/bin/python benchmarks/halfvector_apply_parts.py [--repeat 300] [--param NAME=VALUE]``
-(about 20 s); ``--sweep NAME=V1,V2,...`` instead times the apply for each value of one parameter,
-the values taken in turn each round (so the load disturbs them alike).
-The steps are those of ``HalfVectorOperator.apply`` with kept rows, in order: choosing the rules,
-the front rule's readings (one gather of the turned rigid samples, the lobe rows, the D rows, the
+(about 20 s); ``--channels N`` times N channels (what is fixed, what grows per channel);
+``--sweep NAME=V1,V2,...`` instead times the apply for each value of one parameter, the values
+taken in turn each round (so the load disturbs them alike).
+The steps are those of ``HalfVectorOperator.apply`` with kept rows, in order: the left-out
+errors of the rows and the direction metric's test (``_direction_choice``), choosing the rules, the
+front rule's readings (one gather of the turned rigid samples, the lobe rows, the D rows, the
 factor), its evidence, the rows' representatives still read, the taper blends and the table gather.
 """
 
@@ -40,7 +42,9 @@ def apply_steps(op, samples):
     """Milliseconds of each step of one kept apply (the operator's own code, step by step)."""
     marks = [time.perf_counter()]
     samples_t = channel_major(samples, op.n_samples)
-    chosen, errors = op._choose(samples_t.T)
+    _, _, errors = op._direction_choice(samples_t, None)
+    marks.append(time.perf_counter())
+    chosen, errors = op._choose(samples_t.T, errors)
     rules, samples_c, n_c = dict(chosen), np.ascontiguousarray(samples_t.T), samples_t.shape[0]
     marks.append(time.perf_counter())
     orbit, n_v = op.orbit_rows(chosen), op._front.n_values
@@ -83,6 +87,8 @@ def main():
     parser.add_argument("--repeat", type=int, default=300)
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="a halfvector parameter for the first row and the steps (repeatable)")
+    parser.add_argument("--channels", type=int, default=3,
+                        help="channels of the samples (the demo's 3, cut or repeated scaled): what grows per channel")
     parser.add_argument("--sweep", metavar="NAME=V1,V2,...",
                         help="instead: the apply of each value of one parameter, interleaved rounds (equal load)")
     args = parser.parse_args()
@@ -91,8 +97,10 @@ def main():
         return sweep(args.sweep, args.repeat, chosen)
     m = simulate(models.tabulate(models.demo_fabric()))
     samples = m.samples()
-    print(f"UTIA plan, demo fabric, load {os.getloadavg()[0]:.1f}; fastest of {args.repeat} (prepare: of 10), "
-          "ms wall (CPU)")
+    samples = np.ascontiguousarray(np.concatenate([samples * 0.5 ** k for k in range(-(-args.channels // 3))],
+                                                  axis=1)[:, :args.channels])
+    print(f"UTIA plan, demo fabric ({args.channels} channels), load {os.getloadavg()[0]:.1f}; fastest of "
+          f"{args.repeat} (prepare: of 10), ms wall (CPU)")
     for label, params in ((" ".join(["halfvector"] + args.param), chosen),
                           ("halfvector, front_ratio=0", {"front_ratio": 0.0})):
         made = fastest(lambda: prepare(m, "halfvector", **params), 10, clear_cache)
@@ -104,8 +112,8 @@ def main():
     op.apply(samples)
     runs = [apply_steps(op, samples) for _ in range(args.repeat)]
     steps = np.min([r[0] for r in runs], axis=0)
-    names = ("rules chosen", "front rule readings", "its evidence", "rows' representatives",
-             "taper blends", "table gather")
+    names = ("left-out errors, direction", "rules chosen", "front rule readings", "its evidence",
+             "rows' representatives", "taper blends", "table gather")
     for name, ms in zip(names, steps):
         print(f"  {name:24s} {ms:6.3f}")
     print(f"  {'sum of the fastest':24s} {steps.sum():6.3f}   (value slots read: {runs[0][1]}, for {runs[0][2]} representatives)")

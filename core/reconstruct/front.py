@@ -240,7 +240,7 @@ class FrontRule:
         self.snap = float(params.get("front_evidence_snap", 0.0))
         self.neighbours = int(params.get("front_evidence_neighbours", 0))
         self._todo, self._kept, self._evidence_stack, self._selections, self._shares = {}, None, None, {}, {}
-        self._class_cache = {}
+        self._class_cache, self._plan_cache = {}, {}
         self._evidence_rows, self._evidence_segments, self.n_taper, self._retro = None, None, 0, None
         self._guard = {}
         if self.mode not in (1, 2):
@@ -567,7 +567,8 @@ class FrontRule:
                 self.values_into(samples, values)
             mine = np.take(values, src, axis=0)
             n = len(self._evidence_keys)
-            mine = np.bincount(key_of, ((mine - samples[truth]) ** 2).sum(axis=1), n)
+            mine -= np.take(samples, truth, axis=0)
+            mine = np.bincount(key_of, np.square(mine, out=mine).sum(axis=1), n)
             if errors is not None and self._evidence_segments is not None:
                 own = errors[self._evidence_segments]
             else:
@@ -611,24 +612,32 @@ class FrontRule:
         1: each (θ, θ) without evidence of its own (ωh = normal along its axial slice at α = 180°)
         by its neighbour a step up, (θ, θ + step) (the top: a step down); every subspace with both
         elevations above by 2: the tested subspaces there, 3: every tested subspace."""
-        t = self._op._t
-        top = self._tilt.max() if self._tilt.size else 0.0
-        above = lambda k: min(t[k[0]], t[k[1]]) > top + 1e-9
-        pooled = lambda near: (sum(axial[k][1] for k in near), sum(axial[k][0] + axial[k][1] for k in near))
-        if self.neighbours >= 2:
-            w = pooled([k for k in axial if above(k)] if self.neighbours == 2 else list(axial))
-            todo = [(k, w) for k in self._todo if above(k)]
-        else:
-            step = np.min(np.diff(t)) if t.size > 1 else 0.0
-            todo = []
-            for key in self._todo:
-                a, b = key
-                if a == b and key not in axial and above(key):
-                    near = [k for k in axial if a in k and abs(t[k[0]] - t[k[1]]) <= step + 1e-9]
-                    todo.append((key, pooled([k for k in near if k[0] == a] or near)))
-        for key, (e_own, total) in todo:
+        for key, near in self._neighbour_plan(tuple(axial)):
+            e_own, total = sum(axial[k][1] for k in near), sum(axial[k][0] + axial[k][1] for k in near)
             if total > 0 and (key in keys or key in self._guard):
                 keys[key] = min(keys.get(key, 1.0), e_own / total)
+
+    def _neighbour_plan(self, tested):
+        """[(subspace, the tested subspaces pooled for it)] of :meth:`_neighbour_weights` (the pooling
+        order that of ``tested``; depends on the geometry only: cached per tuple of tested subspaces)."""
+        plan = self._plan_cache.get(tested)
+        if plan is None:
+            t = [float(x) for x in self._op._t]
+            top = float(self._tilt.max()) if self._tilt.size else 0.0
+            above = lambda k: min(t[k[0]], t[k[1]]) > top + 1e-9
+            if self.neighbours >= 2:
+                near = [k for k in tested if above(k)] if self.neighbours == 2 else list(tested)
+                plan = [(k, near) for k in self._todo if above(k)]
+            else:
+                step = float(np.min(np.diff(t))) if len(t) > 1 else 0.0
+                plan = []
+                for key in self._todo:
+                    a, b = key
+                    if a == b and key not in tested and above(key):
+                        near = [k for k in tested if a in k and abs(t[k[0]] - t[k[1]]) <= step + 1e-9]
+                        plan.append((key, [k for k in near if k[0] == a] or near))
+            plan = self._plan_cache[tested] = plan
+        return plan
 
     def _retro_errors(self, samples):
         """{subspace: (e, e')} on the diagonal slice's samples nearest the retro line

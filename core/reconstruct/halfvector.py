@@ -517,15 +517,16 @@ class HalfVectorOperator:
             return False, None, None
         sub, left, rows, direction, n_sub, (own, own_sub) = self._direction_evidence
         segments = self._segment_errors(samples_t.T)   # (all: the rows' errors too; reused by the apply)
-        err = []
+        err = [] if segments is None else [np.bincount(own_sub, segments[own], minlength=n_sub)]
         for idx, w in ((rows, direction) if segments is None else (direction,)):
-            miss = np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1)) - np.take(samples_t, left, axis=1)
-            err.append(np.bincount(sub, (miss * miss).sum(axis=0), minlength=n_sub))
-        if segments is not None:
-            err.insert(0, np.bincount(own_sub, segments[own], minlength=n_sub))
-        floor = 1e-12 * (err[0].sum() + err[1].sum()) + 1e-300
-        mean = np.exp(np.mean(np.log((err[1] + floor) / (err[0] + floor))))
-        return bool(err[1].sum() < err[0].sum() and mean < float(self.params["direction_ratio"])), None, segments
+            miss = np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1))
+            miss -= np.take(samples_t, left, axis=1)
+            err.append(np.bincount(sub, np.square(miss, out=miss).sum(axis=0), minlength=n_sub))
+        total = err[0].sum(), err[1].sum()
+        floor = 1e-12 * (total[0] + total[1]) + 1e-300
+        ratio = np.log((err[1] + floor) / (err[0] + floor))
+        mean = np.exp(ratio.sum() / ratio.size)   # (np.mean's sum and division)
+        return bool(total[1] < total[0] and mean < float(self.params["direction_ratio"])), None, segments
 
     def _direction_operator(self):
         """The half-vector operator of the same geometry with :data:`DIRECTION_METRIC` (built when
@@ -665,8 +666,9 @@ class HalfVectorOperator:
         if not starts.size:   # (nothing read: no rule offered and no evidence for the front rule)
             return np.zeros(len(self._segments))
         values = np.ascontiguousarray(np.asarray(samples, dtype=np.float64).T)   # channel-major (C, N)
-        miss = np.einsum("pk,cpk->cp", w, np.take(values, idx, axis=1)) - np.take(values, left, axis=1)
-        err = np.add.reduceat(miss * miss, starts, axis=1).sum(axis=0)
+        miss = np.einsum("pk,cpk->cp", w, np.take(values, idx, axis=1))
+        miss -= np.take(values, left, axis=1)
+        err = np.add.reduceat(np.square(miss, out=miss), starts, axis=1).sum(axis=0)
         if which is None:
             return err
         out = np.zeros(len(self._segments))

@@ -119,6 +119,7 @@ PARAMETERS = {
 # only summed, (ωi + ωv)·t.  docs/halfvector-variants.txt "Direction metric".
 DIRECTION_METRIC = {"sigma_h": 1.0, "sigma_e": 0.2, "sigma_w": 0.2, "sigma_d": 1.0, "neighbours": 2.0}
 DIRECTION_CHOICE = ("metric", "direction")   # the item :meth:`HalfVectorOperator.choices` adds when it switches
+DIRECTION_PROBE = 8   # the direction test reads every 8th left-out row first (an exact early exit)
 
 STREAM_THREADS = min(2, os.cpu_count() or 1)  # threads searching subspaces at apply time (no kept rows)
 RULES = ("isotropic", "linear")  # the alternatives a subspace may switch to, by evidence
@@ -226,7 +227,7 @@ class HalfVectorOperator:
         self._direction_tested = (ratio > 0 and all(abs(wrap(np.radians(x) - np.pi)) < 1e-9
                                                     for x in (measurement.alpha, measurement.beta))
                                   and all((a, b) in geoms for a, b, _ in self.blocks))
-        self._direction_evidence = self._direction_op = None
+        self._direction_evidence = self._direction_op = self._direction_probe = None
 
     def _block(self, a, b):
         """(rows, sample map) of the subspace (a, b), a ≤ b, rows in (φi, φv) order."""
@@ -289,7 +290,7 @@ class HalfVectorOperator:
           the points searched for the mirror and the turn (not through the mirror, which swaps
           the orders of tied samples).
         """
-        idx, w, searched = self._searched_rows(theta_i, theta_v, az, equal, loo)
+        idx, w, searched = self._searched_rows(theta_i, theta_v, az, equal, loo)[:3]
         # point p reads searched point src[p] through the sample map maps[code[p]] (its reflection
         # image, then the half turn): one gather of the rows, one of their sample numbers
         # (in the (K, points) layout SparseRows keeps: no transposes of the whole subspace)
@@ -307,15 +308,27 @@ class HalfVectorOperator:
             idx, w = exact_samples(geom, az, idx, w, geom.sample_index, self._hits[key])
         return idx, w
 
-    def _searched_rows(self, theta_i, theta_v, az, equal, loo):
-        """(idx, w, searched) of :meth:`_block_rows`: the rows of the points it searches (grid
-        numbers ``searched``), the leave-one-slice-out points' after them (kept in ``_loo``)."""
+    def _searched_rows(self, theta_i, theta_v, az, equal, loo, need=None):
+        """(idx, w, searched, subset) of :meth:`_block_rows`: the rows of the points it searches
+        (grid numbers ``searched``), the leave-one-slice-out points' after them (kept in
+        ``_loo``); with ``need`` (a mask over ``searched``, no ``loo``) only the rows of the points
+        ``searched[subset]`` (those needed and the bases of their turned copies, so that the
+        rigid slices' scores are the same; ``subset`` None: all)."""
         # (at θi = 0 or θv = 0 a configuration may be its own reflection under another grid φ:
         # its tied samples would swap, so no reflection there)
         key = (equal is not None, theta_i > 0 and theta_v > 0)
         searched = self._orbits(*key)[2]
         wi, wv, turned = self._searched_directions(key, az, theta_i, theta_v)
-        skip = None
+        skip = subset = None
+        if need is not None and loo is None:
+            if turned is not None:
+                need[turned[0]] = True
+            subset = np.flatnonzero(need)
+            wi, wv = np.take(wi, subset, axis=0), np.take(wv, subset, axis=0)
+            if turned is not None:   # (the same bases, numbered in the subset)
+                number = np.empty(searched.size, dtype=np.intp)
+                number[subset] = np.arange(subset.size)
+                turned = (number[turned[0]], np.take(turned[1], subset), np.take(turned[2], subset), turned[3])
         if loo is not None:  # the leave-one-slice-out points ride along (same elevations)
             wi, wv = np.concatenate([wi, to_cartesian(theta_i, loo[0])]), np.concatenate([wv, to_cartesian(theta_v, loo[1])])
             skip, turned = np.concatenate([np.full(searched.size, -1), loo[2]]), None
@@ -324,7 +337,7 @@ class HalfVectorOperator:
         if loo is not None:
             key = (int(np.argmin(np.abs(self._t - theta_i))), int(np.argmin(np.abs(self._t - theta_v))))
             self._loo[key] = self._split_loo(*key, loo[3], idx[searched.size:], w[searched.size:])
-        return idx, w, searched
+        return idx, w, searched, subset
 
     def _searched_directions(self, key, az, theta_i, theta_v):
         """(ωi, ωv, turned) of the points :meth:`_searched_rows` searches: ``to_cartesian`` from
@@ -344,24 +357,38 @@ class HalfVectorOperator:
             turned["copies"] = neighbours_mod._turned_copies(wi, wv)
         return wi, wv, turned.get("copies") if theta_i > 0 and theta_v > 0 else None
 
-    def _block_values(self, a, b, samples_t, variants):
+    def _block_values(self, a, b, samples_t, variants, replaced=None):
         """(C, n_p²) values of the subspace (a, b), a ≤ b, from channel-major samples (C, N)
         (streamed apply): :meth:`_block`'s rows applied, but the searched rows applied once per
         sample map their orbit reads them through (``variants``: {map: the samples through it},
         filled as needed) and the values, not the rows, spread over the orbits, then the measured
         grid points set to their samples — the same sums as :meth:`_block`'s rows, without the
-        (K, n_p²) gathers of their sample numbers and weights."""
+        (K, n_p²) gathers of their sample numbers and weights.  ``replaced`` (n_p²,): grid points
+        whose values the caller replaces whatever they are (an alternative rule's, the front
+        rule's at share 1): a searched point whose whole orbit is replaced is not searched (its
+        points' values are 0 here)."""
         g, t = self._geoms.get((a, b)), self._t
         if (t[a] == 0.0 or t[b] == 0.0) and g is not None:
             rows, sample_map = self._block(a, b)
             return rows.apply(samples_t[:, sample_map])
         mirror, reflect = a == b, t[a] > 0 and t[b] > 0
-        idx, w, searched = self._searched_rows(t[a], t[b], self._az, (g if g is not None else True) if mirror
-                                               else None, None)
         src, code, maps = self._orbit_maps(mirror, reflect)
+        need = None
+        if replaced is not None and replaced.any():
+            need = np.zeros(self._orbits(mirror, reflect)[2].size, dtype=bool)
+            need[np.take(src, np.flatnonzero(~replaced))] = True
+        idx, w, searched, subset = self._searched_rows(t[a], t[b], self._az, (g if g is not None else True) if mirror
+                                                       else None, None, need)
         rows, n_c, n_s = SparseRows(idx, w, compact=False), samples_t.shape[0], self.n_samples
+
+        def spread(read):   # (…, rows searched) -> (…, searched.size), 0 where not searched
+            if subset is None:
+                return read
+            full = np.zeros(read.shape[:-1] + (searched.size,))
+            full[..., subset] = read
+            return full
         if maps is None:
-            values = rows.apply(samples_t)
+            values = spread(rows.apply(samples_t))
             values = np.take(values, src, axis=1)
         else:
             key = (mirror, reflect)
@@ -370,8 +397,20 @@ class HalfVectorOperator:
                 through = lambda m: np.take(samples_t, maps[m * n_s:(m + 1) * n_s], axis=1)
                 variants[key] = (np.concatenate([through(m) for m in heavy]), [through(m) for m, _ in light])
             ext, ext_light = variants[key]
-            read = [rows.apply(ext).reshape(len(heavy), n_c, -1).transpose(1, 0, 2).reshape(n_c, -1)]
-            read += [SparseRows(idx[few], w[few], compact=False).apply(x) for (_, few), x in zip(light, ext_light)]
+            read = [spread(rows.apply(ext).reshape(len(heavy), n_c, -1)).transpose(1, 0, 2).reshape(n_c, -1)]
+            number = None
+            if subset is not None:   # (a searched point's row among the subset's, −1: not searched)
+                number = np.full(searched.size, -1)
+                number[subset] = np.arange(subset.size)
+            for (_, few), x in zip(light, ext_light):
+                if number is None:
+                    read.append(SparseRows(idx[few], w[few], compact=False).apply(x))
+                    continue
+                at = number[few]
+                part = np.zeros((n_c, few.size))
+                if np.any(at >= 0):
+                    part[:, at >= 0] = SparseRows(idx[at[at >= 0]], w[at[at >= 0]], compact=False).apply(x)
+                read.append(part)
             read = np.concatenate(read, axis=1) if len(read) > 1 else read[0]
             values = np.empty((n_c, src.size))
             for c in range(n_c):
@@ -517,11 +556,15 @@ class HalfVectorOperator:
             return False, None, None
         sub, left, rows, direction, n_sub, (own, own_sub) = self._direction_evidence
         segments = self._segment_errors(samples_t.T)   # (all: the rows' errors too; reused by the apply)
-        err = [] if segments is None else [np.bincount(own_sub, segments[own], minlength=n_sub)]
-        for idx, w in ((rows, direction) if segments is None else (direction,)):
-            miss = np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1))
-            miss -= np.take(samples_t, left, axis=1)
-            err.append(np.bincount(sub, np.square(miss, out=miss).sum(axis=0), minlength=n_sub))
+        err = [np.bincount(own_sub, segments[own], minlength=n_sub) if segments is not None
+               else np.bincount(sub, _left_out_error(samples_t, *rows, left), minlength=n_sub)]
+        # every DIRECTION_PROBE-th direction row first: squared errors are ≥ 0, so where these alone
+        # exceed the rows' total (with a margin for the sums' rounding) the test fails, the rest unread
+        if self._direction_probe is None:
+            self._direction_probe = tuple(np.ascontiguousarray(a[::DIRECTION_PROBE]) for a in direction + (left,))
+        if _left_out_error(samples_t, *self._direction_probe).sum() > err[0].sum() * (1.0 + 1e-9):
+            return False, None, segments
+        err.append(np.bincount(sub, _left_out_error(samples_t, *direction, left), minlength=n_sub))
         total = err[0].sum(), err[1].sum()
         floor = 1e-12 * (total[0] + total[1]) + 1e-300
         ratio = np.log((err[1] + floor) / (err[0] + floor))
@@ -877,6 +920,14 @@ class HalfVectorOperator:
         with ThreadPoolExecutor(STREAM_THREADS) as pool:
             list(pool.map(stream, self.blocks))
         return np.moveaxis(out, 0, -1)
+
+
+def _left_out_error(samples_t, idx, w, left):
+    """Squared error of each left-out prediction Σ_k w[p, k] · s[idx[p, k]] of the sample ``left[p]``,
+    channels summed, from channel-major (C, N) samples."""
+    miss = np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1))
+    miss -= np.take(samples_t, left, axis=1)
+    return np.square(miss, out=miss).sum(axis=0)
 
 
 def small_pages(a):

@@ -928,9 +928,11 @@ def blend_taper(values, start, taper, weights=None):
     run of points), w the evidence's ``weights`` per kept subspace (1 where not given): its run
     scaled in place where w < 1."""
     if taper[0].size:
-        blend = values[start:start + taper[0].size]
-        np.take(values, taper[0], axis=0, out=blend, mode="clip")   # (indices in range: no buffering)
-        diff = np.take(values, taper[1], axis=0)
+        blend, read = values[start:start + taper[0].size], values[:start]
+        # (read from the rows before ``start``: out not overlapping the input, no temporary copy of it;
+        # indices in range: no buffering)
+        np.take(read, taper[0], axis=0, out=blend, mode="clip")
+        diff = np.take(read, taper[1], axis=0)
         diff -= blend
         diff *= taper[2]
         bounds = taper[3]

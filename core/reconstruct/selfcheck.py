@@ -479,10 +479,8 @@ def extrapolated_lines(measurement):
     lobe upwards with no slice of its own (docs/accuracy.md, "Where it fails")."""
     grid = measurement.grid
     t, u = np.radians(grid.theta), np.radians(grid.phi_step) * np.arange(grid.phi.size)
-    hx = np.sin(t)[:, None, None] * np.cos(u) + np.sin(t)[None, :, None]
-    hy = np.sin(t)[:, None, None] * np.sin(u) + 0.0 * t[None, :, None]
-    hz = np.cos(t)[:, None, None] + np.cos(t)[None, :, None]
-    th = np.arctan2(np.hypot(hx, hy), hz)
+    ti, tv, u = np.meshgrid(t, t, u, indexing="ij")   # light at (θi, u), view at (θv, 0)
+    th = np.arctan2(np.hypot(np.sin(ti) * np.cos(u) + np.sin(tv), np.sin(ti) * np.sin(u)), np.cos(ti) + np.cos(tv))
     swept = swept_elevations(measurement)
     return th > (np.max(swept) if swept.size else 0.0) + 1e-6
 

@@ -290,7 +290,7 @@ class HalfVectorOperator:
           the points searched for the mirror and the turn (not through the mirror, which swaps
           the orders of tied samples).
         """
-        idx, w, searched = self._searched_rows(theta_i, theta_v, az, equal, loo)
+        idx, w, searched = self._searched_rows(theta_i, theta_v, az, equal, loo)[:3]
         # point p reads searched point src[p] through the sample map maps[code[p]] (its reflection
         # image, then the half turn): one gather of the rows, one of their sample numbers
         # (in the (K, points) layout SparseRows keeps: no transposes of the whole subspace)
@@ -308,15 +308,27 @@ class HalfVectorOperator:
             idx, w = exact_samples(geom, az, idx, w, geom.sample_index, self._hits[key])
         return idx, w
 
-    def _searched_rows(self, theta_i, theta_v, az, equal, loo):
-        """(idx, w, searched) of :meth:`_block_rows`: the rows of the points it searches (grid
-        numbers ``searched``), the leave-one-slice-out points' after them (kept in ``_loo``)."""
+    def _searched_rows(self, theta_i, theta_v, az, equal, loo, need=None):
+        """(idx, w, searched, subset) of :meth:`_block_rows`: the rows of the points it searches
+        (grid numbers ``searched``), the leave-one-slice-out points' after them (kept in
+        ``_loo``); with ``need`` (a mask over ``searched``, no ``loo``) only the rows of the points
+        ``searched[subset]`` (those needed and the bases of their turned copies, so that the
+        rigid slices' scores are the same; ``subset`` None: all)."""
         # (at θi = 0 or θv = 0 a configuration may be its own reflection under another grid φ:
         # its tied samples would swap, so no reflection there)
         key = (equal is not None, theta_i > 0 and theta_v > 0)
         searched = self._orbits(*key)[2]
         wi, wv, turned = self._searched_directions(key, az, theta_i, theta_v)
-        skip = None
+        skip = subset = None
+        if need is not None and loo is None:
+            if turned is not None:
+                need[turned[0]] = True
+            subset = np.flatnonzero(need)
+            wi, wv = np.take(wi, subset, axis=0), np.take(wv, subset, axis=0)
+            if turned is not None:   # (the same bases, numbered in the subset)
+                number = np.empty(searched.size, dtype=np.intp)
+                number[subset] = np.arange(subset.size)
+                turned = (number[turned[0]], np.take(turned[1], subset), np.take(turned[2], subset), turned[3])
         if loo is not None:  # the leave-one-slice-out points ride along (same elevations)
             wi, wv = np.concatenate([wi, to_cartesian(theta_i, loo[0])]), np.concatenate([wv, to_cartesian(theta_v, loo[1])])
             skip, turned = np.concatenate([np.full(searched.size, -1), loo[2]]), None
@@ -325,7 +337,7 @@ class HalfVectorOperator:
         if loo is not None:
             key = (int(np.argmin(np.abs(self._t - theta_i))), int(np.argmin(np.abs(self._t - theta_v))))
             self._loo[key] = self._split_loo(*key, loo[3], idx[searched.size:], w[searched.size:])
-        return idx, w, searched
+        return idx, w, searched, subset
 
     def _searched_directions(self, key, az, theta_i, theta_v):
         """(ωi, ωv, turned) of the points :meth:`_searched_rows` searches: ``to_cartesian`` from
@@ -345,24 +357,38 @@ class HalfVectorOperator:
             turned["copies"] = neighbours_mod._turned_copies(wi, wv)
         return wi, wv, turned.get("copies") if theta_i > 0 and theta_v > 0 else None
 
-    def _block_values(self, a, b, samples_t, variants):
+    def _block_values(self, a, b, samples_t, variants, replaced=None):
         """(C, n_p²) values of the subspace (a, b), a ≤ b, from channel-major samples (C, N)
         (streamed apply): :meth:`_block`'s rows applied, but the searched rows applied once per
         sample map their orbit reads them through (``variants``: {map: the samples through it},
         filled as needed) and the values, not the rows, spread over the orbits, then the measured
         grid points set to their samples — the same sums as :meth:`_block`'s rows, without the
-        (K, n_p²) gathers of their sample numbers and weights."""
+        (K, n_p²) gathers of their sample numbers and weights.  ``replaced`` (n_p²,): grid points
+        whose values the caller replaces whatever they are (an alternative rule's, the front
+        rule's at share 1): a searched point whose whole orbit is replaced is not searched (its
+        points' values are 0 here)."""
         g, t = self._geoms.get((a, b)), self._t
         if (t[a] == 0.0 or t[b] == 0.0) and g is not None:
             rows, sample_map = self._block(a, b)
             return rows.apply(samples_t[:, sample_map])
         mirror, reflect = a == b, t[a] > 0 and t[b] > 0
-        idx, w, searched = self._searched_rows(t[a], t[b], self._az, (g if g is not None else True) if mirror
-                                               else None, None)
         src, code, maps = self._orbit_maps(mirror, reflect)
+        need = None
+        if replaced is not None and replaced.any():
+            need = np.zeros(self._orbits(mirror, reflect)[2].size, dtype=bool)
+            need[np.take(src, np.flatnonzero(~replaced))] = True
+        idx, w, searched, subset = self._searched_rows(t[a], t[b], self._az, (g if g is not None else True) if mirror
+                                                       else None, None, need)
         rows, n_c, n_s = SparseRows(idx, w, compact=False), samples_t.shape[0], self.n_samples
+
+        def spread(read):   # (…, rows searched) -> (…, searched.size), 0 where not searched
+            if subset is None:
+                return read
+            full = np.zeros(read.shape[:-1] + (searched.size,))
+            full[..., subset] = read
+            return full
         if maps is None:
-            values = rows.apply(samples_t)
+            values = spread(rows.apply(samples_t))
             values = np.take(values, src, axis=1)
         else:
             key = (mirror, reflect)
@@ -371,8 +397,20 @@ class HalfVectorOperator:
                 through = lambda m: np.take(samples_t, maps[m * n_s:(m + 1) * n_s], axis=1)
                 variants[key] = (np.concatenate([through(m) for m in heavy]), [through(m) for m, _ in light])
             ext, ext_light = variants[key]
-            read = [rows.apply(ext).reshape(len(heavy), n_c, -1).transpose(1, 0, 2).reshape(n_c, -1)]
-            read += [SparseRows(idx[few], w[few], compact=False).apply(x) for (_, few), x in zip(light, ext_light)]
+            read = [spread(rows.apply(ext).reshape(len(heavy), n_c, -1)).transpose(1, 0, 2).reshape(n_c, -1)]
+            number = None
+            if subset is not None:   # (a searched point's row among the subset's, −1: not searched)
+                number = np.full(searched.size, -1)
+                number[subset] = np.arange(subset.size)
+            for (_, few), x in zip(light, ext_light):
+                if number is None:
+                    read.append(SparseRows(idx[few], w[few], compact=False).apply(x))
+                    continue
+                at = number[few]
+                part = np.zeros((n_c, few.size))
+                if np.any(at >= 0):
+                    part[:, at >= 0] = SparseRows(idx[at[at >= 0]], w[at[at >= 0]], compact=False).apply(x)
+                read.append(part)
             read = np.concatenate(read, axis=1) if len(read) > 1 else read[0]
             values = np.empty((n_c, src.size))
             for c in range(n_c):
@@ -863,19 +901,26 @@ class HalfVectorOperator:
 
         def stream(block):   # subspace by subspace, on STREAM_THREADS threads (numpy releases the GIL)
             a, b, start = block
-            values = self._block_values(a, b, samples_t, variants)
-            rule = rules.get((a, b))
-            if rule is not None:
-                where = self._alt_rows[rule][(a, b)] - start
-                idx, w = self._alternative(rule, a, b)
-                values[:, where] = SparseRows(idx[where], w[where]).apply(
-                    samples_t[:, self._geoms[(a, b)].sample_index])
+            rule, part = rules.get((a, b)), None
             if (a, b) in keys:   # the front rule (its readings are closed forms: any thread, any order)
                 part = self._front.part((a, b), samples_c, keys[(a, b)], lifts.get((a, b), 1.0))
                 if part is not None and (a, b) in exclude:
                     where, mix, vals = part
                     use = ~exclude[(a, b)][where]
                     part = where[use], mix[use], vals[:, use]
+            # the points whose values are replaced whatever the rows give: not searched
+            replaced = np.zeros(n_p * n_p, dtype=bool)
+            if rule is not None:
+                replaced[self._alt_rows[rule][(a, b)] - start] = True
+            if part is not None:
+                replaced[part[0][np.broadcast_to(part[1], part[0].shape) >= 1.0]] = True
+            values = self._block_values(a, b, samples_t, variants, replaced)
+            if rule is not None:
+                where = self._alt_rows[rule][(a, b)] - start
+                idx, w = self._alternative(rule, a, b)
+                values[:, where] = SparseRows(idx[where], w[where]).apply(
+                    samples_t[:, self._geoms[(a, b)].sample_index])
+            if (a, b) in keys:
                 self._front.put(values, part)
             place_block(out, a, b, values.reshape(n_c, n_p, n_p))
 

@@ -1,0 +1,69 @@
+"""The half-vector search's shortcuts (issue 12, the fine grid's CPU): the K nearest slices by integer
+keys, the first least score by whole rows, and the streamed apply leaving out points whose values a
+rule replaces whatever the rows give."""
+
+import numpy as np
+
+from brdf_slices.core import models
+from brdf_slices.core.reconstruct import clear_cache, halfvector, neighbours, prepare
+from brdf_slices.core.slices import simulate
+
+
+def _stable_k(d2, labels, k):
+    """The k least D² (S, n) of each column: a stable sort of D² rounded to 9 decimals, by label."""
+    by_label = np.argsort(labels, kind="stable")
+    rounded = np.round(d2[by_label].T, 9)
+    return by_label[np.argsort(rounded, axis=1, kind="stable")[:, :k]]
+
+
+def test_k_nearest_is_a_stable_sort_of_the_rounded_d2():
+    rng = np.random.default_rng(3)
+    for trial in range(120):
+        width, n = int(rng.integers(5, 40)), int(rng.integers(1, 200))
+        k = int(rng.integers(1, 5))
+        d2 = rng.random((width, n)) * 10.0 ** rng.uniform(-3, 5)
+        kind = trial % 4
+        if kind == 1:   # exact ties (symmetric configurations)
+            d2 = np.round(d2, 1)
+        elif kind == 2:   # ties only after rounding to 9 decimals
+            d2 = np.round(d2, 9) + rng.choice([0.0, 1e-10, 4e-10], size=d2.shape)
+        elif kind == 3:   # left-out slices (inf), at least k others per point
+            d2[k:][rng.random((width - k, n)) < 0.4] = np.inf
+        labels = rng.permutation(width) * 3 + 7
+        assert np.array_equal(neighbours._k_nearest(d2, labels, k), _stable_k(d2, labels, k)), trial
+    # D² too large for the integer keys: the plain way, the same choice
+    d2 = rng.random((12, 50)) * 1e7
+    labels = np.arange(12)[::-1]
+    assert np.array_equal(neighbours._k_nearest(d2, labels, 4), _stable_k(d2, labels, 4))
+
+
+def test_first_least_is_the_first_argmin():
+    rng = np.random.default_rng(4)
+    for n_l in (1, 3, 24, 200):
+        scores = np.round(rng.standard_normal((n_l, 500)), 1).astype(np.float32)   # many ties
+        assert np.array_equal(neighbours._first_least(scores), scores.argmin(axis=0))
+
+
+def test_streamed_apply_skips_the_points_the_front_rule_replaces(monkeypatch):
+    """Points the front rule reads at share 1 (its values replace the rows') are not searched where
+    their whole orbit is; the table is the same as searching them (to rounding) and as the kept one."""
+    m = simulate(models.tabulate(models.demo_materials()["fabric_twill_red"]))
+    searched, nearest = [], neighbours.nearest
+    monkeypatch.setattr(neighbours, "nearest", lambda wi, *a, **k: searched.append(len(wi)) or nearest(wi, *a, **k))
+    clear_cache()
+    op = prepare(m, "halfvector", keep=False)
+    searched.clear()
+    skipping = op.apply(m.samples())
+    n_skipping = sum(searched)
+    values = halfvector.HalfVectorOperator._block_values
+    monkeypatch.setattr(halfvector.HalfVectorOperator, "_block_values",
+                        lambda self, a, b, samples_t, variants, replaced=None: values(self, a, b, samples_t, variants))
+    searched.clear()
+    every = op.apply(m.samples())
+    assert n_skipping < 0.8 * sum(searched)
+    peak = np.max(np.abs(every))
+    assert np.max(np.abs(skipping - every)) <= 1e-14 * peak
+    monkeypatch.undo()
+    clear_cache()
+    kept = prepare(m, "halfvector").apply(m.samples())
+    assert np.max(np.abs(skipping - kept)) <= 1e-12 * peak

@@ -1813,8 +1813,9 @@ def generality_families():
     (:func:`_round_six_families`) were added in round 6 the same way and joined the reports after
     the self-check's fifth design was frozen; ``microflake`` and ``thinfilm``
     (:func:`_round_seven_families`) were added in round 7 by someone who ran nothing on them and joined
-    after the method's direction metric and the self-check's sixth design were frozen.  Reported
-    apart from the demo and tuning sets (benchmarks/tuning.py)."""
+    after the method's direction metric and the self-check's sixth design were frozen; ``grating`` and
+    ``laminated`` (:func:`_round_eight_families`) likewise in round 8, joining after the self-check's
+    seventh design was frozen.  Reported apart from the demo and tuning sets (benchmarks/tuning.py)."""
     Fi, R, P, Wo, V, G, K, L = Fibre, RetroReflector, LayeredPaint, WovenCloth, Velvet, GGX, KajiyaKay, Lafortune
     Pr, S = Principled, Sheen
     return {
@@ -1959,7 +1960,7 @@ def generality_families():
             "sheen_felt_green_170": S(rho_d=(0.10, 0.30, 0.12), rho_sheen=(0.20, 0.35, 0.20), sheen_roughness=1.0,
                                       rho_s=0.03, f0=0.04, alpha_x=0.4, alpha_y=0.7, rotation=170.0),
         },
-    } | _round_six_families() | _round_seven_families()
+    } | _round_six_families() | _round_seven_families() | _round_eight_families()
 
 
 def _round_six_families():
@@ -2061,8 +2062,8 @@ def _round_seven_families():
 
 def _round_eight_families():
     """The two families added in round 8 (issue 12), ``{family: {name: model}}``, by someone who ran no
-    reconstruction, self-check or benchmark on them and saw no accuracy figure for them.  NOT part of
-    :func:`generality_families`: the lead adds them there once the method and the self-check are frozen.
+    reconstruction, self-check or benchmark on them and saw no accuracy figure for them; part of
+    :func:`generality_families` since the self-check's seventh design was frozen.
     ``grating``: diffraction gratings (:class:`DiffractionGrating`: a silver holographic foil, a compact
     disc, a gold recordable DVD, a demetallised security hologram, a gold-lacquered holographic paper);
     ``laminated``: cloths under a dielectric coat (:class:`LaminatedCloth`: PU-coated nylon taffeta, a PVC

@@ -16,7 +16,7 @@ from brdf_slices.core.models import (GGX, AshikhminShirley, DiffractionGrating, 
 DEMO = models.demo_materials()
 FAMILIES = models.generality_families()
 FRESH = {f: FAMILIES[f] for f in ("microflake", "thinfilm")}   # round seven's families
-EIGHTH = models._round_eight_families()   # round eight's, not yet in generality_families
+EIGHTH = models._round_eight_families()   # round eight's, released into generality_families
 ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_default=AshikhminShirley(),
            fabric_default=Fabric(), fibre_default=Fibre(), retro_default=RetroReflector(), paint_default=LayeredPaint(),
            woven_default=WovenCloth(), velvet_default=Velvet(), ggx_default=GGX(), kajiya_default=KajiyaKay(),
@@ -24,7 +24,7 @@ ALL = dict(DEMO, demo_fabric=models.demo_fabric(), ward_default=Ward(), as_defau
            microcylinder_default=MicrocylinderCloth(), poulin_fournier_default=PoulinFournier(),
            microflake_default=MicroflakeVolume(), thin_film_default=ThinFilmGGX(),
            grating_default=DiffractionGrating(), laminated_default=LaminatedCloth(),
-           **{name: m for families in (FAMILIES, EIGHTH) for family in families.values() for name, m in family.items()})
+           **{name: m for family in FAMILIES.values() for name, m in family.items()})
 
 
 def random_directions(rng, n, max_theta_deg=89.0):
@@ -458,7 +458,7 @@ def test_layered_paint_hand_value_at_normal():
 
 def test_generality_families():
     assert set(FAMILIES) == {"fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune", "principled",
-                             "sheen", "microcylinder", "grooves", "microflake", "thinfilm"}
+                             "sheen", "microcylinder", "grooves", "microflake", "thinfilm", "grating", "laminated"}
     names = [n for family in FAMILIES.values() for n in family]
     assert len(names) == len(set(names)) >= 10 and not set(names) & set(DEMO)
     assert all(len(family) >= 4 for family in FAMILIES.values())
@@ -474,6 +474,8 @@ def test_generality_families():
     assert {type(m) for m in FAMILIES["sheen"].values()} == {Sheen}
     assert {type(m) for m in FAMILIES["microcylinder"].values()} == {MicrocylinderCloth}
     assert {type(m) for m in FAMILIES["grooves"].values()} == {PoulinFournier}
+    assert {type(m) for m in FAMILIES["grating"].values()} == {DiffractionGrating}
+    assert {type(m) for m in FAMILIES["laminated"].values()} == {LaminatedCloth}
     assert models.generality_families() == FAMILIES
 
 
@@ -943,14 +945,14 @@ def test_thin_film_hand_value_and_colour_shift():
 
 
 def test_round_eight_families():
-    """Round eight's two families (added by someone who ran no reconstruction on them): kept out of
-    generality_families until the lead releases them; their models, five materials each with rotations spread
+    """Round eight's two families (added by someone who ran no reconstruction on them), released into
+    generality_families after the self-check's seventh design was frozen; their models, five materials each with rotations spread
     over 0–180°, names unlike any other, and tables on the UTIA grid without NaN or negatives."""
-    assert set(EIGHTH) == {"grating", "laminated"} and not set(EIGHTH) & set(FAMILIES)
+    assert set(EIGHTH) == {"grating", "laminated"} and all(FAMILIES[f] == EIGHTH[f] for f in EIGHTH)
     assert {type(m) for m in EIGHTH["grating"].values()} == {DiffractionGrating}
     assert {type(m) for m in EIGHTH["laminated"].values()} == {LaminatedCloth}
     names = [n for family in EIGHTH.values() for n in family]
-    old = {n for family in FAMILIES.values() for n in family} | set(DEMO)
+    old = {n for f, family in FAMILIES.items() if f not in EIGHTH for n in family} | set(DEMO)
     assert len(names) == len(set(names)) == 10 and not set(names) & old
     for family in EIGHTH.values():
         rotations = sorted(m.rotation for m in family.values())

@@ -1041,7 +1041,8 @@ def _sample_map(wi, wv, wi_image, wv_image, group):
     inverse[order] = np.cumsum(new) - 1
     n = wi.shape[0]
     target = first[inverse[n:]]
-    if np.any(target >= n) or np.unique(inverse[:n]).size != n:
+    # (every sample its own row: a bincount, not np.unique's hash table, 0.07 s on the fine grid)
+    if np.any(target >= n) or np.bincount(inverse[:n]).max(initial=0) > 1:
         return None
     image = np.concatenate([wi_image, wv_image], axis=1)
     if np.max(np.abs(np.concatenate([wi, wv], axis=1)[target] - image)) > 1e-9:

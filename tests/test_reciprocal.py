@@ -67,3 +67,11 @@ def test_halfvector_on_both_orders_is_the_table_of_one_order(linen):
     assert rec.values.shape == linen.values.shape
     with pytest.raises(Exception, match="samples"):
         op.apply(one.samples())
+
+
+def test_selfcheck_reads_both_orders_as_one(linen):
+    """The held-out slice must not be seen through its twin (it was: 22.2 dB held out -> 26.8)."""
+    from brdf_slices.core.reconstruct import selfcheck
+    one, both = selfcheck(simulate(linen)), selfcheck(simulate(linen, reciprocity=False))
+    for key in ("predicted_psnr_db", "uncertainty_db", "held_out_psnr_db", "bootstrap_psnr_db"):
+        assert both[key] == pytest.approx(one[key], abs=0.01), key

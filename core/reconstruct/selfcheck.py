@@ -155,6 +155,7 @@ from . import hybrid, stencil
 from .geometry import subspace_geometries
 from .halfvector import neighbour_rows, sample_directions, shepard_parameters
 from .operator import project_onto_slice
+from .reciprocal import fold_twins
 
 __all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "pooled_errors", "sharpened", "held_out_errors",
            "CALIBRATION", "CALIBRATION_OTHER", "CALIBRATION_UNRULED", "BOOTSTRAP_PARAMS", "STAND_IN_PARAMS",
@@ -587,6 +588,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     if not isinstance(measurement, SliceMeasurement):
         raise BRDFSlicesError("the self-check needs a slice measurement")
     method = DEFAULT_METHOD if method is None else method
+    if method == "halfvector":   # as the method reads it: twin slices folded (reciprocal.py), none seen twice
+        measurement = fold_twins(measurement)[0]
     if method == "auto":
         family, held_params = "hybrid", {"min_delta_theta": params.get("min_delta_theta", hybrid.PARAMETERS[
             "min_delta_theta"][0])}

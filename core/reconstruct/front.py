@@ -165,7 +165,7 @@ class Stack:
         ``contrast`` (n · steps,): filled with |ln(ΣL(P)/Σ(s · L(D1) + (1 − s) · L(D2)))| (channels summed,
         floored), how far the lobe carried to P departs from where its factor was measured."""
         n, n_c = self.share.shape[0], samples.shape[1]
-        x = samples if self.windows is None else np.take(samples, self.windows, axis=0).reshape(-1, self.steps * n_c)
+        x = samples if self.windows is None else samples.take(self.windows, axis=0).reshape(-1, self.steps * n_c)
         lobe = np.zeros((n, 1, self.steps * n_c)) if out is None else out.reshape(n, 1, self.steps * n_c)
         if out is not None and self.empty.size:
             lobe[self.empty] = 0.0
@@ -175,11 +175,12 @@ class Stack:
         samples_t = np.ascontiguousarray(samples.T)
         d = np.zeros((n_c, self.d_back.size))   # channel-major: long inner loops
         for c0, c1, idx, w in self.at_d:
-            np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1), out=d[:, c0:c1])
-        d = np.take(d, self.d_back, axis=1).reshape(n_c, 2, 2, n)
+            np.einsum("pk,cpk->cp", w, samples_t.take(idx, axis=1), out=d[:, c0:c1])
+        d = d.take(self.d_back, axis=1).reshape(n_c, 2, 2, n)
         if mode == 1:
             d += floor[:, None, None, None]
-            r = np.clip(np.divide(d[:, 1], d[:, 0], out=d[:, 1]), 1.0 / RATIO_LIMIT, RATIO_LIMIT)
+            r = np.divide(d[:, 1], d[:, 0], out=d[:, 1])
+            np.minimum(np.maximum(r, 1.0 / RATIO_LIMIT, out=r), RATIO_LIMIT, out=r)   # (np.clip's, in place)
         else:
             r = d[:, 1] - d[:, 0]
         if contrast is not None:
@@ -565,9 +566,9 @@ class FrontRule:
             elif values is None:
                 values = np.empty((self.n_values, samples.shape[1]))
                 self.values_into(samples, values)
-            mine = np.take(values, src, axis=0)
+            mine = values.take(src, axis=0)
             n = len(self._evidence_keys)
-            mine -= np.take(samples, truth, axis=0)
+            mine -= samples.take(truth, axis=0)
             mine = np.bincount(key_of, np.square(mine, out=mine).sum(axis=1), n)
             if errors is not None and self._evidence_segments is not None:
                 own = errors[self._evidence_segments]

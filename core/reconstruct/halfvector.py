@@ -709,8 +709,8 @@ class HalfVectorOperator:
         if not starts.size:   # (nothing read: no rule offered and no evidence for the front rule)
             return np.zeros(len(self._segments))
         values = np.ascontiguousarray(np.asarray(samples, dtype=np.float64).T)   # channel-major (C, N)
-        miss = np.einsum("pk,cpk->cp", w, np.take(values, idx, axis=1))
-        miss -= np.take(values, left, axis=1)
+        miss = np.einsum("pk,cpk->cp", w, values.take(idx, axis=1))
+        miss -= values.take(left, axis=1)
         err = np.add.reduceat(np.square(miss, out=miss), starts, axis=1).sum(axis=0)
         if which is None:
             return err
@@ -893,7 +893,7 @@ class HalfVectorOperator:
                 share = self._front.lift_share(taper[4], lift, None if contrast is None else contrast[taper[1]])
                 taper = taper[:2] + (taper[2] * share[:, None], taper[3])
             blend_taper(values, n_v + n_rows, taper, np.array([keys.get(sub, 1.0) for sub in self._front.kept_keys]))
-            return np.take(values, source, axis=0).reshape(self.grid.shape + (n_c,))
+            return values.take(source, axis=0).reshape(self.grid.shape + (n_c,))
         lifts = {}
         keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, errors=errors, lifts=lifts))
         out = small_pages(np.empty((n_c,) + self.grid.shape))
@@ -932,8 +932,8 @@ class HalfVectorOperator:
 def _left_out_error(samples_t, idx, w, left):
     """Squared error of each left-out prediction Σ_k w[p, k] · s[idx[p, k]] of the sample ``left[p]``,
     channels summed, from channel-major (C, N) samples."""
-    miss = np.einsum("pk,cpk->cp", w, np.take(samples_t, idx, axis=1))
-    miss -= np.take(samples_t, left, axis=1)
+    miss = np.einsum("pk,cpk->cp", w, samples_t.take(idx, axis=1))
+    miss -= samples_t.take(left, axis=1)
     return np.square(miss, out=miss).sum(axis=0)
 
 
@@ -976,8 +976,8 @@ def blend_taper(values, start, taper, weights=None):
         blend, read = values[start:start + taper[0].size], values[:start]
         # (read from the rows before ``start``: out not overlapping the input, no temporary copy of it;
         # indices in range: no buffering)
-        np.take(read, taper[0], axis=0, out=blend, mode="clip")
-        diff = np.take(read, taper[1], axis=0)
+        read.take(taper[0], axis=0, out=blend, mode="clip")
+        diff = read.take(taper[1], axis=0)
         diff -= blend
         diff *= taper[2]
         bounds = taper[3]

@@ -156,10 +156,10 @@ class SparseRows:
                 _gather_sum(alone[c, :n_s], idx, w, alone[c, start:end])
         out = np.empty((n_c, self.n_rows))
         for p in range(n_pairs):
-            v = np.take(ext[p], source)
+            v = ext[p].take(source)
             out[2 * p], out[2 * p + 1] = v.real, v.imag
         for c in range(alone.shape[0]):
-            np.take(alone[c], source, out=out[2 * n_pairs + c], mode="clip")   # (indices in range: no buffering)
+            alone[c].take(source, out=out[2 * n_pairs + c], mode="clip")   # (indices in range: no buffering)
         if self.extra_rows.size:
             for c, s in enumerate(samples_t):
                 out[c, self.extra_rows] += (self.extra_w * s[self.extra_idx]).sum(axis=0)
@@ -303,7 +303,7 @@ class OrbitRows:
     def apply(self, samples):
         """(N, C) samples (C-contiguous float64) -> (table points, C) values, C-contiguous."""
         values = np.empty((self.n_slots * self.perms.shape[0], samples.shape[1]))
-        return np.take(self.values(samples, values), self._source, axis=0)
+        return self.values(samples, values).take(self._source, axis=0)
 
     def restrict(self, needed):
         """(groups, value slots, source) that compute only the representatives the table points
@@ -315,7 +315,7 @@ class OrbitRows:
     def values(self, samples, out, groups=None):
         """The representatives' values for every permutation into ``out`` (representatives · G, C)
         (all, or the ``groups`` of :meth:`restrict`)."""
-        stack = np.take(samples, self._perms_t, axis=0).reshape(samples.shape[0], -1)   # permuted sample vectors
+        stack = samples.take(self._perms_t, axis=0).reshape(samples.shape[0], -1)   # permuted sample vectors
         values = out.reshape(-1, stack.shape[1])
         groups = self._groups if groups is None else groups
         size = self.CHUNK * max([g[1].shape[1] for g in groups], default=1) * stack.shape[1]
@@ -341,13 +341,13 @@ def rows_into(out, x, idx, w, buf, chunk):
     ``chunk`` rows at a time (the gathered block stays in the cache); ``out`` (n, b, ·), ``w`` (n, b, K):
     b weight rows on the same samples."""
     if w is None:
-        np.take(x, idx[:, 0], axis=0, out=out[:, 0], mode="clip")
+        x.take(idx[:, 0], axis=0, out=out[:, 0], mode="clip")
         return
     n_k, width = idx.shape[1], x.shape[1]
     for a in range(0, idx.shape[0], chunk):
         b = min(idx.shape[0], a + chunk)
         block = buf[:(b - a) * n_k * width].reshape(b - a, n_k, width)
-        np.take(x, idx[a:b], axis=0, out=block, mode="clip")
+        x.take(idx[a:b], axis=0, out=block, mode="clip")
         np.matmul(w[a:b], block, out=out[a:b])
 
 
@@ -393,7 +393,7 @@ def _gather_sum(s, idx, w, out=None):
     """Σ_k w[k] · s[idx[k]] for float or complex ``s`` (``w`` then holds each weight twice, for
     the real and imaginary lanes), gathered with np.take (several times faster than s[idx]) into
     reused buffers (into ``out`` if given, contiguous)."""
-    v = np.take(s, idx[0]) if out is None else np.take(s, idx[0], out=out, mode="clip")
+    v = s.take(idx[0]) if out is None else s.take(idx[0], out=out, mode="clip")
     if w is None:
         return v
     lanes = v.view(np.float64)
@@ -401,7 +401,7 @@ def _gather_sum(s, idx, w, out=None):
     term = np.empty_like(v)
     term_lanes = term.view(np.float64)
     for k in range(1, idx.shape[0]):
-        np.take(s, idx[k], out=term, mode="clip")   # (indices in range: no buffering)
+        s.take(idx[k], out=term, mode="clip")   # (indices in range: no buffering)
         term_lanes *= w[k]
         lanes += term_lanes
     return v

@@ -67,3 +67,20 @@ def test_streamed_apply_skips_the_points_the_front_rule_replaces(monkeypatch):
     clear_cache()
     kept = prepare(m, "halfvector").apply(m.samples())
     assert np.max(np.abs(skipping - kept)) <= 1e-12 * peak
+
+
+def test_rows_of_a_point_do_not_depend_on_the_points_searched_with_it():
+    """A call with fewer points than neighbours gives each point its K neighbours, as a larger call."""
+    from brdf_slices.core.brdf import to_cartesian
+    m = simulate(models.tabulate(models.demo_materials()["fabric_twill_red"]))
+    s = neighbours.SampleSlices(*halfvector.sample_directions(m))
+    rng = np.random.default_rng(6)
+    wi, wv = to_cartesian(np.radians(30.0), rng.uniform(0, 2 * np.pi, 40)), to_cartesian(np.radians(45.0), rng.uniform(0, 2 * np.pi, 40))
+    scales = (0.05, 0.5, 2.0, 0.07, 4, 0.8)   # (σh, σe, σw, σd, neighbours, radius): the defaults
+    idx, w = neighbours.nearest(wi, wv, s, *scales)
+    assert idx.shape == (40, 8)
+    for q in (0, 17, 39):
+        one_idx, one_w = neighbours.nearest(wi[q:q + 1], wv[q:q + 1], s, *scales)
+        assert one_idx.shape == (1, 8)
+        assert np.array_equal(np.sort(one_idx[0, :4]), np.sort(idx[q, :4]))
+        assert np.allclose(np.sort(one_w[0]), np.sort(w[q]), rtol=1e-9, atol=1e-12)

@@ -88,8 +88,9 @@ class SampleSlices:
         # the metric pairs them with a point's, then ωh and g: one gather in exact_d2
         direct = np.concatenate([self.wi, self.wv, self.ti[:, None], self.tv[:, None]], axis=1)
         swapped = np.concatenate([self.wv, self.wi, self.tv[:, None], self.ti[:, None]], axis=1)
-        self.paired = np.stack([direct, swapped], axis=1)                     # (N, 2, 8)
-        self.hg = np.concatenate([self.h, self.g[:, None]], axis=1)           # (N, 4)
+        hg = np.concatenate([self.h, self.g[:, None]], axis=1)                # (N, 4)
+        self.paired = np.stack([np.concatenate([direct, hg], axis=1), np.concatenate([swapped, hg], axis=1)],
+                               axis=1)                                          # (N, 2, 12)
         labels, inverse = np.unique(self.group, return_inverse=True)
         order = np.argsort(inverse, kind="stable")
         counts = np.bincount(inverse, minlength=labels.size)
@@ -388,9 +389,9 @@ def exact_d2(p, s, idx, swapped, sig):
     points' elevations, scalars or (P, 1))."""
     h_p, wi_p, wv_p, g_p, e_p = p
     sh, se, sd, sw = sig
-    # (P, K, 8), (P, K, 4): np.take of whole rows, several times faster than fancy indexing
-    pair = np.take(s.paired.reshape(-1, 8), 2 * idx + swapped, axis=0)
-    hg = np.take(s.hg, idx, axis=0)
+    # (P, K, 12): np.take of whole rows, several times faster than fancy indexing
+    pair = np.take(s.paired.reshape(-1, 12), 2 * idx + swapped, axis=0)
+    hg = pair[..., 8:]
     dot = lambda x, y: np.einsum("pc,pkc->pk", x, y)
     de = (pair[..., 6] - e_p[0]) ** 2 + (pair[..., 7] - e_p[1]) ** 2
     return (np.maximum(2.0 - 2.0 * dot(h_p, hg[..., :3]), 0.0) / sh ** 2 + de / se ** 2
@@ -479,13 +480,12 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     general = _GeneralScores(p, s, general_rows, sig) if general_rows.size else None
     labels = s.labels[np.concatenate([rigid_rows, n_rigid + general_rows])]
     search = (p, s, sig, rigid_rows, general_rows, rigid, general, labels, int(neighbours), along)
-    n_p = wi_p.shape[0]
-    parts = [_nearest_chunk(search, lo, min(n_p, lo + CHUNK),
-                            None if exclude_points is None else exclude_points[lo:lo + CHUNK])
-             for lo in range(0, n_p, CHUNK)]
-    if len(parts) == 1:
-        return parts[0]
-    return np.concatenate([q[0] for q in parts]), np.concatenate([q[1] for q in parts])
+    n_p, k = wi_p.shape[0], int(min(max(neighbours, 1), labels.size))
+    idx, w = np.empty((n_p, 2 * k), dtype=np.intp), np.empty((n_p, 2 * k))
+    for lo in range(0, n_p, CHUNK):
+        _nearest_chunk(search, lo, min(n_p, lo + CHUNK), None if exclude_points is None else exclude_points[lo:lo + CHUNK],
+                       (idx, w))
+    return idx, w
 
 
 CHUNK = 4096  # points whose slices are chosen together
@@ -535,8 +535,8 @@ def _k_nearest(d2, labels, k):
     return np.ascontiguousarray(chosen.T)
 
 
-def _nearest_chunk(search, lo, hi, exclude_points):
-    """:func:`nearest` for the points lo..hi of its call."""
+def _nearest_chunk(search, lo, hi, exclude_points, out):
+    """:func:`nearest` for the points lo..hi of its call, into its ``out`` (idx, w) rows lo..hi."""
     p, s, sig, rigid_rows, general_rows, rigid, general, labels, neighbours, along = search
     n_p = hi - lo
     d2 = np.empty((rigid_rows.size + general_rows.size, n_p))   # (slice, point)
@@ -546,7 +546,7 @@ def _nearest_chunk(search, lo, hi, exclude_points):
         d2[rigid_rows.size:], general_swapped = general.minima(lo, hi)
     if exclude_points is not None:
         d2[labels[:, None] == exclude_points[None, :]] = np.inf
-    k = int(min(max(neighbours, 1), d2.shape[1]))
+    k = int(min(max(neighbours, 1), d2.shape[0]))
     chosen = _k_nearest(d2, labels, k)
     general_chosen = chosen >= rigid_rows.size
     # the chosen samples, their order and, along the slice, the second sample on the side of the
@@ -596,5 +596,7 @@ def _nearest_chunk(search, lo, hi, exclude_points):
         near[rows, 0], other[rows, 0], share[rows, 0] = first(near), first(other), first(share)
         w[rows] = 0.0
         w[rows, 0] = 1.0
-    return (np.concatenate([near, other], axis=1),
-            np.concatenate([w * (1.0 - share), w * share], axis=1))
+    idx, weights = out
+    idx[lo:hi, :k], idx[lo:hi, k:] = near, other
+    np.multiply(w, 1.0 - share, out=weights[lo:hi, :k])
+    np.multiply(w, share, out=weights[lo:hi, k:])

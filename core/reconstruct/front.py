@@ -53,10 +53,11 @@ RATIO_LIMIT = 8.0    # the factor is kept within [1/limit, limit]
 RETRO_BAND = np.radians(30.0)   # front_evidence ≥ 3: the diagonal samples with |φi − φv| ≤ this
 
 
-def ratio_floor(samples):
+def ratio_floor(samples, samples_t=None):
     """RATIO_FLOOR of the largest |sample| per channel of (N, C) samples (reduced along the
-    contiguous axis: several times faster than along N with C = 3)."""
-    return RATIO_FLOOR * np.abs(np.ascontiguousarray(samples.T)).max(axis=1)
+    contiguous axis of their channel-major copy ``samples_t``, made if not given: several times
+    faster than along N with C = 3)."""
+    return RATIO_FLOOR * np.abs(np.ascontiguousarray(samples.T) if samples_t is None else samples_t).max(axis=1)
 
 
 def rigid_tilts(slices):
@@ -159,11 +160,12 @@ class Stack:
         # [share, 1] per point: the factor share · (r1 − r2) + r2 as one batched product
         self.share2 = np.ascontiguousarray(np.stack([self.share, np.ones_like(self.share)], axis=2))
 
-    def values(self, samples, mode, floor, out=None, contrast=None):
+    def values(self, samples, mode, floor, out=None, contrast=None, samples_t=None):
         """(n, steps, C) values: L(P) · (r2 + s · (r1 − r2)), r_k = (B(D_k) + floor)/(L(D_k) + floor)
         clipped (1: ratio), or L(P) + (B − L)(D2) + s · ((B − L)(D1) − (B − L)(D2)) (2: difference).
         ``contrast`` (n · steps,): filled with |ln(ΣL(P)/Σ(s · L(D1) + (1 − s) · L(D2)))| (channels summed,
-        floored), how far the lobe carried to P departs from where its factor was measured."""
+        floored), how far the lobe carried to P departs from where its factor was measured.
+        ``samples_t``: the samples' channel-major (C, N) copy, if at hand."""
         n, n_c = self.share.shape[0], samples.shape[1]
         x = samples if self.windows is None else samples.take(self.windows, axis=0).reshape(-1, self.steps * n_c)
         lobe = np.zeros((n, 1, self.steps * n_c)) if out is None else out.reshape(n, 1, self.steps * n_c)
@@ -172,7 +174,7 @@ class Stack:
         for c0, c1, idx, w in self.groups:
             apply_rows(x, idx, w, lobe[c0:c1])
         lobe = lobe.reshape(n, self.steps, n_c)
-        samples_t = np.ascontiguousarray(samples.T)
+        samples_t = np.ascontiguousarray(samples.T) if samples_t is None else samples_t
         d = np.zeros((n_c, self.d_back.size))   # channel-major: long inner loops
         for c0, c1, idx, w in self.at_d:
             np.einsum("pk,cpk->cp", w, samples_t.take(idx, axis=1), out=d[:, c0:c1])
@@ -707,10 +709,10 @@ class FrontRule:
         """Rows of :meth:`values_into` (kept readings: classes × steps)."""
         return 0 if self._kept is None else self._kept.share.size
 
-    def values_into(self, samples, out, contrast=None):
+    def values_into(self, samples, out, contrast=None, samples_t=None):
         """The kept readings' values (classes · steps, C) into ``out`` (and :meth:`Stack.values`'s
-        ``contrast``)."""
-        self._kept.values(samples, self.mode, ratio_floor(samples), out, contrast)
+        ``contrast``); ``samples_t`` the samples' channel-major copy, if at hand."""
+        self._kept.values(samples, self.mode, ratio_floor(samples, samples_t), out, contrast, samples_t)
 
     def lift_share(self, ramp, lift, contrast):
         """Factor on the rule's share at points where it carries the lobe upwards: 1 − (1 − w) · ramp ·

@@ -878,7 +878,7 @@ class HalfVectorOperator:
             if not n_v:
                 return orbit.apply(samples_c).reshape(self.grid.shape + (n_c,))
             values = np.empty((n_v + orbit.n_slots * orbit.perms.shape[0] + self._front.n_taper, n_c))
-            self._front.values_into(samples_c, values[:n_v])
+            self._front.values_into(samples_c, values[:n_v], samples_t=samples_t)
             lifts = {}
             keys, exclude = self._front_choice(rules, self._front.accepted(samples_c, values[:n_v], errors, lifts))
             lifted = frozenset(k for k, w in lifts.items() if w < 1.0)

@@ -519,6 +519,33 @@ def test_direction_metric_switches_by_evidence_only_at_the_utia_plan(materials):
         assert DIRECTION_CHOICE not in op.choices(other.samples()) and op._direction_evidence is None
 
 
+def test_direction_test_stops_early_only_where_the_full_test_fails(materials, monkeypatch):
+    """The direction test reads every DIRECTION_PROBE-th left-out row of the direction metric first and
+    stops where their squared errors alone exceed the rows' total: the same decision and errors as
+    reading every row, stopping on the twill (its direction errors are many times the rows') and not on
+    the linen, where the direction metric wins."""
+    from brdf_slices.core.reconstruct import halfvector
+    linen = models.tabulate(models.generality_families()["microcylinder"]["microcylinder_linen_plain_0"])
+    calls = []
+    read = halfvector._left_out_error
+    monkeypatch.setattr(halfvector, "_left_out_error", lambda *a: calls.append(a[1].shape[0]) or read(*a))
+    for ref, wins in ((materials["fabric_twill_red"], False), (linen, True)):
+        m = simulate(ref)
+        op = prepare(m, "halfvector")
+        samples_t = np.ascontiguousarray(m.samples().T)
+        calls.clear()
+        early = op._direction_choice(samples_t, None)
+        probed = list(calls)
+        probe, op._direction_probe = op._direction_probe, tuple(a[:0] for a in op._direction_probe)
+        try:   # (no rows first: every row read)
+            full = op._direction_choice(samples_t, None)
+        finally:
+            op._direction_probe = probe
+        assert early[0] == full[0] == wins and np.array_equal(early[2], full[2])
+        every = op._direction_evidence[3][0].shape[0]   # (the direction metric's left-out rows)
+        assert probed == [probe[0].shape[0]] + ([every] if wins else []) and probe[0].shape[0] < every
+
+
 @pytest.mark.parametrize("scales", [DEFAULT_SCALES, DIRECTION_SCALES],
                          ids=["defaults", "direction metric"])
 def test_search_returns_the_brute_force_neighbours(monkeypatch, scales):

@@ -143,6 +143,12 @@ class SampleSlices:
         self.r_angles_pad = np.zeros(self.r_pad.shape)
         for j, r in enumerate(self.r_angles):
             self.r_angles_pad[j, :r.size] = r
+        # |angle| to the previous and the next sample of each (R, L, 2): the share along the slice
+        self.r_gap = np.zeros(self.r_pad.shape + (2,))
+        for j, r in enumerate(self.r_angles):
+            for side, step in enumerate((-1, 1)):
+                self.r_gap[j, :r.size, side] = np.abs(np.mod(r[(np.arange(r.size) + step) % r.size] - r + np.pi,
+                                                             2 * np.pi) - np.pi)
         self.r_cos = np.zeros(self.r_pad.shape)
         self.r_sin = np.zeros(self.r_pad.shape)
         for j, (m, r) in enumerate(zip(self.r_members, self.r_angles)):
@@ -571,10 +577,10 @@ def _nearest_chunk(search, lo, hi, exclude_points, out):
         sample, swapped, off, pos = rigid[1](lo + flat // k, col)
         near.ravel()[flat], order.ravel()[flat] = sample, swapped
         n = np.take(s.r_count, j)
-        step_to = (pos + np.where(off >= 0, 1, -1)) % n
+        ahead = off >= 0
+        step_to = (pos + np.where(ahead, 1, -1)) % n
         row = j * s.r_pad.shape[1]
-        gap = np.abs(np.mod(np.take(s.r_angles_pad, row + step_to) - np.take(s.r_angles_pad, row + pos) + np.pi,
-                            2 * np.pi) - np.pi)
+        gap = np.take(s.r_gap, (row + pos) * 2 + ahead)
         f = np.where(gap > 0, np.abs(off) / np.where(gap > 0, gap, 1.0), 0.0)
         other.ravel()[flat] = np.take(s.r_pad, row + step_to)
         share.ravel()[flat] = np.where(n > 1, np.clip(f, 0.0, 1.0), 0.0)

@@ -154,6 +154,7 @@ class SampleSlices:
         for j, (m, r) in enumerate(zip(self.r_members, self.r_angles)):
             self.r_pad[j, :m.size] = m
             self.r_cos[j, :m.size], self.r_sin[j, :m.size] = np.cos(r), np.sin(r)
+        self.r_atan = np.arctan2(self.r_sin, self.r_cos)   # (each sample's angle as _rigid_scores reads it)
         self.ref_i, self.ref_v, self.ref_h, self.ref_g = self.wi[ref], self.wv[ref], self.h[ref], self.g[ref]
 
     def _prepare_general(self):
@@ -222,7 +223,7 @@ def _rigid_scores(p, s, rows, sig):
     better = d2[:, n_r:] < d2[:, :n_r] - TIE * (1.0 + np.abs(d2[:, :n_r]))
     pick = lambda a: np.where(better, a[:, n_r:], a[:, :n_r])
     # where along the slice the minimum lies: r* − r(sample)
-    offset = np.mod(r_star - np.arctan2(s.r_sin.ravel()[flat], s.r_cos.ravel()[flat]) + np.pi, 2 * np.pi) - np.pi
+    offset = np.mod(r_star - np.take(s.r_atan, flat) + np.pi, 2 * np.pi) - np.pi
     return pick(d2), pick(idx), better, pick(offset), pick(pos)
 
 
@@ -289,8 +290,8 @@ class _GeneralScores:
         pad = s.coarse[rows]                                     # (G, L / stride)
         flat = np.maximum(pad, 0).ravel()
         h_s, g_s = s.h[flat], s.g[flat]
-        self.left = np.concatenate([h_p, wi_p, wv_p, np.ones((h_p.shape[0], 1)), g_p[:, None]],
-                                   axis=1).T.astype(np.float32)
+        self.left = left = np.empty((11, h_p.shape[0]), dtype=np.float32)   # (features, points)
+        left[0:3], left[3:6], left[6:9], left[9], left[10] = h_p.T, wi_p.T, wv_p.T, 1.0, g_p
         self.offset = 2.0 / sh ** 2 + 4.0 / sw ** 2 + g_p ** 2 / sd ** 2
         right = []
         for a_s, b_s in ((s.wi[flat], s.wv[flat]), (s.wv[flat], s.wi[flat])):

@@ -318,13 +318,14 @@ class HalfVectorOperator:
         # its tied samples would swap, so no reflection there)
         key = (equal is not None, theta_i > 0 and theta_v > 0)
         searched = self._orbits(*key)[2]
-        wi, wv, turned = self._searched_directions(key, az, theta_i, theta_v)
+        turned = self._searched_directions(key, az, theta_i, theta_v, turned_only=True)
         skip = subset = None
         if need is not None and loo is None:
             if turned is not None:
                 need[turned[0]] = True
             subset = np.flatnonzero(need)
-            wi, wv = np.take(wi, subset, axis=0), np.take(wv, subset, axis=0)
+        wi, wv, turned = self._searched_directions(key, az, theta_i, theta_v, subset)
+        if subset is not None:
             if turned is not None:   # (the same bases, numbered in the subset)
                 number = np.empty(searched.size, dtype=np.intp)
                 number[subset] = np.arange(subset.size)
@@ -339,11 +340,12 @@ class HalfVectorOperator:
             self._loo[key] = self._split_loo(*key, loo[3], idx[searched.size:], w[searched.size:])
         return idx, w, searched, subset
 
-    def _searched_directions(self, key, az, theta_i, theta_v):
-        """(ωi, ωv, turned) of the points :meth:`_searched_rows` searches: ``to_cartesian`` from
-        the azimuths' cosines and sines, cached per orbit key (the same points in every subspace),
-        and, where θi, θv > 0, the points' turned copies (:func:`.neighbours._turned_copies`,
-        also the same in every such subspace: it reads azimuths only)."""
+    def _searched_directions(self, key, az, theta_i, theta_v, subset=None, turned_only=False):
+        """(ωi, ωv, turned) of the points :meth:`_searched_rows` searches (``subset``: of those
+        points only): ``to_cartesian`` from the azimuths' cosines and sines, cached per orbit key
+        (the same points in every subspace), and, where θi, θv > 0, all the points' turned copies
+        (:func:`.neighbours._turned_copies`, also the same in every such subspace: it reads
+        azimuths only; ``turned_only``: just them)."""
         if ("directions",) + key not in self._orbit_cache:
             searched = self._orbits(*key)[2]
             phi = az.phi_i[searched], az.phi_v[searched]
@@ -351,11 +353,17 @@ class HalfVectorOperator:
         trig, turned = self._orbit_cache[("directions",) + key]
         # (sin and cos of an array, as to_cartesian takes them: numpy's vector and scalar paths may round apart)
         theta = np.array([theta_i, theta_v], dtype=np.float64)
-        wi, wv = (np.stack([s * cos_sin[0], s * cos_sin[1], np.full(cos_sin[0].size, c)], axis=-1)
-                  for s, c, cos_sin in zip(np.sin(theta), np.cos(theta), trig))
-        if theta_i > 0 and theta_v > 0 and "copies" not in turned:   # (a dict: threads add it at most twice)
-            turned["copies"] = neighbours_mod._turned_copies(wi, wv)
-        return wi, wv, turned.get("copies") if theta_i > 0 and theta_v > 0 else None
+        vectors = lambda trig: [np.stack([s * cos_sin[0], s * cos_sin[1], np.full(cos_sin[0].size, c)], axis=-1)
+                                for s, c, cos_sin in zip(np.sin(theta), np.cos(theta), trig)]
+        both = theta_i > 0 and theta_v > 0
+        if both and "copies" not in turned:   # (a dict: threads add it at most twice)
+            turned["copies"] = neighbours_mod._turned_copies(*vectors(trig))
+        copies = turned["copies"] if both else None
+        if turned_only:
+            return copies
+        if subset is not None:
+            trig = [(np.take(c, subset), np.take(s, subset)) for c, s in trig]
+        return (*vectors(trig), copies)
 
     def _block_values(self, a, b, samples_t, variants, replaced=None):
         """(C, n_p²) values of the subspace (a, b), a ≤ b, from channel-major samples (C, N)

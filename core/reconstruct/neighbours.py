@@ -445,7 +445,7 @@ def rigid_nearest(wi_p, wv_p, s, line, sigma_h, sigma_e, sigma_w, sigma_d, along
     off = np.mod(r_star - s.r_angles_pad[line, pos] + np.pi, 2 * np.pi) - np.pi
     near = s.r_pad[line, pos]
     step_to = (pos + np.where(off >= 0, 1, -1)) % n
-    gap = np.abs(np.mod(s.r_angles_pad[line, step_to] - s.r_angles_pad[line, pos] + np.pi, 2 * np.pi) - np.pi)
+    gap = s.r_gap[line, pos, (off >= 0).astype(np.intp)]
     f = np.where(gap > 0, np.abs(off) / np.where(gap > 0, gap, 1.0), 0.0)
     share = np.where(n > 1, np.clip(f, 0.0, 1.0), 0.0)
     dk = exact_d2((h_p, wi_p, wv_p, g_p, (e_p[0][:, None], e_p[1][:, None])), s, near[:, None], better[:, None],

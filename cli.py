@@ -69,9 +69,8 @@ _python_show_warning = warnings.showwarning
 def main(argv=None):
     """Run one subcommand; returns the process exit code."""
     warnings.showwarning = _show_warning
-    parser = build_parser()
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    try:
+    try:  # Ctrl-C while the parser imports the subcommands is an interrupt like any other
+        args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
         return int(args._run(args) or 0)
     except BRDFSlicesError as error:
         print(f"brdfslices: error: {error}", file=sys.stderr)

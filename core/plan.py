@@ -175,7 +175,11 @@ def measure_model(model, candidate, grid=UTIA_GRID, name=None):
     return SliceMeasurement(candidate.alpha, candidate.beta, slices, grid, name=name or type(model).__name__.lower())
 
 
-DEFAULT_SETS = ("demo",) + tuple(models.generality_families())
+# The set names, written out: building the families' models takes ~2.5 s (their albedo checks), and
+# every command line paid it at start, since the parser reads these names (test_user_cli.py checks
+# the list against models.generality_families()).
+DEFAULT_SETS = ("demo", "fibre", "retro", "paint", "woven", "velvet", "ggx", "kajiya", "lafortune", "principled",
+                "sheen", "microcylinder", "grooves", "microflake", "thinfilm", "grating", "laminated")
 
 
 def model_sets(names=DEFAULT_SETS):

@@ -85,7 +85,8 @@ def save_material_blend(input_path, output, method=None, params=None, rotation=0
     if not output.lower().endswith(".blend"):
         raise BRDFSlicesError("the output must be a .blend file", output)
     folder = os.path.dirname(output)
-    os.makedirs(folder, exist_ok=True)
+    if not os.path.isdir(folder):  # as every other command: Blender's save would make the folder
+        raise BRDFSlicesError(f"the output folder {folder} does not exist", output)
     undo = _ensure_registered()
     try:
         bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)

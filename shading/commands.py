@@ -5,7 +5,9 @@ canonical preview in Blender (Cycles or EEVEE; node group or OSL); ``reference-r
 the same scene with the numpy reference renderer (:mod:`core.render`).  INPUT is a full BRDF
 (UTIA ``.bin``, mosaic ``.exr``, or a LUT ``.exr``) or a slice measurement, which is then
 reconstructed with the default method.  Outputs ending in ``.png`` are 8-bit sRGB pictures to
-look at; anything else is a linear float EXR.  bpy is imported inside ``run_render`` only.
+look at, ``.exr`` linear float EXR; any other name is refused (it was an EXR under that name).  A
+one-channel BRDF is rendered in colour by both, reflecting each colour of the light.  bpy is
+imported inside ``run_render`` only.
 """
 
 import math
@@ -19,6 +21,8 @@ import numpy as np
 from ..core.errors import BRDFSlicesError
 
 LIGHT_CHOICES = ("front", "left")
+METHOD_HELP = "reconstruction method for a measurement (default: the project's default, halfvector)"
+IMAGE_TYPES = (".exr", ".png")
 
 
 def load_brdf(path, method=None):
@@ -46,7 +50,7 @@ def _say(text):
 def add_arguments_bake(parser):
     parser.add_argument("input", metavar="BRDF", help="full BRDF (.bin / mosaic .exr) or slice measurement")
     parser.add_argument("-o", "--output", required=True, metavar="LUT.exr", help="lookup texture to write")
-    parser.add_argument("--method", default=None, help="reconstruction method for a measurement (default: auto)")
+    parser.add_argument("--method", default=None, help=METHOD_HELP)
 
 
 def run_bake(args):
@@ -76,7 +80,7 @@ def _scene_arguments(parser):
     parser.add_argument("--size", type=int, default=128, help="image side in pixels (default 128)")
     parser.add_argument("--tangent-rotation", type=float, default=0.0, metavar="DEG",
                         help="rotate the tangent about the normal (degrees)")
-    parser.add_argument("--method", default=None, help="reconstruction method for a measurement (default: auto)")
+    parser.add_argument("--method", default=None, help=METHOD_HELP)
 
 
 def _scene_inputs(args):
@@ -97,10 +101,25 @@ def _write_image(path, pixels):
         write_exr(path, {c: pixels[..., i] for i, c in enumerate("RGB")})
 
 
-def _check_output_folder(path):
+def _check_output(path):
+    """Refuse, before any work, an output the command cannot write: a missing folder, or a name
+    that is neither .exr nor .png."""
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise BRDFSlicesError(f"the output folder {folder} does not exist", path)
+    if not path.lower().endswith(IMAGE_TYPES):
+        raise BRDFSlicesError("the output must be an .exr (linear float) or a .png (8-bit sRGB) image", path)
+
+
+def _in_colour(brdf):
+    """A one-channel BRDF as three equal channels (a view, no copy): under coloured light it
+    reflects each colour, as the Blender render of its LUT does, instead of the light's luminance."""
+    from ..core.brdf import TabulatedBRDF
+    if brdf.n_channels != 1:
+        return brdf
+    values = np.broadcast_to(brdf.values, brdf.values.shape[:-1] + (3,))
+    return TabulatedBRDF(brdf.grid, values, channels=("R", "G", "B"), name=brdf.name, units=brdf.units,
+                         metadata=brdf.metadata)
 
 
 # --- reference-render ----------------------------------------------------------------------------
@@ -111,14 +130,12 @@ def add_arguments_reference_render(parser):
 
 def run_reference_render(args):
     from ..core import render
-    _check_output_folder(args.output)
+    _check_output(args.output)
     light, env = _scene_inputs(args)
-    brdf = load_brdf(args.input, args.method)
+    brdf = _in_colour(load_brdf(args.input, args.method))
     kwargs = {} if args.env_lights is None else {"env_lights": args.env_lights}
     pixels = render.render_preview(brdf, light=light, env=env, size=args.size,
                                    tangent_rotation=args.tangent_rotation, env_strength=args.env_strength, **kwargs)
-    if pixels.shape[-1] == 1:
-        pixels = np.repeat(pixels, 3, axis=-1)
     _write_image(args.output, pixels)
     _say(f"wrote {args.output}")
     return 0
@@ -228,7 +245,7 @@ def render_in_scene(brdf, out_path, blend_path, object_name, shader="nodes", sam
 
 
 def run_render(args):
-    _check_output_folder(args.output)
+    _check_output(args.output)
     if args.samples is not None and args.samples < 1:
         raise BRDFSlicesError(f"--samples must be at least 1, got {args.samples}")
     if args.scene is not None:

@@ -23,6 +23,8 @@ formats depend on.)  ``FORCE_BACKEND`` selects one explicitly.
 import contextlib
 import os
 import secrets
+import sys
+import tempfile
 import zlib
 
 import numpy as np
@@ -130,12 +132,62 @@ def read_exr_header(path):
     OpenEXR = _openexr(path)
     if OpenEXR is None:
         return _np_read(path, header_only=True)[1]
+    said = []
     try:
-        with OpenEXR.File(path, separate_channels=True, header_only=True) as f:
+        with _library_messages(said), OpenEXR.File(path, separate_channels=True, header_only=True) as f:
             header = dict(f.header())
     except Exception as error:
-        raise BRDFSlicesError(f"cannot read the EXR header ({error})", path) from None
+        raise BRDFSlicesError(f"cannot read the EXR header, the file is corrupt or truncated "
+                              f"({_detail(said, error, path)})", path) from None
     return {name: _plain(value, OpenEXR) for name, value in header.items()}
+
+
+@contextlib.contextmanager
+def _library_messages(said, fds=(1, 2)):
+    """Collect into ``said`` what the OpenEXR library prints on file descriptors 2 and 1 (in that
+    order: the innermost is collected first) while the block runs: on a corrupt file it printed a
+    line on each before the project's one error; they become that error's detail.  After a read
+    without error they are printed as they came."""
+    with contextlib.ExitStack() as stack:
+        for fd in fds:
+            stack.enter_context(_collect_fd(fd, said))
+        yield
+
+
+@contextlib.contextmanager
+def _collect_fd(fd, said):
+    stream = {1: sys.stdout, 2: sys.stderr}[fd]
+    try:
+        stream.flush()
+        saved = os.dup(fd)
+    except (AttributeError, OSError, ValueError):  # no usable descriptor (some GUI processes)
+        yield
+        return
+    failed = True
+    try:
+        with tempfile.TemporaryFile() as sink:
+            os.dup2(sink.fileno(), fd)
+            try:
+                yield
+                failed = False
+            finally:
+                os.dup2(saved, fd)
+                sink.seek(0)
+                text = sink.read().decode("utf-8", "replace")
+                said.extend(line.strip() for line in text.splitlines() if line.strip())
+                if text and not failed:
+                    stream.write(text)
+    finally:
+        os.close(saved)
+
+
+def _detail(said, error, path):
+    """The library's first message without its file-name prefix, else the exception's text."""
+    for line in said:
+        for prefix in (f"{path}: ", f"{os.path.basename(path)}: "):
+            line = line.removeprefix(prefix)
+        return line
+    return str(error)
 
 
 def _plain(value, OpenEXR):
@@ -209,12 +261,16 @@ def read_exr(path, max_pixels=MAX_PIXELS):
     if OpenEXR is None:
         raw = {name: (pixels, 1, 1) for name, pixels in _np_read(path)[0].items()}
     else:
+        said = []
         try:
-            with OpenEXR.File(path, separate_channels=True) as f:
+            with _library_messages(said), OpenEXR.File(path, separate_channels=True) as f:
                 raw = {name: (c.pixels, c.xSampling, c.ySampling) for name, c in f.channels().items()}
         except Exception as error:
-            raise BRDFSlicesError(f"cannot read the EXR pixels, the file is corrupt or truncated ({error})",
-                                  path) from None
+            raise BRDFSlicesError(f"cannot read the EXR pixels, the file is corrupt or truncated "
+                                  f"({_detail(said, error, path)})", path) from None
+        if not raw:
+            raise BRDFSlicesError(f"cannot read the EXR pixels, the file is corrupt or truncated "
+                                  f"({_detail(said, 'no channel could be read', path)})", path)
     if not raw:
         raise BRDFSlicesError("cannot read the EXR pixels, the file is corrupt or truncated", path)
     channels = {}

@@ -1,0 +1,127 @@
+"""What a user of the command line saw, each fixed: a corrupt EXR printed the OpenEXR library's
+own lines before the one error, every command spent ~2.5 s building model families it never
+used (and Ctrl-C then gave a traceback), ``render``/``reference-render -o x.jpg`` wrote an EXR
+named .jpg, a one-channel BRDF's reference render was grey under a coloured environment while
+Blender rendered it in colour, and ``material -o missing/x.blend`` made the missing folder."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from brdf_slices import cli
+from brdf_slices.core import io, models
+from brdf_slices.core.brdf import TabulatedBRDF
+from brdf_slices.core.formats.exr import read_exr, write_exr
+from brdf_slices.core.slices import simulate
+
+ENV = {**os.environ, "PYTHONWARNINGS": "ignore"}
+
+
+def small_brdf(channels=("R", "G", "B")):
+    brdf = models.tabulate(models.demo_fabric(), name="fabric")
+    if len(channels) == 1:
+        brdf = TabulatedBRDF(brdf.grid, brdf.values.mean(axis=-1, keepdims=True), channels=channels, name="grey")
+    return brdf
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "brdf_slices.cli", *args], capture_output=True, text=True,
+                          env=ENV, timeout=120)
+
+
+@pytest.mark.parametrize("cut", ["header", "pixels"])
+def test_a_corrupt_exr_gives_one_error_line_and_nothing_else(tmp_path, cut):
+    good = tmp_path / "m.exr"
+    io.write_measurement(good, simulate(small_brdf()))
+    data = good.read_bytes()
+    bad = tmp_path / "bad.exr"
+    bad.write_bytes(data[:400] if cut == "header" else data[:len(data) - 200])
+    result = run_cli("reconstruct", str(bad), "-o", str(tmp_path / "out.bin"))
+    assert result.returncode == 1
+    assert result.stdout == ""
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"brdfslices: error: {bad}: cannot read the EXR ")
+    assert "corrupt or truncated" in lines[0] and "Invalid part index" not in lines[0]
+    assert not (tmp_path / "out.bin").exists()
+
+
+def test_a_good_exr_read_prints_nothing(tmp_path, capfd):
+    path = tmp_path / "a.exr"
+    write_exr(path, {"R": np.ones((2, 3), np.float32)})
+    channels, _ = read_exr(path)
+    assert channels["R"].shape == (2, 3)
+    out, err = capfd.readouterr()
+    assert (out, err) == ("", "")
+
+
+def test_the_parser_builds_no_model_family():
+    """Each command built the plan advisor's families (~2.5 s) to list their names in --help."""
+    code = textwrap.dedent("""
+        from brdf_slices.core import models
+        calls = []
+        models.generality_families = lambda: calls.append(1) or {}
+        from brdf_slices import cli
+        cli.build_parser()
+        print(len(calls))
+    """)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, timeout=60)
+    assert result.stdout.strip() == "0", result.stderr
+
+
+def test_the_plan_sets_are_the_model_families():
+    from brdf_slices.core import plan
+    assert plan.DEFAULT_SETS == ("demo",) + tuple(models.generality_families())
+
+
+def test_ctrl_c_while_the_parser_is_built_is_one_line(monkeypatch, capsys):
+    def interrupted():
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert cli.main(["reconstruct", "x.exr", "-o", "y.bin"]) == 130
+    assert capsys.readouterr().err == "brdfslices: interrupted\n"
+
+
+@pytest.mark.parametrize("command", ["render", "reference-render"])
+@pytest.mark.parametrize("name", ["out.jpg", "out", "out.tif"])
+def test_an_image_name_other_than_exr_or_png_is_refused(tmp_path, capsys, command, name):
+    io.write_brdf(tmp_path / "b.exr", small_brdf())
+    assert cli.main([command, str(tmp_path / "b.exr"), "-o", str(tmp_path / name), "--size", "8"]) == 1
+    assert "the output must be an .exr (linear float) or a .png (8-bit sRGB) image" in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path)) == ["b.exr"]
+
+
+def test_a_one_channel_brdf_reflects_the_colours_of_the_environment(tmp_path):
+    """The Blender render of a one-channel LUT is coloured by the light; the reference was the
+    light's luminance (grey)."""
+    height, width = 8, 16
+    sky = np.zeros((height, width), np.float32)
+    env = {"R": sky + 2.0, "G": sky + 0.5, "B": sky + 0.1}
+    write_exr(tmp_path / "env.exr", env)
+    grey, rgb = small_brdf(("Y",)), small_brdf()
+    rgb = TabulatedBRDF(grey.grid, np.repeat(grey.values, 3, axis=-1), name="grey")
+    io.write_brdf(tmp_path / "grey.exr", grey)
+    io.write_brdf(tmp_path / "rgb.exr", rgb)
+    images = {}
+    for name in ("grey", "rgb"):
+        out = tmp_path / f"{name}_render.exr"
+        assert cli.main(["reference-render", str(tmp_path / f"{name}.exr"), "-o", str(out), "--size", "16",
+                         "--env", str(tmp_path / "env.exr"), "--env-lights", "16"]) == 0
+        channels, _ = read_exr(out)
+        images[name] = np.stack([channels[c] for c in "RGB"], axis=-1)
+    np.testing.assert_allclose(images["grey"], images["rgb"], rtol=1e-6, atol=1e-7)
+    lit = images["grey"][..., 1] > 0
+    np.testing.assert_allclose(images["grey"][lit][:, 0] / images["grey"][lit][:, 1], 4.0, rtol=1e-4)
+
+
+@pytest.mark.blender
+def test_material_into_a_missing_folder_is_refused_and_makes_no_folder(tmp_path, capsys):
+    io.write_measurement(tmp_path / "m.exr", simulate(small_brdf()))
+    missing = tmp_path / "no" / "such"
+    assert cli.main(["material", str(tmp_path / "m.exr"), "-o", str(missing / "x.blend")]) == 1
+    assert f"the output folder {missing} does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "no").exists()

@@ -356,8 +356,9 @@ class HalfVectorOperator:
         vectors = lambda trig: [np.stack([s * cos_sin[0], s * cos_sin[1], np.full(cos_sin[0].size, c)], axis=-1)
                                 for s, c, cos_sin in zip(np.sin(theta), np.cos(theta), trig)]
         both = theta_i > 0 and theta_v > 0
-        if both and "copies" not in turned:   # (a dict: threads add it at most twice)
-            turned["copies"] = neighbours_mod._turned_copies(*vectors(trig))
+        if both and "copies" not in turned:   # (from the azimuths alone, whichever thread adds it)
+            turned["copies"] = neighbours_mod._turned_copies(*[np.stack([c, s, np.zeros(c.size)], axis=-1)
+                                                                for c, s in trig])
         copies = turned["copies"] if both else None
         if turned_only:
             return copies

@@ -9,16 +9,20 @@ thread's busy time.
 
 Figures (CPU seconds of the process and of each phase, both threads):
 
-| phase | at 6bd4c41 (load 3.2) | now (load 1.7) |
-|---|---|---|
-| whole run (wall) | 26.0 s | 9.0 s |
-| whole run (CPU, of it system) | 28.9 s (7.6 s) | 14.7 s (1.3 s) |
-| prepare (serial: left-out rows, front rule) | 0.7 s | 0.7 s |
-| search (``nearest``) | 12.5 s | 9.0 s |
-| the rows' sample numbers and weights spread over the orbits | ≈ 1.7 s | — (values spread instead) |
-| rows applied | 1.7 s | 0.9 s |
-| front rule part / put | 3.7 / 1.6 s | 2.0 / 0.8 s |
-| ``place_block`` (first touch of the output, system time) | 6.7 s (6.4 s) | 0.4 s (0.2 s) |
+| phase | at 6bd4c41 (load 3.2) | at 2ae9e68 (load 1.7) | at edfa9d1 (load 3.5) |
+|---|---|---|---|
+| whole run (wall) | 26.0 s | 9.0 s | 9.6 s |
+| whole run (CPU, of it system) | 28.9 s (7.6 s) | 14.7 s (1.3 s) | 9.3 s (0.7 s) |
+| prepare (serial: left-out rows, front rule) | 0.7 s | 0.7 s | 0.8 s |
+| search (``nearest``) | 12.5 s | 9.0 s | 4.5 s |
+| the rows' sample numbers and weights spread over the orbits | ≈ 1.7 s | — (values spread instead) | — |
+| rows applied | 1.7 s | 0.9 s | 0.4 s |
+| front rule part / put | 3.7 / 1.6 s | 2.0 / 0.8 s | 1.9 / 0.7 s |
+| ``place_block`` (first touch of the output, system time) | 6.7 s (6.4 s) | 0.4 s (0.2 s) | 0.5 s (0.2 s) |
+
+At edfa9d1 the points the front rule replaces (share 1) are not searched where their whole orbit is
+(42.6 % of the searched points), and the search's steps are cheaper (docs/fine-grid-cpu.txt; the same
+run of 2ae9e68's tree at load 5.6: 19.3 s CPU, search 11.8 s).
 
 ``nice ./brdfslices bench`` on the fine grid (outputs in /work/scratch/s6h5-bench/): at 8214b65 8.7 s wall
 (14.4 s CPU) at load 1.5 and 18.8 s (18.8 s CPU) at load 1.9–2.4 (the other jobs' share of the two

@@ -366,6 +366,26 @@ class HalfVectorOperator:
             trig = [(np.take(c, subset), np.take(s, subset)) for c, s in trig]
         return (*vectors(trig), copies)
 
+    def _stream_rules(self, block, rule, keys, exclude, lifts, samples_c):
+        """(part, replaced) of a subspace ``block`` (a, b, start) of the streamed apply: the front
+        rule's part (:meth:`.front.FrontRule.part`, its excluded points left out; its readings are
+        closed forms: any thread, any order) and the points whose values are replaced whatever the
+        rows give (the alternative ``rule``'s, the front rule's at share 1): not searched."""
+        a, b, start = block
+        part = None
+        if (a, b) in keys:
+            part = self._front.part((a, b), samples_c, keys[(a, b)], lifts.get((a, b), 1.0))
+            if part is not None and (a, b) in exclude:
+                where, mix, vals = part
+                use = ~exclude[(a, b)][where]
+                part = where[use], mix[use], vals[:, use]
+        replaced = np.zeros(self.grid.phi.size ** 2, dtype=bool)
+        if rule is not None:
+            replaced[self._alt_rows[rule][(a, b)] - start] = True
+        if part is not None:
+            replaced[part[0][np.broadcast_to(part[1], part[0].shape) >= 1.0]] = True
+        return part, replaced
+
     def _block_values(self, a, b, samples_t, variants, replaced=None):
         """(C, n_p²) values of the subspace (a, b), a ≤ b, from channel-major samples (C, N)
         (streamed apply): :meth:`_block`'s rows applied, but the searched rows applied once per
@@ -910,19 +930,8 @@ class HalfVectorOperator:
 
         def stream(block):   # subspace by subspace, on STREAM_THREADS threads (numpy releases the GIL)
             a, b, start = block
-            rule, part = rules.get((a, b)), None
-            if (a, b) in keys:   # the front rule (its readings are closed forms: any thread, any order)
-                part = self._front.part((a, b), samples_c, keys[(a, b)], lifts.get((a, b), 1.0))
-                if part is not None and (a, b) in exclude:
-                    where, mix, vals = part
-                    use = ~exclude[(a, b)][where]
-                    part = where[use], mix[use], vals[:, use]
-            # the points whose values are replaced whatever the rows give: not searched
-            replaced = np.zeros(n_p * n_p, dtype=bool)
-            if rule is not None:
-                replaced[self._alt_rows[rule][(a, b)] - start] = True
-            if part is not None:
-                replaced[part[0][np.broadcast_to(part[1], part[0].shape) >= 1.0]] = True
+            rule = rules.get((a, b))
+            part, replaced = self._stream_rules(block, rule, keys, exclude, lifts, samples_c)
             values = self._block_values(a, b, samples_t, variants, replaced)
             if rule is not None:
                 where = self._alt_rows[rule][(a, b)] - start

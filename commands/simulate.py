@@ -3,7 +3,6 @@
 import sys
 
 from ..core import io
-from ..core.formats import measurement_io
 from ..core.errors import BRDFSlicesError
 from ..core.measurement import RETRO, SliceFamily
 from ..core.slices import measurement_plan, simulate
@@ -13,7 +12,8 @@ from .common import add_slice_options, parse_pairs
 def add_arguments(parser):
     parser.add_argument("reference", metavar="REF", help="full BRDF: UTIA .bin or mosaic .exr")
     parser.add_argument("-o", "--output", required=True, metavar="MEAS",
-                        help="measurement file to write (always the project's EXR measurement format)")
+                        help="measurement file to write: .csv as CSV, any other name in the project's EXR "
+                             "measurement format")
     add_slice_options(parser)
     parser.add_argument("--samples", type=int, default=None, help="samples per slice (default: the grid's φ count)")
     parser.add_argument("--phi-offset", type=float, default=0.0, help="azimuth of the first sample (degrees)")
@@ -42,7 +42,7 @@ def run(args):
     plan = measurement_plan(brdf.grid, pairs=pairs, n_samples=args.samples, phi_offset=args.phi_offset,
                             families=families)
     m = simulate(brdf, alpha=args.alpha, beta=args.beta, plan=plan)
-    measurement_io.write_measurement(args.output, m)
+    io.write_measurement(args.output, m)  # by name: .csv as CSV (it wrote an EXR named .csv), else EXR
     print(f"{args.output}: {len(m.slices)} slices over {len(m.pairs)} elevation pairs, {m.n_samples} samples "
           f"(α = {m.alpha:g}°, β = {m.beta:g}°{''.join(f', {f.name}' for f in families)})", file=sys.stderr)
     return 0

@@ -14,6 +14,7 @@ No bpy at module level: ``cli.py`` imports this module to build its parser in pl
 :func:`demo_stage` is the ``demo`` command's extension stage (``out/demo/demo.blend``).
 """
 
+import contextlib
 import math
 import os
 import shutil
@@ -85,8 +86,8 @@ def save_material_blend(input_path, output, method=None, params=None, rotation=0
     if not output.lower().endswith(".blend"):
         raise BRDFSlicesError("the output must be a .blend file", output)
     folder = os.path.dirname(output)
-    if not os.path.isdir(folder):  # as every other command: Blender's save would make the folder
-        raise BRDFSlicesError(f"the output folder {folder} does not exist", output)
+    made = _missing_folders(folder)
+    os.makedirs(folder, exist_ok=True)
     undo = _ensure_registered()
     try:
         bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
@@ -111,8 +112,25 @@ def save_material_blend(input_path, output, method=None, params=None, rotation=0
             if not os.path.isfile(output):
                 raise BRDFSlicesError("Blender did not write the file", output)
         return {"blend": output, "lut": lut, "material": mat.name, "report": report}
+    except BaseException:
+        for path in made:  # a failure leaves no folder behind either (the made ones, if still empty)
+            with contextlib.suppress(OSError):
+                os.rmdir(path)
+        raise
     finally:
         undo()
+
+
+def _missing_folders(folder):
+    """The folders of ``folder``'s path that do not exist yet, deepest first."""
+    missing = []
+    while folder and not os.path.isdir(folder):
+        missing.append(folder)
+        parent = os.path.dirname(folder)
+        if parent == folder:
+            break
+        folder = parent
+    return missing
 
 
 def run_material(args):

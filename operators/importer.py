@@ -201,7 +201,11 @@ class IMPORT_SCENE_OT_brdf_slices(Operator, ImportHelper):
         if not run.imported:
             return {'CANCELLED'}
         if self.assign and len(run.imported) == 1:
-            pipeline.assign_to_object(context.active_object, run.imported[0])
+            replaced = pipeline.assign_to_object(context.active_object, run.imported[0])
+            if replaced is not None:
+                self.report({'INFO'}, f"'{run.imported[0].name}' replaces '{replaced.name}' in the active slot of "
+                            f"'{context.active_object.name}'; '{replaced.name}' is kept in the file"
+                            + (" (fake user)" if replaced.use_fake_user else ""))
         self.report({'INFO'} if not run.failed else {'WARNING'},
                     f"Imported {len(run.imported)} material(s): {names}" +
                     (f"; {len(run.failed)} failed" if run.failed else ""))

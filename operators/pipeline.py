@@ -383,19 +383,22 @@ def build_material(mat, rotation=0.0, shader="nodes", tangent="uv", suns=None, e
 
 
 def refresh_material(mat):
-    """Rebuild the BRDF Slices shader of ``mat`` on its current lookup texture, keeping its
-    shader kind, rotation, tangent source and lighting (after a re-bake the old nodes still
-    read the old texture).  Does nothing to a material without the shader."""
+    """Point the BRDF Slices shader of ``mat`` at its current lookup texture, in place (after a
+    re-bake the old nodes still read the old texture): its shader kind, rotation, tangent,
+    lighting and the user's own nodes and links stay as they are (it rebuilt the whole node tree,
+    which dropped them).  Does nothing to a material without the shader."""
     from ..shading import material as shading_material
+    from ..shading import sync
     try:
-        node = shading_material.brdf_node(mat)
+        shading_material.brdf_node(mat)
     except BRDFSlicesError:
         return False
-    tangent = "uv" if any(n.bl_idname == "ShaderNodeTangent" for n in mat.node_tree.nodes) else "meridian"
-    scene_lit = shading_material.uses_scene_lighting(mat)
-    build_material(mat, rotation=node.inputs["Rotation"].default_value, shader=mat.get("brdf_slices_shader", "nodes"),
-                   tangent=tangent, env=None if scene_lit else (settings(mat).environment or None),
-                   suns=None if scene_lit or settings(mat).environment else [])
+    shading_material.relink_lut(mat, settings(mat).lut_image)
+    if shading_material.uses_scene_lighting(mat):
+        sync.sync_material(mat, bpy.context.scene)
+    elif settings(mat).environment:
+        from ..core.envmap import load_envmap
+        shading_material.set_material_environment(mat, load_envmap(settings(mat).environment))
     return True
 
 
@@ -438,14 +441,22 @@ def render_preview(mat, light="front", env=None, size=128, samples=4, engine="cy
 
 
 def assign_to_object(obj, mat):
-    """Put ``mat`` into ``obj``'s active material slot (adding a slot when it has none)."""
+    """Put ``mat`` into ``obj``'s active material slot (adding a slot when it has none).
+
+    Returns None when nothing was assigned, else the material the slot held (or None): when the
+    slot was that material's last user it gets a fake user, as it was otherwise dropped from the
+    file at the next save (the user's own material, replaced by an import, was gone on reload)."""
     if obj is None or obj.type not in {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT'} or obj.data is None:
-        return False
+        return None
     if not obj.material_slots:
         obj.data.materials.append(mat)
-    else:
-        obj.material_slots[obj.active_material_index].material = mat
-    return True
+        return None
+    slot = obj.material_slots[obj.active_material_index]
+    replaced = slot.material
+    slot.material = mat
+    if replaced is not None and replaced != mat and replaced.users == 0:
+        replaced.use_fake_user = True
+    return replaced if replaced != mat else None
 
 
 def measurement_summary(mat):

@@ -10,8 +10,8 @@ Sun objects.  bpy is imported inside the functions only.
 from ..core.errors import BRDFSlicesError
 from . import nodes as _nodes
 
-__all__ = ["SHADERS", "TANGENTS", "build_material", "brdf_node", "drive_suns", "set_material_environment",
-           "set_rotation"]
+__all__ = ["SHADERS", "TANGENTS", "build_material", "relink_lut", "brdf_node", "drive_suns",
+           "set_material_environment", "set_rotation"]
 
 SHADERS = ("nodes", "osl")
 TANGENTS = ("uv", "meridian")
@@ -92,6 +92,21 @@ def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", 
     mat[_nodes._TAG + "_filtering"] = filtering
     set_rotation(mat, rotation)
     return mat
+
+
+def relink_lut(material, lut_image):
+    """Point the material's BRDF node at LUT ``lut_image`` in place (a re-bake): the node group
+    of the new table, or the script node's table inputs.  Unlike :func:`build_material` it keeps
+    every other node, link and input, so the user's own nodes and wiring survive a re-run of
+    Reconstruct or Bake."""
+    node = brdf_node(material)
+    if material.get(_nodes._TAG + "_shader", "nodes") == "osl":
+        from . import osl
+        osl.set_lut(node, lut_image)
+    else:
+        node.node_tree = _nodes.ensure_node_group(lut_image, material.get(_nodes._TAG + "_filtering", "closest"))
+    material[_nodes._TAG + "_lut"] = lut_image.name
+    return material
 
 
 def brdf_node(material):
@@ -296,7 +311,10 @@ def apply_scene_lighting(material, lights, world, lights_folder=None, engine=Non
             tree.links.new(node.outputs[sock], scene_node.inputs[sock])
     output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
     surface = output.inputs["Surface"]
-    if not (surface.is_linked and surface.links[0].from_node == scene_node):
+    # Wired once, when the scene node's output is free: the user may route it through nodes of
+    # their own (a Mix Shader after it), which every light edit undid when any other link to the
+    # surface was taken for the fixed lighting's.
+    if not scene_node.outputs["Emission"].is_linked:
         for name in (_ENV, _ENV + " Add"):
             if tree.nodes.get(name) is not None:
                 tree.nodes.remove(tree.nodes[name])

@@ -70,12 +70,17 @@ def _assign_script(node):
 
 def add_script_node(tree, lut_image):
     """A Script node running the shader on LUT ``lut_image``, its grid inputs set."""
-    from . import nodes
     node = tree.nodes.new("ShaderNodeScript")
     node.mode = "INTERNAL"
     _assign_script(node)
     if "Lut" not in node.inputs:
         raise BRDFSlicesError("the OSL script node got no sockets (OSL is unavailable in this Blender)")
+    return set_lut(node, lut_image)
+
+
+def set_lut(node, lut_image):
+    """Point the script node at LUT ``lut_image``: its file and grid inputs."""
+    from . import nodes
     lay = nodes.lut_layout(lut_image)
     node.inputs["Lut"].default_value = nodes._abspath(lut_image)
     node.inputs["ThetaCount"].default_value = len(lay["theta"])

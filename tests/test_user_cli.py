@@ -2,7 +2,8 @@
 own lines before the one error, every command spent ~2.5 s building model families it never
 used (and Ctrl-C then gave a traceback), ``render``/``reference-render -o x.jpg`` wrote an EXR
 named .jpg, a one-channel BRDF's reference render was grey under a coloured environment while
-Blender rendered it in colour, and ``material -o missing/x.blend`` made the missing folder."""
+Blender rendered it in colour, and ``material -o missing/x.blend`` on bad input left the folder it
+made."""
 
 import os
 import subprocess
@@ -119,9 +120,20 @@ def test_a_one_channel_brdf_reflects_the_colours_of_the_environment(tmp_path):
 
 
 @pytest.mark.blender
-def test_material_into_a_missing_folder_is_refused_and_makes_no_folder(tmp_path, capsys):
-    io.write_measurement(tmp_path / "m.exr", simulate(small_brdf()))
+def test_material_that_fails_leaves_no_folder_it_made(tmp_path, capsys):
+    """``material`` makes a missing output folder (its contract); on bad input it left it behind."""
+    (tmp_path / "bad.csv").write_text("kind,theta_i\nsideways,abc\n")
     missing = tmp_path / "no" / "such"
-    assert cli.main(["material", str(tmp_path / "m.exr"), "-o", str(missing / "x.blend")]) == 1
-    assert f"the output folder {missing} does not exist" in capsys.readouterr().err
-    assert not (tmp_path / "no").exists()
+    assert cli.main(["material", str(tmp_path / "bad.csv"), "-o", str(missing / "x.blend")]) == 1
+    assert "bad.csv" in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path)) == ["bad.csv"]
+
+
+def test_simulate_into_a_csv_writes_a_csv(tmp_path):
+    """``simulate -o meas.csv`` wrote the EXR format under the .csv name."""
+    io.write_brdf(tmp_path / "b.bin", small_brdf())
+    assert cli.main(["simulate", str(tmp_path / "b.bin"), "-o", str(tmp_path / "m.csv"), "--pairs", "15:30,30:15",
+                     "--samples", "12"]) == 0
+    assert (tmp_path / "m.csv").read_text().startswith("# brdf-slices-measurement csv")
+    m = io.read_measurement(tmp_path / "m.csv")
+    assert len(m.slices) == 4 and m.n_samples == 48

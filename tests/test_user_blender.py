@@ -1,0 +1,117 @@
+"""What an artist saw in Blender, each fixed: a Mix Shader put after the BRDF Slices node was
+unwired at the next light edit (the scene sync relinked the output), Reconstruct or Bake again
+threw away every node and link the user had added (the whole tree was rebuilt), and the material
+an import replaced in the active slot was gone after save and reload.  One bpy
+subprocess, a few seconds."""
+
+import pytest
+
+from extension_harness import make_data, run_script
+
+pytestmark = pytest.mark.blender
+
+SCRIPT = r"""
+import sys
+import bpy
+from brdf_slices.operators import commands
+from brdf_slices.shading import material as shading_material, sync
+folder, meas = sys.argv[1:]
+bpy.ops.wm.read_homefile(use_empty=False, use_factory_startup=True)
+commands._ensure_registered()
+R = {}
+obj = bpy.context.active_object
+
+def user_nodes(mat):
+    # the artist's own nodes: a transparent mix after the shader, a colour node beside it
+    tree = mat.node_tree
+    out = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    source = out.inputs["Surface"].links[0].from_socket
+    mix = tree.nodes.new("ShaderNodeMixShader"); mix.name = "User Mix"
+    clear = tree.nodes.new("ShaderNodeBsdfTransparent"); clear.name = "User Clear"
+    tint = tree.nodes.new("ShaderNodeRGB"); tint.name = "User Tint"
+    tree.links.new(source, mix.inputs[1])
+    tree.links.new(clear.outputs[0], mix.inputs[2])
+    tree.links.new(tint.outputs[0], clear.inputs["Color"])
+    tree.links.new(mix.outputs[0], out.inputs["Surface"])
+    mix.inputs["Fac"].default_value = 0.25
+    return out
+
+def state(mat, out):
+    tree = mat.node_tree
+    node = shading_material.brdf_node(mat)
+    image = mat.brdf_slices.lut_image
+    kept = all(n in tree.nodes for n in ("User Mix", "User Clear", "User Tint"))
+    return {"kept": kept,
+            "surface_from": out.inputs["Surface"].links[0].from_node.name,
+            "mix_from": [l.from_node.name for l in tree.nodes["User Mix"].inputs[1].links] if kept else None,
+            "tint_linked": kept and tree.nodes["User Clear"].inputs["Color"].is_linked,
+            "fac": tree.nodes["User Mix"].inputs["Fac"].default_value if kept else None,
+            "rotation": node.inputs["Rotation"].default_value,
+            "image": image.name,
+            "reads_image": (image.name in node.node_tree.name) if node.bl_idname == "ShaderNodeGroup"
+                           else node.inputs["Lut"].default_value == bpy.path.abspath(image.filepath),
+            "scene_group_image": image.name in tree.nodes["BRDF Slices Scene"].node_tree.get("brdf_slices_signature", "")
+                                 if "BRDF Slices Scene" in tree.nodes else None}
+
+# the artist's own material in the active slot: replaced by the import, kept in the file
+own = obj.active_material
+own.diffuse_color = (0.8, 0.1, 0.1, 1.0)
+assert "FINISHED" in bpy.ops.import_scene.brdf_slices(filepath=meas)
+R["replaced"] = {"slot": obj.active_material.name, "own_fake_user": own.use_fake_user}
+bpy.ops.wm.save_as_mainfile(filepath=folder + "/own.blend")
+bpy.ops.wm.open_mainfile(filepath=folder + "/own.blend")
+commands._ensure_registered()
+obj = bpy.context.active_object
+R["replaced"]["after_reload"] = sorted(m.name for m in bpy.data.materials)
+
+for shader in ("nodes", "osl"):
+    assert "FINISHED" in bpy.ops.import_scene.brdf_slices(filepath=meas)
+    mat = obj.active_material
+    if shader == "osl":
+        assert "FINISHED" in bpy.ops.brdf_slices.create_material(material=mat.name, shader="osl", rotation=0.4)
+    else:
+        shading_material.set_rotation(mat, 0.4)
+    out = user_nodes(mat)
+    r = R[shader] = {"built": state(mat, out)}
+    bpy.data.lights[0].energy *= 2.0  # a light edit: the sync writes the material again
+    sync.sync_material(mat, bpy.context.scene)
+    r["light_edit"] = state(mat, out)
+    old = mat.brdf_slices.lut_image.name
+    r["reconstruct_ret"] = sorted(bpy.ops.brdf_slices.reconstruct(material=mat.name, method="linear"))
+    r["reconstruct"] = state(mat, out)
+    r["new_image"] = mat.brdf_slices.lut_image.name != old
+    r["bake_ret"] = sorted(bpy.ops.brdf_slices.bake_lut(material=mat.name))
+    r["bake"] = state(mat, out)
+result(R)
+"""
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("user_blender")
+    files = make_data(folder / "data")
+    return run_script(SCRIPT, [str(folder), files["meas_exr"]], folder / "user", folder / "tmp")[0]
+
+
+@pytest.mark.parametrize("shader", ["nodes", "osl"])
+def test_the_users_nodes_survive_light_edits_reconstruct_and_bake(results, shader):
+    r = results[shader]
+    assert r["reconstruct_ret"] == ["FINISHED"] and r["bake_ret"] == ["FINISHED"]
+    assert r["new_image"]
+    for step in ("built", "light_edit", "reconstruct", "bake"):
+        s = r[step]
+        assert s["kept"] and s["tint_linked"], step
+        assert s["surface_from"] == "User Mix", step
+        assert s["mix_from"] == ["BRDF Slices Scene" if shader == "nodes" else "Emission"], step
+        assert abs(s["fac"] - 0.25) < 1e-6 and abs(s["rotation"] - 0.4) < 1e-6, step
+        assert s["reads_image"], step
+        if shader == "nodes":
+            assert s["scene_group_image"], step
+
+
+def test_a_material_replaced_by_an_import_is_kept_in_the_file(results):
+    """The import put its material into the active slot; the artist's material lost its last user
+    and was gone after save and reload."""
+    r = results["replaced"]
+    assert r["slot"] == "fabric" and r["own_fake_user"]
+    assert "Material" in r["after_reload"] and "fabric" in r["after_reload"]

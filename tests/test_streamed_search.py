@@ -84,3 +84,23 @@ def test_rows_of_a_point_do_not_depend_on_the_points_searched_with_it():
         assert one_idx.shape == (1, 8)
         assert np.array_equal(np.sort(one_idx[0, :4]), np.sort(idx[q, :4]))
         assert np.allclose(np.sort(one_w[0]), np.sort(w[q]), rtol=1e-9, atol=1e-12)
+
+
+def test_a_subspace_replaced_everywhere_still_has_values():
+    """Every point of a subspace replaced: one point is searched (no search of no points), the values
+    there are the measured samples' (the caller replaces the rest)."""
+    from brdf_slices.core.brdf import UTIA_GRID
+    from brdf_slices.core.slices import measurement_plan
+    twill = models.tabulate(models.demo_materials()["fabric_twill_red"])
+    device = measurement_plan(UTIA_GRID, pairs=[(15.0, 45.0), (45.0, 75.0), (15.0, 75.0), (45.0, 45.0)])
+    for m, pairs in ((simulate(twill), ((2, 4), (3, 3))), (simulate(twill, plan=device), ((0, 3), (0, 0)))):
+        op = prepare(m, "halfvector", keep=False)
+        samples_t = np.ascontiguousarray(m.samples().T)
+        n = op.grid.phi.size ** 2
+        for a, b in pairs:   # (θi = 0 unmeasured: searched, no turned copies to keep)
+            values = op._block_values(a, b, samples_t, {}, np.ones(n, dtype=bool))
+            assert values.shape == (samples_t.shape[0], n) and np.all(np.isfinite(values))
+            full = op._block_values(a, b, samples_t, {})
+            g = op._geoms.get((a, b))
+            for at, hit in op._hits[g.key(False)] if g is not None else ():   # measured points: their samples
+                assert np.array_equal(values[:, at], full[:, at])

@@ -406,6 +406,7 @@ class HalfVectorOperator:
         if replaced is not None and replaced.any():
             need = np.zeros(self._orbits(mirror, reflect)[2].size, dtype=bool)
             need[np.take(src, np.flatnonzero(~replaced))] = True
+            need[0] |= not need.any()   # (a search of no points has no elevations: one point)
         idx, w, searched, subset = self._searched_rows(t[a], t[b], self._az, (g if g is not None else True) if mirror
                                                        else None, None, need)
         rows, n_c, n_s = SparseRows(idx, w, compact=False), samples_t.shape[0], self.n_samples

@@ -79,7 +79,8 @@ def save_material_blend(input_path, output, method=None, params=None, rotation=0
     Starts from an empty file, so the .blend holds the material (with its stored measurement,
     method, parameters and quality), its lookup texture image (a file next to the .blend, relative
     path), the node groups, and the canonical preview scene with the material on its sphere."""
-    import bpy
+    from ..shading.commands import import_blender
+    bpy = import_blender()
     from . import methods, pipeline
     from .props import settings
     output = os.path.abspath(output)

@@ -41,6 +41,29 @@ def load_brdf(path, method=None):
     return reconstruct(data, method)
 
 
+def import_blender():
+    """``import bpy`` with Ctrl-C held back until it is done: Blender's start-up scripts swallow a
+    KeyboardInterrupt and go on half set up (Cycles missing: a cascade of tracebacks, then a
+    TypeError); the interrupt is raised after the import instead.  Returns the module."""
+    import signal
+    import sys as _sys
+    if "bpy" in _sys.modules:
+        return _sys.modules["bpy"]
+    held = []
+    try:
+        previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    except ValueError:  # not the main thread: signals cannot be set there
+        import bpy
+        return bpy
+    try:
+        import bpy
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        raise KeyboardInterrupt
+    return bpy
+
+
 def _say(text):
     print(f"brdfslices: {text}", file=sys.stderr)
 
@@ -246,6 +269,7 @@ def render_in_scene(brdf, out_path, blend_path, object_name, shader="nodes", sam
 
 def run_render(args):
     _check_output(args.output)
+    import_blender()
     if args.samples is not None and args.samples < 1:
         raise BRDFSlicesError(f"--samples must be at least 1, got {args.samples}")
     if args.scene is not None:

@@ -137,3 +137,25 @@ def test_simulate_into_a_csv_writes_a_csv(tmp_path):
     assert (tmp_path / "m.csv").read_text().startswith("# brdf-slices-measurement csv")
     m = io.read_measurement(tmp_path / "m.csv")
     assert len(m.slices) == 4 and m.n_samples == 48
+
+
+@pytest.mark.blender
+def test_ctrl_c_while_blender_starts_is_raised_after_it(tmp_path):
+    """Ctrl-C in the first seconds of ``material`` or ``render`` (inside ``import bpy``) was swallowed
+    by Blender's start-up scripts: a cascade of tracebacks, then ``enum "CYCLES" not found``."""
+    code = textwrap.dedent("""
+        import os, signal, threading
+        from brdf_slices.shading.commands import import_blender
+        threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT)).start()
+        try:
+            import_blender()
+            print("no interrupt")
+        except KeyboardInterrupt:
+            import bpy
+            bpy.context.scene.render.engine = "CYCLES"
+            print("held", bpy.context.scene.render.engine)
+    """)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                            env={**ENV, "TMPDIR": str(tmp_path)})
+    assert result.stdout.strip().splitlines()[-1] == "held CYCLES", result.stdout + result.stderr
+    assert "Traceback" not in result.stderr, result.stderr

@@ -268,6 +268,16 @@ def render_in_scene(brdf, out_path, blend_path, object_name, shader="nodes", sam
 
 
 def run_render(args):
+    """``render``; a Ctrl-C during Blender's render is an interrupt after it, with no output (the
+    render wrote the output and said 'wrote' with exit code 0)."""
+    from ..core.cancel import Cancelled
+    try:
+        return _render(args)
+    except Cancelled:
+        raise KeyboardInterrupt from None
+
+
+def _render(args):
     _check_output(args.output)
     import_blender()
     if args.samples is not None and args.samples < 1:

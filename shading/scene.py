@@ -232,7 +232,8 @@ def render_preview(material, out_path, light="front", env=None, engine="cycles",
 def render_to_exr(scene, out_path):
     """Render ``scene`` with its camera into the float EXR ``out_path``, written atomically (a
     temporary file beside it, renamed) and read back from the file (facts §7: the Render Result
-    has no pixels headless); returns float32 (H, W, 3), rows top-down."""
+    has no pixels headless); returns float32 (H, W, 3), rows top-down.  SIGINT or SIGTERM during
+    the render raises :class:`core.cancel.Cancelled` after it, and nothing is written."""
     import bpy
     from ..core.formats.exr import read_exr
     out_path = os.path.abspath(os.fspath(out_path))
@@ -245,8 +246,11 @@ def render_to_exr(scene, out_path):
     r.image_settings.color_mode = "RGB"
     tmp = os.path.join(folder, f".{os.path.basename(out_path)}.{os.getpid()}.render.exr")
     r.filepath, r.use_file_extension = tmp, False
+    from ..core.cancel import Interrupts
     try:
-        bpy.ops.render.render(write_still=True, scene=scene.name)
+        with Interrupts() as stop:
+            bpy.ops.render.render(write_still=True, scene=scene.name)
+        stop.check()  # Ctrl-C or SIGTERM during the render: Blender swallowed it and wrote the image anyway
         if not os.path.isfile(tmp):
             raise BRDFSlicesError("Blender did not write the render", out_path)
         channels, _ = read_exr(tmp)

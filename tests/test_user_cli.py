@@ -159,3 +159,26 @@ def test_ctrl_c_while_blender_starts_is_raised_after_it(tmp_path):
                             env={**ENV, "TMPDIR": str(tmp_path)})
     assert result.stdout.strip().splitlines()[-1] == "held CYCLES", result.stdout + result.stderr
     assert "Traceback" not in result.stderr, result.stderr
+
+
+@pytest.mark.blender
+def test_ctrl_c_during_the_render_writes_nothing(tmp_path):
+    """Ctrl-C during ``render``: Cycles swallowed it (a traceback), wrote the image and the command
+    said 'wrote' with exit code 0."""
+    io.write_brdf(tmp_path / "b.exr", small_brdf())
+    code = textwrap.dedent("""
+        import os, signal, sys
+        import bpy
+        from brdf_slices import cli
+        def press_ctrl_c(*args):
+            os.kill(os.getpid(), signal.SIGINT)
+        bpy.app.handlers.render_pre.append(press_ctrl_c)
+        sys.exit(cli.main(["render", sys.argv[1], "-o", sys.argv[2], "--size", "16"]))
+    """)
+    out = tmp_path / "r.png"
+    result = subprocess.run([sys.executable, "-c", code, str(tmp_path / "b.exr"), str(out)], capture_output=True,
+                            text=True, timeout=120, env={**ENV, "TMPDIR": str(tmp_path)})
+    assert result.returncode == 130, result.stderr
+    assert result.stderr.splitlines()[-1] == "brdfslices: interrupted"
+    assert "Traceback" not in result.stderr and "wrote" not in result.stderr
+    assert sorted(os.listdir(tmp_path)) == ["b.exr"]

@@ -182,3 +182,16 @@ def test_ctrl_c_during_the_render_writes_nothing(tmp_path):
     assert result.stderr.splitlines()[-1] == "brdfslices: interrupted"
     assert "Traceback" not in result.stderr and "wrote" not in result.stderr
     assert sorted(os.listdir(tmp_path)) == ["b.exr"]
+
+
+def test_a_nan_in_a_csv_says_what_a_user_can_do(tmp_path, capsys):
+    """The error told a command-line or Blender user to 'read with on_nan='drop'', which neither can."""
+    m = simulate(small_brdf(), plan=None)
+    io.write_measurement(tmp_path / "m.csv", m)
+    lines = (tmp_path / "m.csv").read_text().splitlines()
+    k = next(i for i, line in enumerate(lines) if line.startswith("axial,"))
+    lines[k] = ",".join(lines[k].split(",")[:4] + ["nan"] * (len(lines[k].split(",")) - 4))
+    (tmp_path / "m.csv").write_text("\n".join(lines) + "\n")
+    assert cli.main(["reconstruct", str(tmp_path / "m.csv"), "-o", str(tmp_path / "r.bin")]) == 1
+    err = capsys.readouterr().err
+    assert f"line {k + 1}" in err and "fix or remove that sample" in err and not (tmp_path / "r.bin").exists()

@@ -83,7 +83,7 @@ def _check_values(label, phi, values, path, on_nan, where=lambda k: f"sample {k}
         k = int(np.argmax(bad))
         raise BRDFSlicesError(
             f"{label}, {where(k)} (φv {phi[k]:g}°) has a non-finite value {values[k].tolist()} "
-            f"(a dead pixel?); fix the data or read with on_nan='drop'", path)
+            f"(a dead pixel?); fix or remove that sample (from Python, on_nan='drop' drops such samples)", path)
     return phi[~bad], values[~bad], int(bad.sum())
 
 

@@ -104,3 +104,24 @@ def test_a_subspace_replaced_everywhere_still_has_values():
             g = op._geoms.get((a, b))
             for at, hit in op._hits[g.key(False)] if g is not None else ():   # measured points: their samples
                 assert np.array_equal(values[:, at], full[:, at])
+
+
+def test_orders_left_unscored_are_never_the_nearer():
+    """Far from θi = θv one order of a diagonal slice is nearer everywhere: the other is not scored,
+    and each slice's least D² and order are those of scoring both."""
+    from brdf_slices.core.brdf import to_cartesian
+    m = simulate(models.tabulate(models.demo_materials()["fabric_twill_red"]))
+    s = neighbours.SampleSlices(*halfvector.sample_directions(m))
+    rng = np.random.default_rng(8)
+    sig = (0.05, 0.5, 0.07, 2.0)   # (σh, σe, σd, σw): the defaults
+    left_out = 0
+    for ti, tv in ((15.0, 60.0), (30.0, 45.0), (45.0, 45.0)):
+        wi, wv = (to_cartesian(np.radians(t), rng.uniform(0, 2 * np.pi, 300)) for t in (ti, tv))
+        h = neighbours.half_vectors(wi, wv)
+        p = (h, wi, wv, neighbours.theta_d_feature(wi, h, "angle"), (np.radians(ti), np.radians(tv)))
+        scores = neighbours._GeneralScores(p, s, np.arange(len(s.general)), sig)
+        d2, swapped = scores.minima(0, 300)
+        left_out += 2 * scores.n_g - scores.kept.size
+        scores.kept, scores.right_kept = np.arange(2 * scores.n_g), scores.right   # every order scored
+        assert all(np.array_equal(x, y) for x, y in zip((d2, swapped), scores.minima(0, 300)))
+    assert left_out > 0

@@ -22,7 +22,9 @@ both orders of every sample (reciprocity).  What makes this fast:
   float32 matrix products over their samples padded to a common length, laid out (slice,
   sample, point) so that the per-slice minimum is a vectorised elementwise minimum, a block of
   ``BLOCK`` points at a time (its scores stay in cache); the chosen slices' scores are the same
-  products again, one per slice and order, and the ``argmin`` is taken for them only.  What
+  products again, one per slice and order, and the ``argmin`` is taken for them only; an order
+  of a slice that the elevation pair puts farther than the other at every sample and point is
+  not scored (:meth:`_GeneralScores._orders_kept`).  What
   depends on the elevation pair alone (the candidate slices, the rigid slices' scores per
   configuration, the general slices' sample features) is computed once per call of
   :func:`nearest`, which takes every point of the pair.  Slices longer than ``COARSE`` samples are
@@ -50,6 +52,7 @@ SNAP = 1e-9  # shares along a slice below this read the sample itself
 BLAS_WORK = 1 << 18  # m·n·k of one float32 matrix product: OpenBLAS runs it on one thread
 TIE = 1e-9  # relative D² difference below which the two orders of a rigid slice's sample tie
 TWIN = 1e-2  # D² below which float32 scores count as an exact match (the direct order is kept)
+ORDER_MARGIN = 0.05  # D² by which one order of a slice must be nearer everywhere for the other to go unscored
 
 
 def half_vectors(wi, wv):
@@ -293,23 +296,44 @@ class _GeneralScores:
         self.left = left = np.empty((11, h_p.shape[0]), dtype=np.float32)   # (features, points)
         left[0:3], left[3:6], left[6:9], left[9], left[10] = h_p.T, wi_p.T, wv_p.T, 1.0, g_p
         self.offset = 2.0 / sh ** 2 + 4.0 / sw ** 2 + g_p ** 2 / sd ** 2
-        right = []
+        right, terms = [], []
         for a_s, b_s in ((s.wi[flat], s.wv[flat]), (s.wv[flat], s.wi[flat])):
             de = (elevations(a_s) - e_p[0]) ** 2 + (elevations(b_s) - e_p[1]) ** 2
             const = np.where(pad.ravel() >= 0, de / se ** 2 + g_s ** 2 / sd ** 2, PAD)
             right.append(np.concatenate([-2.0 / sh ** 2 * h_s, -2.0 / sw ** 2 * a_s, -2.0 / sw ** 2 * b_s,
                                          const[:, None], -2.0 / sd ** 2 * g_s[:, None]], axis=1))
+            terms.append(de / se ** 2)
         self.n_g, self.n_l = pad.shape
         self.right = np.concatenate(right).astype(np.float32).reshape(2 * self.n_g, self.n_l, -1)
+        self.kept = self._orders_kept(pad >= 0, terms, np.linalg.norm(s.wi[flat] - s.wv[flat], axis=1),
+                                      np.sqrt(np.max(np.sum((wi_p - wv_p) ** 2, axis=1), initial=0.0)), sw)
+        self.right_kept = self.right if self.kept.size == self.right.shape[0] else self.right[self.kept]
+
+    def _orders_kept(self, real, terms, chords, chord_p, sw):
+        """The (order · G + slice) batches :meth:`minima` scores: an order of a slice is left out
+        where the other is nearer at every sample and point by more than ``ORDER_MARGIN`` (far
+        beyond float32 rounding), so that the least D² and its order are those of the kept one.
+        Swapping a sample's order changes D² by Δe + 2 (ωi − ωv)·(ωi' − ωv')/σw² (ωh and θd stay),
+        the last term at most 2 |ωi − ωv| |ωi' − ωv'|/σw² in size: far from θi = θv the elevation
+        pair's Δe decides (on the bench's fine grid a quarter of the products)."""
+        shape = real.shape
+        delta = (terms[1] - terms[0]).reshape(shape)
+        slack = 2.0 * chord_p * np.where(real, chords.reshape(shape), 0.0).max(axis=1) / sw ** 2 + ORDER_MARGIN
+        swapped_off = np.where(real, delta, np.inf).min(axis=1) > slack
+        direct_off = np.where(real, delta, -np.inf).max(axis=1) < -slack
+        return np.flatnonzero(np.concatenate([~direct_off, ~swapped_off]))
 
     def minima(self, lo, hi):
         """(D² (G, n), swapped (G, n)) of the points lo..hi: the least D² of each slice, its order."""
-        low = np.empty((2 * self.n_g, hi - lo), dtype=np.float32)
+        low = np.empty((self.kept.size, hi - lo), dtype=np.float32)
         for k in range(lo, hi, BLOCK):
             part = self.left[:, k:min(hi, k + BLOCK)]
             n = part.shape[1]
             part = np.ascontiguousarray(part if n > 1 else np.repeat(part, 2, axis=1))   # (see scores)
-            np.min(np.matmul(self.right, part)[:, :, :n], axis=1, out=low[:, k - lo:k - lo + n])
+            np.min(np.matmul(self.right_kept, part)[:, :, :n], axis=1, out=low[:, k - lo:k - lo + n])
+        if self.kept.size < 2 * self.n_g:   # (an order left out: never the nearer)
+            low, kept = np.full((2 * self.n_g, hi - lo), np.inf, dtype=np.float32), low
+            low[self.kept] = kept
         low = low.reshape(2, self.n_g, -1).astype(np.float64) + self.offset[None, None, lo:hi]
         # float32 cannot split a sample from its mirrored twin: where the direct order is
         # (numerically) exact, it stays

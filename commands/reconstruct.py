@@ -18,6 +18,7 @@ def add_arguments(parser):
 def run(args):
     if not args.output.lower().endswith((".bin", ".exr")):
         raise BRDFSlicesError("the output must be a UTIA .bin or a mosaic .exr", args.output)
+    io.check_not_input(args.output, args.measurement)
     m = io.read_measurement(args.measurement, check=True)
     method = args.method or DEFAULT_METHOD
     t0 = time.perf_counter()

@@ -36,6 +36,7 @@ def parse_family(text):
 
 
 def run(args):
+    io.check_not_input(args.output, args.reference)
     brdf = io.read_brdf(args.reference, check=True)
     pairs = parse_pairs(args.pairs) if args.pairs else None
     families = tuple(parse_family(f) for f in args.family)

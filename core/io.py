@@ -11,6 +11,7 @@
 A file starting with the EXR magic number is read as EXR whatever its extension.
 """
 
+import contextlib
 import os
 
 from .brdf import TabulatedBRDF
@@ -22,7 +23,7 @@ from .formats import measurement_io, utia
 from .formats.header import A_LAYOUT
 
 __all__ = ["read_any", "read_brdf", "read_measurement", "write_brdf", "write_measurement", "file_kind",
-           "BRDF_EXTENSIONS", "MEASUREMENT_EXTENSIONS"]
+           "check_not_input", "BRDF_EXTENSIONS", "MEASUREMENT_EXTENSIONS"]
 
 BRDF_EXTENSIONS = (".bin", ".exr")
 MEASUREMENT_EXTENSIONS = (".exr", ".csv")
@@ -116,10 +117,25 @@ def write_brdf(path, brdf):
 
 
 def write_measurement(path, m):
-    """Write a measurement: ``.csv`` as CSV, any other name in the EXR measurement format."""
+    """Write a measurement: ``.csv`` as CSV, any other name but ``.bin`` (the UTIA BRDF format,
+    which it wrote as an EXR under that name) in the EXR measurement format."""
     path = os.fspath(path)
     if not isinstance(m, SliceMeasurement):
         raise BRDFSlicesError(f"expected a SliceMeasurement, got {type(m).__name__}", path)
+    if _extension(path) == ".bin":
+        raise BRDFSlicesError("a .bin file is a UTIA BRDF; write the measurement as .exr or .csv", path)
     if _extension(path) == ".csv":
         return measurement_io.write_measurement_csv(path, m)
     return measurement_io.write_measurement(path, m)
+
+
+def check_not_input(output, *inputs):
+    """Refuse an ``output`` that is one of the command's ``inputs`` (the same file, also through
+    a link): ``reconstruct m.exr -o m.exr`` replaced the user's measurement by its reconstruction."""
+    output = os.fspath(output)
+    for source in inputs:
+        if source is None:
+            continue
+        with contextlib.suppress(OSError):
+            if os.path.samefile(output, os.fspath(source)):
+                raise BRDFSlicesError("the output is the input file; write to another name", output)

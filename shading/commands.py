@@ -77,9 +77,10 @@ def add_arguments_bake(parser):
 
 
 def run_bake(args):
-    from ..core import lut
+    from ..core import io, lut
     if not args.output.lower().endswith(".exr"):
         raise BRDFSlicesError("the lookup texture must be an .exr file", args.output)
+    io.check_not_input(args.output, args.input)
     brdf = load_brdf(args.input, args.method)
     lut.write_lut(args.output, brdf)
     _say(f"wrote {args.output} ({lut.LAYOUT}, {brdf.grid})")
@@ -124,9 +125,11 @@ def _write_image(path, pixels):
         write_exr(path, {c: pixels[..., i] for i, c in enumerate("RGB")})
 
 
-def _check_output(path):
-    """Refuse, before any work, an output the command cannot write: a missing folder, or a name
-    that is neither .exr nor .png."""
+def _check_output(path, source):
+    """Refuse, before any work, an output the command cannot write: a missing folder, a name
+    that is neither .exr nor .png, or the input file itself."""
+    from ..core.io import check_not_input
+    check_not_input(path, source)
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise BRDFSlicesError(f"the output folder {folder} does not exist", path)
@@ -153,7 +156,7 @@ def add_arguments_reference_render(parser):
 
 def run_reference_render(args):
     from ..core import render
-    _check_output(args.output)
+    _check_output(args.output, args.input)
     light, env = _scene_inputs(args)
     brdf = _in_colour(load_brdf(args.input, args.method))
     kwargs = {} if args.env_lights is None else {"env_lights": args.env_lights}
@@ -278,7 +281,7 @@ def run_render(args):
 
 
 def _render(args):
-    _check_output(args.output)
+    _check_output(args.output, args.input)
     import_blender()
     if args.samples is not None and args.samples < 1:
         raise BRDFSlicesError(f"--samples must be at least 1, got {args.samples}")

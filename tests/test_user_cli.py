@@ -195,3 +195,28 @@ def test_a_nan_in_a_csv_says_what_a_user_can_do(tmp_path, capsys):
     assert cli.main(["reconstruct", str(tmp_path / "m.csv"), "-o", str(tmp_path / "r.bin")]) == 1
     err = capsys.readouterr().err
     assert f"line {k + 1}" in err and "fix or remove that sample" in err and not (tmp_path / "r.bin").exists()
+
+
+@pytest.mark.parametrize("command, source", [("reconstruct", "m.exr"), ("simulate", "b.bin"), ("bake", "b.exr"),
+                                             ("reference-render", "b.exr")])
+def test_an_output_over_the_input_is_refused(tmp_path, capsys, command, source):
+    """``reconstruct m.exr -o m.exr`` replaced the lab's measurement by its reconstruction (and
+    ``simulate b.bin -o b.bin`` the reference by a measurement)."""
+    brdf = small_brdf()
+    io.write_brdf(tmp_path / "b.bin", brdf)
+    io.write_brdf(tmp_path / "b.exr", brdf)
+    io.write_measurement(tmp_path / "m.exr", simulate(brdf))
+    before = (tmp_path / source).read_bytes()
+    os.symlink(tmp_path / source, tmp_path / f"link{os.path.splitext(source)[1]}")
+    for output in (source, f"link{os.path.splitext(source)[1]}"):
+        assert cli.main([command, str(tmp_path / source), "-o", str(tmp_path / output)]) == 1
+        assert "the output is the input file; write to another name" in capsys.readouterr().err
+    assert (tmp_path / source).read_bytes() == before
+
+
+def test_a_measurement_is_not_written_as_a_bin(tmp_path, capsys):
+    """``simulate REF -o meas.bin`` wrote the EXR measurement format under the UTIA BRDF's extension."""
+    io.write_brdf(tmp_path / "b.exr", small_brdf())
+    assert cli.main(["simulate", str(tmp_path / "b.exr"), "-o", str(tmp_path / "m.bin")]) == 1
+    assert "a .bin file is a UTIA BRDF; write the measurement as .exr or .csv" in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path)) == ["b.exr"]

@@ -220,3 +220,15 @@ def test_a_measurement_is_not_written_as_a_bin(tmp_path, capsys):
     assert cli.main(["simulate", str(tmp_path / "b.exr"), "-o", str(tmp_path / "m.bin")]) == 1
     assert "a .bin file is a UTIA BRDF; write the measurement as .exr or .csv" in capsys.readouterr().err
     assert sorted(os.listdir(tmp_path)) == ["b.exr"]
+
+
+def test_a_csv_slice_off_the_theta_axis_names_its_line(tmp_path, capsys):
+    """The error named no line (docs/measurement-format.md promises one) and showed a numpy list
+    ``[np.float64(0.0), ...]``."""
+    text = "# alpha = 180\n# beta = 180\nkind,theta_i,theta_v,phi_v,Y\naxial,15,30,0,1\naxial,20,30,5,0.5\n"
+    (tmp_path / "m.csv").write_text(text)
+    assert cli.main(["reconstruct", str(tmp_path / "m.csv"), "-o", str(tmp_path / "r.exr")]) == 1
+    err = capsys.readouterr().err
+    assert ("line 5: axial slice (θi 20°, θv 30°): 20° is not on the reconstruction grid's θ axis "
+            "(0.0 15.0 30.0 45.0 60.0 75.0; '# theta = ...' sets it)") in err
+    assert "np.float64" not in err

@@ -367,7 +367,12 @@ def read_measurement_csv(path, grid=None, on_nan="error"):
         grid = _grid_from(theta, step, path, "'# theta' / '# phi_step': ")
 
     slices_data, dropped = [], 0
+    on_axis = set(np.round(grid.theta, 9))
     for (kind, ti, tv), (first, lines, phis, vals) in groups.items():
+        off = [t for t in (ti, tv) if 0 <= t < 90 and round(t, 9) not in on_axis]  # (others: 'outside')
+        if off:  # with its line, not a numpy list
+            raise BRDFSlicesError(f"line {first}: {_label(kind, ti, tv)}: {off[0]:g}° is not on the reconstruction "
+                                  f"grid's θ axis ({format_numbers(grid.theta)}; '# theta = ...' sets it)", path)
         phi = np.array(phis)
         order = np.argsort(phi, kind="stable")
         gaps = np.diff(phi[order])

@@ -22,7 +22,7 @@ import sys
 from ..core.errors import BRDFSlicesError
 
 __all__ = ["scene_materials", "sync_scene", "sync_material", "register", "unregister", "last_warnings",
-           "render_advice"]
+           "render_advice", "missing_luts"]
 
 _STATE = {"busy": False, "warned": set(), "pending": set(), "last_world": {}, "warnings": []}
 _DEBOUNCE = 0.4  # seconds between a world edit and its capture
@@ -150,9 +150,35 @@ def _persistent(fn):
     return bpy.app.handlers.persistent(fn)
 
 
+def missing_luts(scene):
+    """``(material, path)`` of the BRDF Slices materials on ``scene``'s objects whose lookup texture
+    file is gone and not packed (a .blend moved without it): Cycles renders them magenta with only
+    its own "does not exist" line.  The stored measurement lets Bake make the table again."""
+    import os
+    import bpy
+    out = []
+    for obj in scene.objects:
+        for slot in getattr(obj, "material_slots", ()):
+            mat = slot.material
+            image = bpy.data.images.get(mat.get("brdf_slices_lut", "")) if mat is not None else None
+            if image is None or image.packed_file is not None or any(m is mat for m, _ in out):
+                continue
+            path = bpy.path.abspath(image.filepath, library=image.library)
+            if not os.path.isfile(path):
+                out.append((mat, path))
+    return out
+
+
+def _warn_missing_luts(scene):
+    for mat, path in missing_luts(scene):
+        _warn(f"material {mat.name!r}: its lookup texture {path} is missing (the .blend moved without it?), so it "
+              "renders magenta; Bake in the BRDF Slices panel makes it again from the stored measurement")
+
+
 def _on_render_pre(scene, *_):
     if not _STATE["busy"]:
         sync_scene(scene, capture=False)
+        _warn_missing_luts(scene)
 
 
 def _on_load_post(*_):
@@ -160,6 +186,7 @@ def _on_load_post(*_):
     for scene in bpy.data.scenes:
         if scene_materials(scene):
             sync_scene(scene, capture=True)
+        _warn_missing_luts(scene)
 
 
 def _on_frame_change(scene, *_):

@@ -1,7 +1,8 @@
 """What an artist saw in Blender, each fixed: a Mix Shader put after the BRDF Slices node was
 unwired at the next light edit (the scene sync relinked the output), Reconstruct or Bake again
-threw away every node and link the user had added (the whole tree was rebuilt), and the material
-an import replaced in the active slot was gone after save and reload.  One bpy
+threw away every node and link the user had added (the whole tree was rebuilt), the material an
+import replaced in the active slot was gone after save and reload, and a .blend moved without its
+lookup texture rendered magenta with no word from the extension.  One bpy
 subprocess, a few seconds."""
 
 import pytest
@@ -82,6 +83,18 @@ for shader in ("nodes", "osl"):
     r["new_image"] = mat.brdf_slices.lut_image.name != old
     r["bake_ret"] = sorted(bpy.ops.brdf_slices.bake_lut(material=mat.name))
     r["bake"] = state(mat, out)
+
+# a .blend moved without its lookup texture (written next to it by `material`): magenta, and only
+# Cycles' own "does not exist" line
+import os, shutil
+os.makedirs(folder + "/a"); os.makedirs(folder + "/b")
+commands.save_material_blend(meas, folder + "/a/f.blend", name="moved")
+shutil.copy(folder + "/a/f.blend", folder + "/b/f.blend")
+bpy.ops.wm.open_mainfile(filepath=folder + "/b/f.blend")
+commands._ensure_registered()
+R["moved"] = {"missing": [(m.name, p) for m, p in sync.missing_luts(bpy.context.scene)]}
+R["moved"]["bake"] = sorted(bpy.ops.brdf_slices.bake_lut(material="moved"))
+R["moved"]["after_bake"] = [m.name for m, _ in sync.missing_luts(bpy.context.scene)]
 result(R)
 """
 
@@ -90,7 +103,8 @@ result(R)
 def results(tmp_path_factory):
     folder = tmp_path_factory.mktemp("user_blender")
     files = make_data(folder / "data")
-    return run_script(SCRIPT, [str(folder), files["meas_exr"]], folder / "user", folder / "tmp")[0]
+    r, proc = run_script(SCRIPT, [str(folder), files["meas_exr"]], folder / "user", folder / "tmp")
+    return {**r, "stderr": proc.stderr, "folder": str(folder)}
 
 
 @pytest.mark.parametrize("shader", ["nodes", "osl"])
@@ -115,3 +129,11 @@ def test_a_material_replaced_by_an_import_is_kept_in_the_file(results):
     r = results["replaced"]
     assert r["slot"] == "fabric" and r["own_fake_user"]
     assert "Material" in r["after_reload"] and "fabric" in r["after_reload"]
+
+
+def test_a_blend_moved_without_its_lookup_texture_says_so_and_bake_mends_it(results):
+    r = results["moved"]
+    path = results["folder"] + "/b/" + r["missing"][0][1].rsplit("/", 1)[-1]
+    assert r["missing"] == [["moved", path]]
+    assert f"material 'moved': its lookup texture {path} is missing" in results["stderr"]
+    assert r["bake"] == ["FINISHED"] and r["after_bake"] == []

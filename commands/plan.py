@@ -57,6 +57,10 @@ def _grid(text):
         raise BRDFSlicesError(f"--grid takes THETA_STEP:PHI_STEP:THETA_MAX in degrees, got {text!r}") from None
     if not (theta_step > 0 and phi_step > 0 and 0 < theta_max < 90):
         raise BRDFSlicesError(f"--grid needs positive steps and 0 < THETA_MAX < 90, got {text!r}")
+    for what, n in (("PHI_STEP must divide 360", 360.0 / phi_step), ("THETA_MAX must be a multiple of "
+                                                                     "THETA_STEP", theta_max / theta_step)):
+        if abs(n - round(n)) > 1e-9 * max(n, 1.0):  # Grid.regular rounded it: another grid than asked
+            raise BRDFSlicesError(f"--grid: {what}, got {text!r}")
     return Grid.regular(theta_step, phi_step, theta_max)
 
 

@@ -232,3 +232,11 @@ def test_a_csv_slice_off_the_theta_axis_names_its_line(tmp_path, capsys):
     assert ("line 5: axial slice (θi 20°, θv 30°): 20° is not on the reconstruction grid's θ axis "
             "(0.0 15.0 30.0 45.0 60.0 75.0; '# theta = ...' sets it)") in err
     assert "np.float64" not in err
+
+
+@pytest.mark.parametrize("grid, why", [("15:7:75", "PHI_STEP must divide 360"),
+                                       ("10:7.5:75", "THETA_MAX must be a multiple of THETA_STEP")])
+def test_plan_refuses_a_grid_it_would_round(capsys, grid, why):
+    """``plan --grid 15:7:75`` ran for a minute on φ steps of 7.06° without a word."""
+    assert cli.main(["plan", "--grid", grid, "--sets", "demo"]) == 1
+    assert f"--grid: {why}, got {grid!r}" in capsys.readouterr().err

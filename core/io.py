@@ -84,6 +84,20 @@ def read_brdf(path, check=False):
     return read_any(path, check=check)
 
 
+def _not_a_measurement(path, kind):
+    """Why ``path`` (a BRDF kind) is no measurement: a full BRDF, or an EXR that is neither (an
+    environment map was called 'a full tabulated BRDF')."""
+    if kind == "brdf-mosaic":
+        from .formats.exr import _window_size
+        header = read_exr_header(path)
+        try:
+            utia.mosaic_grid(header, *_window_size(header, path), path)
+        except BRDFSlicesError as error:
+            return ("this EXR is neither a slice measurement (no brdfSlices.format attribute) nor a full BRDF "
+                    f"mosaic ({error.problem})")
+    return "this is a full tabulated BRDF, not a slice measurement"
+
+
 def read_measurement(path, grid=None, on_nan="error", check=False):
     """Read a slice measurement (the project's ``.exr`` or a ``.csv``).
 
@@ -97,7 +111,7 @@ def read_measurement(path, grid=None, on_nan="error", check=False):
     elif kind == "measurement-csv":
         m = measurement_io.read_measurement_csv(path, grid=grid, on_nan=on_nan)
     else:
-        raise BRDFSlicesError("this is a full tabulated BRDF, not a slice measurement", path)
+        raise BRDFSlicesError(_not_a_measurement(path, kind), path)
     if check:
         sanity.warn_problems(sanity.check_measurement(m, values=False), path)  # values: see read_any
     return m

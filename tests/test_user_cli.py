@@ -240,3 +240,15 @@ def test_plan_refuses_a_grid_it_would_round(capsys, grid, why):
     """``plan --grid 15:7:75`` ran for a minute on φ steps of 7.06° without a word."""
     assert cli.main(["plan", "--grid", grid, "--sets", "demo"]) == 1
     assert f"--grid: {why}, got {grid!r}" in capsys.readouterr().err
+
+
+def test_an_ordinary_exr_is_not_called_a_full_brdf(tmp_path, capsys):
+    """``reconstruct city.exr`` (an HDRI) said 'this is a full tabulated BRDF, not a slice measurement'."""
+    write_exr(tmp_path / "sky.exr", {c: np.ones((8, 16), np.float32) for c in "RGB"})
+    assert cli.main(["reconstruct", str(tmp_path / "sky.exr"), "-o", str(tmp_path / "r.bin")]) == 1
+    err = capsys.readouterr().err
+    assert "sky.exr: this EXR is neither a slice measurement (no brdfSlices.format attribute) nor a full BRDF " \
+           "mosaic (mosaic is 16 × 8 pixels" in err
+    io.write_brdf(tmp_path / "b.exr", small_brdf())
+    assert cli.main(["reconstruct", str(tmp_path / "b.exr"), "-o", str(tmp_path / "r.bin")]) == 1
+    assert "b.exr: this is a full tabulated BRDF, not a slice measurement" in capsys.readouterr().err

@@ -79,7 +79,7 @@ def save_material_blend(input_path, output, method=None, params=None, rotation=0
     Starts from an empty file, so the .blend holds the material (with its stored measurement,
     method, parameters and quality), its lookup texture image (a file next to the .blend, relative
     path), the node groups, and the canonical preview scene with the material on its sphere."""
-    from ..shading.commands import import_blender
+    from ..shading.commands import check_bakeable, import_blender
     bpy = import_blender()
     from . import methods, pipeline
     from .props import settings
@@ -94,6 +94,7 @@ def save_material_blend(input_path, output, method=None, params=None, rotation=0
         bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
         with pipeline.Transaction() as tx:
             data, messages = pipeline.read_input(input_path)
+            check_bakeable(data, input_path)
             for message in messages:
                 print(f"brdfslices: warning: {message}", file=sys.stderr)
             mat = pipeline.new_material(data, os.path.abspath(input_path), name=name, method=method)

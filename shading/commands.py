@@ -25,8 +25,9 @@ METHOD_HELP = "reconstruction method for a measurement (default: the project's d
 IMAGE_TYPES = (".exr", ".png")
 
 
-def load_brdf(path, method=None):
-    """A TabulatedBRDF from ``path``: a LUT EXR, a full BRDF, or a measurement (reconstructed)."""
+def load_brdf(path, method=None, bakeable=False):
+    """A TabulatedBRDF from ``path``: a LUT EXR, a full BRDF, or a measurement (reconstructed);
+    ``bakeable``: refuse, before reconstructing, channels a lookup texture cannot hold."""
     from ..core import io, lut
     from ..core.brdf import TabulatedBRDF
     path = os.fspath(path)
@@ -35,6 +36,8 @@ def load_brdf(path, method=None):
         if is_exr_file(path) and str(read_exr_header(path).get("brdfSlices.layout", "")) == lut.LAYOUT:
             return lut.read_lut(path)
     data = io.read_any(path)
+    if bakeable:
+        check_bakeable(data, path)
     if isinstance(data, TabulatedBRDF):
         return data
     from ..core.reconstruct import reconstruct
@@ -64,6 +67,17 @@ def import_blender():
     return bpy
 
 
+def check_bakeable(data, path):
+    """Refuse, naming the input file, a BRDF or measurement whose channels no lookup texture holds
+    (1 or 3): it was found after the reconstruction, by an error naming neither the file nor the
+    channels."""
+    n = len(data.channels)
+    if n not in (1, 3):
+        raise BRDFSlicesError(f"{n} value channels ({', '.join(data.channels)}): a lookup texture, so the "
+                              "Blender material, needs 1 or 3", path)
+    return data
+
+
 def _say(text):
     print(f"brdfslices: {text}", file=sys.stderr)
 
@@ -81,7 +95,7 @@ def run_bake(args):
     if not args.output.lower().endswith(".exr"):
         raise BRDFSlicesError("the lookup texture must be an .exr file", args.output)
     io.check_not_input(args.output, args.input)
-    brdf = load_brdf(args.input, args.method)
+    brdf = load_brdf(args.input, args.method, bakeable=True)
     lut.write_lut(args.output, brdf)
     _say(f"wrote {args.output} ({lut.LAYOUT}, {brdf.grid})")
     return 0
@@ -288,7 +302,7 @@ def _render(args):
     if args.scene is not None:
         if not args.object:
             raise BRDFSlicesError("--scene needs --object NAME (the object to put the material on)")
-        brdf = load_brdf(args.input, args.method)
+        brdf = load_brdf(args.input, args.method, bakeable=True)
         work = tempfile.mkdtemp(prefix="brdfslices-render-")
         try:
             exr = args.output if not args.output.lower().endswith(".png") else os.path.join(work, "render.exr")
@@ -302,7 +316,7 @@ def _render(args):
         return 0
     args.samples = args.samples or 1
     light, env = _scene_inputs(args)
-    brdf = load_brdf(args.input, args.method)
+    brdf = load_brdf(args.input, args.method, bakeable=True)
     work = tempfile.mkdtemp(prefix="brdfslices-render-")
     try:
         exr = args.output if not args.output.lower().endswith(".png") else os.path.join(work, "render.exr")

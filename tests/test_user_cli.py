@@ -265,3 +265,15 @@ def test_channels_no_lookup_texture_holds_are_refused_naming_the_file(tmp_path, 
     assert f"{tmp_path / 'two.csv'}: 2 value channels (A, B): a lookup texture, so the Blender material, needs 1 " \
            "or 3" in capsys.readouterr().err
     assert sorted(os.listdir(tmp_path)) == ["two.csv"]
+
+
+def test_an_exr_slice_off_the_theta_axis_names_its_row(tmp_path, capsys):
+    io.write_measurement(tmp_path / "m.exr", simulate(small_brdf()))
+    channels, header = read_exr(tmp_path / "m.exr")
+    custom = {k: v for k, v in header.items() if k.startswith("brdfSlices.")}
+    custom["brdfSlices.theta"] = "0 15 30"  # the slices at 45..75° are off it
+    write_exr(tmp_path / "m.exr", channels, custom)
+    assert cli.main(["reconstruct", str(tmp_path / "m.exr"), "-o", str(tmp_path / "r.bin")]) == 1
+    err = capsys.readouterr().err
+    assert "° is not on the reconstruction grid's θ axis (0.0 15.0 30.0; the brdfSlices.theta attribute sets " \
+           "it)" in err and ": row " in err and "np.float64" not in err

@@ -112,6 +112,16 @@ def _kind(text, families, path, where):
     raise BRDFSlicesError(f"{where}: unknown slice kind {text!r} (expected one of {known})", path)
 
 
+def _check_on_axis(label, theta_i, theta_v, grid, hint, path):
+    """A slice's elevations on the grid's θ axis, or an error with its line or row (SliceMeasurement's
+    own names neither and shows the axis as a numpy list); others than [0°, 90°): Slice's 'outside'."""
+    on_axis = set(np.round(grid.theta, 9))
+    off = [t for t in (theta_i, theta_v) if 0 <= t < 90 and round(t, 9) not in on_axis]
+    if off:
+        raise BRDFSlicesError(f"{label}: {off[0]:g}° is not on the reconstruction grid's θ axis "
+                              f"({format_numbers(grid.theta)}; {hint})", path)
+
+
 def _finish(slices_data, alpha, beta, grid, channels, units, name, metadata, path, dropped):
     """Build the SliceMeasurement; report negatives and dropped samples."""
     slices = []
@@ -257,6 +267,7 @@ def read_measurement(path, on_nan="error"):
         except (ValueError, IndexError):
             raise BRDFSlicesError(f"{A_SLICES} entry {r} {row!r} is not 'KIND THETA_I THETA_V COUNT'", path) from None
         label = f"row {r}, " + _label(kind, ti, tv)
+        _check_on_axis(label, ti, tv, grid, f"the {A_THETA} attribute sets it", path)
         kind = _kind(kind, families, path, f"{A_SLICES} entry {r}")
         if not 1 <= count <= width:
             raise BRDFSlicesError(f"{label}: sample count {count} is not within 1..{width} (the image width)", path)
@@ -367,12 +378,8 @@ def read_measurement_csv(path, grid=None, on_nan="error"):
         grid = _grid_from(theta, step, path, "'# theta' / '# phi_step': ")
 
     slices_data, dropped = [], 0
-    on_axis = set(np.round(grid.theta, 9))
     for (kind, ti, tv), (first, lines, phis, vals) in groups.items():
-        off = [t for t in (ti, tv) if 0 <= t < 90 and round(t, 9) not in on_axis]  # (others: 'outside')
-        if off:  # with its line, not a numpy list
-            raise BRDFSlicesError(f"line {first}: {_label(kind, ti, tv)}: {off[0]:g}° is not on the reconstruction "
-                                  f"grid's θ axis ({format_numbers(grid.theta)}; '# theta = ...' sets it)", path)
+        _check_on_axis(f"line {first}: " + _label(kind, ti, tv), ti, tv, grid, "'# theta = ...' sets it", path)
         phi = np.array(phis)
         order = np.argsort(phi, kind="stable")
         gaps = np.diff(phi[order])

@@ -68,13 +68,13 @@ def import_blender():
 
 
 def check_bakeable(data, path):
-    """Refuse, naming the input file, a BRDF or measurement whose channels no lookup texture holds
-    (1 or 3): it was found after the reconstruction, by an error naming neither the file nor the
-    channels."""
+    """Refuse, naming the input file, a BRDF or measurement whose channels no lookup texture or
+    image holds (1 or 3): bake and material failed after the reconstruction by an error naming
+    neither, reference-render wrote a corrupt PNG (two channels under an RGB header)."""
     n = len(data.channels)
     if n not in (1, 3):
-        raise BRDFSlicesError(f"{n} value channels ({', '.join(data.channels)}): a lookup texture, so the "
-                              "Blender material, needs 1 or 3", path)
+        raise BRDFSlicesError(f"{n} value channels ({', '.join(data.channels)}): lookup textures, Blender "
+                              "materials and renders need 1 or 3 (grey or RGB)", path)
     return data
 
 
@@ -172,7 +172,7 @@ def run_reference_render(args):
     from ..core import render
     _check_output(args.output, args.input)
     light, env = _scene_inputs(args)
-    brdf = _in_colour(load_brdf(args.input, args.method))
+    brdf = _in_colour(load_brdf(args.input, args.method, bakeable=True))
     kwargs = {} if args.env_lights is None else {"env_lights": args.env_lights}
     pixels = render.render_preview(brdf, light=light, env=env, size=args.size,
                                    tangent_rotation=args.tangent_rotation, env_strength=args.env_strength, **kwargs)

@@ -255,15 +255,16 @@ def test_an_ordinary_exr_is_not_called_a_full_brdf(tmp_path, capsys):
 
 
 @pytest.mark.blender
-@pytest.mark.parametrize("command, output", [("bake", "lut.exr"), ("render", "r.png"), ("material", "m.blend")])
+@pytest.mark.parametrize("command, output", [("bake", "lut.exr"), ("render", "r.png"), ("material", "m.blend"),
+                                             ("reference-render", "r.png")])
 def test_channels_no_lookup_texture_holds_are_refused_naming_the_file(tmp_path, capsys, command, output):
     """A two-channel measurement was reconstructed, then refused by 'the LUT holds 1 or 3 channels;
-    BRDF ... has 2' (no file named)."""
+    BRDF ... has 2' (no file named); reference-render wrote a PNG with an RGB header over two channels."""
     text = "# alpha = 180\n# beta = 180\nkind,theta_i,theta_v,phi_v,A,B\naxial,15,30,0,1,2\naxial,15,30,90,1,2\n"
     (tmp_path / "two.csv").write_text(text)
     assert cli.main([command, str(tmp_path / "two.csv"), "-o", str(tmp_path / output)]) == 1
-    assert f"{tmp_path / 'two.csv'}: 2 value channels (A, B): a lookup texture, so the Blender material, needs 1 " \
-           "or 3" in capsys.readouterr().err
+    assert f"{tmp_path / 'two.csv'}: 2 value channels (A, B): lookup textures, Blender materials and renders " \
+           "need 1 or 3 (grey or RGB)" in capsys.readouterr().err
     assert sorted(os.listdir(tmp_path)) == ["two.csv"]
 
 

@@ -62,6 +62,9 @@ class ImportRun:
         self.tx = pipeline.Transaction().__enter__()
         try:
             data, messages = pipeline.read_input(path)
+            if self.build:  # before the reconstruction, naming the file (the bake named neither)
+                from ..shading.commands import check_bakeable
+                check_bakeable(data, path)
             self.messages += messages
             self.mat = pipeline.new_material(data, os.path.abspath(bpy.path.abspath(path)), context=self.context)
             if self.build:

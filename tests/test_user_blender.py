@@ -54,6 +54,18 @@ def state(mat, out):
             "scene_group_image": image.name in tree.nodes["BRDF Slices Scene"].node_tree.get("brdf_slices_signature", "")
                                  if "BRDF Slices Scene" in tree.nodes else None}
 
+# a two-channel file: refused before its reconstruction, naming the file, nothing left
+two = folder + "/two.csv"
+open(two, "w").write("# alpha = 180\n# beta = 180\nkind,theta_i,theta_v,phi_v,A,B\naxial,15,30,0,1,2\n")
+counts = lambda: {c: len(getattr(bpy.data, c)) for c in ("materials", "images", "node_groups")}
+before = counts()
+try:
+    bpy.ops.import_scene.brdf_slices(filepath=two)
+    R["two"] = {"error": None}
+except RuntimeError as error:
+    R["two"] = {"error": str(error)}
+R["two"]["same"] = counts() == before
+
 # the artist's own material in the active slot: replaced by the import, kept in the file
 own = obj.active_material
 own.diffuse_color = (0.8, 0.1, 0.1, 1.0)
@@ -137,3 +149,10 @@ def test_a_blend_moved_without_its_lookup_texture_says_so_and_bake_mends_it(resu
     assert r["missing"] == [["moved", path]]
     assert f"material 'moved': its lookup texture {path} is missing" in results["stderr"]
     assert r["bake"] == ["FINISHED"] and r["after_bake"] == []
+
+
+def test_a_two_channel_import_names_the_file_and_leaves_nothing(results):
+    """It was reconstructed, then the bake failed with 'the LUT holds 1 or 3 channels; BRDF ... has 2'."""
+    r = results["two"]
+    assert r["error"] and f"{results['folder']}/two.csv: 2 value channels (A, B)" in r["error"]
+    assert r["same"]

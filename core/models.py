@@ -819,13 +819,17 @@ def _check_estimated_albedo(model, label, lower, n_theta=48):
 def _estimated_max_albedo(model, n_theta=48):
     """The largest directional albedo of ``model`` (all channels) at θi 0°, 45°, 70°, 85°, 89° and
     φi 0°, 45°, 90° from its axis, by :func:`directional_albedo` with ``n_theta`` × 2 ``n_theta`` half vectors
-    (48: within 0.4 % of 128 × 256 on the models here); cached per parameter set (the frozen model)."""
-    if model not in _ALBEDO_CACHE:
+    (48: within 0.4 % of 128 × 256 on the models here); cached per parameter set (the frozen model) and
+    quadrature, the last 256."""
+    key = (model, int(n_theta))
+    if key not in _ALBEDO_CACHE:
         theta = np.radians([0.0, 45.0, 70.0, 85.0, 89.0])
         phi = np.radians(model.rotation + np.array([0.0, 45.0, 90.0]))
         wi = to_cartesian(theta[:, None], phi[None, :]).reshape(-1, 3)
-        _ALBEDO_CACHE[model] = float(directional_albedo(model, wi, n_theta, 2 * n_theta).max())
-    return _ALBEDO_CACHE[model]
+        while len(_ALBEDO_CACHE) >= 256:
+            _ALBEDO_CACHE.pop(next(iter(_ALBEDO_CACHE)))
+        _ALBEDO_CACHE[key] = float(directional_albedo(model, wi, n_theta, 2 * n_theta).max())
+    return _ALBEDO_CACHE[key]
 
 
 @dataclass(frozen=True)

@@ -57,8 +57,10 @@ def method_parameters(method, params=None):
 def _build(measurement, method, values, keep):
     if method == "halfvector":   # its rows read every sample in both orders: a twin slice is no news
         folded, pairs = fold_twins(measurement)
-        op = halfvector.build(folded, values, keep)
-        return op if pairs is None else FoldedOperator(op, pairs, measurement.n_samples)
+        if pairs is None:
+            return halfvector.build(measurement, values, keep)
+        # the folded measurement's operator through the cache: the self-check prepares it too
+        return FoldedOperator(prepare(folded, method, keep=keep, **values), pairs, measurement.n_samples)
     geoms = subspace_geometries(measurement)
     n = measurement.n_samples
     grid = measurement.grid

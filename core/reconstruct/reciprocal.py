@@ -1,18 +1,20 @@
-"""Reciprocal twin slices: one slice measured in both orders of its elevation pair.
+"""Reciprocal twin slices: one slice line measured in both orders of its elevation pair.
 
-A plan that measures both (θi, θv) and (θv, θi) (``measurement_plan(..., reciprocity=False)``)
-records some configurations twice: by reciprocity B(ωi, ωv) = B(ωv, ωi) (facts §1), a slice of
-(θi, θv) whose every sample, light and view swapped, is a sample of the same family's slice of
-(θv, θi) is that slice's *twin*.  For the diagonal family that holds for any β (φi + φv is the
-same in both orders); for the axial family only where the turn −α is its own inverse (α = 0 or
-180°).
+A plan that measures both (θi, θv) and (θv, θi) (``measurement_plan(..., reciprocity=False)``, or
+a lab measuring every ordered pair) records some configurations twice: by reciprocity
+B(ωi, ωv) = B(ωv, ωi) (facts §1), a slice of (θi, θv) with light and view swapped lies on the line
+of the same family's slice of (θv, θi) — its *twin* — whenever swapping maps the family's line
+onto itself: for the diagonal type (φi + φv is the same in both orders) at any β, for the axial
+type only where its turn −offset is its own inverse (offset 0 or 180°), and for any family where
+θv = 0 (the light of the swapped slice is the normal, where azimuth means nothing).
 
 A method that reads every sample as a neighbour in both orders sees each twinned configuration
 twice: two of its "nearest samples of different slices" are then one point, and a slice left out
 to test a rule is still seen through its twin.  :func:`fold_twins` gives the measurement with each
-twin dropped and the value of each twinned configuration the mean of its two readings (the
-least-squares value under reciprocity); :class:`FoldedOperator` applies an operator prepared on
-it to the samples of the full measurement.
+twin merged into the kept slice (θi < θv): the swapped samples join it, and where one coincides
+with a sample of the kept slice the configuration's value is the mean of its two readings (the
+least-squares value under reciprocity).  :class:`FoldedOperator` applies an operator prepared on
+the folded measurement to the samples of the full one.
 """
 
 import numpy as np
@@ -24,58 +26,61 @@ __all__ = ["fold_twins", "FoldedOperator"]
 TOLERANCE = 1e-6   # degrees: azimuths that agree this well are one configuration
 
 
-def _twin_order(s, t, alpha, beta):
-    """For each sample of ``s`` the index of the sample of ``t`` holding it with light and view
-    swapped, or None if some sample of ``s`` has no such twin."""
-    if t is None or t.phi_v.size != s.phi_v.size:
-        return None
-    want_v = np.mod(s.phi_i(alpha, beta), 360.0)     # t's view azimuth = s's light azimuth
-    j = np.searchsorted(t.phi_v, want_v)
-    j = np.where(j == t.phi_v.size, 0, j)
-    gap = np.abs((t.phi_v[j] - want_v + 180.0) % 360.0 - 180.0)
-    left = (j - 1) % t.phi_v.size                      # the sample on the other side of want_v
-    closer = np.abs((t.phi_v[left] - want_v + 180.0) % 360.0 - 180.0) < gap
-    j = np.where(closer, left, j)
-    gap = np.abs((t.phi_v[j] - want_v + 180.0) % 360.0 - 180.0)
-    light = np.abs((np.mod(t.phi_i(alpha, beta)[j], 360.0) - s.phi_v + 180.0) % 360.0 - 180.0)
-    if np.any(gap > TOLERANCE) or np.any(light > TOLERANCE) or np.unique(j).size != j.size:
-        return None
-    return j
+def _angle(a, b):
+    """|a − b| in degrees, wrapped to [0, 180]."""
+    return np.abs((np.asarray(a) - b + 180.0) % 360.0 - 180.0)
+
+
+def _swaps_onto_its_line(s, family):
+    """Whether every sample of ``s`` (θi > θv), light and view swapped, lies on the line of the
+    slice of (θv, θi) of the same ``family`` (a :class:`.measurement.SliceFamily`)."""
+    return s.theta_v == 0.0 or family.type == "diagonal" or _angle(family.offset, 0.0) % 180.0 < TOLERANCE
+
+
+def _swapped_view(s, alpha, beta):
+    """View azimuths of the samples of ``s`` with light and view swapped (= their light azimuths)."""
+    return np.mod(s.phi_i(alpha, beta), 360.0)
 
 
 def fold_twins(measurement):
-    """``(folded, pairs)``: ``measurement`` without its twin slices, and the (2, N') sample numbers
-    of the full measurement whose mean is each sample of ``folded`` (the same number twice where a
-    sample has no twin); ``(measurement, None)`` when nothing is twinned.  Of a twin pair the
-    slice with θi < θv is kept."""
-    starts = measurement.offsets()
-    start_of = {id(s): int(o) for s, o in zip(measurement.slices, starts)}
-    twin_of = {}   # id(kept slice) -> (dropped slice, order)
-    dropped = set()
+    """``(folded, pairs)``: ``measurement`` with each twin slice (θi > θv) merged into its twin, and
+    the (2, N') sample numbers of the full measurement whose mean is each sample of ``folded`` (the
+    same number twice where a configuration was read once); ``(measurement, None)`` when no slice
+    has a twin."""
+    starts = {id(s): int(o) for s, o in zip(measurement.slices, measurement.offsets())}
+    merged = {}    # id(kept slice) -> the twin merged into it
     for s in measurement.slices:
         if s.theta_i <= s.theta_v:
             continue
         t = measurement.slice(s.kind, s.theta_v, s.theta_i)
-        order = _twin_order(s, t, measurement.alpha, measurement.beta)
-        if order is not None:
-            twin_of[id(t)] = (s, order)
-            dropped.add(id(s))
-    if not dropped:
+        if t is not None and _swaps_onto_its_line(s, measurement.family(s.kind)):
+            merged[id(t)] = s
+    if not merged:
         return measurement, None
+    dropped = {id(d) for d in merged.values()}
+    samples = measurement.samples()
     kept, first, second = [], [], []
     for s in measurement.slices:
         if id(s) in dropped:
             continue
-        own = start_of[id(s)] + np.arange(s.phi_v.size)
-        other = own.copy()
-        values = s.values
-        if id(s) in twin_of:
-            d, order = twin_of[id(s)]
-            other[order] = start_of[id(d)] + np.arange(d.phi_v.size)
-            values = 0.5 * (s.values + d.values[np.argsort(order)])
-        kept.append(Slice(s.family if s.family is not None else s.kind, s.theta_i, s.theta_v, s.phi_v, values))
-        first.append(own)
-        second.append(other)
+        phi = s.phi_v
+        a = starts[id(s)] + np.arange(phi.size)
+        b = a.copy()
+        d = merged.get(id(s))
+        if d is not None:
+            swapped, numbers = _swapped_view(d, measurement.alpha, measurement.beta), starts[id(d)] + np.arange(d.phi_v.size)
+            gap = _angle(swapped[:, None], phi[None, :])
+            nearest = np.argmin(gap, axis=1)
+            same = gap[np.arange(swapped.size), nearest] <= TOLERANCE
+            b[nearest[same]] = numbers[same]
+            phi = np.concatenate([phi, swapped[~same]])
+            a, b = np.concatenate([a, numbers[~same]]), np.concatenate([b, numbers[~same]])
+            order = np.argsort(phi, kind="stable")
+            phi, a, b = phi[order], a[order], b[order]
+        kept.append(Slice(s.family if s.family is not None else s.kind, s.theta_i, s.theta_v, phi,
+                          0.5 * (samples[a] + samples[b])))
+        first.append(a)
+        second.append(b)
     folded = SliceMeasurement(measurement.alpha, measurement.beta, kept, measurement.grid,
                               channels=measurement.channels, units=measurement.units, name=measurement.name,
                               metadata=dict(measurement.metadata))
@@ -83,9 +88,14 @@ def fold_twins(measurement):
 
 
 class FoldedOperator:
-    """An operator prepared on :func:`fold_twins`' measurement, applied to the full one's samples:
-    each method taking samples first folds them (the mean of each twinned configuration's two
-    readings); everything else is the inner operator's."""
+    """An operator prepared on :func:`fold_twins`' measurement, applied to the full one's samples.
+
+    ``apply``, ``choices`` and ``isotropic_subspaces`` fold the samples first (the mean of each
+    twinned configuration's readings); the geometry's attributes (``grid``, ``covered``, ``nbytes``,
+    ``params``, ``method``, ``keep``) are the inner operator's.  Nothing else is forwarded: the inner
+    operator's other methods take the folded measurement's samples (``inner``)."""
+
+    FORWARDED = ("grid", "covered", "nbytes", "params", "method", "keep")
 
     def __init__(self, inner, pairs, n_samples):
         self.inner, self.pairs, self.n_samples = inner, pairs, int(n_samples)
@@ -106,4 +116,6 @@ class FoldedOperator:
         return self.inner.isotropic_subspaces(self.fold(samples))
 
     def __getattr__(self, name):
-        return getattr(self.inner, name)
+        if name in FoldedOperator.FORWARDED:
+            return getattr(self.inner, name)
+        raise AttributeError(f"{type(self).__name__} has no {name!r} (the folded measurement's operator is .inner)")

@@ -7,6 +7,8 @@ environment lighting; :func:`.nodes.drive_sun` (or :func:`drive_suns`) ties the 
 Sun objects.  bpy is imported inside the functions only.
 """
 
+import json
+
 from ..core.errors import BRDFSlicesError
 from . import nodes as _nodes
 
@@ -30,6 +32,7 @@ def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", 
     sphere's exact tangent).  ``filtering`` (node group only): ``"closest"`` (default; right in
     Cycles and EEVEE) or ``"linear"`` (Cycles only, 4 instead of 16 lookups; see :mod:`.nodes`).
     An existing material of that name is rebuilt in place; node groups and images are reused.
+    Nodes the user added stay, with their links to the rebuilt ones (:func:`_take_apart`).
     """
     import bpy
     if shader not in SHADERS:
@@ -40,7 +43,7 @@ def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", 
     if mat.node_tree is None:
         mat.use_nodes = True  # new materials have a node tree in Blender 5
     tree = mat.node_tree
-    tree.nodes.clear()
+    users_links = _take_apart(mat, shader)
     out = tree.nodes.new("ShaderNodeOutputMaterial")
     out.location = (900, 0)
     emit = tree.nodes.new("ShaderNodeEmission")
@@ -83,6 +86,13 @@ def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", 
         tree.links.new(node.outputs["Color"], emit.inputs["Color"])
     node.name = node.label = _MAIN
     node.location = (200, 0)
+    roles = {"output": out.name, "emission": emit.name, "geometry": geo.name, "main": node.name}
+    if tangent == "uv":
+        roles["tangent"] = tan.name
+    else:
+        roles.update(dot=dot.name, scale=scale.name, subtract=sub.name)
+    mat[_ROLES] = json.dumps(roles)
+    _put_back(tree, roles, users_links)
     try:
         mat.cycles.emission_sampling = "NONE"  # the sphere is not a light for other objects
     except AttributeError:
@@ -92,6 +102,65 @@ def build_material(name, lut_image, shader="nodes", rotation=0.0, tangent="uv", 
     mat[_nodes._TAG + "_filtering"] = filtering
     set_rotation(mat, rotation)
     return mat
+
+
+_ROLES = _nodes._TAG + "_nodes"
+"""Material property: JSON ``{role: node name}`` of the nodes :func:`build_material` made."""
+
+
+def _roles(material):
+    try:
+        roles = json.loads(material.get(_ROLES, "") or "{}")
+    except (TypeError, ValueError):
+        return {}
+    return roles if isinstance(roles, dict) else {}
+
+
+def _node(material, role, idname):
+    """The material's node of ``role`` (:data:`_ROLES`), else its first of type ``idname``."""
+    tree = material.node_tree
+    node = tree.nodes.get(_roles(material).get(role, "")) if role in _roles(material) else None
+    return node if node is not None else next(n for n in tree.nodes if n.bl_idname == idname)
+
+
+def _take_apart(material, shader):
+    """Remove the nodes an earlier :func:`build_material` made (all of them when it recorded none:
+    a material of an older version or a new one); returns the links between them and the nodes
+    the user added, to be put back.  (Create Material threw the user's nodes away.)  The node
+    group's scene node stays (the sync keeps it current), so what the user hung after it does too."""
+    tree = material.node_tree
+    roles = _roles(material)
+    if not roles:
+        tree.nodes.clear()
+        return []
+    owned = set(roles.values()) | {_ENV, _ENV + " Add"} | ({_SCENE} if shader != "nodes" else set())
+    role_of = {name: role for role, name in roles.items()}
+    links = []
+    for link in tree.links:
+        a, b = link.from_node.name, link.to_node.name
+        if (a in owned) != (b in owned):
+            links.append((role_of.get(a) if a in owned else None, a, link.from_socket.identifier,
+                          link.from_socket.name, role_of.get(b) if b in owned else None, b,
+                          link.to_socket.identifier, link.to_socket.name))
+    for node in [n for n in tree.nodes if n.name in owned]:
+        tree.nodes.remove(node)
+    return links
+
+
+def _put_back(tree, roles, links):
+    """Links of :func:`_take_apart` onto the rebuilt nodes (sockets by identifier, else by name;
+    a role the new build has not, e.g. the Tangent node after a switch to meridian, is skipped)."""
+    def socket(sockets, identifier, name):
+        return next((s for s in sockets if s.identifier == identifier), None) or sockets.get(name)
+
+    for role_a, a, id_a, name_a, role_b, b, id_b, name_b in links:
+        node_a = tree.nodes.get(roles.get(role_a, "") if role_a else a)
+        node_b = tree.nodes.get(roles.get(role_b, "") if role_b else b)
+        if (role_a and role_a not in roles) or (role_b and role_b not in roles) or node_a is None or node_b is None:
+            continue
+        out, into = socket(node_a.outputs, id_a, name_a), socket(node_b.inputs, id_b, name_b)
+        if out is not None and into is not None:
+            tree.links.new(out, into)
 
 
 def relink_lut(material, lut_image):
@@ -153,8 +222,8 @@ def set_material_environment(material, env=None, n_lights=None, strength=1.0, li
     tree = material.node_tree
     shader = material.get(_nodes._TAG + "_shader", "nodes")
     image = bpy.data.images[material[_nodes._TAG + "_lut"]]
-    emit = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission")
-    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    emit = _node(material, "emission", "ShaderNodeEmission")
+    output = _node(material, "output", "ShaderNodeOutputMaterial")
     for name in (_ENV, _ENV + " Add"):
         old = tree.nodes.get(name)
         if old is not None:
@@ -240,8 +309,8 @@ def clear_scene_lighting(material):
     old = tree.nodes.get(_SCENE) if tree else None
     if old is not None:
         tree.nodes.remove(old)
-        emit = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission")
-        output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+        emit = _node(material, "emission", "ShaderNodeEmission")
+        output = _node(material, "output", "ShaderNodeOutputMaterial")
         tree.links.new(emit.outputs["Emission"], output.inputs["Surface"])
     shader = material.get(_nodes._TAG + "_shader", "nodes")
     if shader == "osl":
@@ -309,7 +378,7 @@ def apply_scene_lighting(material, lights, world, lights_folder=None, engine=Non
     for sock in ("Normal", "Tangent", "Bitangent"):
         if not scene_node.inputs[sock].is_linked:
             tree.links.new(node.outputs[sock], scene_node.inputs[sock])
-    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    output = _node(material, "output", "ShaderNodeOutputMaterial")
     surface = output.inputs["Surface"]
     # Wired once, when the scene node's output is free: the user may route it through nodes of
     # their own (a Mix Shader after it), which every light edit undid when any other link to the

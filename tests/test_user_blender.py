@@ -1,6 +1,6 @@
 """What an artist saw in Blender, each fixed: a Mix Shader put after the BRDF Slices node was
-unwired at the next light edit (the scene sync relinked the output), Reconstruct or Bake again
-threw away every node and link the user had added (the whole tree was rebuilt), the material an
+unwired at the next light edit (the scene sync relinked the output), Reconstruct, Bake or Create
+Material again threw away every node and link the user had added (the whole tree was rebuilt), the material an
 import replaced in the active slot was gone after save and reload, and a .blend moved without its
 lookup texture rendered magenta with no word from the extension.  One bpy
 subprocess, a few seconds."""
@@ -95,6 +95,17 @@ for shader in ("nodes", "osl"):
     r["new_image"] = mat.brdf_slices.lut_image.name != old
     r["bake_ret"] = sorted(bpy.ops.brdf_slices.bake_lut(material=mat.name))
     r["bake"] = state(mat, out)
+    # Create Material again (the same shader, another rotation): it rebuilt the whole tree
+    r["create_ret"] = sorted(bpy.ops.brdf_slices.create_material(material=mat.name, shader=shader, rotation=0.4))
+    out = shading_material._node(mat, "output", "ShaderNodeOutputMaterial")
+    r["create"] = state(mat, out)
+    r["user_output_kept"] = "User Tint" in mat.node_tree.nodes and len(
+        [n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]) == 1
+    if shader == "nodes":  # a switch of shader kind keeps the user's nodes (the link from the scene node goes)
+        r["switch_ret"] = sorted(bpy.ops.brdf_slices.create_material(material=mat.name, shader="osl"))
+        r["switch_kept"] = sorted(n.name for n in mat.node_tree.nodes if n.name.startswith("User"))
+        r["switch_surface"] = shading_material._node(mat, "output", "ShaderNodeOutputMaterial").inputs[
+            "Surface"].links[0].from_node.name
 
 # a .blend moved without its lookup texture (written next to it by `material`): magenta, and only
 # Cycles' own "does not exist" line
@@ -124,7 +135,8 @@ def test_the_users_nodes_survive_light_edits_reconstruct_and_bake(results, shade
     r = results[shader]
     assert r["reconstruct_ret"] == ["FINISHED"] and r["bake_ret"] == ["FINISHED"]
     assert r["new_image"]
-    for step in ("built", "light_edit", "reconstruct", "bake"):
+    assert r["create_ret"] == ["FINISHED"] and r["user_output_kept"]
+    for step in ("built", "light_edit", "reconstruct", "bake", "create"):
         s = r[step]
         assert s["kept"] and s["tint_linked"], step
         assert s["surface_from"] == "User Mix", step
@@ -133,6 +145,9 @@ def test_the_users_nodes_survive_light_edits_reconstruct_and_bake(results, shade
         assert s["reads_image"], step
         if shader == "nodes":
             assert s["scene_group_image"], step
+    if shader == "nodes":
+        assert r["switch_ret"] == ["FINISHED"]
+        assert r["switch_kept"] == ["User Clear", "User Mix", "User Tint"] and r["switch_surface"] == "User Mix"
 
 
 def test_a_material_replaced_by_an_import_is_kept_in_the_file(results):

@@ -139,6 +139,17 @@ def _write_image(path, pixels):
         write_exr(path, {c: pixels[..., i] for i, c in enumerate("RGB")})
 
 
+def _check_options(args):
+    """The scene options' numbers (a NaN strength or an infinite rotation rendered a black or
+    garbage picture with a numpy warning; a negative strength a negative light)."""
+    if not (math.isfinite(args.env_strength) and args.env_strength >= 0):
+        raise BRDFSlicesError(f"--env-strength must be a finite number ≥ 0, got {args.env_strength}")
+    if not math.isfinite(args.tangent_rotation):
+        raise BRDFSlicesError(f"--tangent-rotation must be a finite angle, got {args.tangent_rotation}")
+    if args.env_lights is not None and args.env_lights < 1:
+        raise BRDFSlicesError(f"--env-lights must be at least 1, got {args.env_lights}")
+
+
 def _check_output(path, source):
     """Refuse, before any work, an output the command cannot write: a missing folder, a name
     that is neither .exr nor .png, or the input file itself."""
@@ -171,6 +182,7 @@ def add_arguments_reference_render(parser):
 def run_reference_render(args):
     from ..core import render
     _check_output(args.output, args.input)
+    _check_options(args)
     light, env = _scene_inputs(args)
     brdf = _in_colour(load_brdf(args.input, args.method, bakeable=True))
     kwargs = {} if args.env_lights is None else {"env_lights": args.env_lights}
@@ -296,6 +308,7 @@ def run_render(args):
 
 def _render(args):
     _check_output(args.output, args.input)
+    _check_options(args)
     import_blender()
     if args.samples is not None and args.samples < 1:
         raise BRDFSlicesError(f"--samples must be at least 1, got {args.samples}")

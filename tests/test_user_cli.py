@@ -278,3 +278,17 @@ def test_an_exr_slice_off_the_theta_axis_names_its_row(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "° is not on the reconstruction grid's θ axis (0.0 15.0 30.0; the brdfSlices.theta attribute sets " \
            "it)" in err and ": row " in err and "np.float64" not in err
+
+
+@pytest.mark.parametrize("command", ["render", "reference-render"])
+@pytest.mark.parametrize("option, value, why", [("--env-strength", "nan", "--env-strength must be a finite number ≥ 0"),
+                                                ("--env-strength", "-1", "--env-strength must be a finite number ≥ 0"),
+                                                ("--tangent-rotation", "inf", "--tangent-rotation must be a finite"),
+                                                ("--env-lights", "0", "--env-lights must be at least 1")])
+def test_scene_options_out_of_range_are_refused(tmp_path, capsys, command, option, value, why):
+    """--env-strength nan or --tangent-rotation inf rendered a black picture with a numpy warning."""
+    io.write_brdf(tmp_path / "b.exr", small_brdf())
+    assert cli.main([command, str(tmp_path / "b.exr"), "-o", str(tmp_path / "r.png"), "--size", "8", option,
+                     value]) == 1
+    assert why in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path)) == ["b.exr"]

@@ -84,6 +84,8 @@ def save_material_blend(input_path, output, method=None, params=None, rotation=0
     from . import methods, pipeline
     from .props import settings
     output = os.path.abspath(output)
+    if not math.isfinite(rotation):  # (a NaN axis: a black material)
+        raise BRDFSlicesError(f"--rotation must be a finite angle (degrees), got {rotation}")
     if not output.lower().endswith(".blend"):
         raise BRDFSlicesError("the output must be a .blend file", output)
     folder = os.path.dirname(output)

@@ -25,6 +25,7 @@ The worker (:func:`export_task`) needs bpy; everything else here is plain Python
 
 import errno
 import json
+import math
 import os
 import re
 import shutil
@@ -238,6 +239,8 @@ def export_settings(method=None, params=None, shader="nodes", rotation=0.0, cata
     """The options that change what a material's files hold (their hash is in the manifest).
     No method means the core's default, named here, so a new default exports again."""
     from ..core.reconstruct import DEFAULT_METHOD
+    if not math.isfinite(float(rotation)):  # (a NaN axis rendered black and wrote NaN into the manifest)
+        raise BRDFSlicesError(f"--rotation must be a finite angle (degrees), got {rotation}")
     return {"library_version": LIBRARY_VERSION, "method": method or DEFAULT_METHOD, "params": dict(params or {}),
             "shader": shader, "rotation": float(rotation), "catalog": catalog,
             "preview_size": int(preview_size), "preview_samples": int(preview_samples)}
@@ -693,14 +696,14 @@ def export_library(inputs, output, jobs=1, scheduler=None, force=False, progress
     output = os.path.abspath(output)
     if os.path.exists(output) and not os.path.isdir(output):
         raise BRDFSlicesError("the library output must be a folder", output)
+    settings = export_settings(**options)  # bad options and no inputs make no library folder
+    paths = collect_inputs(inputs, exclude=output)
+    if not paths:
+        raise BRDFSlicesError("no input files (.bin, .exr, .csv) found in " + ", ".join(map(str, inputs)))
     try:
         os.makedirs(output, exist_ok=True)
     except OSError as error:
         raise BRDFSlicesError(f"cannot create the library folder ({error.strerror or error})", output) from None
-    paths = collect_inputs(inputs, exclude=output)
-    if not paths:
-        raise BRDFSlicesError("no input files (.bin, .exr, .csv) found in " + ", ".join(map(str, inputs)))
-    settings = export_settings(**options)
     with _library_lock(output), Interrupts() as stop:
         return _export(paths, output, settings, jobs, scheduler, force, progress, in_process, start, stop)
 

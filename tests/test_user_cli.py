@@ -292,3 +292,15 @@ def test_scene_options_out_of_range_are_refused(tmp_path, capsys, command, optio
                      value]) == 1
     assert why in capsys.readouterr().err
     assert sorted(os.listdir(tmp_path)) == ["b.exr"]
+
+
+@pytest.mark.blender
+@pytest.mark.parametrize("command, output", [("material", "m.blend"), ("library", "lib")])
+def test_a_rotation_that_is_not_an_angle_is_refused(tmp_path, capsys, command, output):
+    """``material --rotation nan`` saved a black material; ``library --rotation inf`` wrote its NaN
+    into the manifest."""
+    io.write_measurement(tmp_path / "m.exr", simulate(small_brdf()))
+    args = [command, str(tmp_path / "m.exr"), "-o", str(tmp_path / output), "--rotation", "nan"]
+    assert cli.main(args + (["--no-progress"] if command == "library" else [])) == 1
+    assert "--rotation must be a finite angle (degrees), got nan" in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path)) == ["m.exr"]

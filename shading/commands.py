@@ -60,8 +60,8 @@ def import_blender():
         return bpy
     try:
         import bpy
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    finally:   # a handler not set from Python reads as None: restore the default then
+        signal.signal(signal.SIGINT, signal.default_int_handler if previous is None else previous)
     if held:
         raise KeyboardInterrupt
     return bpy

@@ -144,9 +144,15 @@ def test_ctrl_c_while_blender_starts_is_raised_after_it(tmp_path):
     """Ctrl-C in the first seconds of ``material`` or ``render`` (inside ``import bpy``) was swallowed
     by Blender's start-up scripts: a cascade of tracebacks, then ``enum "CYCLES" not found``."""
     code = textwrap.dedent("""
-        import os, signal, threading
+        import os, signal, sys
         from brdf_slices.shading.commands import import_blender
-        threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT)).start()
+        class CtrlCWhileImporting:   # Ctrl-C as Blender's start-up loads Cycles, whatever the machine's speed
+            def find_spec(self, name, path=None, target=None):
+                if name == "cycles":
+                    sys.meta_path.remove(self)
+                    os.kill(os.getpid(), signal.SIGINT)
+                return None
+        sys.meta_path.insert(0, CtrlCWhileImporting())
         try:
             import_blender()
             print("no interrupt")

@@ -136,6 +136,9 @@ def test_bad_parameters():
         reconstruct(m, "halfvector", sigma_h=0)
     with pytest.raises(BRDFSlicesError, match="direction_ratio ≥ 0"):
         reconstruct(m, "halfvector", direction_ratio=-1)
+    with pytest.raises(BRDFSlicesError, match="radius ≥ 0"):
+        reconstruct(m, "halfvector", radius=-0.1)
+    assert reconstruct(m, "halfvector", radius=0).values.shape == m.grid.shape + (3,)   # its own pair's slices
 
 
 def test_selfcheck_is_a_calibrated_near_lower_bound(materials):

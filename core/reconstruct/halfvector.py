@@ -1087,5 +1087,5 @@ def build(measurement, values, keep):
                               f"{values['direction_ratio']:g})")
     if int(values["neighbours"]) < 1 or values["sigma_h"] <= 0 or values["sigma_e"] <= 0 or values["radius"] < 0 \
             or values["sigma_w"] <= 0 or values["sigma_d"] <= 0:
-        raise BRDFSlicesError("halfvector needs neighbours ≥ 1 and positive sigma_h, sigma_e, sigma_w, sigma_d, radius")
+        raise BRDFSlicesError("halfvector needs neighbours ≥ 1, positive sigma_h, sigma_e, sigma_w, sigma_d and radius ≥ 0")
     return HalfVectorOperator(measurement, values, keep)

@@ -44,6 +44,10 @@ difference, the held-out slices' error, the level, against the bootstrap's error
 the hidden error there and the rule's gain), their correlations with round six's prediction error, then the
 designs: the ± widened by each figure's excess beyond the fitted sets' extreme, the prediction moved by a
 fitted slope or a fitted hidden factor, against round six's.  Pass the families with ``--sets``.
+``--partial`` only prints the device-mode study (issue 12, the ``partial`` class, :data:`tuning.DEVICE_PAIRS`;
+about 2 min): per material the unmeasured agreement, the pair-out PSNR, the held-out slices and the mirror
+rooms, their correlations with the committed prediction's error, per family means, then the designs (each
+fitted on tuning + demo); pass the families with ``--sets``; it writes nothing.
 ``--alternatives`` only compares, for the default method on the UTIA plan, the stand-ins and
 corrections tried for sampling-limited lobes in issue 12 (docs/accuracy.md); it writes nothing.
 """
@@ -95,7 +99,8 @@ def tag(which):
 def figures(items, methods, **simulate_options):
     """{method: [(name, true dB, bootstrap dB without the rule, disagreement dB, sharpening dB or None,
     rule change dB or None, true dB without the rule or None, parts or None, axial agreement dB or
-    None, extrapolation agreement dB or None)]}, parts = (the pooled
+    None, extrapolation agreement dB or None, unmeasured agreement dB or None, mirror room dB or None)]},
+    parts = (the pooled
     errors without the rule, with it (:func:`selfcheck.bootstrap_parts`), values, peak) where the
     self-check combines them; :func:`with_rooms` turns them into fitted rows."""
     out = {m: [] for m in methods}
@@ -118,7 +123,8 @@ def figures(items, methods, **simulate_options):
                     assert abs(now - check["bootstrap_psnr_db"]) < 0.011, (name, now, check["bootstrap_psnr_db"])
             out[method].append((name, metrics.psnr(ref.values, rec.values), boot, check["disagreement_db"],
                                 check["sharpening_db"], check["rule_change_db"], unruled, parts,
-                                check["axial_agreement_db"], check["extrapolation_agreement_db"]))
+                                check["axial_agreement_db"], check["extrapolation_agreement_db"],
+                                check["unmeasured_agreement_db"], check["mirror_room_db"]))
     return out
 
 
@@ -155,17 +161,23 @@ def fit_agreement(rows, column=8):
     return math.floor(10 * min(values) + 1e-9) / 10 if values else None
 
 
-def with_rooms(rows, unruled, penalty=None, agreement=None, extrapolation=None):
+def with_rooms(rows, unruled, penalty=None, agreement=None, extrapolation=None, unmeasured=None):
     """Rows (name, true, bootstrap, disagreement, sharpening, rule room dB, bootstrap without the rule,
-    agreement shortfall dB, extrapolation agreement shortfall dB) with the bootstrap combined at
-    ``penalty``, the rule's room of :func:`selfcheck.rule_room` at the fitted offset ``unruled`` against
-    the one without the rule (0 where there is no rule) and the axial agreement's shortfall below
-    ``agreement``, the extrapolation agreement's below ``extrapolation`` (capped, 0 without one)."""
-    short = lambda a, least: 0.0 if a is None or least is None else min(max(least - a, 0.0), selfcheck_module.AGREEMENT_CAP)
+    agreement shortfall dB, extrapolation agreement shortfall dB[, device mode's widening / WIDENING])
+    with the bootstrap combined at ``penalty``, the rule's room of :func:`selfcheck.rule_room` at the
+    fitted offset ``unruled`` against the one without the rule (0 where there is no rule), the axial
+    agreement's shortfall below ``agreement``, the extrapolation agreement's below ``extrapolation``
+    (capped, 0 without one) and, on a device-mode plan, PARTIAL_WIDENING × (the unmeasured agreement's
+    shortfall below ``unmeasured`` + the mirror room) in WIDENING's units."""
+    short = lambda a, least, cap=selfcheck_module.AGREEMENT_CAP: 0.0 if a is None or least is None else min(
+        max(least - a, 0.0), cap)
+    scale = selfcheck_module.PARTIAL_WIDENING / selfcheck_module.WIDENING
     return [(name, t, b if parts is None or penalty is None else _db(parts, penalty), d, sharp,
              0.0 if change is None else selfcheck_module.rule_room(b, change, unruled), b, short(a, agreement),
              short(x, extrapolation))
-            for name, t, b, d, sharp, change, _, parts, a, x in rows]
+            + (() if u is None and mirror is None else
+               (scale * (short(u, unmeasured, selfcheck_module.PARTIAL_CAP) + (mirror or 0.0)),))
+            for name, t, b, d, sharp, change, _, parts, a, x, u, mirror in rows]
 
 
 def widening(row):
@@ -217,6 +229,8 @@ def main():
                         help="only the sixth round's study: the axial agreement with linear (writes nothing)")
     parser.add_argument("--round7", action="store_true",
                         help="only the seventh round's study: figures above the swept elevations (writes nothing)")
+    parser.add_argument("--partial", action="store_true",
+                        help="only the device-mode study: the partial class's figures and designs (writes nothing)")
     parser.add_argument("--alternatives", action="store_true",
                         help="only compare the stand-ins and corrections tried in issue 12 (writes nothing)")
     args = parser.parse_args()
@@ -232,6 +246,8 @@ def main():
         return round_six([w for w in args.sets.split(",") if w])
     if args.round7:
         return round_seven([w for w in args.sets.split(",") if w])
+    if args.partial:
+        return partial_study([w for w in args.sets.split(",") if w])
     if args.alternatives:
         return alternatives([w for w in args.sets.split(",") if w])
     methods = [m for m in args.methods.split(",") if m]
@@ -318,8 +334,16 @@ def main():
         say(constants[name])
     if args.geometries and DEFAULT_METHOD in methods:
         # other plans: per geometry class, fitted on the tuning and demo sets at its geometries
-        other = {label: (kind, {which: with_rooms(figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD], None)
-                                for which in sets}) for label, (kind, options) in GEOMETRIES.items()}
+        raw_other = {label: (kind, {which: figures(sets[which], [DEFAULT_METHOD], **options)[DEFAULT_METHOD]
+                                    for which in sets}) for label, (kind, options) in GEOMETRIES.items()}
+        # device mode: the fitted sets' least unmeasured agreement (selfcheck.UNMEASURED_AGREEMENT)
+        unmeasured = dict(selfcheck_module.UNMEASURED_AGREEMENT)
+        least = fit_agreement([r for k, by_set in raw_other.values() if k == "partial" for which in TUNING_SETS
+                               for r in by_set[which]], 10)
+        if least is not None:
+            unmeasured[DEFAULT_METHOD] = least
+        other = {label: (kind, {which: with_rooms(rows, None, unmeasured=unmeasured.get(DEFAULT_METHOD))
+                                for which, rows in by_set.items()}) for label, (kind, by_set) in raw_other.items()}
         fitted = {}
         for kind in dict.fromkeys(k for k, _ in other.values()):
             fitted[kind] = fit([r for k, by_set in other.values() if k == kind for which in TUNING_SETS
@@ -340,7 +364,10 @@ def main():
             say(line)
         constants["CALIBRATION_OTHER"] = "CALIBRATION_OTHER = {" + ", ".join(
             f'"{kind}": {{"{DEFAULT_METHOD}": ({o}, {u})}}' for kind, (o, u) in fitted.items()) + "}"
+        constants["UNMEASURED_AGREEMENT"] = "UNMEASURED_AGREEMENT = {" + ", ".join(
+            f'"{m}": {a:g}' for m, a in unmeasured.items()) + "}"
         say(constants["CALIBRATION_OTHER"])
+        say(constants["UNMEASURED_AGREEMENT"])
     if args.write:
         write(constants, tables_md if full and args.geometries else None, out, accuracy=not args.no_accuracy)
 
@@ -939,6 +966,110 @@ def _mirror_step(m):
             h = [v / np.linalg.norm(v) for v in h]
             out[a, b] = np.degrees(np.arccos(np.clip(h[0] @ h[1], -1, 1)))
     return out
+
+
+def partial_rows(names):
+    """Per material of ``names`` (after tuning + demo), measured in device mode (:data:`tuning.DEVICE_PAIRS`),
+    the default method's true PSNR, the self-check as committed and the figures of the device-mode study:
+    the unmeasured agreement (:func:`selfcheck.unmeasured_agreement`) and the leave-one-pair-out PSNR
+    (:func:`selfcheck.held_out_pairs`, pooled)."""
+    names = list(dict.fromkeys(TUNING_SETS + tuple(names)))
+    rows = []
+    for which in names:
+        for name, ref, full in tables(which):
+            m = simulate(ref, pairs=DEVICE_PAIRS)
+            rec = reconstruct(m, DEFAULT_METHOD)
+            check = selfcheck(m, reconstruction=rec)
+            sse, _, count, _, _, _ = selfcheck_module.bootstrap_parts(m, DEFAULT_METHOD, rec)
+            agree = selfcheck_module.unmeasured_agreement(m, rec, sse, count)
+            pairs = selfcheck_module.held_out_pairs(m, DEFAULT_METHOD)
+            peak = float(np.max(np.abs(m.samples())))
+            lopo = float(10 * np.log10(peak ** 2 / np.mean(list(pairs.values()))))
+            gap = selfcheck_module.mirror_gap(m, rec)
+            room = selfcheck_module.mirror_room(gap, check["bootstrap_psnr_db"], peak)
+            far = selfcheck_module.mirror_room(selfcheck_module.mirror_gap(m, rec, far=True), check["bootstrap_psnr_db"], peak)
+            rows.append({"set": which, "name": name, "true": metrics.psnr(ref.values, rec.values), "check": check,
+                         "room": room, "far": far,
+                         "boot": check["bootstrap_psnr_db"], "dis": check["disagreement_db"], "agree": agree,
+                         "lopo": lopo, "held": check["held_out_psnr_db"]})
+            print(f"{which:13s} {name:36s} true {rows[-1]['true']:5.1f} predicted {check['predicted_psnr_db']:5.1f} "
+                  f"bootstrap {rows[-1]['boot']:5.1f} agreement {agree:5.1f} pair-out {lopo:5.1f} "
+                  f"held-out {rows[-1]['held']:5.1f} mirror room {room:5.1f} far {far:5.1f}", flush=True)
+    return rows
+
+
+def partial_study(names):
+    """The device-mode study (issue 12, ``partial`` class, module docstring): every material's figures
+    first, their correlations with the committed prediction's error, then the designs, each fitted on
+    tuning + demo: the ± widened by a factor × the unmeasured agreement's shortfall below the fitted
+    sets' least, or × the excess of (bootstrap − pair-out PSNR) over the fitted sets' largest (capped);
+    the prediction from the pair-out PSNR, or moved by a least-squares slope on that gap."""
+    rows = partial_rows(names)
+    sets = np.array([r["set"] for r in rows])
+    fitted = np.isin(sets, TUNING_SETS)
+    families = list(dict.fromkeys(sets))
+    err = np.array([r["true"] - r["check"]["predicted_psnr_db"] for r in rows])
+    agree = np.array([r["agree"] for r in rows])
+    gap = np.array([r["boot"] - r["lopo"] for r in rows])
+    held_gap = np.array([r["boot"] - r["held"] for r in rows])
+    room = np.array([r["room"] for r in rows])
+    far = np.array([r["far"] for r in rows])
+    print("\n| figure | correlation with the error, tuning + demo | all |\n|---|---|---|")
+    for label, x in (("unmeasured agreement", agree), ("bootstrap − pair-out", gap), ("bootstrap − held-out", held_gap),
+                     ("mirror room", room), ("mirror room, far end", far)):
+        print(f"| {label} | {np.corrcoef(x[fitted], err[fitted])[0, 1]:+.2f} | {np.corrcoef(x, err)[0, 1]:+.2f} |")
+    print("\n| family | error | unmeasured agreement | bootstrap − pair-out | bootstrap − held-out | mirror room |\n|---|---|---|---|---|---|")
+    for which in families:
+        w = sets == which
+        print(f"| {which} | {err[w].mean():+.1f} | {agree[w].mean():.1f} ({agree[w].min():.1f}) | "
+              f"{gap[w].mean():+.1f} ({gap[w].max():+.1f}) | {held_gap[w].mean():+.1f} | {room[w].mean():.1f} ({room[w].max():.1f}) |")
+    print_design_header(families)
+    base = lambda boot, extra: [(None, r["true"], b, r["dis"], None, 0.0, b, x) for r, b, x in zip(rows, boot, extra)]
+    boot = np.array([r["boot"] for r in rows])
+    zero = np.zeros(len(rows))
+    print_design_row("as committed (the disagreement widens)", base(boot, zero), fitted, sets, families)
+    least = math.floor(10 * agree[fitted].min()) / 10
+    most = math.ceil(10 * gap[fitted].max()) / 10
+    for factor, cap in ((1, selfcheck_module.AGREEMENT_CAP), (2, selfcheck_module.AGREEMENT_CAP), (2, 20.0), (4, 20.0)):
+        short = np.minimum(np.maximum(least - agree, 0), cap)
+        print_design_row(f"± widened by {factor * selfcheck_module.WIDENING:g} × the agreement's shortfall below "
+                         f"{least:g} dB (cap {cap:g})", base(boot, factor * short), fitted, sets, families)
+    for factor, cap in ((1, selfcheck_module.AGREEMENT_CAP), (2, selfcheck_module.AGREEMENT_CAP), (2, 20.0), (2, 30.0)):
+        excess = np.minimum(np.maximum(gap - most, 0), cap)
+        print_design_row(f"± widened by {factor * selfcheck_module.WIDENING:g} × (bootstrap − pair-out) beyond "
+                         f"{most:+g} dB (cap {cap:g})", base(boot, factor * excess), fitted, sets, families)
+    lopo = np.array([r["lopo"] for r in rows])
+    print_design_row("the pair-out PSNR as the prediction", base(lopo, zero), fitted, sets, families)
+    slope = float(np.polyfit(gap[fitted], (np.array([r["true"] for r in rows]) - boot)[fitted], 1)[0])
+    print_design_row(f"bootstrap + {slope:.2f} × (bootstrap − pair-out) (least squares)", base(boot + slope * gap, zero),
+                     fitted, sets, families)
+    short = np.minimum(np.maximum(least - agree, 0), 20.0)
+    print_design_row(f"the same, ± widened by 1 × the agreement's shortfall (cap 20)", base(boot + slope * gap, 2 * short),
+                     fitted, sets, families)
+    print_design_row(f"the same, ± widened by 1 × the agreement's shortfall and the mirror room",
+                     base(boot + slope * gap, 2 * short + 2 * room), fitted, sets, families)
+    print_design_row("the smaller of bootstrap and pair-out", base(np.minimum(boot, lopo), zero), fitted, sets, families)
+    kept = np.minimum(np.maximum(least - agree, 0), selfcheck_module.PARTIAL_CAP) + room
+    print_design_row(f"± widened by {selfcheck_module.PARTIAL_WIDENING:g} × (the agreement's shortfall below {least:g} dB, "
+                     f"cap {selfcheck_module.PARTIAL_CAP:g}, + the mirror room) (kept)",
+                     base(boot, selfcheck_module.PARTIAL_WIDENING * kept / selfcheck_module.WIDENING), fitted, sets, families)
+    for factor in (0.5, 1.0):
+        print_design_row(f"± widened by {factor:g} × the mirror room", base(boot, room * factor / selfcheck_module.WIDENING),
+                         fitted, sets, families)
+    for factor in (0.5, 1.0):
+        print_design_row(f"± widened by {factor:g} × the mirror room to the bracket's far end",
+                         base(boot, far * factor / selfcheck_module.WIDENING), fitted, sets, families)
+        print_design_row(f"± widened by {factor:g} × the far-end room and 1 × the agreement's shortfall",
+                         base(boot, far * factor / selfcheck_module.WIDENING + 2 * np.minimum(np.maximum(least - agree, 0), 20.0)),
+                         fitted, sets, families)
+    kappa = float(np.polyfit(room[fitted], (np.array([r["true"] for r in rows]) - boot)[fitted], 1)[0])
+    print_design_row(f"bootstrap + {kappa:.2f} × the mirror room (least squares)", base(boot + kappa * room, zero),
+                     fitted, sets, families)
+    print_design_row("bootstrap − the mirror room", base(boot - room, zero), fitted, sets, families)
+    print_design_row("bootstrap − the mirror room, ± widened by 1 × it", base(boot - room, room / selfcheck_module.WIDENING),
+                     fitted, sets, families)
+    print_design_row("bootstrap − ½ the mirror room, ± widened by ½ × it", base(boot - room / 2, room),
+                     fitted, sets, families)
 
 
 def write(constants, tables_md, text, accuracy=True):

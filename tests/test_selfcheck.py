@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from brdf_slices.core import metrics, models
-from brdf_slices.core.brdf import UTIA_GRID
+from brdf_slices.core.brdf import UTIA_GRID, TabulatedBRDF
 from brdf_slices.core.reconstruct import reconstruct, selfcheck
 from brdf_slices.core.slices import measurement_plan, simulate
 
@@ -61,7 +61,8 @@ def test_result_shape_and_json(fabric):
     _, m = fabric
     check = selfcheck(m)
     assert set(check) == {"method", "calibrated", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
-                          "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "axial_agreement_db", "extrapolation_agreement_db", "held_out_psnr_db",
+                          "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "axial_agreement_db", "extrapolation_agreement_db",
+                          "unmeasured_agreement_db", "mirror_room_db", "held_out_psnr_db",
                           "relative_rms", "per_class",
                           "worst_pair", "note"}
     assert set(check["per_class"]) <= {0.0, 15.0, 30.0, 45.0, 60.0} and check["per_class"]
@@ -320,6 +321,24 @@ def test_extrapolated_lines():
     assert not mask[:3, :3].any() and mask.sum() == 463
 
 
+def test_swept_elevations_need_three_samples():
+    """A slice of fewer than SWEPT_MIN samples sweeps nothing: with the (0°, 75°) slices (θh 37.5°, the
+    highest swept on the UTIA plan) cut to one or two samples the highest swept elevation is 30° and
+    more lines count as extrapolated (a single sample of spread 0 used to count); with three, 37.5°."""
+    from dataclasses import replace
+    from brdf_slices.core.measurement import Slice
+    m = simulate(models.tabulate(models.demo_fabric()))
+    top = [s for s in m.slices if tuple(sorted(s.pair)) == (0.0, 75.0)]
+    assert top and all(s.phi_v.size >= 3 for s in top) and selfcheck_module.SWEPT_MIN == 3
+    rest = [s for s in m.slices if tuple(sorted(s.pair)) != (0.0, 75.0)]
+    full = selfcheck_module.extrapolated_lines(m).sum()
+    for size, highest in ((1, 30.0), (2, 30.0), (3, 37.5)):
+        cut = [Slice(s.kind, s.theta_i, s.theta_v, s.phi_v[:size], s.values[:size]) for s in top]
+        test = replace(m, slices=rest + cut)
+        assert np.degrees(selfcheck_module.swept_elevations(test)).max() == pytest.approx(highest)
+        assert (selfcheck_module.extrapolated_lines(test).sum() > full) == (highest < 37.5)
+
+
 def test_extrapolation_agreement():
     """The figure is the mean squared difference of R and linear over the extrapolated lines over the
     bootstrap error there; R = linear gives −inf, capped as a shortfall; a woven poplin, whose hidden
@@ -458,6 +477,99 @@ def test_device_mode_is_its_own_class(fabric):
     offset, _ = selfcheck_module.CALIBRATION_OTHER.get("partial", {}).get(
         "halfvector", (selfcheck_module.CALIBRATION["halfvector"][0], None))
     assert check["predicted_psnr_db"] == pytest.approx(check["bootstrap_psnr_db"] + offset, abs=0.011)
+
+
+DEVICE = [(15.0, 45.0), (45.0, 75.0), (15.0, 75.0), (45.0, 45.0), (30.0, 60.0), (60.0, 60.0)]
+
+
+def test_unmeasured_subspaces_and_agreement():
+    """The unmeasured subspaces are the pairs (either order, θ = 0 too) no slice measures; the agreement
+    is the methods' mean squared difference there over the bootstrap's error there (a constructed sse
+    with other values elsewhere); equal tables give −inf, nothing at all None; the UTIA plan has none."""
+    ref = models.tabulate(models.demo_fabric())
+    m = simulate(ref, pairs=DEVICE)
+    theta = m.grid.theta
+    mask = selfcheck_module.unmeasured_subspaces(m)
+    brute = np.array([[tuple(sorted((a, b))) not in DEVICE for b in theta] for a in theta])
+    np.testing.assert_array_equal(mask, brute)
+    assert mask[0, 0] and not mask[3, 3] and not mask[1, 3] and not mask[3, 1] and mask.sum() == 36 - 10
+    rec, lin = reconstruct(m), reconstruct(m, "linear")
+    sse = np.where(mask, 3.0, 1000.0)
+    d = np.sum((rec.values - lin.values) ** 2, axis=(1, 3, 4))[mask].sum() / rec.values.size
+    expected = 10 * np.log10(d / (3.0 * mask.sum() / 50.0))
+    assert selfcheck_module.unmeasured_agreement(m, rec, sse, 50.0) == pytest.approx(expected, rel=1e-9)
+    assert selfcheck_module.unmeasured_agreement(m, rec, sse, 50.0, lin) == pytest.approx(expected, rel=1e-9)
+    assert selfcheck_module.unmeasured_agreement(m, lin, sse, 50.0) == -np.inf
+    assert selfcheck_module.unmeasured_agreement(m, lin, 0 * sse, 50.0) is None
+    full = simulate(ref)
+    assert not selfcheck_module.unmeasured_subspaces(full).any()
+    assert selfcheck_module.unmeasured_agreement(full, rec, sse, 50.0) is None
+
+
+def test_mirror_gap():
+    """The unmeasured mirror cells ((0°, 0°) whole, the mirror line of (15°, 15°), (30°, 30°), (75°, 75°))
+    bracketed by the nearest measured mirror value M and M cos²θm / cos²θ: inside it no gap; one channel
+    of (0°, 0°) 1 below M cos²45° adds nφ² / size; the far end adds the distance to the other end; the
+    mirror room is that against the predicted error; no equal-elevation pair measured: None."""
+    ref = models.tabulate(models.demo_fabric())
+    m = simulate(ref, pairs=DEVICE)
+    grid, n = m.grid, m.grid.phi.size
+    mirror = {t: m.slice("axial", t, t).values.mean(axis=0) for t in (45.0, 60.0)}
+    table = np.array(reconstruct(m).values, dtype=np.float64)
+    p = np.arange(n)
+    for k, near in ((0, 45.0), (1, 45.0), (2, 45.0), (5, 60.0)):   # inside the bracket: the measured value
+        if k == 0:
+            table[0, :, 0, :] = mirror[near]
+        else:
+            table[k, (p + n // 2) % n, k, p] = mirror[near]
+    rec = TabulatedBRDF(grid, table, channels=m.channels)
+    assert selfcheck_module.mirror_gap(m, rec) == 0.0
+    low = mirror[45.0] * np.cos(np.radians(45.0)) ** 2   # at θ = 0 the bracket is [M/2, M]
+    table[0, :, 0, :, 1] = low[1] - 1.0
+    rec = TabulatedBRDF(grid, table, channels=m.channels)
+    assert selfcheck_module.mirror_gap(m, rec) == pytest.approx(n * n / table.size)
+    far = selfcheck_module.mirror_gap(m, rec, far=True)
+    others = sum(float(np.sum(np.maximum(np.abs(table[k, (p + n // 2) % n, k, p] - mirror[t] * min(r, 1)),
+                                         np.abs(table[k, (p + n // 2) % n, k, p] - mirror[t] * max(r, 1))) ** 2))
+                 for k, t, r in ((1, 45.0, 0.5 / np.cos(np.radians(15.0)) ** 2), (2, 45.0, 0.5 / 0.75),
+                                 (5, 60.0, 0.25 / np.cos(np.radians(75.0)) ** 2)))
+    zero = n * n * (np.sum((mirror[45.0] - low) ** 2) - (mirror[45.0][1] - low[1]) ** 2 + (mirror[45.0][1] - low[1] + 1) ** 2)
+    assert far == pytest.approx((zero + others) / table.size)
+    peak = 2.0
+    assert selfcheck_module.mirror_room(n * n / table.size, 30.0, peak) == pytest.approx(
+        10 * np.log10(1 + n * n / table.size / (peak ** 2 * 1e-3)))
+    assert selfcheck_module.mirror_room(None, 30.0, peak) == 0.0
+    assert selfcheck_module.mirror_gap(simulate(ref, pairs=[(15.0, 45.0), (30.0, 60.0)]), rec) is None
+
+
+def test_held_out_pairs():
+    """Each measured pair left out whole and read from the method's table of the rest: exact on a
+    Lambertian, not on a fabric; fewer than two pairs: nothing."""
+    flat = simulate(models.tabulate(models.Ward(rho_d=(0.5, 0.4, 0.3), rho_s=0.0)), pairs=DEVICE)
+    errors = selfcheck_module.held_out_pairs(flat)
+    assert set(errors) == set(DEVICE) and max(errors.values()) < 1e-20
+    fabric = simulate(models.tabulate(models.demo_fabric()), pairs=DEVICE)
+    assert min(selfcheck_module.held_out_pairs(fabric).values()) > 1e-6
+    assert selfcheck_module.held_out_pairs(simulate(models.tabulate(models.demo_fabric()), pairs=DEVICE[:1])) == {}
+
+
+def test_device_mode_widens_by_its_figures():
+    """In device mode the ± is the class's band + WIDENING × |disagreement| + PARTIAL_WIDENING ×
+    (the unmeasured agreement's shortfall + the mirror room); a Lafortune lobe, whose (0°, 0°) mirror
+    value the method fills with ≈ 0 where the measured mirror values are ≈ 7.5, gets a mirror room of
+    several dB and the note says so; the UTIA plan has neither figure."""
+    ref = models.tabulate(models.generality_families()["lafortune"]["lafortune_brushed_alu_20"])
+    m = simulate(ref, pairs=DEVICE)
+    check = selfcheck(m)
+    _, band = selfcheck_module.CALIBRATION_OTHER["partial"]["halfvector"]
+    short = min(max(selfcheck_module.UNMEASURED_AGREEMENT["halfvector"] - check["unmeasured_agreement_db"], 0.0),
+                selfcheck_module.PARTIAL_CAP)
+    assert check["mirror_room_db"] > 5 and "mirror configurations" in check["note"]
+    assert check["uncertainty_db"] == pytest.approx(band + selfcheck_module.WIDENING * abs(check["disagreement_db"])
+                                                    + selfcheck_module.PARTIAL_WIDENING * (short + check["mirror_room_db"]),
+                                                    abs=0.02)
+    utia = selfcheck(simulate(ref))
+    assert utia["unmeasured_agreement_db"] is None and utia["mirror_room_db"] is None
 
 
 def test_a_table_switched_to_the_direction_metric():

@@ -125,6 +125,29 @@ cloths' bias and cover fewer materials (``--round7``).  UTIA plan only, and also
 switched to its direction metric.  Cost: none but the bootstrap errors per azimuth line where the axial
 agreement did not keep them (one ``linear`` reconstruction is shared with it).
 
+Device mode (issue 12, the ``partial`` class: α = β = 180°, some elevation pairs unmeasured).  The
+bootstrap reconstructs a turned R along the same plan, so in the pairs no slice measures it tests R
+against R's own fill-in and sees none of the fill-in's error; on the generality families the figure was
+3–16 dB optimistic.  Where that error lies: in the θ = 0 subspaces and the unmeasured mirror cells (on
+the lafortune cloths, retro-reflectors, grooves and gratings 40–90 % of the true error is in the (0°, 0°)
+subspace, one direction pair ωi = ωv = n that ``halfvector`` fills with ≈ 0 where the mirror values
+measured at (45°, 45°) are 3–8).  Two figures widen the ±, each by :data:`PARTIAL_WIDENING` (1: neither
+is a midpoint between two bootstraps as the retro disagreement is):
+
+* the *unmeasured agreement* (:func:`unmeasured_agreement`): the method's and ``linear``'s tables differ
+  over the unmeasured subspaces (:func:`unmeasured_subspaces`) 5.5–13 dB above the bootstrap's error there
+  on tuning + demo, −4 to 12 dB on the families; its shortfall below the fitted sets' least
+  (:data:`UNMEASURED_AGREEMENT`, capped at :data:`PARTIAL_CAP`) widens;
+* the *mirror room* (:func:`mirror_gap`, :func:`mirror_room`): the measured mirror values bracket the
+  unmeasured mirror cells (the value itself, constant in θ, and a microfacet lobe's cos²-scaled one); the
+  table's distance from that bracket is error the data force and no bootstrap sees, and the ± widens by
+  the dB it would cost the bootstrap's figure.
+
+The prediction is not moved: the figures tried (those two, the pair-out PSNR of
+:func:`held_out_pairs`, the held-out slices) either do not follow the error on tuning + demo or, fitted
+there (a least-squares slope on bootstrap − pair-out: spread 0.65 dB), cover fewer family materials
+(``benchmarks/tune_selfcheck.py --partial``).  Device mode stays the weakest place of the self-check.
+
 The bootstrap PSNR (whole table, peak = the measured maximum) is optimistic, because ``R``
 is smoother than the truth; a per-method offset measured on the tuning and demo sets
 (``benchmarks/tune_selfcheck.py``) turns it into the predicted PSNR, and the largest
@@ -161,7 +184,9 @@ __all__ = ["selfcheck", "bootstrap", "bootstrap_errors", "pooled_errors", "sharp
            "CALIBRATION", "CALIBRATION_OTHER", "CALIBRATION_UNRULED", "BOOTSTRAP_PARAMS", "STAND_IN_PARAMS",
            "RULE_CAP", "RULED_PENALTY", "rule_room", "combined", "line_sums", "axial_agreement",
            "agreement_shortfall", "AXIAL_AGREEMENT",
-           "extrapolation_agreement", "extrapolated_lines", "swept_elevations", "held_out_lines",
+           "extrapolation_agreement", "extrapolated_lines", "swept_elevations", "SWEPT_MIN", "unmeasured_subspaces",
+           "unmeasured_agreement", "held_out_pairs", "mirror_gap", "mirror_room", "UNMEASURED_AGREEMENT",
+           "PARTIAL_WIDENING", "PARTIAL_CAP", "held_out_lines",
            "EXTRAPOLATION_AGREEMENT", "AXIAL_BAND", "AGREEMENT_CAP", "bootstrap_parts", "stand_in", "bootstrap_pool", "geometry_class", "every_pair_measured", "SIZE_LIMIT", "ROTATION", "VARIANTS", "KEEP_VARIANTS",
            "WIDENING"]
 
@@ -188,6 +213,12 @@ AXIAL_AGREEMENT = {"halfvector": 13.3}
 # (module docstring, seventh round; benchmarks/tune_selfcheck.py --write fits it)
 EXTRAPOLATION_AGREEMENT = {"halfvector": 20.8}
 AGREEMENT_CAP = 10.0  # dB: an agreement's shortfall widens the ± by WIDENING × at most this
+# device mode (geometry class ``partial``; module docstring): method -> the least unmeasured agreement (dB)
+# of the tuning and demo sets measured at tuning.DEVICE_PAIRS (benchmarks/tune_selfcheck.py --write
+# --geometries fits it); below it, and by the mirror room, the ± widens by PARTIAL_WIDENING ×
+UNMEASURED_AGREEMENT = {"halfvector": 5.4}
+PARTIAL_WIDENING = 1.0
+PARTIAL_CAP = 20.0  # dB: the unmeasured agreement's shortfall counts up to this
 HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238 s at 91 801 samples)
 # table values (grid × channels); above it there is no self-check: three bootstrap reconstructions took
 # 434 s on the bench's fine grid (θ 5°, φ 1°: 91 M values; the UTIA grid has 0.25 M), and it now runs 24
@@ -464,13 +495,19 @@ def axial_agreement(measurement, reconstruction, sse_lines, count, lin=None):
                       inner[:, :, None] & band[None, None, :])
 
 
+SWEPT_MIN = 3  # samples a slice needs to count as swept (one or two samples of fixed θh sweep nothing)
+
+
 def swept_elevations(measurement):
     """Half-vector elevations (radians) of the slices along which ωh keeps its elevation (light and
-    view turning together: the α = 180° axial slices, the θ = 0 ones), where the front rule reads its lobe."""
+    view turning together: the axial slices, which keep θh at any α, and those with θ = 0), where the
+    front rule reads its lobe; a slice of fewer than :data:`SWEPT_MIN` samples does not count (its
+    spread is 0 by having one sample, and a single high sample would empty :func:`extrapolated_lines`)."""
     from .neighbours import half_vectors
     wi, wv, group = sample_directions(measurement)
     th = np.arccos(np.clip(half_vectors(wi, wv)[:, 2], -1.0, 1.0))
-    out = [th[group == g][0] for g in np.unique(group) if np.ptp(th[group == g]) < 1e-9]
+    out = [th[group == g][0] for g in np.unique(group)
+           if np.sum(group == g) >= SWEPT_MIN and np.ptp(th[group == g]) < 1e-9]
     return np.unique(np.round(out, 12))
 
 
@@ -493,6 +530,92 @@ def extrapolation_agreement(measurement, reconstruction, sse_lines, count, lin=N
     if not where.any():
         return None
     return _agreement(reconstruction, _linear(measurement) if lin is None else lin, sse_lines, count, where)
+
+
+def unmeasured_subspaces(measurement):
+    """(nθ, nθ) mask of the subspaces whose elevation pair has no slice in either order (the pairs a
+    device-mode plan leaves to the method, paper Fig. 3; θ = 0 ones too: one value over nφ² cells)."""
+    theta = measurement.grid.theta
+    measured = {tuple(sorted(s.pair)) for s in measurement.slices}
+    return np.array([[not any(np.isclose(min(a, b), p[0]) and np.isclose(max(a, b), p[1])
+                                                    for p in measured) for b in theta] for a in theta])
+
+
+def unmeasured_agreement(measurement, reconstruction, sse, count, lin=None):
+    """The unmeasured agreement (dB, module docstring, issue 12 device mode): the mean squared difference
+    of the method's table and ``linear``'s (``lin``, made if None) over :func:`unmeasured_subspaces`, over
+    the bootstrap's mean squared error there (``sse`` (nθ, nθ) of ``count`` values); None without such a
+    subspace or where both are 0."""
+    where = unmeasured_subspaces(measurement)
+    if not where.any():
+        return None
+    lin = _linear(measurement) if lin is None else lin
+    values = np.asarray(reconstruction.values, dtype=np.float64)
+    d = float(np.sum((values - lin.values) ** 2, axis=(1, 3, 4))[where].sum()) / values.size
+    e = float(np.sum(np.asarray(sse)[where])) / count   # both per table value, as _agreement
+    if d == 0 and e == 0:
+        return None
+    return float(10 * np.log10(d / e)) if d > 0 and e > 0 else (float("inf") if e == 0 else float("-inf"))
+
+
+def mirror_gap(measurement, reconstruction, far=False):
+    """Mean squared distance per table value (module docstring, device mode) of the method's table from
+    the bracket the data give its unmeasured mirror cells: in every unmeasured θi = θv subspace the
+    line φi − φv = 180° (ωh = n; at θ = 0 the whole subspace, one direction pair), bracketed by the
+    mirror value measured at the nearest equal-elevation pair θm (its axial slice, all ωh = n) and that
+    value × cos²θm / cos²θ (a microfacet lobe's 1 / (4 cos θi cos θv), Torrance & Sparrow 1967).
+    With ``far`` the distance to the farther end of the bracket (the most the data allow there, not
+    the least).  None where no equal-elevation pair is measured or none is left unmeasured."""
+    grid = measurement.grid
+    theta, n = grid.theta, grid.phi.size
+    measured = {float(t): measurement.slice("axial", t, t).values.mean(axis=0) for t in theta
+                if t > 0 and measurement.slice("axial", t, t) is not None}
+    todo = np.flatnonzero(np.diag(unmeasured_subspaces(measurement)))
+    if not measured or not todo.size or n % 2:
+        return None
+    values = np.asarray(reconstruction.values, dtype=np.float64)
+    p = np.arange(n)
+    sse = 0.0
+    for k in todo:
+        near = min(measured, key=lambda t: (abs(t - theta[k]), t))
+        ratio = np.cos(np.radians(near)) ** 2 / np.cos(np.radians(theta[k])) ** 2
+        low, high = measured[near] * min(ratio, 1.0), measured[near] * max(ratio, 1.0)
+        cells = values[k, :, k, :] if theta[k] == 0 else values[k, (p + n // 2) % n, k, p]
+        if far:
+            sse += float(np.sum(np.maximum(np.abs(cells - low), np.abs(cells - high)) ** 2))
+        else:
+            sse += float(np.sum((np.maximum(low - cells, 0.0) + np.maximum(cells - high, 0.0)) ** 2))
+    return sse / values.size
+
+
+def mirror_room(gap, predicted_db, peak):
+    """dB the predicted PSNR would fall if the mirror gap (:func:`mirror_gap`, mean squared) were added
+    to the predicted error: 10 log10(1 + gap / (peak² 10^(−predicted/10))); 0 without a gap."""
+    if not gap:
+        return 0.0
+    return float(10 * np.log10(1 + gap / (peak ** 2 * 10 ** (-predicted_db / 10))))
+
+
+def held_out_pairs(measurement, method="halfvector", **params):
+    """{(θi, θv): mean squared error} of every measured pair with θi, θv > 0 left out whole (both
+    slices): the method reconstructs the rest and its table is read along the left-out slices — the
+    situation of an unmeasured pair; {} where fewer than two such pairs are measured."""
+    from dataclasses import replace
+    from ..slices import plan_of, simulate
+    from . import reconstruct
+    pairs = sorted({tuple(sorted(s.pair)) for s in measurement.slices if s.theta_i > 0 and s.theta_v > 0})
+    if len(pairs) < 2:
+        return {}
+    out = {}
+    for pair in pairs:
+        left = [s for s in measurement.slices if tuple(sorted(s.pair)) == pair]
+        rest = replace(measurement, slices=[s for s in measurement.slices if tuple(sorted(s.pair)) != pair])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            rec = reconstruct(rest, method, **params)
+        read = simulate(rec, measurement.alpha, measurement.beta, plan=plan_of(replace(measurement, slices=left)))
+        out[pair] = float(np.mean([np.mean((a.values - b.values) ** 2) for a, b in zip(read.slices, left)]))
+    return out
 
 
 def agreement_shortfall(agreement, method, least=None):
@@ -564,7 +687,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
 
     Returns ``{"method", "predicted_psnr_db", "uncertainty_db", "bootstrap_psnr_db",
     "disagreement_db", "sharpening_db", "rule_change_db", "rule_room_db", "axial_agreement_db",
-    "extrapolation_agreement_db", "held_out_psnr_db",
+    "extrapolation_agreement_db", "unmeasured_agreement_db", "mirror_room_db", "held_out_psnr_db",
     "relative_rms",
     "per_class": {|Δθ| degrees: bootstrap dB},
     "worst_pair": [θi, θv], "calibrated", "note"}``: the raw PSNR (dB, as
@@ -572,7 +695,9 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     (the band held every tuning and demo material, widened by :data:`WIDENING` ×
     ``disagreement_db``, ``rule_room_db``, the lift of the ruled bootstrap and the shortfall of
     ``axial_agreement_db`` below :data:`AXIAL_AGREEMENT` and of ``extrapolation_agreement_db`` below
-    :data:`EXTRAPOLATION_AGREEMENT`, module docstring); ``relative_rms`` =
+    :data:`EXTRAPOLATION_AGREEMENT`; in device mode by :data:`PARTIAL_WIDENING` × the shortfall of
+    ``unmeasured_agreement_db`` below :data:`UNMEASURED_AGREEMENT` and ``mirror_room_db``, module
+    docstring); ``relative_rms`` =
     10^(−predicted/20), the RMS error as a fraction of the peak value.  ``calibrated`` is
     False for geometries other than the UTIA one (α = β = 180°, grid-aligned samples, every
     elevation pair): then the offset and ± of ``CALIBRATION_OTHER`` for its class
@@ -598,6 +723,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     result = {"method": method, "calibrated": False, "predicted_psnr_db": None, "uncertainty_db": None,
               "bootstrap_psnr_db": None, "disagreement_db": None, "sharpening_db": None, "rule_change_db": None,
               "rule_room_db": None, "axial_agreement_db": None, "extrapolation_agreement_db": None,
+              "unmeasured_agreement_db": None, "mirror_room_db": None,
               "held_out_psnr_db": None,
               "relative_rms": None,
               "per_class": {}, "worst_pair": None}
@@ -653,6 +779,14 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         other = CALIBRATION_OTHER.get(kind, {})
         offset, spread = other.get(method, other.get(family, (offset, 2.0 * spread)))
     predicted = boot + offset
+    unmeasured = mirror = None
+    if kind == "partial" and method in UNMEASURED_AGREEMENT:   # device mode: the unmeasured pairs
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            if rec is None:
+                rec = reconstruction if reconstruction is not None else reconstruct(measurement, method, **params)
+        unmeasured = unmeasured_agreement(measurement, rec, sse, count)
+        mirror = mirror_room(mirror_gap(measurement, rec, far=True), boot, peak)
     change = room = None
     if calibrated and method in CALIBRATION_UNRULED:   # the rule's change (module docstring)
         boot_params = dict(params, **BOOTSTRAP_PARAMS.get(method, {}))
@@ -666,7 +800,9 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
     lift = boot - db(float(np.sum(unruled_sse)) / count)   # what the ruled bootstrap added (≥ 0)
     shortfall = agreement_shortfall(agreement, method)
     beyond = agreement_shortfall(extrapolation, method, EXTRAPOLATION_AGREEMENT)
-    spread = spread + WIDENING * (abs(disagreement) + (room or 0.0) + lift + shortfall + beyond)
+    unseen = 0.0 if unmeasured is None else float(min(max(UNMEASURED_AGREEMENT[method] - unmeasured, 0.0), PARTIAL_CAP))
+    spread = (spread + WIDENING * (abs(disagreement) + (room or 0.0) + lift + shortfall + beyond)
+              + PARTIAL_WIDENING * (unseen + (mirror or 0.0)))
     worst = np.unravel_index(np.argmax(sse), sse.shape)
     per_value = count / sse.size  # values per subspace (all variants)
     delta = np.round(np.abs(theta[:, None] - theta[None, :]), 6)
@@ -680,6 +816,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
         "rule_room_db": None if room is None else round(room, 2),
         "axial_agreement_db": None if agreement is None else round(agreement, 2),
         "extrapolation_agreement_db": None if extrapolation is None else round(extrapolation, 2),
+        "unmeasured_agreement_db": None if unmeasured is None else round(unmeasured, 2),
+        "mirror_room_db": None if mirror is None else round(mirror, 2),
         "held_out_psnr_db": None if held is None else round(held, 2),
         "relative_rms": float(10 ** (-predicted / 20)),
         "per_class": {float(k): round(float(v) + offset, 2) for k, v in classes.items() if np.isfinite(v)},
@@ -693,5 +831,9 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
                          f"{WIDENING * shortfall:.1f} dB)" if shortfall > 0 else "")
                       + (f"; unlike the calibration materials above the swept elevations, which no slice "
                          f"tests (± widened by {WIDENING * beyond:.1f} dB)" if beyond > 0 else "")
+                      + (f"; unlike the calibration materials over the unmeasured pairs (± widened by "
+                         f"{PARTIAL_WIDENING * unseen:.1f} dB)" if unseen > 0 else "")
+                      + (f"; the unmeasured mirror configurations may hold {mirror:.1f} dB of error no slice "
+                         f"tests (± widened by {PARTIAL_WIDENING * mirror:.1f} dB)" if mirror and mirror >= 0.05 else "")
                       + ("" if calibrated else f"; {PLAN_LABELS[kind]}: calibrated on other plans than this one (wider ±)"))
     return result

@@ -47,6 +47,7 @@ def add_arguments_material(parser):
                         help="rotation of the anisotropy axis about the normal (degrees)")
     parser.add_argument("--shader", choices=("nodes", "osl"), default="nodes", help="shader of the material")
     parser.add_argument("--name", default=None, help="material name (default: from the file)")
+    parser.add_argument("--overwrite", action="store_true", help="replace FILE.blend if it exists (else refused)")
 
 
 def _ensure_registered():
@@ -73,21 +74,25 @@ def _preview_scene(mat, size=256, samples=16):
     return scene
 
 
-def save_material_blend(input_path, output, method=None, params=None, rotation=0.0, shader="nodes", name=None):
+def save_material_blend(input_path, output, method=None, params=None, rotation=0.0, shader="nodes", name=None,
+                        overwrite=False):
     """``material`` as a function (also for ``demo``): returns a dict of what was written.
 
     Starts from an empty file, so the .blend holds the material (with its stored measurement,
     method, parameters and quality), its lookup texture image (a file next to the .blend, relative
-    path), the node groups, and the canonical preview scene with the material on its sphere."""
+    path), the node groups, and the canonical preview scene with the material on its sphere.  An
+    existing ``output`` is an artist's file until told otherwise: refused unless ``overwrite``."""
     from ..shading.commands import check_bakeable, import_blender
-    bpy = import_blender()
-    from . import methods, pipeline
-    from .props import settings
     output = os.path.abspath(output)
     if not math.isfinite(rotation):  # (a NaN axis: a black material)
         raise BRDFSlicesError(f"--rotation must be a finite angle (degrees), got {rotation}")
     if not output.lower().endswith(".blend"):
         raise BRDFSlicesError("the output must be a .blend file", output)
+    if os.path.exists(output) and not overwrite:
+        raise BRDFSlicesError("exists and may hold someone's work; pass --overwrite to replace it", output)
+    bpy = import_blender()
+    from . import methods, pipeline
+    from .props import settings
     folder = os.path.dirname(output)
     made = _missing_folders(folder)
     os.makedirs(folder, exist_ok=True)
@@ -140,7 +145,8 @@ def _missing_folders(folder):
 def run_material(args):
     import json
     result = save_material_blend(args.input, args.output, method=args.method, params=args.param,
-                                 rotation=args.rotation, shader=args.shader, name=args.name)
+                                 rotation=args.rotation, shader=args.shader, name=args.name,
+                                 overwrite=args.overwrite)
     print(f"wrote {result['blend']} (material '{result['material']}', lookup texture {result['lut']})")
     print("quality: " + json.dumps(result["report"], sort_keys=True))
     return 0
@@ -149,7 +155,8 @@ def run_material(args):
 def demo_stage(out_dir, reference_path, measurement_path):
     """The ``demo`` stage of the extension: the demo material saved as ``<out_dir>/demo.blend``
     (lookup texture beside it), as ``material`` does."""
-    result = save_material_blend(measurement_path, os.path.join(out_dir, "demo.blend"), name="demo_fabric")
+    result = save_material_blend(measurement_path, os.path.join(out_dir, "demo.blend"), name="demo_fabric",
+                                 overwrite=True)   # the demo's own output folder
     print(f"demo: material '{result['material']}' in {result['blend']} (lookup texture {result['lut']})",
           file=sys.stderr)
     return result

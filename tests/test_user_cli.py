@@ -129,6 +129,18 @@ def test_material_that_fails_leaves_no_folder_it_made(tmp_path, capsys):
     assert sorted(os.listdir(tmp_path)) == ["bad.csv"]
 
 
+def test_material_never_replaces_an_existing_blend_unasked(tmp_path, capsys):
+    """``material -o scene.blend`` replaced an artist's file without a word (Blender's .blend1 aside)."""
+    io.write_brdf(tmp_path / "b.exr", small_brdf())
+    scene = tmp_path / "scene.blend"
+    scene.write_bytes(b"BLENDER-v405 an artist's scene")
+    assert cli.main(["material", str(tmp_path / "b.exr"), "-o", str(scene)]) == 1
+    err = capsys.readouterr().err
+    assert "scene.blend" in err and "--overwrite" in err
+    assert scene.read_bytes() == b"BLENDER-v405 an artist's scene"
+    assert sorted(os.listdir(tmp_path)) == ["b.exr", "scene.blend"]
+
+
 def test_simulate_into_a_csv_writes_a_csv(tmp_path):
     """``simulate -o meas.csv`` wrote the EXR format under the .csv name."""
     io.write_brdf(tmp_path / "b.bin", small_brdf())

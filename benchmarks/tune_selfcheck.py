@@ -25,7 +25,8 @@ and demo sets (``on-grid``: α = β = 90° and α = 135°, β = 45°; ``off-grid
 fabric (UTIA plan): the first measurement of the geometry, with every cache empty, and a second
 measurement of the same geometry (another material), its reconstruction passed in as the panel does;
 as committed, without the extrapolation agreement (round six's cost), without the axial agreement too
-(round five's) and without the ruled bootstrap either (round four's), twice each in turn.
+(round five's) and without the ruled bootstrap either (round four's), twice each in turn; then the device
+mode's (:data:`tuning.DEVICE_PAIRS`) as committed and without its figures (``UNMEASURED_AGREEMENT`` emptied).
 ``--front`` only compares, for the default method on the UTIA plan, ways to bootstrap it with its
 front rule (issue 12, third round; docs/accuracy.md); it writes nothing.
 ``--round4`` only prints the fourth round's study (issue 12; docs/accuracy.md): for the default method
@@ -192,7 +193,7 @@ def fit(rows):
     """(offset, ±) of rows fitted on: the mean error (to 0.1 dB) and the largest error about that
     rounded offset less the widening, 0.1 dB up (so every fitted material lies inside its ±)."""
     offset = round(float(np.mean([r[1] - r[2] for r in rows])), 1)
-    band = max(abs(r[1] - r[2] - offset) - widening(r) for r in rows)
+    band = max(max(abs(r[1] - r[2] - offset) - widening(r) for r in rows), 0.0)   # never below 0
     return offset, math.ceil(10 * band - 1e-9) / 10
 
 
@@ -372,13 +373,26 @@ def main():
         write(constants, tables_md if full and args.geometries else None, out, accuracy=not args.no_accuracy)
 
 
+def _timed(measurements):
+    """ms of the default method's self-check of each measurement, every cache emptied first, its
+    reconstruction passed in as the panel does."""
+    from brdf_slices.core.reconstruct import clear_cache
+    clear_cache()
+    ms = []
+    for m in measurements:
+        rec = reconstruct(m)
+        start = time.perf_counter()
+        selfcheck(m, reconstruction=rec)
+        ms.append(1000 * (time.perf_counter() - start))
+    return ms
+
+
 def timing():
     """The panel's self-check timed as the module docstring says, twice per design in turn: as
     committed, without the extrapolation agreement (EXTRAPOLATION_AGREEMENT emptied: round six's cost),
     without the axial agreement either (AXIAL_AGREEMENT emptied: round five's cost) and without the
     ruled bootstrap either (RULED_PENALTY emptied too: round four's cost)."""
     from brdf_slices.core import models
-    from brdf_slices.core.reconstruct import clear_cache
     names = ("RULED_PENALTY", "AXIAL_AGREEMENT", "EXTRAPOLATION_AGREEMENT")
     committed = tuple(dict(getattr(selfcheck_module, n)) for n in names)
     tables = [simulate(models.tabulate(model)) for model in (models.demo_fabric(), models.demo_materials()["metal_brushed_steel"])]
@@ -389,13 +403,7 @@ def timing():
         for label, design in designs * 2:
             for n, value in zip(names, design):
                 setattr(selfcheck_module, n, value)
-            clear_cache()
-            ms = []
-            for m in tables:
-                rec = reconstruct(m)
-                start = time.perf_counter()
-                selfcheck(m, reconstruction=rec)
-                ms.append(1000 * (time.perf_counter() - start))
+            ms = _timed(tables)
             print(f"{DEFAULT_METHOD} self-check, UTIA plan, {label}: first measurement of the geometry {ms[0]:.0f} ms "
                   f"(the shifted geometries' operators prepared), the next {ms[1]:.0f} ms", flush=True)
     finally:
@@ -411,6 +419,17 @@ def timing():
         selfcheck_module.extrapolation_agreement(m, rec, both, count, lin)
         ms.append(1000 * (time.perf_counter() - start))
     print(f"the extrapolation agreement alone (demo fabric, its tables at hand): {np.median(ms):.1f} ms (median of 20)")
+    device = [simulate(models.tabulate(model), pairs=DEVICE_PAIRS)
+              for model in (models.demo_fabric(), models.demo_materials()["metal_brushed_steel"])]
+    kept = dict(selfcheck_module.UNMEASURED_AGREEMENT)
+    try:
+        for label, value in (("as committed", kept), ("without its figures (UNMEASURED_AGREEMENT emptied)", {})) * 2:
+            selfcheck_module.UNMEASURED_AGREEMENT = value
+            ms = _timed(device)
+            print(f"{DEFAULT_METHOD} self-check, device mode (tuning.DEVICE_PAIRS), {label}: first measurement of the "
+                  f"geometry {ms[0]:.0f} ms, the next {ms[1]:.0f} ms", flush=True)
+    finally:
+        selfcheck_module.UNMEASURED_AGREEMENT = kept
 
 
 def front_variants(names):

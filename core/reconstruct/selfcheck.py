@@ -135,13 +135,13 @@ measured at (45°, 45°) are 3–8).  Two figures widen the ±, each by :data:`P
 is a midpoint between two bootstraps as the retro disagreement is):
 
 * the *unmeasured agreement* (:func:`unmeasured_agreement`): the method's and ``linear``'s tables differ
-  over the unmeasured subspaces (:func:`unmeasured_subspaces`) 5.5–13 dB above the bootstrap's error there
-  on tuning + demo, −4 to 12 dB on the families; its shortfall below the fitted sets' least
-  (:data:`UNMEASURED_AGREEMENT`, capped at :data:`PARTIAL_CAP`) widens;
+  over the unmeasured subspaces (:func:`unmeasured_subspaces`) 5.5–13.4 dB above the bootstrap's error
+  there on tuning + demo, −3.6 to 13.4 dB on the families (velvets, sheens, microflakes lowest); its
+  shortfall below the fitted sets' least (:data:`UNMEASURED_AGREEMENT`, capped at :data:`PARTIAL_CAP`) widens;
 * the *mirror room* (:func:`mirror_gap`, :func:`mirror_room`): the measured mirror values bracket the
   unmeasured mirror cells (the value itself, constant in θ, and a microfacet lobe's cos²-scaled one); the
   table's distance from that bracket is error the data force and no bootstrap sees, and the ± widens by
-  the dB it would cost the bootstrap's figure.
+  the dB it would cost the bootstrap's figure (0–6.3 dB on tuning + demo, up to 10 dB on lafortune).
 
 The prediction is not moved: the figures tried (those two, the pair-out PSNR of
 :func:`held_out_pairs`, the held-out slices) either do not follow the error on tuning + demo or, fitted
@@ -230,7 +230,7 @@ SIZE_LIMIT = 4_000_000
 # WIDENING × the disagreement (benchmarks/tune_selfcheck.py --write rewrites these lines).
 # the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
 # the default method only
-CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.6, 6.1)}, "off-grid": {"halfvector": (-2.9, 2.7)}, "partial": {"halfvector": (1.7, 3.6)}}
+CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.6, 6.1)}, "off-grid": {"halfvector": (-2.9, 2.7)}, "partial": {"halfvector": (1.7, 2.3)}}
 # method -> offset of its reconstruction without the rules left out (BOOTSTRAP_PARAMS): true PSNR of
 # that reconstruction − bootstrap PSNR, mean over the tuning and demo sets (UTIA plan)
 CALIBRATION_UNRULED = {"halfvector": -4.2}
@@ -786,7 +786,7 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
             if rec is None:
                 rec = reconstruction if reconstruction is not None else reconstruct(measurement, method, **params)
         unmeasured = unmeasured_agreement(measurement, rec, sse, count)
-        mirror = mirror_room(mirror_gap(measurement, rec, far=True), boot, peak)
+        mirror = mirror_room(mirror_gap(measurement, rec), boot, peak)
     change = room = None
     if calibrated and method in CALIBRATION_UNRULED:   # the rule's change (module docstring)
         boot_params = dict(params, **BOOTSTRAP_PARAMS.get(method, {}))

@@ -564,12 +564,18 @@ def test_device_mode_widens_by_its_figures():
     _, band = selfcheck_module.CALIBRATION_OTHER["partial"]["halfvector"]
     short = min(max(selfcheck_module.UNMEASURED_AGREEMENT["halfvector"] - check["unmeasured_agreement_db"], 0.0),
                 selfcheck_module.PARTIAL_CAP)
-    assert check["mirror_room_db"] > 5 and "mirror configurations" in check["note"]
+    assert check["mirror_room_db"] > 5 and "unmeasured mirror configurations" in check["note"]
+    assert "over the unmeasured pairs" not in check["note"]   # its agreement is above the fitted least
     assert check["uncertainty_db"] == pytest.approx(band + selfcheck_module.WIDENING * abs(check["disagreement_db"])
                                                     + selfcheck_module.PARTIAL_WIDENING * (short + check["mirror_room_db"]),
                                                     abs=0.02)
     utia = selfcheck(simulate(ref))
     assert utia["unmeasured_agreement_db"] is None and utia["mirror_room_db"] is None
+    # a velvet, whose methods disagree over the unmeasured pairs hardly more than its bootstrap errs there
+    velvet = selfcheck(simulate(models.tabulate(models.generality_families()["velvet"]["velvet_nap_blue_80"]),
+                                pairs=DEVICE))
+    assert velvet["unmeasured_agreement_db"] < selfcheck_module.UNMEASURED_AGREEMENT["halfvector"] - 2
+    assert "over the unmeasured pairs" in velvet["note"] and velvet["mirror_room_db"] < 0.05
 
 
 def test_a_table_switched_to_the_direction_metric():

@@ -833,7 +833,8 @@ def selfcheck(measurement, method=None, reconstruction=None, **params):
                          f"tests (± widened by {WIDENING * beyond:.1f} dB)" if beyond > 0 else "")
                       + (f"; unlike the calibration materials over the unmeasured pairs (± widened by "
                          f"{PARTIAL_WIDENING * unseen:.1f} dB)" if unseen > 0 else "")
-                      + (f"; the unmeasured mirror configurations may hold {mirror:.1f} dB of error no slice "
-                         f"tests (± widened by {PARTIAL_WIDENING * mirror:.1f} dB)" if mirror and mirror >= 0.05 else "")
+                      + (f"; at the unmeasured mirror configurations the table lies outside what the measured "
+                         f"mirror values allow, which no slice tests (± widened by {PARTIAL_WIDENING * mirror:.1f} dB)"
+                         if mirror and mirror >= 0.05 else "")
                       + ("" if calibrated else f"; {PLAN_LABELS[kind]}: calibrated on other plans than this one (wider ±)"))
     return result

@@ -969,7 +969,7 @@ def test_round_eight_families():
 
 def bessel_series(m, x, terms=60):
     """J_m(x) = Σ_k (−1)^k (x/2)^(2k+m) / (k! (k+m)!)."""
-    return sum((-1) ** k * (x / 2) ** (2 * k + m) / (math.factorial(k) * math.factorial(k + m)) for k in range(terms))
+    return sum((-1) ** k * (x / 2) ** (2 * k + m) / float(math.factorial(k) * math.factorial(k + m)) for k in range(terms))
 
 
 def test_grating_special_functions():

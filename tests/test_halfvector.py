@@ -52,6 +52,17 @@ def test_device_mode_and_off_grid_samples_beat_linear(materials):
         assert metrics.psnr(ref.values, hv) > metrics.psnr(ref.values, lin) + margin
 
 
+def test_an_unmeasured_pair_reaches_beyond_its_nearest_measured_one():
+    """Device mode without θ = 0: normal incidence (0°, 0°) was read from the nearest pair in
+    elevation alone ((15°, 45°), whose half vectors never reach the normal): 0.07 where the truth is
+    2.2; the candidates now reach ``radius`` beyond the nearest measured pair, (45°, 45°)'s mirror
+    samples among them."""
+    ref = models.tabulate(models.GGX())
+    pairs = [(15.0, 45.0), (45.0, 75.0), (15.0, 75.0), (45.0, 45.0), (30.0, 60.0), (60.0, 60.0)]
+    rec = reconstruct(simulate(ref, plan=measurement_plan(UTIA_GRID, pairs=pairs))).values
+    assert rec[0, 0, 0, 0, 1] == pytest.approx(ref.values[0, 0, 0, 0, 1], rel=0.3)
+
+
 @pytest.mark.parametrize("pairs", [[(45.0, 45.0)], [(45.0, 45.0), (60.0, 60.0)], [(0.0, 45.0), (45.0, 45.0)]])
 def test_device_plans_where_no_rule_is_offered(materials, pairs):
     """Plans of equal-elevation pairs offer no alternative rule anywhere (no (subspace, rule) group

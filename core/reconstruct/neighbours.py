@@ -497,9 +497,8 @@ def nearest(wi_p, wv_p, s, sigma_h, sigma_e, sigma_w, sigma_d, neighbours, radiu
     allowed = np.ones(de.size, dtype=bool) if exclude is None else ~np.isin(s.labels, exclude)
     if not allowed.any():
         raise ValueError("no slices left to interpolate from")
-    cand = allowed & (de <= radius * radius + 1e-12)
-    if not cand.any():
-        cand = allowed & (de <= de[allowed].min() + 1e-12)
+    reach = radius + float(np.sqrt(de[allowed].min()))   # about the nearest measured pair (device mode)
+    cand = allowed & (de <= reach * reach + 1e-12)
     if cand.sum() > MAX_SLICES:  # dense plans: the nearest slices in elevation only
         ranked = np.flatnonzero(cand)[np.lexsort((s.labels[cand], de[cand]))]
         cand = np.zeros(de.size, dtype=bool)

@@ -216,7 +216,7 @@ AGREEMENT_CAP = 10.0  # dB: an agreement's shortfall widens the ± by WIDENING �
 # device mode (geometry class ``partial``; module docstring): method -> the least unmeasured agreement (dB)
 # of the tuning and demo sets measured at tuning.DEVICE_PAIRS (benchmarks/tune_selfcheck.py --write
 # --geometries fits it); below it, and by the mirror room, the ± widens by PARTIAL_WIDENING ×
-UNMEASURED_AGREEMENT = {"halfvector": 5.4}
+UNMEASURED_AGREEMENT = {"halfvector": 7.4}
 PARTIAL_WIDENING = 1.0
 PARTIAL_CAP = 20.0  # dB: the unmeasured agreement's shortfall counts up to this
 HELD_OUT_LIMIT = 20000  # samples; above it the held-out slices are skipped (238 s at 91 801 samples)
@@ -230,7 +230,7 @@ SIZE_LIMIT = 4_000_000
 # WIDENING × the disagreement (benchmarks/tune_selfcheck.py --write rewrites these lines).
 # the same per class of other geometries (geometry_class; benchmarks/tune_selfcheck.py --geometries),
 # the default method only
-CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.6, 6.1)}, "off-grid": {"halfvector": (-2.9, 2.7)}, "partial": {"halfvector": (1.7, 2.3)}}
+CALIBRATION_OTHER = {"on-grid": {"halfvector": (5.6, 6.1)}, "off-grid": {"halfvector": (-2.9, 2.7)}, "partial": {"halfvector": (0.4, 4.4)}}
 # method -> offset of its reconstruction without the rules left out (BOOTSTRAP_PARAMS): true PSNR of
 # that reconstruction − bootstrap PSNR, mean over the tuning and demo sets (UTIA plan)
 CALIBRATION_UNRULED = {"halfvector": -4.2}

@@ -60,6 +60,33 @@ def test_a_good_exr_read_prints_nothing(tmp_path, capfd):
     assert (out, err) == ("", "")
 
 
+def test_exr_reads_from_several_threads_keep_the_process_output(tmp_path):
+    """Three threads reading good and corrupt EXRs swapped the process's stdout/stderr descriptors
+    under each other and left both on a deleted temporary file: every later line was lost (review)."""
+    import threading
+    from brdf_slices.core.errors import BRDFSlicesError
+    good = tmp_path / "a.exr"
+    write_exr(good, {"R": np.ones((2, 3), np.float32)})
+    bad = tmp_path / "bad.exr"
+    bad.write_bytes(good.read_bytes()[:60])
+    before = [os.readlink(f"/proc/self/fd/{fd}") for fd in (1, 2)] if os.path.isdir("/proc/self/fd") else None
+
+    def read_many():
+        for k in range(200):
+            try:
+                read_exr(good if k % 2 else bad)
+            except BRDFSlicesError:
+                pass
+    threads = [threading.Thread(target=read_many) for _ in range(3)]
+    for t in threads:
+        t.start()
+    read_many()
+    for t in threads:
+        t.join()
+    if before is not None:
+        assert [os.readlink(f"/proc/self/fd/{fd}") for fd in (1, 2)] == before
+
+
 def test_the_parser_builds_no_model_family():
     """Each command built the plan advisor's families (~2.5 s) to list their names in --help."""
     code = textwrap.dedent("""

@@ -25,6 +25,7 @@ import os
 import secrets
 import sys
 import tempfile
+import threading
 import zlib
 
 import numpy as np
@@ -147,7 +148,12 @@ def _library_messages(said, fds=(1, 2)):
     """Collect into ``said`` what the OpenEXR library prints on file descriptors 2 and 1 (in that
     order: the innermost is collected first) while the block runs: on a corrupt file it printed a
     line on each before the project's one error; they become that error's detail.  After a read
-    without error they are printed as they came."""
+    without error they are printed as they came.  The descriptors are the whole process's: only the
+    main thread collects (two threads swapping them could leave both pointing at a deleted file);
+    elsewhere the library prints as it would."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
     with contextlib.ExitStack() as stack:
         for fd in fds:
             stack.enter_context(_collect_fd(fd, said))

@@ -555,16 +555,17 @@ def test_held_out_pairs():
 
 def test_device_mode_widens_by_its_figures():
     """In device mode the ± is the class's band + WIDENING × |disagreement| + PARTIAL_WIDENING ×
-    (the unmeasured agreement's shortfall + the mirror room); a Lafortune lobe, whose (0°, 0°) mirror
-    value the method fills with ≈ 0 where the measured mirror values are ≈ 7.5, gets a mirror room of
-    several dB and the note says so; the UTIA plan has neither figure."""
+    (the unmeasured agreement's shortfall + the mirror room); a Lafortune lobe, whose unmeasured mirror
+    cells the method fills outside the bracket the measured mirror values give, gets a mirror room
+    (1 dB since the candidates reach beyond the nearest measured pair, several dB before, when (0°, 0°)
+    read ≈ 0) and the note says so; the UTIA plan has neither figure."""
     ref = models.tabulate(models.generality_families()["lafortune"]["lafortune_brushed_alu_20"])
     m = simulate(ref, pairs=DEVICE)
     check = selfcheck(m)
     _, band = selfcheck_module.CALIBRATION_OTHER["partial"]["halfvector"]
     short = min(max(selfcheck_module.UNMEASURED_AGREEMENT["halfvector"] - check["unmeasured_agreement_db"], 0.0),
                 selfcheck_module.PARTIAL_CAP)
-    assert check["mirror_room_db"] > 5 and "unmeasured mirror configurations" in check["note"]
+    assert check["mirror_room_db"] > 0.5 and "unmeasured mirror configurations" in check["note"]
     assert "over the unmeasured pairs" not in check["note"]   # its agreement is above the fitted least
     assert check["uncertainty_db"] == pytest.approx(band + selfcheck_module.WIDENING * abs(check["disagreement_db"])
                                                     + selfcheck_module.PARTIAL_WIDENING * (short + check["mirror_room_db"]),
